@@ -1,0 +1,651 @@
+"""Header and message catalogue of the rhino-hil protocol (SPEC.md sections 3 and 4).
+
+Every message is a frozen dataclass with a ``TYPE`` code, ``pack()`` giving its
+payload bytes and ``unpack(payload)`` parsing them.  All fields are little-endian
+integers; strings are ASCII, NUL-padded to a fixed width.  Host-to-device types
+are below 0x80, device-to-host types are 0x80 and above (SPEC 4.0).
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+from dataclasses import dataclass, field
+from typing import ClassVar, Union
+
+from .errors import ProtocolError
+from .framing import HEADER_SIZE, frame
+
+__all__ = [
+    "PROTOCOL_MAJOR",
+    "PROTOCOL_MINOR",
+    "MsgType",
+    "DeviceState",
+    "DeviceKind",
+    "Status",
+    "InfoFlags",
+    "Fault",
+    "NakCode",
+    "EventCode",
+    "Severity",
+    "PayloadError",
+    "Hello",
+    "Info",
+    "MotorInfo",
+    "CellInfo",
+    "Configure",
+    "Enable",
+    "Disable",
+    "SetVoltages",
+    "Stop",
+    "Clear",
+    "Ping",
+    "Pong",
+    "Telemetry",
+    "Ack",
+    "Nak",
+    "Event",
+    "Message",
+    "MESSAGE_CLASSES",
+    "HOST_TO_DEVICE",
+    "DEVICE_TO_HOST",
+    "encode",
+    "Encoder",
+]
+
+# --- 3.1 Header ----------------------------------------------------------------
+PROTOCOL_MAJOR = 1
+"""Carried in byte 0 of every header; a receiver rejects any other value (SPEC 3.1)."""
+PROTOCOL_MINOR = 0
+"""Carried in HELLO and INFO only; minor versions are backward compatible."""
+
+_HEADER = struct.Struct("<BBH")
+SEQ_MODULUS = 1 << 16
+
+
+class MsgType(enum.IntEnum):
+    """Message type codes (SPEC 4.0)."""
+
+    HELLO = 0x01
+    CONFIGURE = 0x02
+    ENABLE = 0x03
+    DISABLE = 0x04
+    SET_VOLTAGES = 0x05
+    STOP = 0x06
+    CLEAR = 0x07
+    PING = 0x08
+    INFO = 0x81
+    PONG = 0x88
+    TELEMETRY = 0x90
+    ACK = 0xA0
+    NAK = 0xA1
+    EVENT = 0xB0
+
+
+# --- 4.x Enumerations used in payloads ----------------------------------------
+class DeviceState(enum.IntEnum):
+    """Device state machine (SPEC 5.1)."""
+
+    POWER_UP = 0
+    DISABLED = 1
+    ENABLED = 2
+    STOPPED = 3
+    FAULTED = 4
+
+
+class DeviceKind(enum.IntEnum):
+    """What answered HELLO (SPEC 4.2)."""
+
+    BOARD = 0
+    VIRTUAL = 1
+
+
+class InfoFlags(enum.IntFlag):
+    """INFO ``flags`` byte (SPEC 4.2)."""
+
+    NONE = 0
+    LOCKSTEP = 0x01
+
+
+class Status(enum.IntFlag):
+    """TELEMETRY ``status`` bits (SPEC 4.10)."""
+
+    NONE = 0
+    ENABLED = 0x0001
+    STOP_LATCHED = 0x0002
+    FAULT_LATCHED = 0x0004
+    CMD_LATE = 0x0008
+    """No SET_VOLTAGES answered the previous TELEMETRY; the last command was reused."""
+    CLAMPED = 0x0010
+    """The applied command had at least one value clamped to the voltage limit."""
+    LIMIT_ACTIVE = 0x0020
+    CELL_SATURATED = 0x0040
+    LOCKSTEP = 0x0080
+
+
+class Fault(enum.IntEnum):
+    """TELEMETRY ``fault`` code of the latched fault (SPEC 5.3)."""
+
+    NONE = 0
+    WATCHDOG = 1
+    STALL = 2
+    INTERNAL = 3
+
+
+class NakCode(enum.IntEnum):
+    """NAK error codes (SPEC 6)."""
+
+    UNKNOWN_TYPE = 1
+    BAD_LENGTH = 2
+    BAD_VERSION = 3
+    BAD_STATE = 4
+    BAD_VALUE = 5
+    STALE = 6
+
+
+class EventCode(enum.IntEnum):
+    """EVENT codes (SPEC 4.13)."""
+
+    BOOT = 1
+    STATE_CHANGED = 2
+    WATCHDOG_TRIPPED = 3
+    STOP_LATCHED = 4
+    CLEARED = 5
+    LIMIT_HIT = 6
+    CELL_SATURATED = 7
+    STALL = 8
+    LINK_RESET = 9
+
+
+class Severity(enum.IntEnum):
+    """EVENT severity."""
+
+    INFO = 0
+    WARNING = 1
+    FAULT = 2
+
+
+class PayloadError(ProtocolError, ValueError):
+    """A payload that does not fit its message layout.
+
+    ``reason`` is ``length`` (wrong size) or ``value`` (a field out of its
+    domain, e.g. a count that disagrees with the size).
+    """
+
+    def __init__(self, reason: str, message: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+def _need(payload: bytes, size: int, name: str) -> None:
+    if len(payload) != size:
+        raise PayloadError("length", f"{name} payload is {len(payload)} bytes, expected {size}")
+
+
+def _ascii(raw: bytes) -> str:
+    return raw.rstrip(b"\x00").decode("ascii", errors="replace")
+
+
+def _pad(text: str, width: int, name: str) -> bytes:
+    data = text.encode("ascii")
+    if len(data) > width:
+        raise ValueError(f"{name} {text!r} longer than {width} bytes")
+    return data.ljust(width, b"\x00")
+
+
+# --- 4.1 HELLO -----------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Hello:
+    """Host asks the device to identify itself; resets the sequence tracking."""
+
+    TYPE: ClassVar[MsgType] = MsgType.HELLO
+    _S: ClassVar[struct.Struct] = struct.Struct("<BB")
+    proto_major: int = PROTOCOL_MAJOR
+    proto_minor: int = PROTOCOL_MINOR
+
+    def pack(self) -> bytes:
+        return self._S.pack(self.proto_major, self.proto_minor)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Hello:
+        _need(payload, cls._S.size, "HELLO")
+        return cls(*cls._S.unpack(payload))
+
+
+# --- 4.2 INFO ------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class MotorInfo:
+    """One motor in INFO: name and encoder resolution in milli-counts per radian."""
+
+    name: str
+    counts_per_rad_milli: int
+
+    @property
+    def counts_per_rad(self) -> float:
+        """Encoder counts per radian of joint motion."""
+        return self.counts_per_rad_milli / 1000.0
+
+
+@dataclass(frozen=True, slots=True)
+class CellInfo:
+    """One load-cell channel in INFO: name, scale in milli-counts per gram, range in grams."""
+
+    name: str
+    counts_per_gram_milli: int
+    range_g: int
+
+    @property
+    def counts_per_gram(self) -> float:
+        """Raw ADC counts per gram-force."""
+        return self.counts_per_gram_milli / 1000.0
+
+
+_INFO_FIXED = struct.Struct("<BBBBBBBB12sHH")
+_INFO_MOTOR = struct.Struct("<8sI")
+_INFO_CELL = struct.Struct("<6sIH")
+
+
+@dataclass(frozen=True, slots=True)
+class Info:
+    """Device description, the answer to HELLO (SPEC 4.2)."""
+
+    TYPE: ClassVar[MsgType] = MsgType.INFO
+    proto_major: int
+    proto_minor: int
+    device_kind: int
+    flags: int
+    firmware: tuple[int, int, int]
+    serial: str
+    voltage_limit_mv: int
+    watchdog_default_ms: int
+    rates_hz: tuple[int, ...]
+    motors: tuple[MotorInfo, ...]
+    cells: tuple[CellInfo, ...]
+
+    def pack(self) -> bytes:
+        parts = [
+            _INFO_FIXED.pack(
+                self.proto_major,
+                self.proto_minor,
+                self.device_kind,
+                self.flags,
+                *self.firmware,
+                0,
+                _pad(self.serial, 12, "serial"),
+                self.voltage_limit_mv,
+                self.watchdog_default_ms,
+            ),
+            struct.pack(f"<B{len(self.rates_hz)}H", len(self.rates_hz), *self.rates_hz),
+            bytes([len(self.motors)]),
+        ]
+        parts += [_INFO_MOTOR.pack(_pad(m.name, 8, "motor name"), m.counts_per_rad_milli) for m in self.motors]
+        parts.append(bytes([len(self.cells)]))
+        parts += [
+            _INFO_CELL.pack(_pad(c.name, 6, "cell name"), c.counts_per_gram_milli, c.range_g) for c in self.cells
+        ]
+        return b"".join(parts)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Info:
+        try:
+            f = _INFO_FIXED.unpack_from(payload, 0)
+            off = _INFO_FIXED.size
+            n_rates = payload[off]
+            rates = struct.unpack_from(f"<{n_rates}H", payload, off + 1)
+            off += 1 + 2 * n_rates
+            n_motors = payload[off]
+            off += 1
+            motors = []
+            for _ in range(n_motors):
+                name, cpr = _INFO_MOTOR.unpack_from(payload, off)
+                motors.append(MotorInfo(_ascii(name), cpr))
+                off += _INFO_MOTOR.size
+            n_cells = payload[off]
+            off += 1
+            cells = []
+            for _ in range(n_cells):
+                name, cpg, rng = _INFO_CELL.unpack_from(payload, off)
+                cells.append(CellInfo(_ascii(name), cpg, rng))
+                off += _INFO_CELL.size
+        except (struct.error, IndexError) as exc:
+            raise PayloadError("length", f"INFO payload truncated: {exc}") from exc
+        if off != len(payload):
+            raise PayloadError("length", f"INFO payload has {len(payload) - off} trailing bytes")
+        return cls(
+            proto_major=f[0],
+            proto_minor=f[1],
+            device_kind=f[2],
+            flags=f[3],
+            firmware=(f[4], f[5], f[6]),
+            serial=_ascii(f[8]),
+            voltage_limit_mv=f[9],
+            watchdog_default_ms=f[10],
+            rates_hz=tuple(rates),
+            motors=tuple(motors),
+            cells=tuple(cells),
+        )
+
+
+# --- 4.3 CONFIGURE -------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Configure:
+    """Set the telemetry rate (Hz) and watchdog timeout (ms). Allowed in DISABLED only."""
+
+    TYPE: ClassVar[MsgType] = MsgType.CONFIGURE
+    _S: ClassVar[struct.Struct] = struct.Struct("<HH")
+    telemetry_rate_hz: int
+    watchdog_ms: int
+
+    def pack(self) -> bytes:
+        return self._S.pack(self.telemetry_rate_hz, self.watchdog_ms)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Configure:
+        _need(payload, cls._S.size, "CONFIGURE")
+        return cls(*cls._S.unpack(payload))
+
+
+# --- 4.4 - 4.7 ENABLE, DISABLE, STOP, CLEAR (empty payloads) --------------------
+class _Empty:
+    __slots__ = ()
+    TYPE: ClassVar[MsgType]
+
+    def pack(self) -> bytes:
+        return b""
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is type(self)
+
+    def __hash__(self) -> int:
+        return int(self.TYPE)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+class Enable(_Empty):
+    """DISABLED -> ENABLED; arms the watchdog (SPEC 4.4)."""
+
+    __slots__ = ()
+    TYPE: ClassVar[MsgType] = MsgType.ENABLE
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Enable:
+        _need(payload, 0, "ENABLE")
+        return cls()
+
+
+class Disable(_Empty):
+    """ENABLED -> DISABLED; outputs to zero (SPEC 4.5)."""
+
+    __slots__ = ()
+    TYPE: ClassVar[MsgType] = MsgType.DISABLE
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Disable:
+        _need(payload, 0, "DISABLE")
+        return cls()
+
+
+class Stop(_Empty):
+    """Latching stop from any state: outputs to zero, state STOPPED (SPEC 4.7)."""
+
+    __slots__ = ()
+    TYPE: ClassVar[MsgType] = MsgType.STOP
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Stop:
+        _need(payload, 0, "STOP")
+        return cls()
+
+
+class Clear(_Empty):
+    """STOPPED or FAULTED -> DISABLED (SPEC 4.8)."""
+
+    __slots__ = ()
+    TYPE: ClassVar[MsgType] = MsgType.CLEAR
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Clear:
+        _need(payload, 0, "CLEAR")
+        return cls()
+
+
+# --- 4.6 SET_VOLTAGES ----------------------------------------------------------
+_SV_CACHE: dict[int, struct.Struct] = {}
+
+
+def _sv_struct(n: int) -> struct.Struct:
+    s = _SV_CACHE.get(n)
+    if s is None:
+        s = _SV_CACHE[n] = struct.Struct(f"<I{n}h")
+    return s
+
+
+@dataclass(frozen=True, slots=True)
+class SetVoltages:
+    """Motor voltages in millivolts, answering TELEMETRY ``telemetry_seq`` (SPEC 4.6)."""
+
+    TYPE: ClassVar[MsgType] = MsgType.SET_VOLTAGES
+    telemetry_seq: int
+    voltages_mv: tuple[int, ...]
+
+    def pack(self) -> bytes:
+        return _sv_struct(len(self.voltages_mv)).pack(self.telemetry_seq, *self.voltages_mv)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> SetVoltages:
+        n, odd = divmod(len(payload) - 4, 2)
+        if n < 1 or odd or n > 16:
+            raise PayloadError("length", f"SET_VOLTAGES payload of {len(payload)} bytes")
+        vals = _sv_struct(n).unpack(payload)
+        return cls(vals[0], vals[1:])
+
+
+# --- 4.9 PING / PONG -----------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Ping:
+    """Liveness probe with an opaque token, answered by PONG in any state (SPEC 4.9)."""
+
+    TYPE: ClassVar[MsgType] = MsgType.PING
+    _S: ClassVar[struct.Struct] = struct.Struct("<I")
+    token: int
+
+    def pack(self) -> bytes:
+        return self._S.pack(self.token)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Ping:
+        _need(payload, cls._S.size, "PING")
+        return cls(*cls._S.unpack(payload))
+
+
+@dataclass(frozen=True, slots=True)
+class Pong:
+    """Answer to PING: the token and the device time in microseconds."""
+
+    TYPE: ClassVar[MsgType] = MsgType.PONG
+    _S: ClassVar[struct.Struct] = struct.Struct("<II")
+    token: int
+    device_time_us: int
+
+    def pack(self) -> bytes:
+        return self._S.pack(self.token, self.device_time_us)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Pong:
+        _need(payload, cls._S.size, "PONG")
+        return cls(*cls._S.unpack(payload))
+
+
+# --- 4.10 TELEMETRY ------------------------------------------------------------
+_TLM_FIXED = struct.Struct("<IIIIHHHBBBB")
+_TLM_ARR: dict[tuple[int, int], struct.Struct] = {}
+
+
+def _tlm_arrays(n_motors: int, n_cells: int) -> struct.Struct:
+    s = _TLM_ARR.get((n_motors, n_cells))
+    if s is None:
+        s = _TLM_ARR[(n_motors, n_cells)] = struct.Struct(f"<{n_motors}i{n_motors}h{n_cells}h")
+    return s
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    """The device's periodic state report; the loop's clock (SPEC 4.10)."""
+
+    TYPE: ClassVar[MsgType] = MsgType.TELEMETRY
+    device_time_us: int
+    telemetry_seq: int
+    applied_seq: int
+    turnaround_us: int
+    status: int
+    rx_errors: int
+    limits: int
+    state: int
+    fault: int
+    encoder_counts: tuple[int, ...]
+    applied_mv: tuple[int, ...]
+    cell_raw: tuple[int, ...]
+
+    def pack(self) -> bytes:
+        nm, nc = len(self.encoder_counts), len(self.cell_raw)
+        if len(self.applied_mv) != nm:
+            raise ValueError("applied_mv and encoder_counts differ in length")
+        return _TLM_FIXED.pack(
+            self.device_time_us,
+            self.telemetry_seq,
+            self.applied_seq,
+            self.turnaround_us,
+            self.status,
+            self.rx_errors,
+            self.limits,
+            self.state,
+            self.fault,
+            nm,
+            nc,
+        ) + _tlm_arrays(nm, nc).pack(*self.encoder_counts, *self.applied_mv, *self.cell_raw)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Telemetry:
+        if len(payload) < _TLM_FIXED.size:
+            raise PayloadError("length", f"TELEMETRY payload of {len(payload)} bytes")
+        t, s, a, r, st, rx, lim, state, fault, nm, nc = _TLM_FIXED.unpack_from(payload)
+        arr = _tlm_arrays(nm, nc)
+        if len(payload) != _TLM_FIXED.size + arr.size:
+            raise PayloadError("length", f"TELEMETRY payload of {len(payload)} bytes for {nm} motors, {nc} cells")
+        v = arr.unpack_from(payload, _TLM_FIXED.size)
+        return cls(t, s, a, r, st, rx, lim, state, fault, v[:nm], v[nm : 2 * nm], v[2 * nm :])
+
+
+# --- 4.11 ACK / 4.12 NAK -------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Ack:
+    """A command was accepted: its type and header sequence number (SPEC 4.11)."""
+
+    TYPE: ClassVar[MsgType] = MsgType.ACK
+    _S: ClassVar[struct.Struct] = struct.Struct("<BH")
+    acked_type: int
+    acked_seq: int
+
+    def pack(self) -> bytes:
+        return self._S.pack(self.acked_type, self.acked_seq)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Ack:
+        _need(payload, cls._S.size, "ACK")
+        return cls(*cls._S.unpack(payload))
+
+
+@dataclass(frozen=True, slots=True)
+class Nak:
+    """A frame with a valid CRC was refused, with the reason (SPEC 4.12, 6)."""
+
+    TYPE: ClassVar[MsgType] = MsgType.NAK
+    _S: ClassVar[struct.Struct] = struct.Struct("<BHB")
+    rejected_type: int
+    rejected_seq: int
+    code: int
+
+    def pack(self) -> bytes:
+        return self._S.pack(self.rejected_type, self.rejected_seq, self.code)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Nak:
+        _need(payload, cls._S.size, "NAK")
+        return cls(*cls._S.unpack(payload))
+
+
+# --- 4.13 EVENT ----------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Event:
+    """Something happened on the device: a fault, a state change, a limit (SPEC 4.13)."""
+
+    TYPE: ClassVar[MsgType] = MsgType.EVENT
+    _S: ClassVar[struct.Struct] = struct.Struct("<BBBBII")
+    code: int
+    severity: int
+    state: int
+    arg: int = 0
+    device_time_us: int = 0
+    value: int = 0
+
+    def pack(self) -> bytes:
+        return self._S.pack(self.code, self.severity, self.state, self.arg, self.device_time_us, self.value)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Event:
+        _need(payload, cls._S.size, "EVENT")
+        return cls(*cls._S.unpack(payload))
+
+
+Message = Union[
+    Hello, Info, Configure, Enable, Disable, SetVoltages, Stop, Clear, Ping, Pong, Telemetry, Ack, Nak, Event
+]
+
+MESSAGE_CLASSES: dict[int, type[Message]] = {
+    int(c.TYPE): c
+    for c in (Hello, Info, Configure, Enable, Disable, SetVoltages, Stop, Clear, Ping, Pong, Telemetry, Ack, Nak, Event)
+}
+HOST_TO_DEVICE = frozenset(t for t in MESSAGE_CLASSES if t < 0x80)
+DEVICE_TO_HOST = frozenset(t for t in MESSAGE_CLASSES if t >= 0x80)
+
+
+# --- 3.2 / 2 Encoding a message into a frame ------------------------------------
+def encode(message: Message, seq: int = 0) -> bytes:
+    """Encode one message as a complete wire frame, delimiter included.
+
+    Parameters
+    ----------
+    message
+        Any message of the catalogue.
+    seq
+        Header sequence number (taken modulo 2**16).
+
+    Returns
+    -------
+    bytes
+        ``COBS(header | payload | crc16) | 0x00``.
+    """
+    return frame(_HEADER.pack(PROTOCOL_MAJOR, message.TYPE, seq & 0xFFFF) + message.pack())
+
+
+@dataclass(slots=True)
+class Encoder:
+    """Encodes messages with this sender's running header sequence number (SPEC 3.2).
+
+    ``seq`` is the number the next frame will carry; it increments by one per
+    frame and wraps at 2**16.
+    """
+
+    seq: int = 0
+    _header: struct.Struct = field(default=_HEADER, repr=False)
+
+    def encode(self, message: Message) -> bytes:
+        """Encode ``message`` with the next sequence number."""
+        seq = self.seq
+        self.seq = (seq + 1) & 0xFFFF
+        return frame(self._header.pack(PROTOCOL_MAJOR, message.TYPE, seq) + message.pack())
+
+
+assert HEADER_SIZE == _HEADER.size

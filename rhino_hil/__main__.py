@@ -1,0 +1,7 @@
+"""``python -m rhino_hil`` is ``rhino-hil``."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,60 @@
+"""Host-side exceptions; all derive from :class:`protocol.errors.RhinoHilError`."""
+
+from __future__ import annotations
+
+from protocol.errors import FileFormatError, ProtocolError, RhinoHilError
+
+__all__ = [
+    "RhinoHilError",
+    "ProtocolError",
+    "FileFormatError",
+    "LinkError",
+    "LinkLostError",
+    "TransportError",
+    "HandshakeError",
+    "VersionMismatchError",
+    "NakError",
+    "SafetyTrip",
+    "ProgramError",
+]
+
+
+class LinkError(RhinoHilError):
+    """The byte stream to the device failed or cannot be opened."""
+
+
+class TransportError(LinkError):
+    """A transport could not be opened, read or written (wraps OSError / SerialException)."""
+
+
+class LinkLostError(LinkError):
+    """No valid frame arrived within the link-loss timeout."""
+
+
+class HandshakeError(ProtocolError):
+    """HELLO got no INFO, or INFO made no sense."""
+
+
+class VersionMismatchError(HandshakeError):
+    """The device speaks another protocol major version."""
+
+
+class NakError(ProtocolError):
+    """The device refused a command; ``code`` is a :class:`protocol.NakCode`."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class SafetyTrip(RhinoHilError):
+    """The safety supervisor stopped the robot; ``reason`` names the limit."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+        self.detail = detail
+
+
+class ProgramError(FileFormatError):
+    """A teach-and-playback program file that cannot be accepted."""

@@ -1,0 +1,146 @@
+"""The contract between the 1 kHz loop and what runs inside it.
+
+The loop (:mod:`rhino_hil.loop`) turns each TELEMETRY into a :class:`RobotState`
+and hands it to a :class:`CycleHandler`, which returns the motor voltages for
+that cycle.  The handler also answers commands from clients (the pendant, the
+headless runner) and produces picklable snapshots for them at UI rate.  The
+loop never asks what kind of device is on the other end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from protocol import DeviceState, Status, Telemetry
+
+from .device import DeviceDescription
+
+__all__ = ["RobotState", "CycleHandler", "LoopEvent", "state_from_telemetry"]
+
+G_TO_N = 9.80665e-3
+"""Newtons per gram-force (standard gravity, CGPM 1901)."""
+
+
+@dataclass(slots=True)
+class RobotState:
+    """One cycle's measured state, in physical units.
+
+    Attributes
+    ----------
+    t_s
+        Device time in seconds, unwrapped (monotonic across the u32 wrap).
+    telemetry_seq
+        Sequence number of the TELEMETRY this state came from; the command
+        returned for it must carry this number.
+    joint_counts
+        Raw encoder counts per motor.
+    joint_rad
+        Joint angles in radians (counts / counts_per_rad).
+    cell_raw
+        Raw load-cell ADC counts per channel.
+    cell_g
+        Load-cell readings in grams-force (raw / counts_per_gram), not tared.
+    applied_v
+        Voltages the device reports applied, in volts.
+    status, state, fault, limits
+        Device flags as sent (see SPEC 4.10).
+    turnaround_us
+        Device-measured turnaround of the last applied command.
+    """
+
+    t_s: float
+    telemetry_seq: int
+    joint_counts: tuple[int, ...]
+    joint_rad: np.ndarray
+    cell_raw: tuple[int, ...]
+    cell_g: np.ndarray
+    applied_v: np.ndarray
+    status: Status
+    state: DeviceState
+    fault: int
+    limits: int
+    turnaround_us: int
+    applied_seq: int = 0
+    rx_errors: int = 0
+
+    @property
+    def cell_n(self) -> np.ndarray:
+        """Load-cell readings in newtons."""
+        return self.cell_g * G_TO_N
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the device reports ENABLED."""
+        return self.state == DeviceState.ENABLED
+
+
+def state_from_telemetry(tlm: Telemetry, device: DeviceDescription, t_s: float) -> RobotState:
+    """Convert one TELEMETRY into physical units with the device's INFO scales.
+
+    Parameters
+    ----------
+    tlm
+        The decoded, checked telemetry.
+    device
+        Scales from INFO.
+    t_s
+        Unwrapped device time in seconds (the caller unwraps ``device_time_us``).
+    """
+    return RobotState(
+        t_s=t_s,
+        telemetry_seq=tlm.telemetry_seq,
+        joint_counts=tlm.encoder_counts,
+        joint_rad=np.asarray(tlm.encoder_counts, dtype=float) / device.counts_per_rad,
+        cell_raw=tlm.cell_raw,
+        cell_g=np.asarray(tlm.cell_raw, dtype=float) / device.counts_per_gram,
+        applied_v=np.asarray(tlm.applied_mv, dtype=float) * 1e-3,
+        status=Status(tlm.status),
+        state=DeviceState(tlm.state) if tlm.state <= 4 else DeviceState.FAULTED,
+        fault=tlm.fault,
+        limits=tlm.limits,
+        turnaround_us=tlm.turnaround_us,
+        applied_seq=tlm.applied_seq,
+        rx_errors=tlm.rx_errors,
+    )
+
+
+@dataclass(slots=True)
+class LoopEvent:
+    """Something a client should be told: ``level`` is info, warning or fault."""
+
+    t_s: float
+    level: str
+    source: str
+    text: str
+    data: dict[str, Any] = field(default_factory=dict)
+
+
+class CycleHandler(Protocol):
+    """What the loop process runs every cycle.
+
+    All methods are called from the loop's own thread of control; none may block.
+    The loop itself handles the device-level commands ``enable``, ``disable``,
+    ``stop`` and ``clear`` (it sends the SPEC message) and then forwards them to
+    :meth:`command` too, so the handler can reset integrators for a bumpless
+    start.  A handler that must stop the robot raises
+    :class:`rhino_hil.errors.SafetyTrip` from :meth:`step`: the loop sends a
+    latching STOP, commands zero volts and reports the trip as an event.
+    """
+
+    def start(self, device: DeviceDescription, period_s: float) -> None:
+        """Called once after the handshake, before the first cycle."""
+
+    def step(self, state: RobotState) -> np.ndarray:
+        """Return the motor voltages in volts for this cycle (one per motor)."""
+
+    def command(self, name: str, args: dict[str, Any]) -> Any:
+        """Apply a client command (``enable``, ``stop``, ``jog``, ``set_gains`` ...); return a picklable result."""
+
+    def snapshot(self) -> dict[str, Any]:
+        """A picklable view of the handler's state for clients, taken at UI rate."""
+
+    def drain_events(self) -> list[LoopEvent]:
+        """Events raised since the last call."""
