@@ -20,6 +20,7 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES", "DEFAULT_COMMAND"]
 
 COMMAND_MODULES: tuple[str, ...] = (
     # module providing register(subparsers); listed in --help order
+    "rhino_hil.benchmarks",
 )
 """Modules that contribute commands. Each helper adds its own line."""
 
