@@ -30,20 +30,25 @@ queued in ``Decoder.rejects`` so that a device can answer them with NAK.
 from __future__ import annotations
 
 import binascii
+import struct
 from collections import deque
 from typing import NamedTuple
 
 from cobs import cobs
 
-from .framing import CRC_INIT, MAX_ENCODED_SIZE, MIN_RAW_SIZE
+from .framing import CRC_INIT, HEADER_SIZE, MAX_ENCODED_SIZE, MIN_RAW_SIZE
 from .messages import (
     DEVICE_TO_HOST,
     HOST_TO_DEVICE,
     MESSAGE_CLASSES,
+    PARSERS,
     PROTOCOL_MAJOR,
     Message,
     MsgType,
+    TELEMETRY_FIXED_SIZE,
     PayloadError,
+    _build_telemetry,
+    _tlm_struct,
 )
 
 __all__ = ["Decoder", "Reject", "REJECT_REASONS", "STALE_RESYNC_COUNT"]
@@ -68,6 +73,12 @@ frame and re-anchors its expected sequence number on it (SPEC 3.2)."""
 
 _RESET_TYPES = frozenset((int(MsgType.HELLO), int(MsgType.INFO)))
 _HALF = 1 << 15
+_TELEMETRY = int(MsgType.TELEMETRY)
+_TLM_MIN_RAW = MIN_RAW_SIZE + TELEMETRY_FIXED_SIZE
+_HEADER_UNPACK = struct.Struct("<BBH").unpack_from
+_cobs_decode = cobs.decode
+_CobsError = cobs.DecodeError
+_crc_hqx = binascii.crc_hqx
 
 
 class Reject(NamedTuple):
@@ -96,6 +107,7 @@ class Decoder:
         "_buf",
         "_discarding",
         "_accept",
+        "_parsers",
         "_track",
         "_last_seq",
         "_stale_run",
@@ -115,6 +127,7 @@ class Decoder:
             self._accept = frozenset(MESSAGE_CLASSES)
         else:
             raise ValueError(f"accept must be 'device', 'host' or 'any', not {accept!r}")
+        self._parsers = {t: PARSERS[t] for t in self._accept}
         self._buf = b""
         self._discarding = False
         self._track = track_seq
@@ -169,83 +182,90 @@ class Decoder:
             return out
         parts = (self._buf + data).split(b"\x00")
         tail = parts.pop()
+        rejected = self.rejected
         if self._discarding:
-            parts[0] = b""  # rest of the oversize frame, already counted
+            # The rest of an oversize frame, already counted when it overflowed.
+            del parts[0]
             self._discarding = False
-            skip_first_empty = True
-        else:
-            skip_first_empty = False
         if len(tail) > MAX_ENCODED_SIZE:
-            self.rejected["oversize"] += 1
+            rejected["oversize"] += 1
             self._discarding = True
             tail = b""
         self._buf = tail
-        rejected = self.rejected
-        for i, body in enumerate(parts):
+        parsers = self._parsers
+        tlm_ok = _TELEMETRY in parsers
+        track = self._track
+        last = self._last_seq
+        stale_run = self._stale_run
+        accepted = 0
+        append = out.append
+        for body in parts:
+            # Checks in the order of SPEC 2 and 3; the common case runs straight through.
             if not body:
-                if not (i == 0 and skip_first_empty):
-                    rejected["empty"] += 1
+                rejected["empty"] += 1
                 continue
             if len(body) > MAX_ENCODED_SIZE:
                 rejected["oversize"] += 1
                 continue
             try:
-                raw = cobs.decode(body)
-            except cobs.DecodeError:
+                raw = _cobs_decode(body)
+            except _CobsError:
                 rejected["cobs"] += 1
                 continue
             n = len(raw)
             if n < MIN_RAW_SIZE:
                 rejected["short"] += 1
                 continue
-            if binascii.crc_hqx(raw[:-2], CRC_INIT) != raw[-2] | (raw[-1] << 8):
+            if _crc_hqx(raw[:-2], CRC_INIT) != raw[-2] | (raw[-1] << 8):
                 rejected["crc"] += 1
                 continue
-            mtype = raw[1]
-            seq = raw[2] | (raw[3] << 8)
-            if raw[0] != PROTOCOL_MAJOR:
-                self._reject("version", mtype, seq)
-                continue
-            cls = MESSAGE_CLASSES.get(mtype)
-            if cls is None:
-                self._reject("unknown", mtype, seq)
-                continue
-            if mtype not in self._accept:
-                self._reject("direction", mtype, seq)
-                continue
-            try:
-                msg = cls.unpack(raw[4:-2])
-            except PayloadError:
-                self._reject("length", mtype, seq)
-                continue
-            if self._track and not self._sequence_ok(mtype, seq):
-                continue
-            self.accepted += 1
-            out.append((seq, msg))
+            version, mtype, seq = _HEADER_UNPACK(raw)
+            if mtype == _TELEMETRY and tlm_ok and version == PROTOCOL_MAJOR:
+                # Fast path for the loop's clock, same rules as _telemetry_from.
+                nm = raw[28] if n > 29 else 0
+                if n < _TLM_MIN_RAW or n != _TLM_MIN_RAW + 6 * nm + 2 * raw[29]:
+                    self._reject("length", mtype, seq)
+                    continue
+                msg = _build_telemetry(_tlm_struct(nm, raw[29]).unpack_from(raw, HEADER_SIZE), 11 + nm, nm)
+            else:
+                parse = parsers.get(mtype) if version == PROTOCOL_MAJOR else None
+                if parse is None:
+                    if version != PROTOCOL_MAJOR:
+                        reason = "version"
+                    elif mtype in MESSAGE_CLASSES:
+                        reason = "direction"
+                    else:
+                        reason = "unknown"
+                    self._reject(reason, mtype, seq)
+                    continue
+                try:
+                    msg = parse(raw, HEADER_SIZE, n - MIN_RAW_SIZE)
+                except PayloadError:
+                    self._reject("length", mtype, seq)
+                    continue
+            if track:
+                if last >= 0 and mtype not in _RESET_TYPES:
+                    delta = (seq - last) & 0xFFFF
+                    if delta == 0:
+                        rejected["duplicate"] += 1
+                        continue
+                    if delta >= _HALF:
+                        if stale_run < STALE_RESYNC_COUNT:
+                            stale_run += 1
+                            rejected["stale"] += 1
+                            continue
+                        # 16 stale frames in a row: the peer restarted; re-anchor on this one.
+                    else:
+                        self.lost += delta - 1
+                last = seq
+                stale_run = 0
+            accepted += 1
+            append((seq, msg))
+        self._last_seq = last
+        self._stale_run = stale_run
+        self.accepted += accepted
         return out
 
     def _reject(self, reason: str, mtype: int, seq: int) -> None:
         self.rejected[reason] += 1
         self.rejects.append(Reject(reason, mtype, seq))
-
-    def _sequence_ok(self, mtype: int, seq: int) -> bool:
-        last = self._last_seq
-        if last < 0 or mtype in _RESET_TYPES:
-            self._last_seq = seq
-            self._stale_run = 0
-            return True
-        delta = (seq - last) & 0xFFFF
-        if delta == 0:
-            self.rejected["duplicate"] += 1
-            return False
-        if delta >= _HALF:
-            self._stale_run += 1
-            if self._stale_run < STALE_RESYNC_COUNT:
-                self.rejected["stale"] += 1
-                return False
-            # The peer restarted its counter without HELLO: re-anchor on it.
-        else:
-            self.lost += delta - 1
-        self._last_seq = seq
-        self._stale_run = 0
-        return True

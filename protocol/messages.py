@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import enum
 import struct
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from collections.abc import Callable
 from typing import ClassVar, Union
 
 from .errors import ProtocolError
-from .framing import HEADER_SIZE, frame
+from .framing import HEADER_SIZE, MAX_PAYLOAD_SIZE, frame
 
 __all__ = [
     "PROTOCOL_MAJOR",
@@ -175,6 +176,11 @@ class PayloadError(ProtocolError, ValueError):
     def __init__(self, reason: str, message: str) -> None:
         super().__init__(message)
         self.reason = reason
+
+
+_new = object.__new__
+"""Allocates a message without running its frozen-dataclass ``__init__``; the
+fast parsers below then set the slots directly (about three times faster)."""
 
 
 def _need(payload: bytes, size: int, name: str) -> None:
@@ -413,6 +419,9 @@ class Clear(_Empty):
 
 # --- 4.6 SET_VOLTAGES ----------------------------------------------------------
 _SV_CACHE: dict[int, struct.Struct] = {}
+SET_VOLTAGES_MAX_MOTORS = (MAX_PAYLOAD_SIZE - 4) // 2
+"""122: the most voltages a SET_VOLTAGES frame can carry; a device NAKs any count
+other than its own motor count (SPEC 4.6)."""
 
 
 def _sv_struct(n: int) -> struct.Struct:
@@ -435,11 +444,22 @@ class SetVoltages:
 
     @classmethod
     def unpack(cls, payload: bytes) -> SetVoltages:
-        n, odd = divmod(len(payload) - 4, 2)
-        if n < 1 or odd or n > 16:
-            raise PayloadError("length", f"SET_VOLTAGES payload of {len(payload)} bytes")
-        vals = _sv_struct(n).unpack(payload)
-        return cls(vals[0], vals[1:])
+        return _set_voltages_from(payload, 0, len(payload))
+
+
+_sv_seq, _sv_mv = (getattr(SetVoltages, f.name).__set__ for f in fields(SetVoltages))
+
+
+def _set_voltages_from(buf: bytes, offset: int, size: int) -> SetVoltages:
+    """Parse a SET_VOLTAGES payload of ``size`` bytes at ``buf[offset:]``."""
+    n, odd = divmod(size - 4, 2)
+    if n < 1 or odd or n > SET_VOLTAGES_MAX_MOTORS:
+        raise PayloadError("length", f"SET_VOLTAGES payload of {size} bytes")
+    v = _sv_struct(n).unpack_from(buf, offset)
+    m = _new(SetVoltages)
+    _sv_seq(m, v[0])
+    _sv_mv(m, v[1:])
+    return m
 
 
 # --- 4.9 PING / PONG -----------------------------------------------------------
@@ -480,19 +500,35 @@ class Pong:
 
 # --- 4.10 TELEMETRY ------------------------------------------------------------
 _TLM_FIXED = struct.Struct("<IIIIHHHBBBB")
-_TLM_ARR: dict[tuple[int, int], struct.Struct] = {}
+TELEMETRY_FIXED_SIZE = _TLM_FIXED.size
+"""Bytes of TELEMETRY before the arrays (26); ``n_motors`` and ``n_cells`` are its last two."""
+_TLM_CACHE: dict[tuple[int, int], struct.Struct] = {}
 
 
-def _tlm_arrays(n_motors: int, n_cells: int) -> struct.Struct:
-    s = _TLM_ARR.get((n_motors, n_cells))
+def telemetry_payload_size(n_motors: int, n_cells: int) -> int:
+    """Payload bytes of a TELEMETRY frame: ``26 + 6 n_motors + 2 n_cells`` (SPEC 4.10)."""
+    return TELEMETRY_FIXED_SIZE + 6 * n_motors + 2 * n_cells
+
+
+def _tlm_struct(n_motors: int, n_cells: int) -> struct.Struct:
+    # Whole payload in one Struct.  Only called for sizes that fit a frame, so
+    # the cache holds at most the few hundred (n_motors, n_cells) pairs that do.
+    s = _TLM_CACHE.get((n_motors, n_cells))
     if s is None:
-        s = _TLM_ARR[(n_motors, n_cells)] = struct.Struct(f"<{n_motors}i{n_motors}h{n_cells}h")
+        s = _TLM_CACHE[(n_motors, n_cells)] = struct.Struct(
+            f"<IIIIHHHBBBB{n_motors}i{n_motors}h{n_cells}h"
+        )
     return s
 
 
 @dataclass(frozen=True, slots=True)
 class Telemetry:
-    """The device's periodic state report; the loop's clock (SPEC 4.10)."""
+    """The device's periodic state report; the loop's clock (SPEC 4.10).
+
+    Times are in microseconds (``device_time_us``, ``turnaround_us``), voltages in
+    millivolts (``applied_mv``), encoder and load-cell values in raw counts; INFO
+    gives their scales.
+    """
 
     TYPE: ClassVar[MsgType] = MsgType.TELEMETRY
     device_time_us: int
@@ -511,8 +547,8 @@ class Telemetry:
     def pack(self) -> bytes:
         nm, nc = len(self.encoder_counts), len(self.cell_raw)
         if len(self.applied_mv) != nm:
-            raise ValueError("applied_mv and encoder_counts differ in length")
-        return _TLM_FIXED.pack(
+            raise PayloadError("value", "applied_mv and encoder_counts differ in length")
+        return _tlm_struct(nm, nc).pack(
             self.device_time_us,
             self.telemetry_seq,
             self.applied_seq,
@@ -524,18 +560,72 @@ class Telemetry:
             self.fault,
             nm,
             nc,
-        ) + _tlm_arrays(nm, nc).pack(*self.encoder_counts, *self.applied_mv, *self.cell_raw)
+            *self.encoder_counts,
+            *self.applied_mv,
+            *self.cell_raw,
+        )
 
     @classmethod
     def unpack(cls, payload: bytes) -> Telemetry:
-        if len(payload) < _TLM_FIXED.size:
-            raise PayloadError("length", f"TELEMETRY payload of {len(payload)} bytes")
-        t, s, a, r, st, rx, lim, state, fault, nm, nc = _TLM_FIXED.unpack_from(payload)
-        arr = _tlm_arrays(nm, nc)
-        if len(payload) != _TLM_FIXED.size + arr.size:
-            raise PayloadError("length", f"TELEMETRY payload of {len(payload)} bytes for {nm} motors, {nc} cells")
-        v = arr.unpack_from(payload, _TLM_FIXED.size)
-        return cls(t, s, a, r, st, rx, lim, state, fault, v[:nm], v[nm : 2 * nm], v[2 * nm :])
+        return _telemetry_from(payload, 0, len(payload))
+
+
+class _TelemetryBuilder:
+    """Builds a :class:`Telemetry` about three times faster than its ``__init__``.
+
+    A frozen dataclass sets each field through ``object.__setattr__``.  This
+    class has the very same slots, so its plain ``__init__`` stores them directly
+    and then turns the instance into a real :class:`Telemetry` by ``__class__``
+    assignment (allowed because the two slot layouts are identical).  The result
+    is indistinguishable from ``Telemetry(...)``: same type, equality, hash and
+    immutability.  TELEMETRY is decoded at the loop rate, so this matters.
+    """
+
+    __slots__ = Telemetry.__slots__
+
+    def __init__(self, v: tuple[int, ...], m: int, nm: int) -> None:
+        self.device_time_us = v[0]
+        self.telemetry_seq = v[1]
+        self.applied_seq = v[2]
+        self.turnaround_us = v[3]
+        self.status = v[4]
+        self.rx_errors = v[5]
+        self.limits = v[6]
+        self.state = v[7]
+        self.fault = v[8]
+        self.encoder_counts = v[11:m]
+        self.applied_mv = v[m : m + nm]
+        self.cell_raw = v[m + nm :]
+        self.__class__ = Telemetry  # type: ignore[assignment]
+
+
+def _build_telemetry_slow(v: tuple[int, ...], m: int, nm: int) -> Telemetry:
+    return Telemetry(*v[:9], v[11:m], v[m : m + nm], v[m + nm :])  # type: ignore[arg-type]
+
+
+def _pick_telemetry_builder() -> Callable[[tuple[int, ...], int, int], Telemetry]:
+    probe = tuple(range(17))
+    try:
+        fast: Telemetry = _TelemetryBuilder(probe, 13, 2)  # type: ignore[assignment]
+    except TypeError:  # an interpreter that refuses the __class__ assignment
+        return _build_telemetry_slow
+    if type(fast) is Telemetry and fast == _build_telemetry_slow(probe, 13, 2):
+        return _TelemetryBuilder  # type: ignore[return-value]
+    return _build_telemetry_slow
+
+
+_build_telemetry = _pick_telemetry_builder()
+
+
+def _telemetry_from(buf: bytes, offset: int, size: int) -> Telemetry:
+    """Parse a TELEMETRY payload of ``size`` bytes at ``buf[offset:]``."""
+    if size < TELEMETRY_FIXED_SIZE or size > MAX_PAYLOAD_SIZE:
+        raise PayloadError("length", f"TELEMETRY payload of {size} bytes")
+    nm = buf[offset + 24]
+    nc = buf[offset + 25]
+    if size != TELEMETRY_FIXED_SIZE + 6 * nm + 2 * nc:
+        raise PayloadError("length", f"TELEMETRY payload of {size} bytes for {nm} motors, {nc} cells")
+    return _build_telemetry(_tlm_struct(nm, nc).unpack_from(buf, offset), 11 + nm, nm)
 
 
 # --- 4.11 ACK / 4.12 NAK -------------------------------------------------------
@@ -612,6 +702,15 @@ DEVICE_TO_HOST = frozenset(t for t in MESSAGE_CLASSES if t >= 0x80)
 
 
 # --- 3.2 / 2 Encoding a message into a frame ------------------------------------
+def _payload(message: Message) -> bytes:
+    try:
+        return message.pack()
+    except PayloadError:
+        raise
+    except (struct.error, ValueError, OverflowError) as exc:
+        raise PayloadError("value", f"{type(message).__name__} cannot be packed: {exc}") from exc
+
+
 def encode(message: Message, seq: int = 0) -> bytes:
     """Encode one message as a complete wire frame, delimiter included.
 
@@ -626,8 +725,15 @@ def encode(message: Message, seq: int = 0) -> bytes:
     -------
     bytes
         ``COBS(header | payload | crc16) | 0x00``.
+
+    Raises
+    ------
+    PayloadError
+        A field does not fit its wire type (``reason == "value"``).
+    FramingError
+        The frame would exceed ``MAX_RAW_SIZE`` (``reason == "oversize"``).
     """
-    return frame(_HEADER.pack(PROTOCOL_MAJOR, message.TYPE, seq & 0xFFFF) + message.pack())
+    return frame(_HEADER.pack(PROTOCOL_MAJOR, message.TYPE, seq & 0xFFFF) + _payload(message))
 
 
 @dataclass(slots=True)
@@ -642,10 +748,27 @@ class Encoder:
     _header: struct.Struct = field(default=_HEADER, repr=False)
 
     def encode(self, message: Message) -> bytes:
-        """Encode ``message`` with the next sequence number."""
-        seq = self.seq
+        """Encode ``message`` with the next sequence number (see :func:`encode`)."""
+        seq = self.seq & 0xFFFF
+        data = frame(self._header.pack(PROTOCOL_MAJOR, message.TYPE, seq) + _payload(message))
         self.seq = (seq + 1) & 0xFFFF
-        return frame(self._header.pack(PROTOCOL_MAJOR, message.TYPE, seq) + message.pack())
+        return data
+
+
+def _generic_parser(cls: type[Message]) -> Callable[[bytes, int, int], Message]:
+    unpack = cls.unpack
+
+    def parse(buf: bytes, offset: int, size: int) -> Message:
+        return unpack(buf[offset : offset + size])
+
+    return parse
+
+
+PARSERS: dict[int, Callable[[bytes, int, int], Message]] = {t: _generic_parser(c) for t, c in MESSAGE_CLASSES.items()}
+"""``type -> parse(buf, offset, size)``: parse a payload in place, without slicing it
+out first; raises :class:`PayloadError`.  Used by :class:`protocol.decoder.Decoder`."""
+PARSERS[MsgType.TELEMETRY] = _telemetry_from
+PARSERS[MsgType.SET_VOLTAGES] = _set_voltages_from
 
 
 assert HEADER_SIZE == _HEADER.size

@@ -21,6 +21,9 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES", "DEFAULT_COMMAND"]
 COMMAND_MODULES: tuple[str, ...] = (
     # module providing register(subparsers); listed in --help order
     "rhino_hil.benchmarks",
+    "rhino_hil.conformance.runner",
+    "rhino_hil.datalog",
+    "rhino_hil.pendant.cli",
 )
 """Modules that contribute commands. Each helper adds its own line."""
 

@@ -16,6 +16,7 @@ __all__ = ["BENCH_MODULES", "register"]
 
 BENCH_MODULES: tuple[str, ...] = (
     # one line per benchmark module, each exposing register(subparsers)
+    "rhino_hil.benchmarks.codec",
 )
 
 

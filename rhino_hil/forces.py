@@ -1,0 +1,234 @@
+"""Load cells to tool force: raw counts -> grams per cell -> tool force (gripper frame) -> task frame.
+
+Conventions (DESIGN §1): two 3-axis cells, channels ``Lz Lx Ly Rz Rx Ry``; every channel reports
+the force the environment exerts on its jaw along the common gripper frame ``z_g`` up, ``x_g``
+radial outward, ``y_g`` tangential (the grip axis), for the wrist pointing down.  The tool force
+is ``L + R`` per axis; a grip squeeze is equal and opposite in ``Ly`` and ``Ry`` and cancels.
+Scales come from the device's INFO (:class:`~rhino_hil.device.DeviceDescription`).
+
+Nulling (§4.3: "the sensors must be nulled every time an object is picked up ... in software"):
+:meth:`ForceSensor.request_tare` averages the next ``N`` samples per channel and then subtracts
+them; with ``auto_tare`` a change of grip (the squeeze ``|Ly - Ry| / 2`` crossing
+:data:`~rhino_hil.thesis_defaults.GRIP_DETECT_G`, with hysteresis, for
+:data:`~rhino_hil.thesis_defaults.GRIP_SETTLE_CYCLES` cycles) requests one.  Everything counts
+cycles, never the clock, so it is deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kinematics as kin
+from . import thesis_defaults as td
+from .device import DeviceDescription
+from .regulator import GainError
+from .state import G_TO_N
+
+__all__ = ["ForceReading", "ForceSensor", "task_force"]
+
+
+@dataclass(frozen=True, slots=True)
+class ForceReading:
+    """One cycle's forces.
+
+    Attributes
+    ----------
+    cell_g
+        Per channel in grams-force, not tared (what loads the cell; the supervisor checks this).
+    tared_g
+        Per channel minus the tare offsets.
+    tool_g
+        Tool force in the gripper frame ``(x_g radial, y_g tangential, z_g up)``, ``L + R``, tared, grams.
+    squeeze_g
+        Grip squeeze ``|Ly - Ry| / 2`` (not tared), grams.
+    saturated
+        Indices of channels at or beyond saturation (110 % of range).
+    """
+
+    cell_g: np.ndarray
+    tared_g: np.ndarray
+    tool_g: np.ndarray
+    squeeze_g: float
+    saturated: tuple[int, ...]
+
+    @property
+    def tool_n(self) -> np.ndarray:
+        """Tool force in the gripper frame in newtons."""
+        return self.tool_g * G_TO_N
+
+
+def task_force(
+    tool_gripper: Sequence[float] | np.ndarray,
+    theta_rad: Sequence[float] | np.ndarray,
+    frame: str = "cylindrical",
+    geometry: kin.ArmGeometry = kin.XR1_NOMINAL,
+    wristrot_rad: float = 0.0,
+) -> np.ndarray:
+    """Gripper-frame tool force -> task frame (linear: grams in give grams out, newtons give newtons).
+
+    Parameters
+    ----------
+    tool_gripper
+        ``(F_xg, F_yg, F_zg)``: radial, tangential, vertical for wrist rotation 0.
+    theta_rad
+        Joint angles (motor order); the tool radius and waist angle come from them.
+    frame
+        ``"cylindrical"`` -> ``(f_r, f_z, tau_psi = f_t r)`` (tau in force x metres);
+        ``"cartesian"`` -> ``(f_x, f_y, f_z)``.
+    wristrot_rad
+        Rotation of the gripper frame about the vertical, counter-clockwise seen from above
+        (``x_g`` toward ``e_psi``).  0 in the thesis's use; the sign convention is ours.
+    """
+    fx, fy, fz = float(tool_gripper[0]), float(tool_gripper[1]), float(tool_gripper[2])
+    if wristrot_rad != 0.0:
+        c, s = math.cos(wristrot_rad), math.sin(wristrot_rad)
+        fx, fy = c * fx - s * fy, s * fx + c * fy
+    if frame == "cylindrical":
+        phi2, phi1 = float(theta_rad[0]), float(theta_rad[1])
+        r = geometry.link_m * (math.sin(phi1) + math.sin(phi2))
+        return np.array([fx, fz, fy * r])
+    if frame == "cartesian":
+        psi = float(theta_rad[2])
+        cp, sp = math.cos(psi), math.sin(psi)
+        return np.array([fx * cp - fy * sp, fx * sp + fy * cp, fz])
+    raise kin.KinematicsError(f"unknown task frame {frame!r}")
+
+
+class ForceSensor:
+    """Scales, tare and saturation detection for the gripper's two 3-axis load cells.
+
+    Parameters
+    ----------
+    counts_per_gram
+        ADC counts per gram-force per channel (INFO).
+    range_g
+        Rated range per channel (INFO).
+    cell_names
+        Channel names; must contain ``Lz Lx Ly Rz Rx Ry`` in any order.
+    saturation_fraction
+        Readings saturate at this fraction of the range (DESIGN §1: 1.10).
+    tare_cycles
+        Samples averaged per tare.
+    auto_tare
+        Tare when an object is gripped or released.
+    """
+
+    def __init__(
+        self,
+        counts_per_gram: Sequence[float] | np.ndarray = td.CELL_COUNTS_PER_G,
+        range_g: Sequence[float] | np.ndarray = td.CELL_RANGE_G,
+        cell_names: Sequence[str] = td.CELL_NAMES,
+        saturation_fraction: float = td.CELL_SATURATION_FRACTION,
+        tare_cycles: int = td.TARE_CYCLES,
+        auto_tare: bool = True,
+        grip_detect_g: float = td.GRIP_DETECT_G,
+        grip_settle_cycles: int = td.GRIP_SETTLE_CYCLES,
+    ) -> None:
+        self.cell_names = tuple(cell_names)
+        self.counts_per_gram = np.array(counts_per_gram, dtype=float)
+        self.range_g = np.array(range_g, dtype=float)
+        n = len(self.cell_names)
+        if self.counts_per_gram.shape != (n,) or self.range_g.shape != (n,):
+            raise GainError(f"{n} cell names but {self.counts_per_gram.shape} scales and {self.range_g.shape} ranges")
+        if np.any(self.counts_per_gram <= 0.0):
+            raise GainError(f"counts_per_gram must be > 0, got {self.counts_per_gram.tolist()}")
+        try:
+            self._idx = {name: self.cell_names.index(name) for name in td.CELL_NAMES}
+        except ValueError as exc:
+            raise GainError(f"cell names {self.cell_names} lack one of {td.CELL_NAMES}") from exc
+        if tare_cycles < 1:
+            raise GainError(f"tare_cycles must be >= 1, got {tare_cycles}")
+        sat_counts = np.floor(saturation_fraction * self.range_g * self.counts_per_gram)
+        self.saturation_counts = np.minimum(sat_counts, 32767.0)
+        """|raw| at or above which a channel counts as saturated (capped at the i16 limit)."""
+        self.tare_cycles = int(tare_cycles)
+        self.auto_tare = auto_tare
+        self.grip_detect_g = float(grip_detect_g)
+        self.grip_settle_cycles = int(grip_settle_cycles)
+        self.offsets_g = np.zeros(n)
+        self.tare_count = 0
+        """Completed tares."""
+        self.gripped = False
+        self._tare_remaining = 0
+        self._tare_n = self.tare_cycles
+        self._tare_sum = np.zeros(n)
+        self._grip_counter = 0
+
+    @classmethod
+    def from_device(
+        cls, device: DeviceDescription, tare_cycles: int = td.TARE_CYCLES, auto_tare: bool = True
+    ) -> ForceSensor:
+        """Build from the scales, ranges and channel names in the device's INFO."""
+        return cls(
+            device.counts_per_gram, device.cell_range_g, device.cell_names, tare_cycles=tare_cycles, auto_tare=auto_tare
+        )
+
+    # ---------------------------------------------------------------- tare
+
+    @property
+    def tare_pending(self) -> bool:
+        """Whether a tare is averaging."""
+        return self._tare_remaining > 0
+
+    def request_tare(self, n_cycles: int | None = None) -> None:
+        """Average the next ``n_cycles`` samples (default ``tare_cycles``) and use them as the zero."""
+        n = self.tare_cycles if n_cycles is None else int(n_cycles)
+        if n < 1:
+            raise GainError(f"tare needs at least one sample, got {n}")
+        self._tare_remaining = n
+        self._tare_n = n
+        self._tare_sum = np.zeros(len(self.cell_names))
+
+    def clear_tare(self) -> None:
+        """Forget the offsets (and any tare in progress)."""
+        self.offsets_g = np.zeros(len(self.cell_names))
+        self._tare_remaining = 0
+
+    # ---------------------------------------------------------------- cycle
+
+    def counts_to_g(self, raw: Sequence[int] | np.ndarray) -> np.ndarray:
+        """Raw ADC counts -> grams-force per channel (not tared)."""
+        return np.asarray(raw, dtype=float) / self.counts_per_gram
+
+    def update(self, raw: Sequence[int] | np.ndarray) -> ForceReading:
+        """Process one cycle's raw counts: scale, grip detection, tare, tool force.
+
+        Returns
+        -------
+        ForceReading
+            Forces of this cycle (a tare completing this cycle applies from this reading on).
+        """
+        raw_arr = np.asarray(raw, dtype=float)
+        g = raw_arr / self.counts_per_gram
+        idx = self._idx
+        squeeze = 0.5 * abs(float(g[idx["Ly"]] - g[idx["Ry"]]))
+        if self.auto_tare:
+            threshold = 0.5 * self.grip_detect_g if self.gripped else self.grip_detect_g
+            if (squeeze > threshold) != self.gripped:
+                self._grip_counter += 1
+                if self._grip_counter >= self.grip_settle_cycles:
+                    self.gripped = not self.gripped
+                    self._grip_counter = 0
+                    self.request_tare()
+            else:
+                self._grip_counter = 0
+        if self._tare_remaining > 0:
+            self._tare_sum += g
+            self._tare_remaining -= 1
+            if self._tare_remaining == 0:
+                self.offsets_g = self._tare_sum / self._tare_n
+                self.tare_count += 1
+        tared = g - self.offsets_g
+        tool = np.array(
+            [
+                tared[idx["Lx"]] + tared[idx["Rx"]],
+                tared[idx["Ly"]] + tared[idx["Ry"]],
+                tared[idx["Lz"]] + tared[idx["Rz"]],
+            ]
+        )
+        sat = tuple(int(i) for i in np.flatnonzero(np.abs(raw_arr) >= self.saturation_counts))
+        return ForceReading(cell_g=g, tared_g=tared, tool_g=tool, squeeze_g=squeeze, saturated=sat)

@@ -1,0 +1,376 @@
+"""The impedance controller of thesis Fig. 4-2: reference model, task error, J^-1 P, joint PI -> volts.
+
+Structure (one :meth:`ImpedanceController.step` per 1 ms period): the measured force ``f`` (the
+force the environment exerts on the tool, in the task frame) drives the reference model
+``M x_d'' + B x_d' + K (x_d - r) = f`` (eq. 2-29), which in the stiffness-only case is
+``x_d = r + K^-1 f`` (eq. 4-2, so that ``e_x = 0`` means ``K (x - r) = f``, eq. 4-3) and with
+impedance off is plain position control ``x_d = r``
+(:mod:`rhino_hil.reference_model`).  The task error ``e_x = x_d - T(theta)`` is scaled per axis by
+the diagonal workspace gain matrix ``P`` of Fig. 4-2 (§4.5: small ``P`` in a direction of
+high environmental stiffness raises curve A of Fig. 4-10, large ``P`` elsewhere sharpens
+tracking) and mapped to joint space through the Jacobian, ``e_theta = J(theta)^-1 P e_x``: eq. 3-1,
+the first-order replacement for ``T^-1(x_d) - theta``, computed by solving ``J e_theta = P e_x``
+(:func:`rhino_hil.kinematics.solve_jacobian`); no inverse kinematics is ever evaluated.  Each
+joint then has the tracking regulator ``k(s) = (k s + P_i)/s`` (eq. 4-6, §4.4 defaults
+``40 (s + 1)/s`` V/rad), discretised with anti-windup (:mod:`rhino_hil.regulator`); its
+closed loop ``H(s)`` should be near ``lambda(s) I`` with one dominant pole (§3.5) so that the
+coordinate transformation does not destabilise the loop (eqs. 3-14, 3-37).  The wrist, wrist
+rotation and gripper are held by the same PI on their joint targets.  A *joint* mode runs
+the PI on joint targets for all six motors (for jogging and for leaving the singular home
+pose).  Every gain is settable per axis while running; the reference model keeps ``x_d``
+continuous and the regulator's integral absorbs any change of ``e_theta`` (bumpless transfer).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from . import kinematics as kin
+from . import thesis_defaults as td
+from .errors import SafetyTrip
+from .reference_model import ReferenceModel
+from .regulator import GainError, PIRegulator
+from .thesis_defaults import AxisImpedance
+
+__all__ = ["MODES", "ImpedanceController"]
+
+MODES: tuple[str, ...] = ("joint", "task")
+"""``joint``: PI on joint targets for every motor.  ``task``: Fig. 4-2 for the arm, joint PI for the rest."""
+
+
+class ImpedanceController:
+    """Fig. 4-2 for the XR-1's arm plus joint PI for the wrist, wrist rotation and gripper.
+
+    Parameters
+    ----------
+    frame
+        Task frame, ``"cylindrical"`` (the thesis demo) or ``"cartesian"``.
+    preset
+        Initial gains (:data:`~rhino_hil.thesis_defaults.PRESETS` name) for both frames.
+    impedance
+        Impedance on; off is stiff position control (``x_d = r``).
+    mode
+        ``"joint"`` (default: safe at the singular home pose) or ``"task"``.
+    geometry
+        Nominal arm dimensions.
+    period_s
+        Loop period.
+    kp_v_per_rad, ki_v_per_rad_s
+        Joint PI gains (scalar or per motor), default ``40 (s + 1)/s`` (§4.4).
+    voltage_limit_v
+        Output clamp and anti-windup limit (use the device's INFO value).
+    """
+
+    def __init__(
+        self,
+        frame: str = "cylindrical",
+        preset: str = "stiff",
+        impedance: bool = True,
+        mode: str = "joint",
+        geometry: kin.ArmGeometry = kin.XR1_NOMINAL,
+        period_s: float = td.LOOP_PERIOD_S,
+        kp_v_per_rad: float | Sequence[float] | np.ndarray = td.PI_KP_V_PER_RAD,
+        ki_v_per_rad_s: float | Sequence[float] | np.ndarray = td.PI_KI_V_PER_RAD_S,
+        voltage_limit_v: float | Sequence[float] | np.ndarray = td.VOLTAGE_LIMIT_V,
+    ) -> None:
+        self._frame: kin.Frame = kin.check_frame(frame)
+        if preset not in td.PRESETS:
+            raise GainError(f"unknown preset {preset!r}; expected one of {', '.join(td.PRESET_NAMES)}")
+        if mode not in MODES:
+            raise GainError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+        self.geometry = geometry
+        self.period_s = float(period_s)
+        self._frame_gains: dict[str, list[AxisImpedance]] = {f: list(td.PRESETS[preset][f]) for f in kin.TASK_FRAMES}
+        self.reference_model = ReferenceModel(self._frame_gains[self._frame], self.period_s, impedance)
+        self.regulator = PIRegulator(td.N_JOINTS, self.period_s, kp_v_per_rad, ki_v_per_rad_s, voltage_limit_v)
+        self._mode = mode
+        self._p = np.array([g.p_gain for g in self._frame_gains[self._frame]])
+        n = td.N_JOINTS
+        self.r = np.zeros(3)
+        """Task reference r (frame units)."""
+        self.joint_targets_rad = np.zeros(n)
+        """Joint targets: all motors in joint mode, motors 3-5 in task mode."""
+        self.theta_rad = np.zeros(n)
+        self.f_task = np.zeros(3)
+        self.x = np.zeros(3)
+        self.x_d = np.zeros(3)
+        self.e_x = np.zeros(3)
+        self.e_theta_rad = np.zeros(n)
+        self.volts = np.zeros(n)
+        self.cond = 1.0
+        """cond(J) of the last task-mode step (:func:`rhino_hil.kinematics.task_condition`)."""
+
+    # --------------------------------------------------------------- properties
+
+    @property
+    def frame(self) -> kin.Frame:
+        """The active task frame."""
+        return self._frame
+
+    @property
+    def mode(self) -> str:
+        """``joint`` or ``task``."""
+        return self._mode
+
+    @property
+    def impedance(self) -> bool:
+        """Impedance on (off: stiff position control)."""
+        return self.reference_model.enabled
+
+    @property
+    def gains(self) -> tuple[AxisImpedance, ...]:
+        """Per-axis gains of the active frame, in frame order."""
+        return self.reference_model.gains
+
+    @property
+    def axis_names(self) -> tuple[str, str, str]:
+        """Task-axis names of the active frame."""
+        return kin.AXIS_NAMES[self._frame]
+
+    # --------------------------------------------------------------- errors
+
+    def _joint_error(self, theta: np.ndarray, x_d: np.ndarray) -> np.ndarray:
+        """e_theta for the current mode at ``theta`` (no state change)."""
+        e = self.joint_targets_rad - theta
+        if self._mode == "task":
+            x = kin.forward(theta, self._frame, self.geometry)
+            e_x = (x_d - x) * self._p
+            try:
+                e[:3] = kin.solve_jacobian(theta, e_x, self._frame, self.geometry)
+            except kin.KinematicsError as exc:
+                raise SafetyTrip("singular_jacobian", str(exc)) from exc
+        return e
+
+    def _retune(self) -> None:
+        """Bumpless transfer after a change of how e_theta is computed."""
+        after = self._joint_error(self.theta_rad, self.x_d)
+        self.regulator.bumpless_transfer(self.e_theta_rad, after)
+        self.e_theta_rad = after
+
+    # --------------------------------------------------------------- lifecycle
+
+    def reset(self, theta_rad: Sequence[float] | np.ndarray, f_task: Sequence[float] | np.ndarray | None = None) -> None:
+        """Start from the measured pose (call on enable): hold it, integrators cleared.
+
+        Parameters
+        ----------
+        theta_rad
+            Measured joint angles (motor order, 6 values).
+        f_task
+            Measured task-frame force at that moment (default zero), so an enable in contact
+            does not jump (:meth:`ReferenceModel.reset`).
+        """
+        theta = np.array(theta_rad, dtype=float)
+        self.theta_rad = theta
+        self.joint_targets_rad = theta.copy()
+        self.x = kin.forward(theta, self._frame, self.geometry)
+        self.r = self.x.copy()
+        self.f_task = np.zeros(3) if f_task is None else np.array(f_task, dtype=float)
+        self.reference_model.reset(self.x, self.r, self.f_task)
+        self.x_d = self.x.copy()
+        self.e_x = np.zeros(3)
+        self.e_theta_rad = np.zeros(td.N_JOINTS)
+        self.regulator.reset()
+        self.volts = np.zeros(td.N_JOINTS)
+
+    # --------------------------------------------------------------- setpoints
+
+    def set_reference(self, r_task: Sequence[float] | np.ndarray) -> None:
+        """Set the task reference r (frame units: m, m, rad cylindrical; m Cartesian)."""
+        r = np.array(r_task, dtype=float)
+        if r.shape != (3,) or not np.all(np.isfinite(r)):
+            raise GainError(f"task reference must be 3 finite values, got {r_task!r}")
+        self.r = r
+
+    def set_joint_targets(self, targets_rad: Sequence[float] | np.ndarray, joints: Sequence[int] | None = None) -> None:
+        """Set joint targets in radians, for all motors or for the listed ones."""
+        values = np.array(targets_rad, dtype=float).reshape(-1)
+        idx = list(range(td.N_JOINTS)) if joints is None else list(joints)
+        if len(values) != len(idx) or not np.all(np.isfinite(values)):
+            raise GainError(f"joint targets: {len(idx)} finite values needed, got {targets_rad!r}")
+        self.joint_targets_rad[idx] = values
+
+    def set_mode(self, mode: str) -> None:
+        """Switch between joint and task mode without a jump in the voltages.
+
+        Entering task mode holds the current pose (``r = x_d = T(theta)``); entering joint mode
+        holds the current joint angles.
+        """
+        if mode not in MODES:
+            raise GainError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+        if mode == self._mode:
+            return
+        theta = self.theta_rad
+        if mode == "task":
+            self.x = kin.forward(theta, self._frame, self.geometry)
+            self.r = self.x.copy()
+            self.reference_model.reset(self.x, self.r, self.f_task)
+            self.x_d = self.x.copy()
+        else:
+            self.joint_targets_rad[:3] = theta[:3]
+        self._mode = mode
+        self._retune()
+
+    def set_impedance(self, on: bool) -> None:
+        """Impedance on, or off (stiff position control); ``x_d`` stays continuous."""
+        self.reference_model.set_enabled(on)
+
+    def set_axis_gains(
+        self,
+        axis: int | str,
+        stiffness: float | None = None,
+        damping: float | None = None,
+        mass: float | None = None,
+        p_gain: float | None = None,
+    ) -> None:
+        """Change one task axis's K, B, M or workspace gain P while running (bumpless).
+
+        Parameters
+        ----------
+        axis
+            Index in frame order or name (``r z psi`` / ``x y z``).
+        stiffness, damping, mass
+            SI units of the axis (N/m, N s/m, kg; N m/rad ... on psi); ``stiffness=inf`` is rigid.
+        p_gain
+            Workspace gain of Fig. 4-2 (dimensionless).
+        """
+        i = self._axis_index(axis)
+        self.reference_model.set_axis(i, stiffness, damping, mass, p_gain)
+        self._frame_gains[self._frame][i] = self.reference_model.gains[i]
+        if p_gain is not None:
+            self._p[i] = float(p_gain)
+            self._retune()
+
+    def apply_preset(self, name: str) -> None:
+        """Load a preset (``stiff``, ``writing``, ``free``) for both frames; bumpless."""
+        if name not in td.PRESETS:
+            raise GainError(f"unknown preset {name!r}; expected one of {', '.join(td.PRESET_NAMES)}")
+        self._frame_gains = {f: list(td.PRESETS[name][f]) for f in kin.TASK_FRAMES}
+        self._set_frame_gains()
+
+    def set_regulator_gains(
+        self,
+        kp_v_per_rad: float | Sequence[float] | np.ndarray | None = None,
+        ki_v_per_rad_s: float | Sequence[float] | np.ndarray | None = None,
+        joint: int | None = None,
+    ) -> None:
+        """Change the joint PI gains k, P of eq. 4-6 (bumpless; see :meth:`PIRegulator.set_gains`)."""
+        self.regulator.set_gains(kp_v_per_rad, ki_v_per_rad_s, joint)
+
+    def set_frame(self, frame: str) -> None:
+        """Switch the task frame while running: r and x_d are converted, that frame's gains loaded."""
+        new = kin.check_frame(frame)
+        if new == self._frame:
+            return
+        psi = float(self.theta_rad[2])
+        r = kin.convert_task(self.r, self._frame, new, psi)
+        x_d = kin.convert_task(self.x_d, self._frame, new, psi)
+        self._frame = new
+        self.r = r
+        self.x = kin.forward(self.theta_rad, new, self.geometry)
+        self.f_task = np.zeros(3)
+        self.reference_model.set_gains(self._frame_gains[new])
+        self.reference_model.reset(x_d, r, self.f_task)
+        self.x_d = x_d
+        self._p = np.array([g.p_gain for g in self._frame_gains[new]])
+        if self._mode == "task":
+            self._retune()
+
+    def _set_frame_gains(self) -> None:
+        self.reference_model.set_gains(self._frame_gains[self._frame])
+        self._p = np.array([g.p_gain for g in self._frame_gains[self._frame]])
+        self._retune()
+
+    def _axis_index(self, axis: int | str) -> int:
+        if isinstance(axis, str):
+            names = kin.AXIS_NAMES[self._frame]
+            if axis not in names:
+                raise GainError(f"unknown axis {axis!r} in the {self._frame} frame; expected one of {', '.join(names)}")
+            return names.index(axis)
+        if not 0 <= int(axis) < 3:
+            raise GainError(f"task axis {axis} out of range 0..2")
+        return int(axis)
+
+    # --------------------------------------------------------------- the cycle
+
+    def step(self, theta_rad: Sequence[float] | np.ndarray, f_task: Sequence[float] | np.ndarray) -> np.ndarray:
+        """One period of Fig. 4-2: measured joints and task force -> motor voltages.
+
+        Parameters
+        ----------
+        theta_rad
+            Measured joint angles in radians (motor order, 6 values).
+        f_task
+            Force the environment exerts on the tool in the active frame: ``(f_r, f_z, tau_psi)``
+            in N, N, N m (cylindrical) or ``(f_x, f_y, f_z)`` in N (Cartesian); see
+            :func:`rhino_hil.forces.task_force`.
+
+        Returns
+        -------
+        numpy.ndarray
+            Six voltages in volts, clamped to the voltage limit.
+
+        Raises
+        ------
+        SafetyTrip
+            ``singular_jacobian`` if ``J`` is exactly singular in task mode.
+        """
+        theta = np.asarray(theta_rad, dtype=float)
+        f = np.asarray(f_task, dtype=float)
+        self.theta_rad = theta
+        self.f_task = f
+        if self._mode == "task":
+            x = kin.forward(theta, self._frame, self.geometry)
+            x_d = self.reference_model.step(self.r, f)
+            e_x = x_d - x
+            e = self.joint_targets_rad - theta
+            try:
+                e[:3] = kin.solve_jacobian(theta, e_x * self._p, self._frame, self.geometry)
+            except kin.KinematicsError as exc:
+                raise SafetyTrip("singular_jacobian", str(exc)) from exc
+            self.cond = kin.task_condition(theta, self._frame, self.geometry)
+            self.x, self.x_d, self.e_x = x, x_d, e_x
+        else:
+            e = self.joint_targets_rad - theta
+            self.x = kin.forward(theta, self._frame, self.geometry)
+            self.x_d = self.x
+            self.e_x = np.zeros(3)
+        self.e_theta_rad = e
+        self.volts = self.regulator.step(e)
+        return self.volts
+
+    def snapshot(self) -> dict[str, Any]:
+        """A picklable, JSON-ready view of the controller state (for logs and clients).
+
+        A rigid axis (``stiffness = inf``) shows ``"stiffness": None``.
+        """
+        return {
+            "frame": self._frame,
+            "mode": self._mode,
+            "impedance": self.impedance,
+            "axes": list(self.axis_names),
+            "r": self.r.tolist(),
+            "x": self.x.tolist(),
+            "x_d": self.x_d.tolist(),
+            "e_x": self.e_x.tolist(),
+            "f_task": self.f_task.tolist(),
+            "e_theta_rad": self.e_theta_rad.tolist(),
+            "joint_targets_rad": self.joint_targets_rad.tolist(),
+            "volts": self.volts.tolist(),
+            "integral_v": self.regulator.integral_v.tolist(),
+            "cond": self.cond,
+            "gains": [
+                {
+                    "stiffness": None if math.isinf(g.stiffness) else g.stiffness,
+                    "damping": g.damping,
+                    "mass": g.mass,
+                    "p_gain": g.p_gain,
+                }
+                for g in self.gains
+            ],
+            "kinds": list(self.reference_model.kinds),
+        }

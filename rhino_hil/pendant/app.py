@@ -1,0 +1,666 @@
+"""The teach pendant: a Textual app that drives the impedance app through the loop client.
+
+The loop runs in its own process (:class:`rhino_hil.loop.LoopClient`); this app
+only reads snapshots from a timer (:data:`POLL_HZ`) and sends commands through a
+:class:`~rhino_hil.pendant.bridge.CommandRunner` thread, so nothing the UI does can
+block a control cycle and nothing the loop does can freeze the UI.  Opening the
+client (handshake, process start) and restarting a virtual device with another
+scene happen in thread workers that report back with ``post_message``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from textual import on, work
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.message import Message
+from textual.widgets import Button, Footer, TabbedContent, TabPane
+
+from protocol import DeviceKind
+from rhino_hil.device import DeviceDescription
+from rhino_hil.errors import ProgramError
+
+from .bridge import ClientFactory, CommandResult, CommandRunner, PendantClient, is_spawn_url, spawn_params, with_params
+from .jog import (
+    AXES,
+    JOG_KEYS,
+    JogDecision,
+    JogKeyTracker,
+    JogMode,
+    JogSpace,
+    StepSize,
+    axis_for_key,
+    next_override_percent,
+)
+from .robust import check_robustness
+from .screens import (
+    CompliancePane,
+    ConfirmResetScreen,
+    DevicePane,
+    JogPane,
+    JogRequest,
+    MonitorPane,
+    ProgramPane,
+    SendCommand,
+    WaypointEditScreen,
+)
+from .view import LinkMonitor, LinkStatus, SnapshotView
+from .widgets import EventLog, StatusBar, TraceStrip
+
+__all__ = ["EVENTS_EVERY_POLLS", "POLL_HZ", "TABS", "PendantApp"]
+
+POLL_HZ = 25.0
+"""Snapshot poll and redraw rate (the brief asks 20-30 Hz; a terminal shows little more)."""
+
+EVENTS_EVERY_POLLS = 5
+"""Drain the loop's events every this many polls (5 Hz)."""
+
+TABS: tuple[str, ...] = ("jog", "compliance", "program", "monitor", "device")
+"""Tab ids (``tab-<name>``), in the order of the number keys 1-5."""
+
+_JOG_ACTIONS = frozenset({"jog_key", "jog_space", "jog_mode", "jog_step", "speed"})
+
+
+class CommandDone(Message):
+    """Posted from the command thread when a command has completed."""
+
+    def __init__(self, result: CommandResult) -> None:
+        super().__init__()
+        self.result = result
+
+
+class ClientReady(Message):
+    """Posted from the connect worker: a new client, or the error that prevented it."""
+
+    def __init__(self, client: PendantClient | None, url: str, error: str = "") -> None:
+        super().__init__()
+        self.client = client
+        self.url = url
+        self.error = error
+
+
+class PendantApp(App[int]):
+    """The teach pendant.
+
+    Parameters
+    ----------
+    url
+        Device URL (a port path, ``spawn:?scene=...`` ...).
+    client_factory
+        Opens a client on a URL; ``rhino_hil.loop.LoopClient`` by default.
+    client
+        An already open client (then ``client_factory`` is only used to restart).
+    clock
+        Monotonic clock in seconds (tests pass a fixed one for screenshots).
+    poll_hz
+        Snapshot poll rate; 0 disables the timer (tests that drive :meth:`poll` themselves).
+    jog_tracker
+        Autorepeat tracker for continuous jogging (tests pass their own timeouts).
+    """
+
+    CSS_PATH = "pendant.tcss"
+    TITLE = "rhino-hil teach pendant"
+    BINDINGS = [
+        Binding("space", "stop", "STOP", priority=True),
+        Binding("f2", "enable", "Enable"),
+        Binding("f3", "disable", "Disable"),
+        Binding("f4", "reset", "Reset stop"),
+        Binding("f5", "impedance", "Impedance"),
+        Binding("f6", "frame", "Frame"),
+        Binding("f7", "teach", "Teach"),
+        Binding("f9", "tare", "Tare"),
+        Binding("ctrl+q", "quit", "Quit", priority=True),
+        Binding("j", "jog_space", "Space", show=False),
+        Binding("m", "jog_mode", "Mode", show=False),
+        Binding("n", "jog_step", "Step", show=False),
+        Binding("plus,equals_sign", "speed(1)", "Speed+", show=False),
+        Binding("minus", "speed(-1)", "Speed-", show=False),
+        *[Binding(str(i + 1), f"tab('{name}')", name.title(), show=False) for i, name in enumerate(TABS)],
+        *[Binding(k, f"jog_key('{k}')", "jog", show=False) for pair in JOG_KEYS for k in pair],
+    ]
+
+    def __init__(
+        self,
+        url: str,
+        client_factory: ClientFactory | None = None,
+        *,
+        client: PendantClient | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        poll_hz: float = POLL_HZ,
+        jog_tracker: JogKeyTracker | None = None,
+    ) -> None:
+        super().__init__()
+        self.url = url
+        self._factory = client_factory or _default_factory
+        self.client: PendantClient | None = client
+        self.runner: CommandRunner | None = None
+        self.device: DeviceDescription | None = None
+        self.clock = clock
+        self.poll_hz = poll_hz
+        self.tracker = jog_tracker or JogKeyTracker()
+        self.monitor = LinkMonitor()
+        self.view = SnapshotView(None)
+        self.link = LinkStatus("connecting", float("inf"), 0.0)
+        self.jog_space = JogSpace.CYLINDRICAL
+        self.jog_mode = JogMode.CONTINUOUS
+        self.step_size = StepSize.SMALL
+        self.override_pct = 25
+        self._override_synced = False
+        self.reconnecting = client is None
+        self.polls = 0
+        self.results: list[CommandResult] = []
+        self._robust_key: tuple[Any, ...] | None = None
+
+    # --- layout --------------------------------------------------------------------------
+    def compose(self) -> ComposeResult:
+        yield StatusBar(id="status")
+        with Horizontal(id="main"):
+            with TabbedContent(initial="tab-jog", id="tabs"):
+                with TabPane("1 Jog", id="tab-jog"):
+                    yield JogPane(id="jog")
+                with TabPane("2 Compliance", id="tab-compliance"):
+                    yield CompliancePane(id="compliance")
+                with TabPane("3 Program", id="tab-program"):
+                    yield ProgramPane(id="program")
+                with TabPane("4 Monitor", id="tab-monitor"):
+                    yield MonitorPane(id="monitor")
+                with TabPane("5 Device", id="tab-device"):
+                    yield DevicePane(id="device")
+            with Vertical(id="side"):
+                yield Button("STOP (space)", id="stop", variant="error")
+                yield Button("Enable F2", id="enable", variant="success")
+                yield Button("Disable F3", id="disable")
+                yield Button("Reset F4", id="reset", variant="warning")
+                yield Button("Impedance F5", id="impedance", variant="primary")
+                yield Button("Frame F6", id="frame")
+        yield EventLog(id="log", max_lines=500, wrap=False)
+        yield Footer()
+
+    def on_mount(self) -> None:
+        if self.client is not None:
+            self._use_client(self.client)
+        else:
+            self._connect(self.url, None)
+        if self.poll_hz > 0:
+            self.set_interval(1.0 / self.poll_hz, self.poll, name="poll")
+        self.poll()
+
+    # --- connection ----------------------------------------------------------------------
+    def _use_client(self, client: PendantClient) -> None:
+        self.client = client
+        self.runner = CommandRunner(client, self._post_result)
+        self.monitor.reset()
+        self._override_synced = False
+        self.reconnecting = False
+        try:
+            self.device = client.device
+        except Exception as exc:  # the client failed between handshake and now
+            self.device = None
+            self.log_note(f"device description unavailable: {exc}", "warning")
+        self.query_one(DevicePane).show_device(self.device, self.url, self.is_virtual, self.scene)
+        self.log_note(f"connected to {self.url}")
+        self.send("program_get", tag="program")
+
+    def _post_result(self, result: CommandResult) -> None:
+        """Called on the command thread: hand the result to the UI without waiting for it."""
+        self.post_message(CommandDone(result))
+
+    @work(thread=True, exclusive=True, group="connect")
+    def _connect(self, url: str, old: PendantClient | None) -> None:
+        """Close ``old`` (if any) and open a client on ``url``, off the UI thread."""
+        if old is not None:
+            old.close()
+        try:
+            client = self._factory(url)
+        except Exception as exc:  # shown in the log and status bar; the user may quit or retry
+            self.post_message(ClientReady(None, url, f"{type(exc).__name__}: {exc}"))
+            return
+        self.post_message(ClientReady(client, url))
+
+    def on_client_ready(self, message: ClientReady) -> None:
+        self.url = message.url
+        if message.client is None:
+            self.reconnecting = False
+            self.log_note(f"cannot open {message.url}: {message.error}", "fault")
+            self.notify(message.error, title="connection failed", severity="error")
+            return
+        self._use_client(message.client)
+
+    @property
+    def is_virtual(self) -> bool:
+        """Whether the device is a virtual Rhino (scene picker available)."""
+        return self.device is not None and self.device.kind == DeviceKind.VIRTUAL
+
+    @property
+    def scene(self) -> str | None:
+        """The scene of a spawned virtual device, from its URL (None when not spawned here)."""
+        return spawn_params(self.url).get("scene", "table") if is_spawn_url(self.url) else None
+
+    def restart_scene(self, scene: str) -> bool:
+        """Restart the spawned virtual Rhino with ``scene``; False if the device was not spawned here."""
+        if not is_spawn_url(self.url):
+            self.log_note("scene change needs a device spawned by the pendant (spawn: URL)", "warning")
+            return False
+        new_url = with_params(self.url, scene=scene)
+        self.log_note(f"restarting the virtual Rhino with scene {scene!r}")
+        old, self.client = self.client, None
+        if self.runner is not None:
+            self.runner.close()
+            self.runner = None
+        self.tracker.cancel()
+        self.reconnecting = True
+        self.device = None
+        self._connect(new_url, old)
+        return True
+
+    def shutdown(self) -> None:
+        """Stop the command thread and close the client (which stops a spawned device); idempotent."""
+        if self.runner is not None:
+            self.runner.close()
+            self.runner = None
+        if self.client is not None:
+            client, self.client = self.client, None
+            client.close()
+
+    # --- polling -------------------------------------------------------------------------
+    def poll(self) -> None:
+        """Read the latest snapshot and redraw; called by the timer at :data:`POLL_HZ`."""
+        now = self.clock()
+        self.polls += 1
+        snap: dict[str, Any] | None = None
+        if self.client is not None:
+            try:
+                snap = self.client.snapshot()
+            except Exception as exc:  # a dead loop process: show it, keep the UI alive
+                self.log_note(f"snapshot failed: {exc}", "fault")
+                self.monitor.mark_lost()
+        if snap is not None:
+            self.view = SnapshotView(snap)
+        self.link = self.monitor.update(self.view.telemetry_seq if snap is not None else None, now)
+        if not self._override_synced and self.view.get("speed_override") is not None:
+            self.override_pct = int(self.view.speed_override_percent)
+            self._override_synced = True
+        if self.tracker.poll(now) is JogDecision.STOP:
+            self.send("jog_stop")
+        self.query_one(TraceStrip).push(self.view)
+        if self.polls % EVENTS_EVERY_POLLS == 0:
+            self._drain_events()
+        self.redraw()
+
+    def _drain_events(self) -> None:
+        if self.client is None:
+            return
+        try:
+            events = self.client.events()
+        except Exception as exc:  # as in poll
+            self.log_note(f"events failed: {exc}", "fault")
+            return
+        log = self.query_one(EventLog)
+        for event in events:
+            log.add_event(event)
+            if "lost" in event.text.lower() and event.source in ("link", "loop", "session"):
+                self.monitor.mark_lost()
+
+    def redraw(self) -> None:
+        """Render the status bar and the visible tab from the latest snapshot."""
+        label = self._device_label()
+        self.query_one(StatusBar).show(self.link, self.view, label, self.reconnecting)
+        active = self.active_tab
+        view = self.view
+        if active == "jog":
+            jog = self.tracker.active
+            text = f"{jog.axis} {'+' if jog.direction > 0 else '−'}" if jog else ""
+            self.query_one(JogPane).show(self.jog_space, self.jog_mode, self.step_size, self.override_pct, view, text)
+        elif active == "compliance":
+            self.query_one(CompliancePane).show(view)
+            self._maybe_check_robustness()
+        elif active == "program":
+            self.query_one(ProgramPane).show(view)
+        elif active == "monitor":
+            self.query_one(MonitorPane).show(view, self.device)
+
+    def _device_label(self) -> str:
+        if self.device is None:
+            return self.url
+        kind = self.device.kind.name.lower()
+        scene = f" scene {self.scene}" if self.scene else ""
+        return f"{kind} {self.device.serial}{scene}"
+
+    @property
+    def active_tab(self) -> str:
+        """Name of the tab shown (``jog``, ``compliance`` ...)."""
+        return str(self.query_one(TabbedContent).active).removeprefix("tab-")
+
+    # --- commands ------------------------------------------------------------------------
+    def send(self, command: str, args: dict[str, Any] | None = None, tag: str = "") -> bool:
+        """Queue ``command`` with ``args`` for the loop; False (and a log line) when not connected."""
+        if self.runner is None:
+            self.log_note(f"{command}: not connected", "warning")
+            return False
+        self.runner.submit(command, args, tag)
+        return True
+
+    def on_command_done(self, message: CommandDone) -> None:
+        result = message.result
+        self.results.append(result)
+        del self.results[:-200]
+        if not result.ok:
+            if result.error != "dropped by stop":
+                self.log_note(f"{result.name} failed: {result.error}", "warning")
+            return
+        if result.name in ("teach", "program_set"):
+            self.send("program_get", tag="program")
+        elif result.name == "program_get":
+            self._show_program(result.value)
+        elif result.name in ("enable", "disable", "clear", "stop", "preset", "tare", "impedance", "frame"):
+            self.log_note(f"{result.name} done")
+
+    def _show_program(self, value: Any) -> None:
+        from rhino_hil.program import Program, program_from_dict
+
+        program: Program | None
+        if value is None or isinstance(value, Program):
+            program = value
+        else:
+            try:
+                program = program_from_dict(value, source="<host>")
+            except ProgramError as exc:
+                self.log_note(f"host program unreadable: {exc}", "warning")
+                return
+        self.query_one(ProgramPane).set_program(program)
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        """Jog keys act only while the jog tab is shown."""
+        if action in _JOG_ACTIONS:
+            try:
+                return self.active_tab == "jog"
+            except Exception:  # before the tabs are mounted
+                return False
+        return True
+
+    # --- actions: safety -----------------------------------------------------------------
+    def action_stop(self) -> None:
+        """Latching stop: drop queued commands, send STOP next."""
+        self.tracker.cancel()
+        if self.runner is not None:
+            self.runner.stop_now()
+        self.log_note("STOP", "fault")
+
+    def action_enable(self) -> None:
+        """Enable the device."""
+        self.send("enable")
+
+    def action_disable(self) -> None:
+        """Disable the device (outputs zero, not latched)."""
+        self.tracker.cancel()
+        self.send("disable")
+
+    def action_reset(self) -> None:
+        """Ask for the deliberate confirmation that clears a latched stop or fault."""
+        state = self.view.device_state
+        if state not in ("stopped", "faulted") and not self.view.supervisor_trip:
+            self.log_note(f"nothing to reset (device {state})")
+            return
+        reason = self.view.supervisor_trip or f"device {state}"
+
+        def done(confirmed: bool | None) -> None:
+            if confirmed:
+                self.send("clear")
+                self.log_note("stop cleared by the user")
+            else:
+                self.log_note("reset cancelled: still stopped")
+
+        self.push_screen(ConfirmResetScreen(reason), done)
+
+    def action_impedance(self) -> None:
+        """Toggle impedance control."""
+        self.send("impedance", {"on": not self.view.impedance_on})
+
+    def action_frame(self) -> None:
+        """Switch the task frame between cylindrical and Cartesian."""
+        new = "cartesian" if self.view.frame == "cylindrical" else "cylindrical"
+        self.send("frame", {"name": new})
+
+    def action_tare(self) -> None:
+        """Null the load cells."""
+        self.send("tare")
+
+    def action_tab(self, name: str) -> None:
+        """Show tab ``name``."""
+        self.query_one(TabbedContent).active = f"tab-{name}"
+
+    async def action_quit(self) -> None:
+        """Stop any jog, close the loop (and a spawned device), and exit."""
+        self.tracker.cancel()
+        self.shutdown()
+        self.exit(0)
+
+    # --- actions: jog --------------------------------------------------------------------
+    def action_jog_key(self, key: str) -> None:
+        """A jog key press (first or autorepeat)."""
+        target = axis_for_key(self.jog_space, key)
+        if target is not None:
+            self._jog(AXES[self.jog_space].index(target.axis), target.direction)
+
+    def _jog(self, index: int, direction: int) -> None:
+        axes = AXES[self.jog_space]
+        if index >= len(axes):
+            return
+        target = axis_for_key(self.jog_space, JOG_KEYS[index][0 if direction > 0 else 1])
+        if target is None:
+            return
+        args = target.command_args(self.jog_mode, self.step_size)
+        if self.jog_mode is JogMode.STEP:
+            self.send("jog", args)
+            return
+        decision = self.tracker.press(target, self.clock())
+        if decision is JogDecision.SWITCH:
+            self.send("jog_stop")
+        if decision in (JogDecision.START, JogDecision.SWITCH, JogDecision.RENEW):
+            self.send("jog", args)
+
+    def on_jog_request(self, message: JogRequest) -> None:
+        self._jog(message.index, message.direction)
+
+    def action_jog_space(self) -> None:
+        """Cycle joint -> cylindrical -> Cartesian."""
+        if self.tracker.cancel():
+            self.send("jog_stop")
+        self.jog_space = self.jog_space.next()
+
+    def action_jog_mode(self) -> None:
+        """Toggle continuous / step jogging."""
+        if self.tracker.cancel():
+            self.send("jog_stop")
+        self.jog_mode = JogMode.STEP if self.jog_mode is JogMode.CONTINUOUS else JogMode.CONTINUOUS
+
+    def action_jog_step(self) -> None:
+        """Cycle the step increment small -> medium -> large."""
+        self.step_size = self.step_size.next()
+
+    def action_speed(self, direction: int) -> None:
+        """Raise or lower the speed override by one step."""
+        self.override_pct = next_override_percent(self.override_pct, direction)
+        self.send("speed_override", {"percent": self.override_pct})
+
+    # --- buttons and pane messages ----------------------------------------------------------
+    @on(Button.Pressed, "#side Button")
+    def _side_button(self, event: Button.Pressed) -> None:
+        actions: dict[str, Callable[[], Any]] = {
+            "stop": self.action_stop,
+            "enable": self.action_enable,
+            "disable": self.action_disable,
+            "reset": self.action_reset,
+            "impedance": self.action_impedance,
+            "frame": self.action_frame,
+        }
+        action = actions.get(event.button.id or "")
+        if action is not None:
+            action()
+
+    @on(Button.Pressed, "#jog-space, #jog-mode, #jog-step, #jog-slower, #jog-faster")
+    def _jog_setting_button(self, event: Button.Pressed) -> None:
+        bid = event.button.id
+        if bid == "jog-space":
+            self.action_jog_space()
+        elif bid == "jog-mode":
+            self.action_jog_mode()
+        elif bid == "jog-step":
+            self.action_jog_step()
+        else:
+            self.action_speed(+1 if bid == "jog-faster" else -1)
+
+    def on_send_command(self, message: SendCommand) -> None:
+        if self.send(message.command, message.args) and message.note:
+            self.log_note(message.note)
+
+    def on_device_pane_scene_chosen(self, message: DevicePane.SceneChosen) -> None:
+        self.restart_scene(message.scene)
+
+    # --- program ------------------------------------------------------------------------
+    def action_teach(self) -> None:
+        """Record the current pose as a waypoint."""
+        name = self.query_one(ProgramPane).teach_name()
+        if self.send("teach", {"name": name}):
+            self.log_note(f"teach {name!r}")
+
+    def _set_program(self, program: Any, note: str) -> None:
+        if self.send("program_set", {"program": program.to_dict()}):
+            self.log_note(note)
+
+    @on(Button.Pressed, "#wp-teach")
+    def _teach_button(self) -> None:
+        self.action_teach()
+
+    @on(Button.Pressed, "#wp-delete, #wp-up, #wp-down")
+    def _edit_rows(self, event: Button.Pressed) -> None:
+        pane = self.query_one(ProgramPane)
+        index = pane.selected_index()
+        if pane.program is None or index is None:
+            return
+        wps = list(pane.program.waypoints)
+        bid = event.button.id
+        if bid == "wp-delete":
+            removed = wps.pop(index)
+            self._set_program(replace(pane.program, waypoints=tuple(wps)), f"delete {removed.name!r}")
+            return
+        other = index - 1 if bid == "wp-up" else index + 1
+        if not 0 <= other < len(wps):
+            return
+        wps[index], wps[other] = wps[other], wps[index]
+        new = replace(pane.program, waypoints=tuple(wps))
+        pane.set_program(new, keep_row=other)
+        self._set_program(new, f"move {wps[other].name!r} to {other}")
+
+    @on(Button.Pressed, "#wp-edit")
+    def _edit_waypoint(self) -> None:
+        pane = self.query_one(ProgramPane)
+        index = pane.selected_index()
+        if pane.program is None or index is None:
+            return
+        program = pane.program
+
+        def done(wp: Any) -> None:
+            if wp is not None:
+                wps = list(program.waypoints)
+                wps[index] = wp
+                self._set_program(replace(program, waypoints=tuple(wps)), f"edit {wp.name!r}")
+
+        self.push_screen(WaypointEditScreen(program.waypoints[index], program.frame), done)
+
+    @on(Button.Pressed, "#wp-goto, #pb-run, #pb-pause, #pb-resume, #pb-step, #pb-abort")
+    def _playback(self, event: Button.Pressed) -> None:
+        bid = event.button.id or ""
+        if bid == "wp-goto":
+            index = self.query_one(ProgramPane).selected_index()
+            if index is not None:
+                self.send("goto", {"index": index})
+                self.log_note(f"go to waypoint {index}")
+            return
+        name = {"pb-run": "run", "pb-pause": "pause", "pb-resume": "resume", "pb-step": "step_next"}.get(bid, "abort")
+        self.send(name)
+        self.log_note(f"program {name}")
+
+    @on(Button.Pressed, "#prog-save, #prog-load")
+    def _file(self, event: Button.Pressed) -> None:
+        from rhino_hil.program import load_program, save_program
+
+        pane = self.query_one(ProgramPane)
+        path = pane.path()
+        if not path:
+            self.log_note("type a program file path first", "warning")
+            return
+        try:
+            if event.button.id == "prog-save":
+                if pane.program is None:
+                    self.log_note("no program to save", "warning")
+                    return
+                save_program(pane.program, Path(path))
+                self.log_note(f"saved {len(pane.program)} waypoints to {path}")
+            else:
+                program = load_program(Path(path))
+                self._set_program(program, f"loaded {path} ({len(program)} waypoints)")
+        except (ProgramError, OSError) as exc:
+            self.log_note(str(exc), "fault")
+            self.notify(str(exc), title="program file", severity="error")
+
+    # --- robustness ---------------------------------------------------------------------------
+    @on(Button.Pressed, "#robust-check")
+    def _robust_button(self) -> None:
+        self._robust_key = None
+        self._maybe_check_robustness()
+
+    def _maybe_check_robustness(self) -> None:
+        pane = self.query_one(CompliancePane)
+        env = pane.environment_stiffness_n_m()
+        gains = self.view.gains
+        if env is None or not gains:
+            return
+        joints = tuple(round(q, 2) for q in self.view.joint_rad(3))
+        key = (repr(sorted(gains.items())), self.view.compliant_axes, self.view.frame, env, joints,
+               self.view.impedance_on)
+        if key == self._robust_key:
+            return
+        self._robust_key = key
+        self._run_robustness(gains, pane.axes(), self.view.compliant_axes, list(self.view.joint_rad(3)),
+                             self.view.frame, env, self.view.impedance_on)
+
+    @work(thread=True, exclusive=True, group="robustness")
+    def _run_robustness(self, gains: dict[str, dict[str, float]], axes: tuple[str, ...], compliant: tuple[str, ...],
+                        joints: list[float], frame: str, env: float, impedance_on: bool) -> None:
+        line = check_robustness(gains, axes, compliant, joints, frame, env, impedance_on=impedance_on)
+        self.post_message(RobustDone(line.text, line.proven_safe))
+
+    def on_robust_done(self, message: RobustDone) -> None:
+        style = "bold green" if message.safe else "bold red" if message.safe is False else "yellow"
+        from rich.text import Text
+
+        self.query_one(CompliancePane).show_robustness(Text(f"robustness: {message.text}", style=style))
+
+    # --- log ------------------------------------------------------------------------------------
+    def log_note(self, text: str, level: str = "info") -> None:
+        """Write a pendant line to the event log."""
+        with contextlib.suppress(Exception):  # before compose or after teardown
+            self.query_one(EventLog).add_note(text, level)
+
+
+class RobustDone(Message):
+    def __init__(self, text: str, safe: bool | None) -> None:
+        super().__init__()
+        self.text = text
+        self.safe = safe
+
+
+def _default_factory(url: str) -> PendantClient:
+    from rhino_hil.loop import LoopClient
+
+    client: PendantClient = LoopClient(url)
+    return client

@@ -1,0 +1,200 @@
+"""The pendant's display widgets: status bar, readout tables, force traces, event log.
+
+Every widget here is passive: the app polls the loop and calls ``show(...)`` with
+a :class:`~rhino_hil.pendant.view.SnapshotView`.  Widgets render Rich tables into
+a :class:`~textual.widgets.Static`, which is cheaper at 20-30 Hz than updating a
+``DataTable`` cell by cell.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Sequence
+
+from rich.table import Table
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.containers import Horizontal, Vertical
+from textual.widgets import Label, RichLog, Sparkline, Static
+
+from rhino_hil.device import DeviceDescription
+from rhino_hil.state import G_TO_N, LoopEvent
+
+from .view import LinkStatus, SnapshotView, fmt_num, limit_flags
+
+__all__ = ["EventLog", "ForceReadout", "JointReadout", "PoseReadout", "StatusBar", "TraceStrip", "state_style"]
+
+_STATE_STYLES = {
+    "enabled": "bold black on green",
+    "disabled": "bold black on grey70",
+    "stopped": "bold white on red",
+    "faulted": "bold white on dark_red",
+    "power_up": "bold black on yellow",
+}
+_LINK_STYLES = {"connected": "green", "stale": "yellow", "lost": "bold red", "connecting": "yellow"}
+
+
+def state_style(state: str) -> str:
+    """Rich style of a device state badge."""
+    return _STATE_STYLES.get(state, "bold black on yellow")
+
+
+class StatusBar(Static):
+    """The always-visible line: link, heartbeat, loop rate, state, frame, impedance, force."""
+
+    def show(self, link: LinkStatus, view: SnapshotView, device_label: str, reconnecting: bool = False) -> None:
+        """Render the bar from the link monitor and the latest snapshot."""
+        text = Text(no_wrap=True, overflow="ellipsis")
+        link_state = "reconnecting" if reconnecting else link.state
+        text.append(f" ● {link_state.upper()} ", style=_LINK_STYLES.get(link.state, "yellow"))
+        hb = "–" if not math.isfinite(link.heartbeat_age_s) else f"{link.heartbeat_age_s * 1e3:4.0f} ms"
+        text.append(f"hb {hb} ")
+        text.append(f"loop {link.rate_hz:6.0f} Hz ", style="bold" if link.rate_hz > 0 else "dim")
+        state = view.device_state if view.present else "unknown"
+        text.append(f" {state.upper()} ", style=state_style(state))
+        trip = view.supervisor_trip
+        if trip:
+            text.append(f" TRIP {trip} ", style="bold white on red")
+        text.append(f"  frame {view.frame} ")
+        imp = view.impedance_on
+        text.append(" IMPEDANCE ON " if imp else " IMPEDANCE OFF ", style="bold black on cyan" if imp else "reverse")
+        mag_g = view.force_magnitude_g
+        warn = view.force_warning()
+        force = f"  |F| {fmt_num(mag_g, 0, 4)} g ({fmt_num(view.force_magnitude_n, 2)} N)"
+        limit = view.force_limit_n
+        if math.isfinite(limit):
+            force += f" / {limit / G_TO_N:.0f} g"
+        text.append(force, style="bold white on red" if warn else "")
+        if warn:
+            text.append(" NEAR FORCE LIMIT ", style="bold white on red")
+        text.append(f"  {device_label}", style="dim")
+        self.update(text)
+
+
+class JointReadout(Static):
+    """Joint angles (deg and rad), encoder counts, applied voltages and limit switches."""
+
+    def show(self, view: SnapshotView, device: DeviceDescription | None) -> None:
+        """Render the joint table."""
+        names = device.joint_names if device else ("elbow", "shoulder", "waist", "wrist", "wristrot", "gripper")
+        n = len(names)
+        rad = view.joint_rad(n)
+        counts = view.joint_counts(n)
+        volts = view.applied_v(n)
+        active = dict.fromkeys(names, "")
+        for name, side in limit_flags(view.limits_bits, names):
+            active[name] = side
+        table = Table(box=None, pad_edge=False, expand=False, header_style="bold")
+        for col in ("joint", "deg", "rad", "counts", "V", "limit"):
+            table.add_column(col, justify="left" if col in ("joint", "limit") else "right")
+        for i, name in enumerate(names):
+            deg = math.degrees(rad[i]) if math.isfinite(rad[i]) else math.nan
+            lim = active[name]
+            table.add_row(
+                name,
+                fmt_num(deg, 2),
+                fmt_num(rad[i], 4),
+                fmt_num(counts[i], 0),
+                fmt_num(volts[i], 2),
+                Text(lim.upper() if lim else "·", style="bold red" if lim else "dim"),
+            )
+        self.update(table)
+
+
+class ForceReadout(Static):
+    """Per-cell forces (g and N) and the tool force in the task frame."""
+
+    def show(self, view: SnapshotView, device: DeviceDescription | None) -> None:
+        """Render the load-cell table."""
+        names = device.cell_names if device else ("Lz", "Lx", "Ly", "Rz", "Rx", "Ry")
+        ranges = list(device.cell_range_g) if device else [math.nan] * len(names)
+        cells = view.cell_g(len(names))
+        table = Table(box=None, pad_edge=False, header_style="bold")
+        for col in ("cell", "g", "N", "% range"):
+            table.add_column(col, justify="left" if col == "cell" else "right")
+        for name, g, rng in zip(names, cells, ranges, strict=False):
+            pct = 100.0 * abs(g) / rng if math.isfinite(g) and rng else math.nan
+            style = "bold red" if math.isfinite(pct) and pct >= 80 else ""
+            table.add_row(name, fmt_num(g, 1), fmt_num(g * G_TO_N, 3), Text(fmt_num(pct, 0), style=style))
+        f = view.tool_force_n
+        labels = ("f_r [N]", "f_z [N]", "tau_psi [N m]")
+        table.add_row("", "", "", "")
+        for label, val in zip(labels, f, strict=False):
+            grams = val / G_TO_N if "N m" not in label else math.nan
+            table.add_row(Text(f"tool {label}", style="bold"), fmt_num(grams, 1), fmt_num(val, 3), "")
+        self.update(table)
+
+
+class PoseReadout(Static):
+    """Tool pose in both task frames."""
+
+    def show(self, view: SnapshotView) -> None:
+        """Render the pose block."""
+        pose = view.pose
+        mm = 1e3
+        text = Text()
+        text.append("cylindrical  ", style="bold")
+        text.append(
+            f"r {fmt_num(pose.get('r', math.nan) * mm, 1)} mm   z {fmt_num(pose.get('z', math.nan) * mm, 1)} mm   "
+            f"psi {fmt_num(math.degrees(pose.get('psi', math.nan)), 2)} deg\n"
+        )
+        text.append("cartesian    ", style="bold")
+        text.append(
+            f"x {fmt_num(pose.get('x', math.nan) * mm, 1)} mm   y {fmt_num(pose.get('y', math.nan) * mm, 1)} mm   "
+            f"z {fmt_num(pose.get('z', math.nan) * mm, 1)} mm"
+        )
+        self.update(text)
+
+
+class TraceStrip(Vertical):
+    """Sparklines of the force magnitude and the tool height over the last few seconds."""
+
+    def __init__(self, samples: int = 120, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self._force: deque[float] = deque(maxlen=samples)
+        self._height: deque[float] = deque(maxlen=samples)
+        self._radius: deque[float] = deque(maxlen=samples)
+
+    def compose(self) -> ComposeResult:
+        for key, label in (("force", "|F| g"), ("height", "z mm"), ("radius", "r mm")):
+            with Horizontal(classes="trace-row"):
+                yield Label(label, classes="trace-label")
+                yield Sparkline([], id=f"spark-{key}", classes="trace")
+                yield Label("", id=f"spark-{key}-value", classes="trace-value")
+
+    def push(self, view: SnapshotView) -> None:
+        """Append the latest sample (called at the poll rate, whatever tab is shown)."""
+        pose = view.pose
+        for buf, value in (
+            (self._force, view.force_magnitude_g),
+            (self._height, pose.get("z", math.nan) * 1e3),
+            (self._radius, pose.get("r", math.nan) * 1e3),
+        ):
+            buf.append(value if math.isfinite(value) else 0.0)
+
+    def redraw(self) -> None:
+        """Copy the buffers into the sparklines (only while visible)."""
+        for key, buf in (("force", self._force), ("height", self._height), ("radius", self._radius)):
+            data: Sequence[float] = list(buf)
+            self.query_one(f"#spark-{key}", Sparkline).data = data
+            self.query_one(f"#spark-{key}-value", Label).update(fmt_num(data[-1] if data else math.nan, 1, 7))
+
+
+class EventLog(RichLog):
+    """The loop's events and the pendant's own actions, newest last."""
+
+    def add_event(self, event: LoopEvent) -> None:
+        """Append one loop event."""
+        style = {"fault": "bold red", "warning": "yellow"}.get(event.level, "")
+        line = Text(f"{event.t_s:9.3f}s ", style="dim")
+        line.append(f"{event.level:<7} {event.source:<10} ", style=style or "bold")
+        line.append(event.text, style=style)
+        self.write(line)
+
+    def add_note(self, text: str, level: str = "info") -> None:
+        """Append a line from the pendant itself."""
+        style = {"fault": "bold red", "warning": "yellow"}.get(level, "cyan")
+        line = Text("  pendant  ", style="dim")
+        line.append(text, style=style)
+        self.write(line)

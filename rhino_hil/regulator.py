@@ -1,0 +1,162 @@
+"""Per-joint PI tracking regulator k(s) = (k s + P)/s (thesis eq. 4-6), discretised, with anti-windup.
+
+The thesis's compensator in physical units is ``u = kp e + ki int(e) dt`` with ``kp`` in V/rad and
+``ki`` in V/(rad s); its defaults (``40 (s + 1)/s``) come from :mod:`rhino_hil.thesis_defaults`.
+At the loop period ``T`` the integral is accumulated by the backward (implicit) rectangle rule,
+``I[n] = I[n-1] + ki T e[n]``, ``u[n] = kp e[n] + I[n]``, i.e. ``C(z) = kp + ki T z / (z - 1)``.
+
+The integral is stored as volts (``ki`` inside the sum), so changing ``ki`` never moves the
+output; changing ``kp`` shifts the stored integral by ``(kp_old - kp_new) e`` so that the
+output computed from the last error is unchanged (bumpless transfer).  The same shift,
+:meth:`PIRegulator.bumpless_transfer`, lets the caller change how the error itself is computed
+(workspace gains, modes) without a jump.  Anti-windup is conditional integration (the integral
+is frozen while the output is saturated and the error would push it further) plus a clamp of
+the integral to the voltage limit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from protocol.errors import RhinoHilError
+
+from . import thesis_defaults as td
+
+__all__ = ["GainError", "PIRegulator"]
+
+
+class GainError(RhinoHilError, ValueError):
+    """A controller gain or parameter that cannot be accepted (negative, not finite, wrong shape)."""
+
+
+def _per_joint(value: float | Sequence[float] | np.ndarray, n: int, name: str) -> np.ndarray:
+    arr = np.array(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise GainError(f"{name}: expected a scalar or {n} values, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+        raise GainError(f"{name}: gains must be finite and >= 0, got {arr.tolist()}")
+    return arr
+
+
+class PIRegulator:
+    """``n`` independent discrete PI regulators sharing one period.
+
+    Parameters
+    ----------
+    n
+        Number of joints.
+    period_s
+        Loop period.
+    kp_v_per_rad, ki_v_per_rad_s
+        Proportional and integral gains, scalar or per joint.
+    voltage_limit_v
+        Output saturation (scalar or per joint); the anti-windup acts here.
+    anti_windup
+        Disable only to demonstrate windup (tests).
+    """
+
+    def __init__(
+        self,
+        n: int = td.N_JOINTS,
+        period_s: float = td.LOOP_PERIOD_S,
+        kp_v_per_rad: float | Sequence[float] | np.ndarray = td.PI_KP_V_PER_RAD,
+        ki_v_per_rad_s: float | Sequence[float] | np.ndarray = td.PI_KI_V_PER_RAD_S,
+        voltage_limit_v: float | Sequence[float] | np.ndarray = td.VOLTAGE_LIMIT_V,
+        anti_windup: bool = True,
+    ) -> None:
+        if not period_s > 0.0:
+            raise GainError(f"period_s must be > 0, got {period_s}")
+        self.n = n
+        self.period_s = float(period_s)
+        self.kp_v_per_rad = _per_joint(kp_v_per_rad, n, "kp_v_per_rad")
+        self.ki_v_per_rad_s = _per_joint(ki_v_per_rad_s, n, "ki_v_per_rad_s")
+        self.voltage_limit_v = _per_joint(voltage_limit_v, n, "voltage_limit_v")
+        self.anti_windup = anti_windup
+        self.integral_v = np.zeros(n)
+        self.last_error_rad = np.zeros(n)
+        self.last_output_v = np.zeros(n)
+        self.saturated = np.zeros(n, dtype=bool)
+
+    def reset(self, integral_v: float | Sequence[float] | np.ndarray = 0.0) -> None:
+        """Clear the state (call on enable); optionally preload the integral in volts."""
+        self.integral_v = np.array(np.broadcast_to(np.asarray(integral_v, dtype=float), (self.n,)))
+        self.last_error_rad = np.zeros(self.n)
+        self.last_output_v = self.integral_v.copy()
+        self.saturated = np.zeros(self.n, dtype=bool)
+
+    def set_gains(
+        self,
+        kp_v_per_rad: float | Sequence[float] | np.ndarray | None = None,
+        ki_v_per_rad_s: float | Sequence[float] | np.ndarray | None = None,
+        joint: int | None = None,
+    ) -> None:
+        """Change gains while running without an output jump.
+
+        Parameters
+        ----------
+        kp_v_per_rad, ki_v_per_rad_s
+            New gains; ``None`` keeps the current ones.  With ``joint`` they are scalars for that joint.
+        joint
+            Index of one joint to change, or ``None`` for all (scalar or per-joint values).
+        """
+        kp = self.kp_v_per_rad.copy()
+        ki = self.ki_v_per_rad_s.copy()
+        if joint is not None:
+            if not 0 <= joint < self.n:
+                raise GainError(f"joint index {joint} out of range 0..{self.n - 1}")
+            if kp_v_per_rad is not None:
+                kp[joint] = float(_per_joint(float(np.asarray(kp_v_per_rad)), 1, "kp_v_per_rad")[0])
+            if ki_v_per_rad_s is not None:
+                ki[joint] = float(_per_joint(float(np.asarray(ki_v_per_rad_s)), 1, "ki_v_per_rad_s")[0])
+        else:
+            if kp_v_per_rad is not None:
+                kp = _per_joint(kp_v_per_rad, self.n, "kp_v_per_rad")
+            if ki_v_per_rad_s is not None:
+                ki = _per_joint(ki_v_per_rad_s, self.n, "ki_v_per_rad_s")
+        # Bumpless: keep kp e + I unchanged for the last error.
+        self.integral_v = self.integral_v + (self.kp_v_per_rad - kp) * self.last_error_rad
+        self.kp_v_per_rad = kp
+        self.ki_v_per_rad_s = ki
+
+    def bumpless_transfer(self, error_before_rad: np.ndarray, error_after_rad: np.ndarray) -> None:
+        """Shift the integral so that ``kp e + I`` is the same for the new error as for the old.
+
+        Call when the way the error is computed changes (a workspace gain, a mode): the output
+        stays continuous and the integral action removes the difference smoothly.
+        """
+        before = np.asarray(error_before_rad, dtype=float)
+        after = np.asarray(error_after_rad, dtype=float)
+        self.integral_v = self.integral_v + self.kp_v_per_rad * (before - after)
+        self.last_error_rad = after.copy()
+
+    def step(self, error_rad: np.ndarray) -> np.ndarray:
+        """One period: joint errors in radians -> voltages, clamped to the voltage limit.
+
+        Returns
+        -------
+        numpy.ndarray
+            Voltages in volts (a new array).
+        """
+        e = np.asarray(error_rad, dtype=float)
+        kp, lim = self.kp_v_per_rad, self.voltage_limit_v
+        candidate = self.integral_v + self.ki_v_per_rad_s * self.period_s * e
+        u = kp * e + candidate
+        over = np.abs(u) > lim
+        if self.anti_windup:
+            # Integrate only where unsaturated or where integrating pulls the output back in.
+            pushing = over & (np.sign(e) == np.sign(u))
+            integral = np.where(pushing, self.integral_v, candidate)
+            integral = np.clip(integral, -lim, lim)
+            u = kp * e + integral
+        else:
+            integral = candidate
+        out = np.clip(u, -lim, lim)
+        self.integral_v = integral
+        self.last_error_rad = e.copy()
+        self.last_output_v = out
+        self.saturated = np.abs(u) > lim
+        return out.copy()

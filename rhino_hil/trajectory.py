@@ -1,0 +1,296 @@
+"""Straight lines in the task frame with trapezoidal speed profiles, and their playback.
+
+A segment runs from one task pose to the next along the straight line *in the
+task coordinates of the program's frame* (thesis §4.5 taught reference points
+in the cylindrical knobs radius, height and rotation; a Cartesian program moves
+on true straight lines).  The speed along the line follows a trapezoid (or a
+triangle for short moves) that respects a tool-tip speed and acceleration limit.
+
+Path length is the tool-tip distance: Euclidean in Cartesian coordinates, and
+``sqrt(dr^2 + dz^2 + (r_mean dpsi)^2)`` in cylindrical ones (rotation converted
+to arc length at the mean radius, with a floor of 5 cm so pure rotations near
+the axis keep a finite speed).
+
+:class:`Playback` walks a list of segments with a *speed override*: time along
+the trajectory advances at ``override`` times device time, and the override
+itself ramps (it never steps), so changing it, pausing (override to 0) and
+resuming are smooth.  Everything here is plain arithmetic on a few floats: it
+runs inside the 1 kHz cycle.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "MIN_ARC_RADIUS_M",
+    "MIN_LENGTH_M",
+    "OVERRIDE_RAMP_PER_S",
+    "Playback",
+    "Segment",
+    "Trapezoid",
+    "path_length_m",
+]
+
+MIN_ARC_RADIUS_M = 0.05
+"""Radius floor when converting a rotation to tool-tip arc length (m)."""
+
+MIN_LENGTH_M = 1e-9
+"""Moves shorter than this (1 nm) take no time."""
+
+OVERRIDE_RAMP_PER_S = 4.0
+"""How fast the effective speed override follows its target (fraction per second):
+100 % to 0 % (a pause) takes 0.25 s of device time."""
+
+
+def path_length_m(frame: str, start: Sequence[float], end: Sequence[float]) -> float:
+    """Tool-tip length of the straight task-frame line from ``start`` to ``end``, in metres.
+
+    Parameters
+    ----------
+    frame
+        ``"cylindrical"`` (``r_m, z_m, psi_rad``) or ``"cartesian"`` (``x_m, y_m, z_m``).
+    start, end
+        Task poses in that frame.
+    """
+    if frame == "cartesian":
+        return math.dist(start, end)
+    if frame != "cylindrical":
+        raise ValueError(f"unknown frame {frame!r}")
+    r_mean = max(0.5 * (start[0] + end[0]), MIN_ARC_RADIUS_M)
+    return math.sqrt((end[0] - start[0]) ** 2 + (end[1] - start[1]) ** 2 + (r_mean * (end[2] - start[2])) ** 2)
+
+
+@dataclass(frozen=True)
+class Trapezoid:
+    """A rest-to-rest trapezoidal profile over ``length_m`` (triangular when too short to cruise).
+
+    Attributes
+    ----------
+    length_m
+        Distance to cover.
+    v_max_m_s, a_max_m_s2
+        Speed and acceleration limits (positive).
+    """
+
+    length_m: float
+    v_max_m_s: float
+    a_max_m_s2: float
+
+    def __post_init__(self) -> None:
+        if not (self.v_max_m_s > 0 and self.a_max_m_s2 > 0 and self.length_m >= 0):
+            raise ValueError("a trapezoid needs positive limits and a non-negative length")
+
+    @property
+    def v_peak_m_s(self) -> float:
+        """Highest speed reached: ``v_max`` or, for a triangle, ``sqrt(L a)``."""
+        return min(self.v_max_m_s, math.sqrt(self.length_m * self.a_max_m_s2))
+
+    @property
+    def t_accel_s(self) -> float:
+        """Duration of the acceleration (and of the deceleration) phase."""
+        return self.v_peak_m_s / self.a_max_m_s2
+
+    @property
+    def duration_s(self) -> float:
+        """Total time from rest to rest."""
+        if self.length_m < MIN_LENGTH_M:
+            return 0.0
+        v = self.v_peak_m_s
+        return 2.0 * self.t_accel_s + max(self.length_m - v * v / self.a_max_m_s2, 0.0) / v
+
+    def at(self, t_s: float) -> tuple[float, float]:
+        """Distance travelled (m) and speed (m/s) at time ``t_s`` after the start (clamped to the ends)."""
+        length, a = self.length_m, self.a_max_m_s2
+        if length < MIN_LENGTH_M:
+            return length, 0.0
+        if t_s <= 0.0:
+            return 0.0, 0.0
+        v = self.v_peak_m_s
+        ta = v / a
+        total = self.duration_s
+        if t_s >= total:
+            return length, 0.0
+        if t_s < ta:
+            return 0.5 * a * t_s * t_s, a * t_s
+        td = total - ta
+        if t_s <= td:
+            return 0.5 * a * ta * ta + v * (t_s - ta), v
+        rem = total - t_s
+        return length - 0.5 * a * rem * rem, a * rem
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A straight task-frame move from ``start`` to ``end`` followed by a dwell.
+
+    Attributes
+    ----------
+    index
+        Index of the target waypoint in its program (``-1`` for ad-hoc moves).
+    start, end
+        Task poses (3 coordinates of ``frame``).
+    profile
+        Speed profile along the line.
+    dwell_s
+        Hold time at ``end``.
+    """
+
+    index: int
+    frame: str
+    start: tuple[float, float, float]
+    end: tuple[float, float, float]
+    profile: Trapezoid
+    dwell_s: float = 0.0
+
+    @classmethod
+    def line(
+        cls,
+        frame: str,
+        start: Sequence[float],
+        end: Sequence[float],
+        speed_m_s: float,
+        accel_m_s2: float,
+        *,
+        dwell_s: float = 0.0,
+        index: int = -1,
+    ) -> Segment:
+        """Build a segment with a trapezoid sized to the tool-tip path length."""
+        s = (float(start[0]), float(start[1]), float(start[2]))
+        e = (float(end[0]), float(end[1]), float(end[2]))
+        prof = Trapezoid(path_length_m(frame, s, e), speed_m_s, accel_m_s2)
+        return cls(index=index, frame=frame, start=s, end=e, profile=prof, dwell_s=dwell_s)
+
+    @property
+    def duration_s(self) -> float:
+        """Motion time plus dwell, at 100 % override."""
+        return self.profile.duration_s + self.dwell_s
+
+    def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Pose and task-coordinate velocity at ``t_s`` after the segment start (100 % override)."""
+        dist, speed = self.profile.at(t_s)
+        start = np.asarray(self.start)
+        delta = np.asarray(self.end) - start
+        length = self.profile.length_m
+        if length < MIN_LENGTH_M:
+            return np.asarray(self.end, dtype=float), np.zeros(3)
+        return start + delta * (dist / length), delta * (speed / length)
+
+
+class Playback:
+    """Plays segments one after the other on device time, with a ramped speed override.
+
+    Parameters
+    ----------
+    segments
+        The moves, in order.
+    override
+        Initial speed override as a fraction (1.0 = 100 %).
+    stop_after_each
+        Step-through mode: hold at the end of every segment until :meth:`step_next`.
+    """
+
+    def __init__(self, segments: Sequence[Segment], override: float = 1.0, *, stop_after_each: bool = False) -> None:
+        if not segments:
+            raise ValueError("a playback needs at least one segment")
+        self.segments = tuple(segments)
+        self.index = 0
+        self.t_in_segment_s = 0.0
+        self.requested_override = min(max(override, 0.0), 1.0)
+        self.override = self.requested_override
+        self.paused = False
+        self.stop_after_each = stop_after_each
+        self.held = False
+        self.done = False
+
+    @property
+    def segment(self) -> Segment:
+        """The segment being played (the last one once done)."""
+        return self.segments[self.index]
+
+    @property
+    def fraction(self) -> float:
+        """Progress through the current segment, 0 to 1 (motion and dwell)."""
+        dur = self.segment.duration_s
+        return 1.0 if dur == 0.0 else min(self.t_in_segment_s / dur, 1.0)
+
+    @property
+    def target_override(self) -> float:
+        """What the effective override ramps towards: 0 while paused."""
+        return 0.0 if self.paused else self.requested_override
+
+    @property
+    def moving(self) -> bool:
+        """Whether the reference is moving or still decelerating."""
+        return not self.done and not self.held and self.override > 0.0
+
+    def set_override(self, fraction: float) -> None:
+        """Set the requested speed override (0 to 1); the effective value ramps towards it."""
+        self.requested_override = min(max(fraction, 0.0), 1.0)
+
+    def pause(self) -> None:
+        """Decelerate to a stop along the path (the override ramps to zero)."""
+        self.paused = True
+
+    def resume(self) -> None:
+        """Continue after :meth:`pause` or a step-through hold, leaving step-through mode."""
+        self.paused = False
+        self.stop_after_each = False
+        self._release_hold()
+
+    def step_next(self) -> bool:
+        """Step-through: play on to the end of the current or next segment, then hold.
+
+        Returns False when there is nothing left to play.
+        """
+        self.paused = False
+        self.stop_after_each = True
+        if self.held:
+            return self._release_hold()
+        return not self.done
+
+    def _release_hold(self) -> bool:
+        if not self.held:
+            return not self.done
+        if self.index + 1 >= len(self.segments):
+            self.held = False
+            self.done = True
+            return False
+        self.held = False
+        self.index += 1
+        self.t_in_segment_s = 0.0
+        return True
+
+    def advance(self, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Move ``dt_s`` of device time on; return the reference pose and its task velocity.
+
+        The returned velocity includes the override factor, so it is the true
+        rate of change of the returned pose.
+        """
+        target = self.target_override
+        step = OVERRIDE_RAMP_PER_S * dt_s
+        if self.override < target:
+            self.override = min(self.override + step, target)
+        elif self.override > target:
+            self.override = max(self.override - step, target)
+        if not self.done and not self.held:
+            self.t_in_segment_s += self.override * dt_s
+            while self.t_in_segment_s >= self.segment.duration_s:
+                if self.index + 1 >= len(self.segments):
+                    self.t_in_segment_s = self.segment.duration_s
+                    self.done = True
+                    break
+                if self.stop_after_each:
+                    self.t_in_segment_s = self.segment.duration_s
+                    self.held = True
+                    break
+                self.t_in_segment_s -= self.segment.duration_s
+                self.index += 1
+        pose, vel = self.segment.sample(self.t_in_segment_s)
+        if self.done or self.held:
+            return pose, np.zeros(3)
+        return pose, vel * self.override

@@ -1,0 +1,611 @@
+"""Byte transports to a Rhino device, chosen by URL (DESIGN section 3).
+
+Every transport has the same small interface, :class:`Transport`:
+``read(max_bytes, timeout_s)``, ``write(data)``, ``reopen()``, ``close()``
+(idempotent) and use as a context manager.  Code above this module never asks
+what kind of device is on the other end.
+
+URLs
+----
+``/dev/ttyUSB0``, ``serial:///dev/ttyACM0?baud=1000000``
+    A serial port through pyserial, raw 8N1, with the FTDI low-latency mode
+    requested (``set_low_latency_mode``; the result is in ``low_latency``).
+``spawn:?scene=table&seed=1&lockstep=1``
+    Starts ``virtual-rhino`` (``sys.executable -m virtual_rhino``), reads the
+    ``PTY /dev/pts/N`` line it prints first and opens that pty with pyserial
+    exactly like a USB port.  The process is stopped on close; ``reopen()``
+    restarts it if it died.  Keys: ``scene seed rate faults violate record link``,
+    the flag ``lockstep`` and ``log=PATH`` (keep the device's output there).
+``sim:?scene=free&seed=1&lockstep=1``
+    An in-process :class:`virtual_rhino.model.DeviceModel`, for unit tests only.
+``spy:<url>``
+    Wraps another transport and hex-logs every chunk with a decoded summary of
+    each frame (pyserial's ``spy://`` is the model).  ``spy_file=PATH`` in the
+    inner URL's query sends the log to a file instead of stderr.
+"""
+
+from __future__ import annotations
+
+import abc
+import contextlib
+import os
+import select
+import subprocess
+import sys
+import tempfile
+import time
+from types import TracebackType
+from typing import IO, Any
+from urllib.parse import parse_qsl, urlencode
+
+from protocol import Decoder, MsgType
+
+from .errors import TransportError
+
+__all__ = [
+    "DEFAULT_BAUD",
+    "SerialTransport",
+    "SimTransport",
+    "SpawnTransport",
+    "SpyTransport",
+    "Transport",
+    "open_transport",
+]
+
+DEFAULT_BAUD = 1_000_000
+"""SPEC 1: a UART link runs at >= 1 Mbaud 8N1 (irrelevant on ptys and USB CDC)."""
+
+SPAWN_START_TIMEOUT_S = 15.0
+"""How long ``spawn:`` waits for the ``PTY ...`` line (Python start-up on a loaded machine)."""
+
+_SPAWN_VALUE_KEYS = ("scene", "seed", "rate", "faults", "violate", "record", "link")
+_SPAWN_FLAG_KEYS = ("lockstep",)
+_TRUE = ("1", "true", "yes", "on", "")
+
+
+class Transport(abc.ABC):
+    """A full-duplex byte stream to one device.
+
+    ``read`` returns ``b""`` on timeout and raises :class:`TransportError` when
+    the line is gone (EOF, EIO, unplugged); after that ``is_open`` is false until
+    :meth:`reopen` succeeds.
+    """
+
+    url: str = ""
+
+    @abc.abstractmethod
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        """Return up to ``max_bytes`` bytes, waiting at most ``timeout_s`` seconds for the first."""
+
+    @abc.abstractmethod
+    def write(self, data: bytes) -> None:
+        """Write all of ``data`` or raise :class:`TransportError`."""
+
+    @abc.abstractmethod
+    def reopen(self) -> str:
+        """Re-establish the line after a loss; return what was done, in words.
+
+        Raises
+        ------
+        TransportError
+            The device is not back (yet).
+        """
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Release the line (and any process); safe to call more than once."""
+
+    @property
+    @abc.abstractmethod
+    def is_open(self) -> bool:
+        """Whether reads and writes can be attempted."""
+
+    def fileno(self) -> int | None:
+        """The OS file descriptor to wait on, where there is one."""
+        return None
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-ready description (kind, url and transport-specific facts)."""
+        return {"kind": type(self).__name__, "url": self.url}
+
+    def __enter__(self) -> Transport:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        with contextlib.suppress(Exception):
+            self.close()
+
+
+class SerialTransport(Transport):
+    """A serial port (USB CDC, FTDI, pty) opened with pyserial in raw mode.
+
+    I/O goes through the port's file descriptor with ``poll`` and ``os.read``:
+    pyserial's own ``read`` waits for ``size`` bytes, which a frame-driven loop
+    must not do.
+
+    Parameters
+    ----------
+    port
+        Device path.
+    baud
+        Line rate in baud (ignored by ptys and USB CDC).
+    low_latency
+        Ask the driver for low-latency mode (FTDI latency timer 16 ms -> 1 ms).
+    """
+
+    def __init__(self, port: str, baud: int = DEFAULT_BAUD, *, low_latency: bool = True) -> None:
+        self.port = port
+        self.baud = baud
+        self.url = port
+        self._want_low_latency = low_latency
+        self.low_latency = "not requested"
+        """Outcome of the low-latency request, in words."""
+        self._serial: Any = None
+        self._fd = -1
+        self._poll = select.poll()
+        self._open()
+
+    def _open(self) -> None:
+        import serial  # pyserial; imported here so `rhino-hil --help` stays quick
+
+        try:
+            ser = serial.Serial(
+                port=self.port, baudrate=self.baud, timeout=0, write_timeout=1.0, exclusive=True
+            )
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise TransportError(f"cannot open serial port {self.port}: {exc}") from exc
+        if self._want_low_latency:
+            try:
+                ser.set_low_latency_mode(True)
+                self.low_latency = "enabled"
+            except (ValueError, OSError, AttributeError, NotImplementedError) as exc:
+                self.low_latency = f"not supported by this driver ({exc})"
+        self._serial = ser
+        self._fd = ser.fileno()
+        self._poll = select.poll()
+        self._poll.register(self._fd, select.POLLIN)
+
+    @property
+    def is_open(self) -> bool:
+        return self._fd >= 0
+
+    def fileno(self) -> int | None:
+        return self._fd if self._fd >= 0 else None
+
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        fd = self._fd
+        if fd < 0:
+            raise TransportError(f"{self.port} is not open")
+        if timeout_s > 0.0 and not self._poll.poll(timeout_s * 1000.0):
+            return b""
+        try:
+            data = os.read(fd, max_bytes)
+        except BlockingIOError:
+            return b""
+        except OSError as exc:
+            self._drop()
+            raise TransportError(f"read from {self.port} failed: {exc}") from exc
+        if not data:
+            self._drop()
+            raise TransportError(f"{self.port} hung up (EOF): the device went away")
+        return data
+
+    def write(self, data: bytes) -> None:
+        fd = self._fd
+        if fd < 0:
+            raise TransportError(f"{self.port} is not open")
+        view = memoryview(data)
+        deadline = 0.0
+        while view:
+            try:
+                n = os.write(fd, view)
+            except BlockingIOError:
+                n = 0
+            except OSError as exc:
+                self._drop()
+                raise TransportError(f"write to {self.port} failed: {exc}") from exc
+            view = view[n:]
+            if view:  # output buffer full: the device is not reading
+                now = time.monotonic()
+                if not deadline:
+                    deadline = now + 0.1
+                elif now > deadline:
+                    raise TransportError(f"{self.port}: output stalled for 100 ms, the device is not reading")
+                time.sleep(0.0005)
+
+    def reopen(self) -> str:
+        self._drop()
+        self._open()
+        return f"reopened {self.port}"
+
+    def _drop(self) -> None:
+        ser, self._serial, self._fd = self._serial, None, -1
+        if ser is not None:
+            with contextlib.suppress(Exception):
+                ser.close()
+
+    def close(self) -> None:
+        self._drop()
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "kind": "serial",
+            "url": self.url,
+            "port": self.port,
+            "baud": self.baud,
+            "low_latency": self.low_latency,
+        }
+
+
+def _set_pdeathsig() -> None:  # pragma: no cover - runs in the child between fork and exec
+    """Ask Linux to SIGTERM the child when its parent dies (no orphaned devices)."""
+    import ctypes
+    import signal
+
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+
+
+class SpawnTransport(Transport):
+    """Starts a ``virtual-rhino`` process and talks to its pty through :class:`SerialTransport`.
+
+    Parameters
+    ----------
+    options
+        URL query keys (see the module docstring), passed on as ``--key value``.
+    python
+        Interpreter that runs ``-m virtual_rhino`` (the current one by default).
+    """
+
+    def __init__(self, options: dict[str, str], *, python: str = sys.executable, url: str = "spawn:") -> None:
+        self.url = url
+        self._python = python
+        self._argv = self._device_argv(options)
+        self._log_path_opt = options.get("log")
+        self._tmpdir: str | None = None
+        self._proc: subprocess.Popen[bytes] | None = None
+        self._serial: SerialTransport | None = None
+        self.pty_path = ""
+        self.starts = 0
+        """How many times the device process has been started."""
+        self._start()
+
+    @staticmethod
+    def _device_argv(options: dict[str, str]) -> list[str]:
+        argv: list[str] = []
+        for key, value in options.items():
+            if key in _SPAWN_VALUE_KEYS:
+                argv += [f"--{key}", value]
+            elif key in _SPAWN_FLAG_KEYS:
+                if value.lower() in _TRUE:
+                    argv.append(f"--{key}")
+            elif key != "log":
+                known = ", ".join((*_SPAWN_VALUE_KEYS, *_SPAWN_FLAG_KEYS, "log"))
+                raise TransportError(f"spawn: unknown option {key!r} (known: {known})")
+        return argv
+
+    @property
+    def log_path(self) -> str:
+        """File holding the device process's stdout and stderr."""
+        if self._log_path_opt:
+            return self._log_path_opt
+        if self._tmpdir is None:
+            self._tmpdir = tempfile.mkdtemp(prefix="rhino-spawn-")
+        return os.path.join(self._tmpdir, "virtual-rhino.log")
+
+    @property
+    def pid(self) -> int | None:
+        """Process id of the running device, or None."""
+        return self._proc.pid if self._proc is not None and self._proc.poll() is None else None
+
+    @property
+    def process(self) -> subprocess.Popen[bytes] | None:
+        """The device process (for tests that kill it)."""
+        return self._proc
+
+    def _start(self) -> None:
+        argv = [self._python, "-m", "virtual_rhino", *self._argv]
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        with open(self.log_path, "ab") as log:
+            start_of_run = log.tell()
+            try:
+                proc = subprocess.Popen(
+                    argv,
+                    stdin=subprocess.DEVNULL,
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    env=env,
+                    start_new_session=True,  # Ctrl-C in the terminal reaches the host, which stops us in order
+                    preexec_fn=_set_pdeathsig if sys.platform.startswith("linux") else None,
+                )
+            except OSError as exc:
+                raise TransportError(f"cannot start virtual-rhino ({' '.join(argv)}): {exc}") from exc
+        self._proc = proc
+        self.starts += 1
+        path = self._wait_for_pty(proc, start_of_run)
+        try:
+            self._serial = SerialTransport(path, low_latency=False)
+        except TransportError:
+            self._stop_process()
+            raise
+        self.pty_path = path
+
+    def _wait_for_pty(self, proc: subprocess.Popen[bytes], offset: int) -> str:
+        deadline = time.monotonic() + SPAWN_START_TIMEOUT_S
+        while True:
+            with open(self.log_path, "rb") as log:
+                log.seek(offset)
+                text = log.read().decode("utf-8", errors="replace")
+            for line in text.splitlines():
+                if line.startswith("PTY "):
+                    return line[4:].strip()
+            if proc.poll() is not None:
+                raise TransportError(
+                    f"virtual-rhino exited with code {proc.returncode} before its PTY line:\n{text[-2000:]}"
+                )
+            if time.monotonic() > deadline:
+                self._stop_process()
+                raise TransportError(
+                    f"virtual-rhino printed no PTY line within {SPAWN_START_TIMEOUT_S:.0f} s:\n{text[-2000:]}"
+                )
+            time.sleep(0.01)
+
+    @property
+    def is_open(self) -> bool:
+        return self._serial is not None and self._serial.is_open and self.pid is not None
+
+    def fileno(self) -> int | None:
+        return self._serial.fileno() if self._serial is not None else None
+
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        if self._serial is None:
+            raise TransportError("spawn: device is not running")
+        return self._serial.read(max_bytes, timeout_s)
+
+    def write(self, data: bytes) -> None:
+        if self._serial is None:
+            raise TransportError("spawn: device is not running")
+        self._serial.write(data)
+
+    def reopen(self) -> str:
+        proc = self._proc
+        if proc is not None and proc.poll() is None and self._serial is not None:
+            self._serial.reopen()
+            return f"reopened {self.pty_path} (virtual-rhino pid {proc.pid} still running)"
+        code = proc.returncode if proc is not None else None
+        self._close_serial()
+        self._stop_process()
+        self._start()
+        return f"restarted virtual-rhino (previous exit code {code}) as pid {self.pid} on {self.pty_path}"
+
+    def _close_serial(self) -> None:
+        ser, self._serial = self._serial, None
+        if ser is not None:
+            ser.close()
+
+    def _stop_process(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is None:
+            return
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=2.0)
+        self._proc = proc  # keep for returncode; poll() is no longer None
+
+    def close(self) -> None:
+        self._close_serial()
+        self._stop_process()
+        tmp, self._tmpdir = self._tmpdir, None
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                for name in os.listdir(tmp):
+                    os.unlink(os.path.join(tmp, name))
+                os.rmdir(tmp)
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": "spawn", "url": self.url, "pty": self.pty_path, "pid": self.pid, "argv": self._argv}
+
+
+class SimTransport(Transport):
+    """An in-process :class:`virtual_rhino.model.DeviceModel` (unit tests only).
+
+    Device time follows the host's monotonic clock; ``read`` advances the model
+    and waits in short sleeps until it has output or the timeout passes.
+    """
+
+    def __init__(self, options: dict[str, str], *, url: str = "sim:", model: Any = None) -> None:
+        self.url = url
+        self._options = dict(options)
+        unknown = set(options) - {"scene", "seed", "lockstep", "rate"}
+        if unknown:
+            raise TransportError(f"sim: unknown option(s) {sorted(unknown)} (known: scene, seed, lockstep, rate)")
+        self._model: Any = model
+        self._t0 = time.monotonic()
+        self._pending = b""
+        if model is None:
+            self._open()
+
+    def _open(self) -> None:
+        # The device package is needed by this transport only.
+        from virtual_rhino.scene import load_scene
+
+        from virtual_rhino.model import DeviceModel
+        from virtual_rhino.physics import Plant
+
+        opts = self._options
+        try:
+            seed = int(opts.get("seed", "0"))
+            rate = int(opts["rate"]) if "rate" in opts else None
+            plant = Plant(load_scene(opts.get("scene", "free")), seed)
+            self._model = DeviceModel(
+                plant, lockstep=opts.get("lockstep", "0").lower() in _TRUE, rate_hz=rate, seed=seed
+            )
+        except (ValueError, OSError) as exc:
+            raise TransportError(f"sim: cannot build the device from {opts}: {exc}") from exc
+        self._t0 = time.monotonic()
+        self._pending = b""
+
+    def _now_us(self) -> int:
+        return int((time.monotonic() - self._t0) * 1e6)
+
+    @property
+    def model(self) -> Any:
+        """The device model (tests may inject faults through it)."""
+        return self._model
+
+    @property
+    def is_open(self) -> bool:
+        return self._model is not None
+
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        model = self._model
+        if model is None:
+            raise TransportError("sim: closed")
+        deadline = time.monotonic() + timeout_s
+        while not self._pending:
+            model.advance(self._now_us())
+            self._pending = bytes(model.take_output())
+            if self._pending or time.monotonic() >= deadline:
+                break
+            time.sleep(min(0.0002, max(0.0, deadline - time.monotonic())))
+        out, self._pending = self._pending[:max_bytes], self._pending[max_bytes:]
+        return out
+
+    def write(self, data: bytes) -> None:
+        if self._model is None:
+            raise TransportError("sim: closed")
+        self._model.receive(bytes(data), self._now_us())
+
+    def reopen(self) -> str:
+        if self._model is None:
+            self._open()
+            return "created a new in-process device"
+        return "in-process device still present"
+
+    def close(self) -> None:
+        self._model = None
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": "sim", "url": self.url, "options": self._options}
+
+
+class SpyTransport(Transport):
+    """Hex-logs all traffic of another transport, with one summary line per decoded frame.
+
+    Parameters
+    ----------
+    inner
+        The transport that carries the bytes.
+    log
+        Text stream for the log (stderr by default).
+    """
+
+    def __init__(self, inner: Transport, log: IO[str] | None = None, *, owns_log: bool = False) -> None:
+        self.inner = inner
+        self.url = f"spy:{inner.url}"
+        self._log: IO[str] = log if log is not None else sys.stderr
+        self._owns_log = owns_log
+        self._t0 = time.monotonic()
+        self._rx = Decoder(accept="any", track_seq=False)
+        self._tx = Decoder(accept="any", track_seq=False)
+
+    def _record(self, direction: str, data: bytes, decoder: Decoder) -> None:
+        t = time.monotonic() - self._t0
+        lines = [f"{t:12.6f} {direction} {data.hex(' ')}"]
+        for seq, msg in decoder.feed_with_seq(data):
+            lines.append(f"{t:12.6f} {direction} # {MsgType(msg.TYPE).name} seq={seq} {msg!r}")
+        self._log.write("\n".join(lines) + "\n")
+        self._log.flush()
+
+    @property
+    def is_open(self) -> bool:
+        return self.inner.is_open
+
+    def fileno(self) -> int | None:
+        return self.inner.fileno()
+
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        data = self.inner.read(max_bytes, timeout_s)
+        if data:
+            self._record("RX", data, self._rx)
+        return data
+
+    def write(self, data: bytes) -> None:
+        self._record("TX", data, self._tx)
+        self.inner.write(data)
+
+    def reopen(self) -> str:
+        note = self.inner.reopen()
+        self._log.write(f"{time.monotonic() - self._t0:12.6f} -- {note}\n")
+        return note
+
+    def close(self) -> None:
+        self.inner.close()
+        if self._owns_log and not self._log.closed:
+            self._log.close()
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": "spy", "url": self.url, "inner": self.inner.describe()}
+
+
+def _split_query(rest: str) -> tuple[str, dict[str, str]]:
+    path, _, query = rest.partition("?")
+    return path, dict(parse_qsl(query, keep_blank_values=True))
+
+
+def open_transport(url: str) -> Transport:
+    """Open the transport a URL names (see the module docstring for the forms).
+
+    Parameters
+    ----------
+    url
+        Port path or ``serial://``, ``spawn:``, ``sim:``, ``spy:`` URL.
+
+    Returns
+    -------
+    Transport
+        An open transport; close it (or use it as a context manager).
+
+    Raises
+    ------
+    TransportError
+        The URL is malformed or the device cannot be opened.
+    """
+    if url.startswith("spy:"):
+        inner_url, options = _split_query(url[4:])
+        spy_file = options.pop("spy_file", None)
+        inner_url = inner_url + ("?" + urlencode(options) if options else "")
+        inner = open_transport(inner_url)
+        if spy_file:
+            return SpyTransport(inner, open(spy_file, "a", encoding="utf-8"), owns_log=True)
+        return SpyTransport(inner)
+    if url.startswith("spawn:"):
+        _, options = _split_query(url[6:])
+        return SpawnTransport(options, url=url)
+    if url.startswith("sim:"):
+        _, options = _split_query(url[4:])
+        return SimTransport(options, url=url)
+    rest = url[len("serial://") :] if url.startswith("serial://") else url
+    path, options = _split_query(rest)
+    if not path or "://" in path:
+        raise TransportError(f"not a transport URL: {url!r} (port path, serial://PATH, spawn:, sim: or spy:URL)")
+    unknown = set(options) - {"baud", "low_latency"}
+    if unknown:
+        raise TransportError(f"{url}: unknown serial option(s) {sorted(unknown)} (known: baud, low_latency)")
+    try:
+        baud = int(options.get("baud", DEFAULT_BAUD))
+    except ValueError as exc:
+        raise TransportError(f"{url}: baud must be an integer") from exc
+    low_latency = options.get("low_latency", "1").lower() in _TRUE
+    transport = SerialTransport(path, baud, low_latency=low_latency)
+    transport.url = url
+    return transport

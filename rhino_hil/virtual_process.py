@@ -1,0 +1,168 @@
+"""A ``virtual-rhino`` device process that a test or a tool owns, with its port path.
+
+:class:`VirtualRhinoProcess` starts ``python -m virtual_rhino`` with the given
+options, waits for the ``PTY /dev/pts/N`` line it prints first, and leaves the
+port to whoever opens it, exactly like a board on a USB port.  Stopping it is
+idempotent, and it is a context manager.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from types import TracebackType
+
+from .errors import TransportError
+
+__all__ = ["VirtualRhinoProcess", "device_argv"]
+
+START_TIMEOUT_S = 15.0
+"""How long to wait for the ``PTY ...`` line (Python start-up on a loaded machine)."""
+
+
+def device_argv(
+    *,
+    scene: str | None = None,
+    seed: int | None = None,
+    lockstep: bool = False,
+    rate_hz: int | None = None,
+    faults: str | None = None,
+    violate: str | None = None,
+    record: str | None = None,
+    link: str | None = None,
+) -> list[str]:
+    """The ``virtual-rhino`` command-line options for these settings."""
+    argv: list[str] = []
+    for flag, value in (
+        ("--scene", scene),
+        ("--seed", seed),
+        ("--rate", rate_hz),
+        ("--faults", faults),
+        ("--violate", violate),
+        ("--record", record),
+        ("--link", link),
+    ):
+        if value is not None:
+            argv += [flag, str(value)]
+    if lockstep:
+        argv.append("--lockstep")
+    return argv
+
+
+class VirtualRhinoProcess:
+    """Own one virtual Rhino process.
+
+    Parameters
+    ----------
+    argv
+        Options for ``virtual-rhino`` (see :func:`device_argv`).
+    python
+        The interpreter to run ``-m virtual_rhino`` with.
+
+    Attributes
+    ----------
+    port
+        The pty slave path the device serves (``/dev/pts/N``).
+    log_path
+        File that receives the device's stdout and stderr.
+    """
+
+    def __init__(self, argv: Sequence[str] = (), python: str = sys.executable) -> None:
+        self.argv = [python, "-m", "virtual_rhino", *argv]
+        self._tmpdir = tempfile.mkdtemp(prefix="virtual-rhino-")
+        self.log_path = os.path.join(self._tmpdir, "device.log")
+        self.port = ""
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.start()
+
+    def start(self) -> None:
+        """Start the process (again, if it was stopped) and wait for its PTY line."""
+        if self.proc is not None and self.proc.poll() is None:
+            return
+        with open(self.log_path, "ab") as log:
+            offset = log.tell()
+            try:
+                self.proc = subprocess.Popen(
+                    self.argv,
+                    stdin=subprocess.DEVNULL,
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    env=dict(os.environ, PYTHONUNBUFFERED="1"),
+                    start_new_session=True,
+                )
+            except OSError as exc:
+                raise TransportError(f"cannot start {' '.join(self.argv)}: {exc}") from exc
+        self.port = self._wait_for_pty(offset)
+
+    def _wait_for_pty(self, offset: int) -> str:
+        assert self.proc is not None
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while True:
+            text = self.output(offset)
+            for line in text.splitlines():
+                if line.startswith("PTY "):
+                    return line[4:].strip()
+            if self.proc.poll() is not None:
+                raise TransportError(f"virtual-rhino exited with code {self.proc.returncode}:\n{text[-2000:]}")
+            if time.monotonic() > deadline:
+                self.stop()
+                raise TransportError(f"virtual-rhino printed no PTY line within {START_TIMEOUT_S:.0f} s")
+            time.sleep(0.01)
+
+    def output(self, offset: int = 0) -> str:
+        """What the device printed (from byte ``offset`` of its log)."""
+        try:
+            with open(self.log_path, "rb") as fh:
+                fh.seek(offset)
+                return fh.read().decode("utf-8", errors="replace")
+        except OSError:
+            return ""
+
+    @property
+    def pid(self) -> int | None:
+        """Process id while running, else None."""
+        return self.proc.pid if self.proc is not None and self.proc.poll() is None else None
+
+    def kill(self) -> None:
+        """SIGKILL the device (for fault tests); :meth:`start` brings it back."""
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGKILL)
+            self.proc.wait(timeout=5.0)
+
+    def stop(self) -> int | None:
+        """Stop the device with SIGTERM (SIGKILL after 3 s); return its exit code. Idempotent."""
+        proc = self.proc
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=3.0)
+        return proc.returncode
+
+    def close(self) -> None:
+        """Stop the device and remove its temporary directory. Idempotent."""
+        self.stop()
+        tmp, self._tmpdir = self._tmpdir, ""
+        if tmp:
+            with contextlib.suppress(OSError):
+                for name in os.listdir(tmp):
+                    os.unlink(os.path.join(tmp, name))
+                os.rmdir(tmp)
+
+    def __enter__(self) -> VirtualRhinoProcess:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()

@@ -1,0 +1,497 @@
+"""Scenes: what the virtual Rhino's tool can touch, as TOML files.
+
+The built-in scenes live in ``virtual_rhino/scenes/`` (``free table pad frame wall crank``);
+any other file is loaded by path.  Files are data only (:mod:`tomllib`); every problem raises
+:class:`protocol.errors.FileFormatError` naming the file, the line and the field.
+
+Schema (version 1; all lengths in metres, angles in radians unless the key says otherwise)::
+
+    version = 1                       # required
+    name = "table"                    # required, [A-Za-z0-9_-]
+    description = "..."               # optional
+
+    [nominal]                         # optional: the facts a user knows before running
+    table_height_m = 0.05             # any keys; numbers, strings, booleans or number lists
+    height_uncertainty_m = 0.0254
+
+    [arm]                             # optional
+    initial_rad = [2.5, 0.35, 0, 0, 0, 0]   # motor order elbow shoulder waist wrist wristrot gripper
+    gravity_m_s2 = 9.80665
+
+    [tool]                            # optional: the object held in the gripper
+    mass_g = 10.0                     # weighs on the load cells
+    width_m = 0.010                   # object width between the jaws; 0 = nothing gripped
+    preload_n = 8.0                   # grip force at power-up (the jaws closed on it before homing)
+
+    [[plane]]                         # any number of planar surfaces
+    name = "table"
+    point_m = [0.0, 0.0, 0.05]        # nominal point on the surface
+    normal = [0.0, 0.0, 1.0]          # outward (towards the tool); normalised on load
+    offset_range_m = 0.0254           # true surface = nominal + U(-a, a) along the normal (seeded)
+    stiffness_n_m = 2.0e4             # normal spring, 1 .. 1e7
+    damping_n_s_m = 30.0              # normal damper
+    friction = 0.3                    # Coulomb coefficient along the surface
+    half_size_m = [0.15, 0.10]        # optional: a bounded sheet (half extents in its plane)
+    depth_m = 0.03                    # optional: no contact beyond this penetration (thin sheets)
+
+    [[plane.steps]]                   # optional: the surface rises by rise_m at at_s (a pad slipped in)
+    at_s = 20.0
+    rise_m = 0.0127
+    ramp_s = 0.2
+
+    [plane.motion]                    # optional: a moving frame
+    heave_amplitude_m = 0.02          # vertical motion A sin(2 pi (t - start_s) / heave_period_s)
+    heave_period_s = 8.0
+    tilt_amplitude_rad = 0.15         # tilt about a horizontal axis through point_m
+    tilt_period_s = 12.0
+    tilt_axis_rad = 0.0               # direction of that axis in the xy plane
+    start_s = 5.0
+
+    [crank]                           # optional: a crank with a vertical axis the tool can turn
+    center_m = [0.25, 0.0, 0.02]      # axis position; z = bottom of the handle socket
+    radius_range_m = [0.04, 0.08]     # the true radius is drawn from this range (seeded)
+    handle_height_m = 0.03            # socket depth: engaged while the tip is inside it
+    capture_m = 0.01                  # socket radius: engaged within this of the handle
+    inertia_kg_m2 = 0.004
+    damping_nm_s = 0.02
+    friction_nm = 0.02
+    stiffness_n_m = 5000.0            # pen-in-socket spring
+    coupling_damping_n_s_m = 20.0
+    initial_angle_rad = 3.14159       # handle position at power-up (angle from +x)
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from protocol.errors import FileFormatError
+
+from .physics.constants import GRAVITY_M_S2, N_MOTORS, NOMINAL_POSE_RAD
+
+__all__ = [
+    "BUILTIN_SCENES",
+    "FORMAT_VERSION",
+    "ArmSpec",
+    "CrankSpec",
+    "MotionSpec",
+    "PlaneSpec",
+    "Scene",
+    "StepSpec",
+    "ToolSpec",
+    "load_scene",
+    "loads_scene",
+]
+
+FORMAT_VERSION = 1
+BUILTIN_SCENES = ("free", "table", "pad", "frame", "wall", "crank")
+MAX_FILE_BYTES = 1 << 20
+_NAME_RE = re.compile(r"^[A-Za-z0-9_\-]{1,40}$")
+DEFAULT_INITIAL_RAD: tuple[float, ...] = (*NOMINAL_POSE_RAD, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class StepSpec:
+    """A rise of the surface along its normal at a given time (the 0.5 in pad of thesis §4.5)."""
+
+    at_s: float
+    rise_m: float
+    ramp_s: float = 0.2
+
+
+@dataclass(frozen=True)
+class MotionSpec:
+    """Sinusoidal heave and tilt of a surface (the space frame of thesis §4.5)."""
+
+    heave_amplitude_m: float = 0.0
+    heave_period_s: float = 10.0
+    tilt_amplitude_rad: float = 0.0
+    tilt_period_s: float = 10.0
+    tilt_axis_rad: float = 0.0
+    start_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlaneSpec:
+    """A planar surface: spring-damper normal force and Coulomb friction (see the module schema)."""
+
+    name: str
+    point_m: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    stiffness_n_m: float
+    damping_n_s_m: float = 0.0
+    friction: float = 0.0
+    offset_range_m: float = 0.0
+    half_size_m: tuple[float, float] | None = None
+    depth_m: float | None = None
+    steps: tuple[StepSpec, ...] = ()
+    motion: MotionSpec | None = None
+
+
+@dataclass(frozen=True)
+class CrankSpec:
+    """A crank of uncertain radius on a vertical axis, turned by the tool tip in its handle socket."""
+
+    center_m: tuple[float, float, float]
+    radius_range_m: tuple[float, float]
+    handle_height_m: float = 0.03
+    capture_m: float = 0.01
+    inertia_kg_m2: float = 0.004
+    damping_nm_s: float = 0.02
+    friction_nm: float = 0.02
+    stiffness_n_m: float = 5000.0
+    coupling_damping_n_s_m: float = 20.0
+    initial_angle_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """Initial joint angles (motor order, rad) and gravity."""
+
+    initial_rad: tuple[float, ...] = DEFAULT_INITIAL_RAD
+    gravity_m_s2: float = GRAVITY_M_S2
+
+
+@dataclass(frozen=True)
+class ToolSpec:
+    """The object in the gripper: its weight and width, and the grip force at power-up."""
+
+    mass_g: float = 0.0
+    width_m: float = 0.0
+    preload_n: float = 0.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A loaded, validated scene; the seeded truths (offsets, radius) are drawn by the plant."""
+
+    name: str
+    source: str
+    description: str = ""
+    nominal: dict[str, Any] = field(default_factory=dict)
+    arm: ArmSpec = ArmSpec()
+    tool: ToolSpec = ToolSpec()
+    planes: tuple[PlaneSpec, ...] = ()
+    crank: CrankSpec | None = None
+
+
+# --- line numbers ----------------------------------------------------------------------
+_HEADER_RE = re.compile(r"^\s*(\[\[?)\s*([A-Za-z0-9_.\-\"]+)\s*\]\]?")
+_KEY_RE = re.compile(r"^\s*([A-Za-z0-9_\-]+)\s*=")
+
+
+def _line_index(text: str) -> dict[str, int]:
+    """Map dotted fields (``plane[1].motion.start_s``) to 1-based lines, best effort."""
+    where: dict[str, int] = {}
+    counts: dict[str, int] = {}
+    prefix = ""
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0]
+        m = _HEADER_RE.match(line)
+        if m:
+            parts = m.group(2).replace('"', "").split(".")
+            built = ""
+            for i, part in enumerate(parts):
+                key = f"{built}.{part}" if built else part
+                is_last = i == len(parts) - 1
+                if is_last and m.group(1) == "[[":
+                    counts[key] = counts.get(key, -1) + 1
+                    key = f"{key}[{counts[key]}]"
+                elif key in counts:
+                    key = f"{key}[{counts[key]}]"
+                built = key
+            prefix = built
+            where.setdefault(prefix, lineno)
+            continue
+        k = _KEY_RE.match(line)
+        if k:
+            where.setdefault(f"{prefix}.{k.group(1)}" if prefix else k.group(1), lineno)
+    return where
+
+
+class _Checker:
+    """Field-by-field validation raising :class:`FileFormatError` with the line."""
+
+    def __init__(self, source: str, lines: dict[str, int]) -> None:
+        self.source = source
+        self.lines = lines
+
+    def error(self, fld: str, problem: str) -> FileFormatError:
+        probe = fld
+        line = self.lines.get(probe, 0)
+        while not line and ("." in probe or "[" in probe):
+            probe = probe.rsplit(".", 1)[0] if "." in probe else probe.rsplit("[", 1)[0]
+            line = self.lines.get(probe, 0)
+        return FileFormatError(self.source, line, fld, problem)
+
+    def table(self, data: Any, fld: str, allowed: tuple[str, ...]) -> dict[str, Any]:
+        if not isinstance(data, dict):
+            raise self.error(fld, "must be a table")
+        for key in data:
+            if key not in allowed:
+                raise self.error(f"{fld}.{key}" if fld else key, f"unknown field (allowed: {', '.join(allowed)})")
+        return data
+
+    def number(self, data: dict[str, Any], fld: str, key: str, lo: float, hi: float, default: float | None) -> float:
+        name = f"{fld}.{key}" if fld else key
+        if key not in data:
+            if default is None:
+                raise self.error(name, "required field is missing")
+            return default
+        value = data[key]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(name, f"must be a number, got {type(value).__name__}")
+        v = float(value)
+        if not math.isfinite(v) or not lo <= v <= hi:
+            raise self.error(name, f"{v!r} is outside [{lo:g}, {hi:g}]")
+        return v
+
+    def vector(self, data: dict[str, Any], fld: str, key: str, n: int, lo: float, hi: float) -> tuple[float, ...]:
+        name = f"{fld}.{key}" if fld else key
+        value = data.get(key)
+        if not isinstance(value, list) or len(value) != n:
+            raise self.error(name, f"must be a list of {n} numbers")
+        out = []
+        for i, item in enumerate(value):
+            if isinstance(item, bool) or not isinstance(item, int | float):
+                raise self.error(f"{name}[{i}]", "must be a number")
+            v = float(item)
+            if not math.isfinite(v) or not lo <= v <= hi:
+                raise self.error(f"{name}[{i}]", f"{v!r} is outside [{lo:g}, {hi:g}]")
+            out.append(v)
+        return tuple(out)
+
+
+_TOP = ("version", "name", "description", "nominal", "arm", "tool", "plane", "crank")
+_PLANE = (
+    "name", "point_m", "normal", "offset_range_m", "stiffness_n_m", "damping_n_s_m", "friction",
+    "half_size_m", "depth_m", "steps", "motion",
+)  # fmt: skip
+_MOTION = ("heave_amplitude_m", "heave_period_s", "tilt_amplitude_rad", "tilt_period_s", "tilt_axis_rad", "start_s")
+_CRANK = (
+    "center_m", "radius_range_m", "handle_height_m", "capture_m", "inertia_kg_m2", "damping_nm_s",
+    "friction_nm", "stiffness_n_m", "coupling_damping_n_s_m", "initial_angle_rad",
+)  # fmt: skip
+_BIG = 1e9
+
+
+def _plane(chk: _Checker, raw: Any, fld: str) -> PlaneSpec:
+    d = chk.table(raw, fld, _PLANE)
+    name = d.get("name", fld)
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise chk.error(f"{fld}.name", "must be a short name of letters, digits, '_' or '-'")
+    point = chk.vector(d, fld, "point_m", 3, -10.0, 10.0)
+    normal = chk.vector(d, fld, "normal", 3, -1e3, 1e3)
+    norm = math.sqrt(sum(c * c for c in normal))
+    if norm < 1e-9:
+        raise chk.error(f"{fld}.normal", "must not be the zero vector")
+    unit = (normal[0] / norm, normal[1] / norm, normal[2] / norm)
+    half: tuple[float, float] | None = None
+    if "half_size_m" in d:
+        h = chk.vector(d, fld, "half_size_m", 2, 1e-3, 10.0)
+        half = (h[0], h[1])
+    depth = chk.number(d, fld, "depth_m", 1e-4, 10.0, 0.0) if "depth_m" in d else None
+    steps_raw = d.get("steps", [])
+    if not isinstance(steps_raw, list):
+        raise chk.error(f"{fld}.steps", "must be an array of tables ([[plane.steps]])")
+    steps = []
+    for j, s in enumerate(steps_raw):
+        sf = f"{fld}.steps[{j}]"
+        sd = chk.table(s, sf, ("at_s", "rise_m", "ramp_s"))
+        steps.append(
+            StepSpec(
+                at_s=chk.number(sd, sf, "at_s", 0.0, _BIG, None),
+                rise_m=chk.number(sd, sf, "rise_m", -0.5, 0.5, None),
+                ramp_s=chk.number(sd, sf, "ramp_s", 0.0, 60.0, 0.2),
+            )
+        )
+    motion = None
+    if "motion" in d:
+        mf = f"{fld}.motion"
+        md = chk.table(d["motion"], mf, _MOTION)
+        motion = MotionSpec(
+            heave_amplitude_m=chk.number(md, mf, "heave_amplitude_m", 0.0, 0.5, 0.0),
+            heave_period_s=chk.number(md, mf, "heave_period_s", 0.1, 1e4, 10.0),
+            tilt_amplitude_rad=chk.number(md, mf, "tilt_amplitude_rad", 0.0, 1.0, 0.0),
+            tilt_period_s=chk.number(md, mf, "tilt_period_s", 0.1, 1e4, 10.0),
+            tilt_axis_rad=chk.number(md, mf, "tilt_axis_rad", -2 * math.pi, 2 * math.pi, 0.0),
+            start_s=chk.number(md, mf, "start_s", 0.0, _BIG, 0.0),
+        )
+    return PlaneSpec(
+        name=name,
+        point_m=(point[0], point[1], point[2]),
+        normal=unit,
+        stiffness_n_m=chk.number(d, fld, "stiffness_n_m", 1.0, 1e7, None),
+        damping_n_s_m=chk.number(d, fld, "damping_n_s_m", 0.0, 1e5, 0.0),
+        friction=chk.number(d, fld, "friction", 0.0, 2.0, 0.0),
+        offset_range_m=chk.number(d, fld, "offset_range_m", 0.0, 0.5, 0.0),
+        half_size_m=half,
+        depth_m=depth,
+        steps=tuple(steps),
+        motion=motion,
+    )
+
+
+def _crank(chk: _Checker, raw: Any) -> CrankSpec:
+    fld = "crank"
+    d = chk.table(raw, fld, _CRANK)
+    c = chk.vector(d, fld, "center_m", 3, -10.0, 10.0)
+    rr = chk.vector(d, fld, "radius_range_m", 2, 0.005, 1.0)
+    if rr[0] > rr[1]:
+        raise chk.error(f"{fld}.radius_range_m", f"lower bound {rr[0]} exceeds upper bound {rr[1]}")
+    return CrankSpec(
+        center_m=(c[0], c[1], c[2]),
+        radius_range_m=(rr[0], rr[1]),
+        handle_height_m=chk.number(d, fld, "handle_height_m", 1e-3, 0.5, 0.03),
+        capture_m=chk.number(d, fld, "capture_m", 1e-3, 0.1, 0.01),
+        inertia_kg_m2=chk.number(d, fld, "inertia_kg_m2", 1e-5, 10.0, 0.004),
+        damping_nm_s=chk.number(d, fld, "damping_nm_s", 0.0, 100.0, 0.02),
+        friction_nm=chk.number(d, fld, "friction_nm", 0.0, 100.0, 0.02),
+        stiffness_n_m=chk.number(d, fld, "stiffness_n_m", 1.0, 1e6, 5000.0),
+        coupling_damping_n_s_m=chk.number(d, fld, "coupling_damping_n_s_m", 0.0, 1e4, 20.0),
+        initial_angle_rad=chk.number(d, fld, "initial_angle_rad", -2 * math.pi, 2 * math.pi, 0.0),
+    )
+
+
+def scene_from_dict(data: Any, source: str = "<scene>", lines: dict[str, int] | None = None) -> Scene:
+    """Validate parsed TOML data and build a :class:`Scene`.
+
+    Parameters
+    ----------
+    data
+        The parsed document.
+    source
+        Name used in error messages (the file path).
+    lines
+        Field-to-line map from :func:`_line_index`, if the text is known.
+
+    Returns
+    -------
+    Scene
+        The validated scene.
+
+    Raises
+    ------
+    FileFormatError
+        Naming the file, line and field of the first problem found.
+    """
+    chk = _Checker(source, lines or {})
+    d = chk.table(data, "", _TOP)
+    if "version" not in d:
+        raise chk.error("version", "required field is missing (version = 1)")
+    if d["version"] != FORMAT_VERSION or isinstance(d["version"], bool):
+        raise chk.error("version", f"unsupported scene format version {d['version']!r} (this reader: 1)")
+    name = d.get("name")
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise chk.error("name", "required: a short name of letters, digits, '_' or '-'")
+    desc = d.get("description", "")
+    if not isinstance(desc, str):
+        raise chk.error("description", "must be a string")
+    nominal = d.get("nominal", {})
+    if not isinstance(nominal, dict):
+        raise chk.error("nominal", "must be a table")
+    for key, value in nominal.items():
+        ok = isinstance(value, int | float | str | bool) or (
+            isinstance(value, list) and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        )
+        if not ok:
+            raise chk.error(f"nominal.{key}", "must be a number, string, boolean or list of numbers")
+    arm = ArmSpec()
+    if "arm" in d:
+        ad = chk.table(d["arm"], "arm", ("initial_rad", "gravity_m_s2"))
+        init = chk.vector(ad, "arm", "initial_rad", N_MOTORS, -10.0, 10.0) if "initial_rad" in ad else arm.initial_rad
+        arm = ArmSpec(initial_rad=init, gravity_m_s2=chk.number(ad, "arm", "gravity_m_s2", 0.0, 30.0, GRAVITY_M_S2))
+    tool = ToolSpec()
+    if "tool" in d:
+        td = chk.table(d["tool"], "tool", ("mass_g", "width_m", "preload_n"))
+        tool = ToolSpec(
+            mass_g=chk.number(td, "tool", "mass_g", 0.0, 500.0, 0.0),
+            width_m=chk.number(td, "tool", "width_m", 0.0, 0.06, 0.0),
+            preload_n=chk.number(td, "tool", "preload_n", 0.0, 50.0, 0.0),
+        )
+        if tool.preload_n > 0.0 and tool.width_m <= 0.0:
+            raise chk.error("tool.preload_n", "a grip preload needs an object: set tool.width_m > 0")
+    planes_raw = d.get("plane", [])
+    if not isinstance(planes_raw, list):
+        raise chk.error("plane", "must be an array of tables ([[plane]])")
+    planes = tuple(_plane(chk, p, f"plane[{i}]") for i, p in enumerate(planes_raw))
+    crank = _crank(chk, d["crank"]) if "crank" in d else None
+    return Scene(
+        name=name, source=source, description=desc, nominal=dict(nominal), arm=arm, tool=tool, planes=planes,
+        crank=crank,
+    )  # fmt: skip
+
+
+_TOML_POS_RE = re.compile(r"\(at line (\d+), column (\d+)\)")
+
+
+def loads_scene(text: str, source: str = "<scene>") -> Scene:
+    """Parse and validate scene TOML text.
+
+    Parameters
+    ----------
+    text
+        The TOML document.
+    source
+        Name for error messages.
+
+    Returns
+    -------
+    Scene
+        The validated scene.
+
+    Raises
+    ------
+    FileFormatError
+        On a TOML syntax error (with its line) or any invalid field.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = _TOML_POS_RE.search(str(exc))
+        line = int(m.group(1)) if m else 0
+        raise FileFormatError(source, line, "", f"TOML syntax: {exc}") from exc
+    return scene_from_dict(data, source, _line_index(text))
+
+
+def load_scene(name_or_path: str | Path) -> Scene:
+    """Load a built-in scene by name or any scene file by path.
+
+    Parameters
+    ----------
+    name_or_path
+        One of :data:`BUILTIN_SCENES`, or a path to a ``.toml`` file.
+
+    Returns
+    -------
+    Scene
+        The validated scene.
+
+    Raises
+    ------
+    FileFormatError
+        If the file is missing, unreadable, too large, not UTF-8 or invalid.
+    """
+    text_name = str(name_or_path)
+    if text_name in BUILTIN_SCENES:
+        ref = resources.files("virtual_rhino") / "scenes" / f"{text_name}.toml"
+        return loads_scene(ref.read_text(encoding="utf-8"), f"<builtin>/{text_name}.toml")
+    path = Path(name_or_path)
+    try:
+        blob = path.read_bytes()
+    except OSError as exc:
+        known = ", ".join(BUILTIN_SCENES)
+        raise FileFormatError(str(path), 0, "", f"cannot read scene ({exc.strerror}); built-in: {known}") from exc
+    if len(blob) > MAX_FILE_BYTES:
+        raise FileFormatError(str(path), 0, "", f"file is {len(blob)} bytes, the limit is {MAX_FILE_BYTES}")
+    try:
+        text = blob.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = blob[: exc.start].count(b"\n") + 1
+        raise FileFormatError(str(path), line, "", f"not UTF-8 text (byte 0x{blob[exc.start]:02x})") from exc
+    return loads_scene(text, str(path))

@@ -1,0 +1,355 @@
+"""The ``virtual-rhino`` process's I/O: a :class:`DeviceModel` served on a pseudo-terminal.
+
+:class:`PtyServer` owns the pty pair, the optional ``--link`` symlink and the
+``--record`` file, and runs one selector loop on the pty master: bytes read
+are handed to the model with the monotonic time, the model's deadlines set the
+select timeout (no busy waiting, no threads) and its output is written back.
+All protocol logic lives in the model; this module only moves bytes and time.
+
+Field notes that shaped it: a fresh pty is in cooked mode (0x03 would become
+Ctrl-C), so both ends are put in raw mode before any traffic; reading the
+master gives EIO once the last slave fd closes, so the server keeps its own
+slave fd open for as long as the pty exists, which also lets a host close and
+reopen the port at will (pyserial's open flushes what was queued meanwhile).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import secrets
+import selectors
+import signal
+import sys
+import time
+import tty
+from collections.abc import Sequence
+from types import FrameType, TracebackType
+from typing import TextIO
+
+from protocol.errors import RhinoHilError
+
+from .faults import DelayLine, FaultConfig, FaultInjector
+from .model import DeviceModel, RecordRow
+
+__all__ = ["LinkPathError", "PtyServer", "RecordWriter", "ServerError"]
+
+_READ_SIZE = 65536
+_MAX_PENDING_OUT = 4096
+"""Bytes kept when the pty will not take more (nobody reading): the rest is lost, as on a UART."""
+
+
+class ServerError(RhinoHilError):
+    """The pty could not be created or served."""
+
+
+class LinkPathError(ServerError):
+    """``--link PATH`` exists and is not a symlink this program may replace."""
+
+
+class RecordWriter:
+    """CSV of what the board drove each period (``--record FILE``), written in blocks.
+
+    Columns: ``device_time_us, state, fault, applied_mv_<motor>...`` (one row
+    per period tick, device time unwrapped).
+
+    Parameters
+    ----------
+    path
+        File to (over)write.
+    motor_names
+        Names for the ``applied_mv_`` columns, in frame order.
+    block_rows
+        Rows buffered between writes.
+    """
+
+    def __init__(self, path: str, motor_names: Sequence[str], block_rows: int = 1000) -> None:
+        try:
+            self._fh: TextIO | None = open(path, "w", encoding="ascii", newline="")  # noqa: SIM115
+        except OSError as exc:
+            raise ServerError(f"cannot write record file {path}: {exc}") from exc
+        self._rows: list[str] = []
+        self._block = block_rows
+        cols = ["device_time_us", "state", "fault", *(f"applied_mv_{n}" for n in motor_names)]
+        self._fh.write(",".join(cols) + "\n")
+
+    def __call__(self, row: RecordRow) -> None:
+        """Append one row (the model's ``record_sink``)."""
+        self._rows.append(f"{row.device_time_us},{row.state},{row.fault},{','.join(map(str, row.applied_mv))}\n")
+        if len(self._rows) >= self._block:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write buffered rows to the file."""
+        if self._fh is not None and self._rows:
+            self._fh.write("".join(self._rows))
+            self._rows.clear()
+            self._fh.flush()
+
+    def close(self) -> None:
+        """Flush and close; idempotent."""
+        if self._fh is not None:
+            self.flush()
+            self._fh.close()
+            self._fh = None
+
+
+def _now_us() -> int:
+    return time.monotonic_ns() // 1000
+
+
+class PtyServer:
+    """Serve a :class:`DeviceModel` on a raw-mode pty until asked to stop.
+
+    Parameters
+    ----------
+    model
+        The board; the server never looks inside it.
+    link
+        Optional stable symlink to the pty slave, replaced atomically.
+    faults
+        Wall-clock faults: latency, jitter and periodic disconnects (byte faults
+        belong to the model's :class:`~virtual_rhino.faults.FaultInjector`).
+    fault_seed
+        Seed of the delay jitter.
+    out
+        Where the ``PTY /dev/pts/N`` lines go (stdout).
+    """
+
+    def __init__(
+        self,
+        model: DeviceModel,
+        *,
+        link: str | None = None,
+        faults: FaultConfig | None = None,
+        fault_seed: int = 0,
+        out: TextIO | None = None,
+    ) -> None:
+        self.model = model
+        self.link = os.path.abspath(link) if link else None
+        self.faults = faults or FaultConfig()
+        self._delays = FaultInjector(self.faults, fault_seed) if self.faults.delays else None
+        self._out = out if out is not None else sys.stdout
+        self._master = -1
+        self._slave = -1
+        self.pty_path = ""
+        # select(2) takes a microsecond timeout; epoll and poll round up to whole milliseconds.
+        self._sel = selectors.SelectSelector()
+        self._wake_r, self._wake_w = os.pipe()
+        os.set_blocking(self._wake_r, False)
+        os.set_blocking(self._wake_w, False)
+        self._sel.register(self._wake_r, selectors.EVENT_READ)
+        self._pending = b""
+        self._want_write = False
+        self._rx_line = DelayLine()
+        self._tx_line = DelayLine()
+        self._stop = False
+        self._closed = False
+        self.bytes_lost = 0
+        """Output bytes discarded because nobody read the pty."""
+
+    # ------------------------------------------------------------------ lifecycle
+    def __enter__(self) -> PtyServer:
+        return self
+
+    def __exit__(self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None) -> None:
+        self.close()
+
+    def open(self) -> str:
+        """Create the pty (and the link), announce it, and return the slave path."""
+        try:
+            master, slave = os.openpty()
+        except OSError as exc:
+            raise ServerError(f"cannot open a pty: {exc}") from exc
+        try:
+            tty.setraw(master)
+            tty.setraw(slave)
+            os.set_blocking(master, False)
+            path = os.ttyname(slave)
+        except OSError as exc:
+            os.close(master)
+            os.close(slave)
+            raise ServerError(f"cannot set up the pty: {exc}") from exc
+        self._master, self._slave, self.pty_path = master, slave, path
+        if self.link:
+            try:
+                self._install_link(path)
+            except LinkPathError:
+                self._close_pty()
+                raise
+        self._sel.register(master, selectors.EVENT_READ)
+        self._want_write = False
+        self._out.write(f"PTY {path}\n")
+        self._out.flush()
+        return path
+
+    def request_stop(self, signum: int | None = None, frame: FrameType | None = None) -> None:
+        """Ask :meth:`serve` to return; safe to call from a signal handler."""
+        self._stop = True
+        with contextlib.suppress(OSError):
+            os.write(self._wake_w, b"x")
+
+    def install_signal_handlers(self) -> None:
+        """Make SIGINT and SIGTERM end :meth:`serve` cleanly."""
+        signal.signal(signal.SIGINT, self.request_stop)
+        signal.signal(signal.SIGTERM, self.request_stop)
+
+    def close(self) -> None:
+        """Close the pty, remove the link if it is still ours; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._close_pty()
+        self._sel.close()
+        os.close(self._wake_r)
+        os.close(self._wake_w)
+
+    def _close_pty(self) -> None:
+        if self._master >= 0:
+            with contextlib.suppress(KeyError, ValueError):
+                self._sel.unregister(self._master)
+            self._remove_link()
+            os.close(self._master)
+            os.close(self._slave)
+            self._master = self._slave = -1
+        self._pending = b""
+        self._rx_line.clear()
+        self._tx_line.clear()
+
+    # ------------------------------------------------------------------ link
+    def _install_link(self, target: str) -> None:
+        """Point ``self.link`` at ``target`` without ever following or clobbering a foreign file."""
+        assert self.link is not None
+        link = self.link
+        if os.path.lexists(link):
+            if not os.path.islink(link):
+                raise LinkPathError(f"--link {link} exists and is not a symlink; refusing to replace it")
+            current = os.readlink(link)
+            ours = current == self.pty_path or current == target
+            stale_pty = current.startswith("/dev/pts/") and not os.path.exists(current)
+            if not (ours or stale_pty):
+                raise LinkPathError(f"--link {link} is a symlink to {current}, not a stale pty link; refusing")
+        tmp = os.path.join(os.path.dirname(link), f".{os.path.basename(link)}.{os.getpid()}.{secrets.token_hex(4)}")
+        try:
+            os.symlink(target, tmp)
+            os.replace(tmp, link)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise LinkPathError(f"cannot create --link {link}: {exc}") from exc
+
+    def _remove_link(self) -> None:
+        if self.link and os.path.islink(self.link):
+            with contextlib.suppress(OSError):
+                if os.readlink(self.link) == self.pty_path:
+                    os.unlink(self.link)
+
+    # ------------------------------------------------------------------ loop
+    def serve(self) -> int:
+        """Run until :meth:`request_stop`; returns the exit code (0)."""
+        if self._master < 0:
+            self.open()
+        model = self.model
+        period_s = self.faults.disconnect_after_s
+        down_at = time.monotonic() + period_s if period_s else None
+        up_at: float | None = None
+        while not self._stop:
+            now = time.monotonic()
+            if down_at is not None and now >= down_at:
+                self._close_pty()
+                up_at, down_at = now + self.faults.down_s, None
+            if up_at is not None and now >= up_at:
+                self.open()
+                up_at = None
+                down_at = now + period_s if period_s else None
+            timeout = self._timeout(now, down_at, up_at)
+            for key, mask in self._sel.select(timeout):
+                if key.fd == self._wake_r:
+                    with contextlib.suppress(OSError):
+                        os.read(self._wake_r, 64)
+                    continue
+                if mask & selectors.EVENT_READ:
+                    self._read()
+                if mask & selectors.EVENT_WRITE:
+                    self._flush()
+            if self._master < 0:
+                model.advance(_now_us())
+                model.take_output()  # the link is down: output goes nowhere
+                continue
+            if self._delays is not None:
+                due = self._rx_line.pop_due(time.monotonic())
+                if due:
+                    model.receive(due, _now_us())
+            model.advance(_now_us())
+            out = model.take_output()
+            if self._delays is not None:
+                if out:
+                    self._tx_line.push(out, time.monotonic() + self._delays.delay_s())
+                out = self._tx_line.pop_due(time.monotonic())
+            if out:
+                self._write(out)
+        return 0
+
+    def _timeout(self, now: float, down_at: float | None, up_at: float | None) -> float | None:
+        cands: list[float] = []
+        nd = self.model.next_deadline_us()
+        if nd is not None:
+            cands.append(nd * 1e-6)  # same clock as time.monotonic()
+        for t in (down_at, up_at, self._rx_line.next_release_s(), self._tx_line.next_release_s()):
+            if t is not None:
+                cands.append(t)
+        if not cands:
+            return None
+        return max(0.0, min(cands) - now)
+
+    def _read(self) -> None:
+        try:
+            data = os.read(self._master, _READ_SIZE)
+        except BlockingIOError:
+            return
+        except OSError as exc:
+            if exc.errno == errno.EIO:  # cannot happen while we hold the slave; be safe anyway
+                return
+            raise ServerError(f"reading the pty failed: {exc}") from exc
+        if not data:
+            return
+        if self._delays is not None:
+            self._rx_line.push(data, time.monotonic() + self._delays.delay_s())
+        else:
+            self.model.receive(data, _now_us())
+            out = self.model.take_output()
+            if out:
+                self._write(out)
+
+    def _write(self, data: bytes) -> None:
+        if self._pending:
+            data = self._pending + data
+            self._pending = b""
+        try:
+            n = os.write(self._master, data)
+        except BlockingIOError:
+            n = 0
+        except OSError as exc:
+            if exc.errno == errno.EIO:
+                n = 0
+            else:
+                raise ServerError(f"writing the pty failed: {exc}") from exc
+        rest = data[n:]
+        if len(rest) > _MAX_PENDING_OUT:
+            self.bytes_lost += len(rest) - _MAX_PENDING_OUT
+            rest = rest[:_MAX_PENDING_OUT]
+        self._pending = rest
+        self._set_want_write(bool(rest))
+
+    def _flush(self) -> None:
+        if self._pending:
+            self._write(b"")
+        else:
+            self._set_want_write(False)
+
+    def _set_want_write(self, want: bool) -> None:
+        if want != self._want_write and self._master >= 0:
+            events = selectors.EVENT_READ | (selectors.EVENT_WRITE if want else 0)
+            self._sel.modify(self._master, events)
+            self._want_write = want
