@@ -32,26 +32,27 @@ from __future__ import annotations
 import binascii
 import struct
 from collections import deque
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 from cobs import cobs
 
-from .framing import CRC_INIT, HEADER_SIZE, MAX_ENCODED_SIZE, MIN_RAW_SIZE
+from .framing import CRC_INIT, CRC_RESIDUES, HEADER_SIZE, MAX_ENCODED_SIZE, MIN_RAW_SIZE
 from .messages import (
     DEVICE_TO_HOST,
     HOST_TO_DEVICE,
     MESSAGE_CLASSES,
     PARSERS,
     PROTOCOL_MAJOR,
+    TELEMETRY_FIXED_SIZE,
     Message,
     MsgType,
-    TELEMETRY_FIXED_SIZE,
     PayloadError,
     _build_telemetry,
     _tlm_struct,
 )
 
-__all__ = ["Decoder", "Reject", "REJECT_REASONS", "STALE_RESYNC_COUNT"]
+__all__ = ["REJECT_REASONS", "STALE_RESYNC_COUNT", "Decoder", "Reject"]
 
 REJECT_REASONS = (
     "empty",
@@ -75,6 +76,8 @@ _RESET_TYPES = frozenset((int(MsgType.HELLO), int(MsgType.INFO)))
 _HALF = 1 << 15
 _TELEMETRY = int(MsgType.TELEMETRY)
 _TLM_MIN_RAW = MIN_RAW_SIZE + TELEMETRY_FIXED_SIZE
+_TLM_UNPACK: dict[int, Callable[[bytes, int], tuple[int, ...]]] = {}
+"""``(n_motors << 8) | n_cells -> unpack_from`` of that TELEMETRY layout."""
 _HEADER_UNPACK = struct.Struct("<BBH").unpack_from
 _cobs_decode = cobs.decode
 _CobsError = cobs.DecodeError
@@ -104,18 +107,18 @@ class Decoder:
     """
 
     __slots__ = (
+        "_accept",
         "_buf",
         "_discarding",
-        "_accept",
-        "_parsers",
-        "_track",
         "_last_seq",
+        "_parsers",
         "_stale_run",
+        "_track",
+        "accepted",
+        "bytes_in",
+        "lost",
         "rejected",
         "rejects",
-        "accepted",
-        "lost",
-        "bytes_in",
     )
 
     def __init__(self, accept: str = "any", track_seq: bool = True) -> None:
@@ -163,12 +166,15 @@ class Decoder:
 
         Never raises; rejected frames are counted in ``rejected``.
         """
-        return [m for _, m in self.feed_with_seq(data)]
+        return self._feed(data, False)
 
     def feed_with_seq(self, data: bytes) -> list[tuple[int, Message]]:
         """Like :meth:`feed`, returning ``(header_seq, message)`` pairs."""
+        return self._feed(data, True)
+
+    def _feed(self, data: bytes, with_seq: bool) -> list[Any]:
         self.bytes_in += len(data)
-        out: list[tuple[int, Message]] = []
+        out: list[Any] = []
         if 0 not in data:
             if self._discarding:
                 return out
@@ -193,11 +199,15 @@ class Decoder:
             tail = b""
         self._buf = tail
         parsers = self._parsers
-        tlm_ok = _TELEMETRY in parsers
+        tlm_type = _TELEMETRY if _TELEMETRY in parsers else -1
+        tlm_layouts = _TLM_UNPACK
         track = self._track
         last = self._last_seq
         stale_run = self._stale_run
-        accepted = 0
+        lost = self.lost
+        reset_types = _RESET_TYPES
+        residues = CRC_RESIDUES
+        half = _HALF
         append = out.append
         for body in parts:
             # Checks in the order of SPEC 2 and 3; the common case runs straight through.
@@ -216,17 +226,25 @@ class Decoder:
             if n < MIN_RAW_SIZE:
                 rejected["short"] += 1
                 continue
-            if _crc_hqx(raw[:-2], CRC_INIT) != raw[-2] | (raw[-1] << 8):
+            if _crc_hqx(raw, CRC_INIT) != residues[raw[-1] ^ raw[-2]]:  # see framing.CRC_RESIDUES
                 rejected["crc"] += 1
                 continue
             version, mtype, seq = _HEADER_UNPACK(raw)
-            if mtype == _TELEMETRY and tlm_ok and version == PROTOCOL_MAJOR:
-                # Fast path for the loop's clock, same rules as _telemetry_from.
-                nm = raw[28] if n > 29 else 0
-                if n < _TLM_MIN_RAW or n != _TLM_MIN_RAW + 6 * nm + 2 * raw[29]:
+            if mtype == tlm_type and version == PROTOCOL_MAJOR:
+                # Fast path for the loop's clock: the rules of messages._telemetry_from, inlined.
+                if n < _TLM_MIN_RAW:
                     self._reject("length", mtype, seq)
                     continue
-                msg = _build_telemetry(_tlm_struct(nm, raw[29]).unpack_from(raw, HEADER_SIZE), 11 + nm, nm)
+                nm = raw[28]
+                nc = raw[29]
+                if n != _TLM_MIN_RAW + 6 * nm + 2 * nc:
+                    self._reject("length", mtype, seq)
+                    continue
+                key = (nm << 8) | nc
+                unpack = tlm_layouts.get(key)
+                if unpack is None:  # first frame of this shape; bounded by the frame size
+                    unpack = tlm_layouts[key] = _tlm_struct(nm, nc).unpack_from
+                msg: Message = _build_telemetry(unpack(raw, HEADER_SIZE), 11 + nm, nm)
             else:
                 parse = parsers.get(mtype) if version == PROTOCOL_MAJOR else None
                 if parse is None:
@@ -244,26 +262,27 @@ class Decoder:
                     self._reject("length", mtype, seq)
                     continue
             if track:
-                if last >= 0 and mtype not in _RESET_TYPES:
+                if last >= 0 and mtype not in reset_types:
                     delta = (seq - last) & 0xFFFF
-                    if delta == 0:
-                        rejected["duplicate"] += 1
-                        continue
-                    if delta >= _HALF:
-                        if stale_run < STALE_RESYNC_COUNT:
-                            stale_run += 1
-                            rejected["stale"] += 1
+                    if delta != 1:
+                        if delta == 0:
+                            rejected["duplicate"] += 1
                             continue
-                        # 16 stale frames in a row: the peer restarted; re-anchor on this one.
-                    else:
-                        self.lost += delta - 1
+                        if delta >= half:
+                            if stale_run < STALE_RESYNC_COUNT:
+                                stale_run += 1
+                                rejected["stale"] += 1
+                                continue
+                            # 16 stale frames in a row: the peer restarted; re-anchor on this one.
+                        else:
+                            lost += delta - 1
                 last = seq
                 stale_run = 0
-            accepted += 1
-            append((seq, msg))
+            append((seq, msg) if with_seq else msg)
         self._last_seq = last
         self._stale_run = stale_run
-        self.accepted += accepted
+        self.lost = lost
+        self.accepted += len(out)
         return out
 
     def _reject(self, reason: str, mtype: int, seq: int) -> None:

@@ -25,15 +25,17 @@ __all__ = [
     "CRC_CHECK_VALUE",
     "CRC_INIT",
     "CRC_POLY",
+    "CRC_RESIDUES",
+    "CRC_SIZE",
     "DELIMITER",
     "HEADER_SIZE",
     "MAX_ENCODED_SIZE",
     "MAX_PAYLOAD_SIZE",
     "MAX_RAW_SIZE",
     "MIN_RAW_SIZE",
-    "CRC_SIZE",
     "FramingError",
     "crc16",
+    "crc_ok",
     "frame",
     "unframe",
 ]
@@ -61,6 +63,31 @@ CRC_POLY = 0x1021
 CRC_INIT = 0xFFFF
 CRC_CHECK_VALUE = 0x29B1
 """CRC-16/CCITT-FALSE of ASCII ``123456789``."""
+
+
+CRC_RESIDUES: tuple[int, ...] = tuple(binascii.crc_hqx(b"\x00\x00", (d << 8) | d) for d in range(256))
+"""Checking a frame without slicing its CRC off: for this CRC (not reflected,
+xorout 0) ``crc16(data + crc_le) == CRC_RESIDUES[lo ^ hi]`` holds exactly when
+``crc_le`` (bytes ``lo, hi``) is the little-endian CRC of ``data``.  Proof: feeding
+the 16 bits ``B = lo << 8 | hi`` into a register holding ``c = crc16(data)`` leaves
+``(c ^ B) * x**16 mod P``; multiplication by ``x**16`` is invertible, and ``c ^ B``
+equals ``(lo ^ hi) * 0x0101`` if and only if ``c == hi << 8 | lo``."""
+
+
+def crc_ok(raw: bytes) -> bool:
+    """True if the last two bytes of ``raw`` are the little-endian CRC of the rest.
+
+    Parameters
+    ----------
+    raw
+        An unstuffed frame, header | payload | crc16_le, at least 2 bytes.
+
+    Returns
+    -------
+    bool
+        Whether the CRC matches (same answer as recomputing it, see ``CRC_RESIDUES``).
+    """
+    return binascii.crc_hqx(raw, CRC_INIT) == CRC_RESIDUES[raw[-1] ^ raw[-2]]
 
 
 class FramingError(ProtocolError, ValueError):
@@ -137,6 +164,6 @@ def unframe(body: bytes) -> bytes:
         raise FramingError("cobs", f"invalid COBS: {exc}") from exc
     if len(raw) < MIN_RAW_SIZE:
         raise FramingError("short", f"frame of {len(raw)} bytes is shorter than {MIN_RAW_SIZE}")
-    if binascii.crc_hqx(raw[:-2], CRC_INIT) != int.from_bytes(raw[-2:], "little"):
+    if binascii.crc_hqx(raw, CRC_INIT) != CRC_RESIDUES[raw[-1] ^ raw[-2]]:
         raise FramingError("crc", "CRC mismatch")
     return raw[:-2]

@@ -10,48 +10,48 @@ from __future__ import annotations
 
 import enum
 import struct
-from dataclasses import dataclass, field, fields
 from collections.abc import Callable
-from typing import ClassVar, Union
+from dataclasses import dataclass, field, fields
+from typing import ClassVar, TypeAlias
 
 from .errors import ProtocolError
 from .framing import HEADER_SIZE, MAX_PAYLOAD_SIZE, frame
 
 __all__ = [
+    "DEVICE_TO_HOST",
+    "HOST_TO_DEVICE",
+    "MESSAGE_CLASSES",
     "PROTOCOL_MAJOR",
     "PROTOCOL_MINOR",
-    "MsgType",
-    "DeviceState",
+    "Ack",
+    "CellInfo",
+    "Clear",
+    "Configure",
     "DeviceKind",
-    "Status",
-    "InfoFlags",
-    "Fault",
-    "NakCode",
+    "DeviceState",
+    "Disable",
+    "Enable",
+    "Encoder",
+    "Event",
     "EventCode",
-    "Severity",
-    "PayloadError",
+    "Fault",
     "Hello",
     "Info",
+    "InfoFlags",
+    "Message",
     "MotorInfo",
-    "CellInfo",
-    "Configure",
-    "Enable",
-    "Disable",
-    "SetVoltages",
-    "Stop",
-    "Clear",
+    "MsgType",
+    "Nak",
+    "NakCode",
+    "PayloadError",
     "Ping",
     "Pong",
+    "SetVoltages",
+    "Severity",
+    "Status",
+    "Stop",
     "Telemetry",
-    "Ack",
-    "Nak",
-    "Event",
-    "Message",
-    "MESSAGE_CLASSES",
-    "HOST_TO_DEVICE",
-    "DEVICE_TO_HOST",
     "encode",
-    "Encoder",
 ]
 
 # --- 3.1 Header ----------------------------------------------------------------
@@ -600,7 +600,7 @@ class _TelemetryBuilder:
 
 
 def _build_telemetry_slow(v: tuple[int, ...], m: int, nm: int) -> Telemetry:
-    return Telemetry(*v[:9], v[11:m], v[m : m + nm], v[m + nm :])  # type: ignore[arg-type]
+    return Telemetry(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[11:m], v[m : m + nm], v[m + nm :])
 
 
 def _pick_telemetry_builder() -> Callable[[tuple[int, ...], int, int], Telemetry]:
@@ -689,9 +689,10 @@ class Event:
         return cls(*cls._S.unpack(payload))
 
 
-Message = Union[
-    Hello, Info, Configure, Enable, Disable, SetVoltages, Stop, Clear, Ping, Pong, Telemetry, Ack, Nak, Event
-]
+Message: TypeAlias = (
+    Hello | Info | Configure | Enable | Disable | SetVoltages | Stop | Clear | Ping | Pong | Telemetry | Ack | Nak
+    | Event
+)
 
 MESSAGE_CLASSES: dict[int, type[Message]] = {
     int(c.TYPE): c
@@ -771,4 +772,4 @@ PARSERS[MsgType.TELEMETRY] = _telemetry_from
 PARSERS[MsgType.SET_VOLTAGES] = _set_voltages_from
 
 
-assert HEADER_SIZE == _HEADER.size
+assert _HEADER.size == HEADER_SIZE

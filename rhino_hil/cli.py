@@ -24,6 +24,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rhino_hil.conformance.runner",
     "rhino_hil.datalog",
     "rhino_hil.pendant.cli",
+    "rhino_hil.linkcli",
+    "rhino_hil.analysis.cli",
 )
 """Modules that contribute commands. Each helper adds its own line."""
 

@@ -153,7 +153,9 @@ class ImpedanceController:
 
     # --------------------------------------------------------------- lifecycle
 
-    def reset(self, theta_rad: Sequence[float] | np.ndarray, f_task: Sequence[float] | np.ndarray | None = None) -> None:
+    def reset(
+        self, theta_rad: Sequence[float] | np.ndarray, f_task: Sequence[float] | np.ndarray | None = None
+    ) -> None:
         """Start from the measured pose (call on enable): hold it, integrators cleared.
 
         Parameters
@@ -269,10 +271,15 @@ class ImpedanceController:
         psi = float(self.theta_rad[2])
         r = kin.convert_task(self.r, self._frame, new, psi)
         x_d = kin.convert_task(self.x_d, self._frame, new, psi)
+        tool_r = float(kin.forward(self.theta_rad, "cylindrical", self.geometry)[0])
+        try:
+            f = kin.convert_task_force(self.f_task, self._frame, new, tool_r, psi)
+        except kin.KinematicsError:
+            f = np.zeros(3)  # on the waist axis: no torque arm; the reference model blends in
         self._frame = new
         self.r = r
         self.x = kin.forward(self.theta_rad, new, self.geometry)
-        self.f_task = np.zeros(3)
+        self.f_task = f
         self.reference_model.set_gains(self._frame_gains[new])
         self.reference_model.reset(x_d, r, self.f_task)
         self.x_d = x_d

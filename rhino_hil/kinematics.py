@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, cast
+from typing import Literal
 
 import numpy as np
 
@@ -39,6 +39,7 @@ __all__ = [
     "check_frame",
     "condition_number",
     "convert_task",
+    "convert_task_force",
     "cylindrical_to_cartesian",
     "forward",
     "forward_jacobian",
@@ -97,7 +98,7 @@ def check_frame(frame: str) -> Frame:
     """Return ``frame`` as a :data:`Frame`, or raise :class:`KinematicsError` if it is unknown."""
     if frame not in TASK_FRAMES:
         raise KinematicsError(f"unknown task frame {frame!r}; expected one of {', '.join(TASK_FRAMES)}")
-    return cast(Frame, frame)
+    return frame
 
 
 # ------------------------------------------------------------ the thesis's planar arm
@@ -174,7 +175,9 @@ def planar_condition(phi1_rad: float, phi2_rad: float) -> float:
 # ------------------------------------------------------------------ the XR-1 in 3-D
 
 
-def forward(theta: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL) -> np.ndarray:
+def forward(
+    theta: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL
+) -> np.ndarray:
     """Tool point T(theta) in a task frame (DESIGN §1).
 
     Parameters
@@ -232,12 +235,16 @@ def forward_jacobian(
     raise KinematicsError(f"unknown task frame {frame!r}")
 
 
-def jacobian(theta: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL) -> np.ndarray:
+def jacobian(
+    theta: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL
+) -> np.ndarray:
     """Analytic Jacobian ``d T / d theta`` (3x3, columns in motor order); see :func:`forward_jacobian`."""
     return forward_jacobian(theta, frame, geometry)[1]
 
 
-def jacobian_det(theta: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL) -> float:
+def jacobian_det(
+    theta: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL
+) -> float:
     """Determinant of :func:`jacobian` in closed form.
 
     Cylindrical: ``d^2 sin(phi2 - phi1)`` (eq. 2-10 with the columns in motor order, elbow first,
@@ -308,7 +315,9 @@ def condition_number(matrix: np.ndarray) -> float:
     return math.inf if sv[-1] == 0.0 else float(sv[0] / sv[-1])
 
 
-def task_condition(theta: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL) -> float:
+def task_condition(
+    theta: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL
+) -> float:
     """cond(J) that matters for eq. 3-14 in ``frame``, in closed form.
 
     Cylindrical: the waist is decoupled (``J = blockdiag(J_arm, 1)``), so ``J (H - I) J^-1`` is
@@ -381,7 +390,9 @@ def cartesian_to_cylindrical(x_cart: Sequence[float] | np.ndarray, psi_near_rad:
     return np.array([math.hypot(x, y), z, psi])
 
 
-def convert_task(x: Sequence[float] | np.ndarray, from_frame: str, to_frame: str, psi_near_rad: float = 0.0) -> np.ndarray:
+def convert_task(
+    x: Sequence[float] | np.ndarray, from_frame: str, to_frame: str, psi_near_rad: float = 0.0
+) -> np.ndarray:
     """Convert a task point between frames (a no-op copy when they are the same)."""
     check_frame(from_frame)
     check_frame(to_frame)
@@ -392,7 +403,33 @@ def convert_task(x: Sequence[float] | np.ndarray, from_frame: str, to_frame: str
     return cartesian_to_cylindrical(x, psi_near_rad)
 
 
-def _wrist_relative(x_task: Sequence[float] | np.ndarray, frame: str, geometry: ArmGeometry) -> tuple[float, float, float]:
+def convert_task_force(
+    f: Sequence[float] | np.ndarray, from_frame: str, to_frame: str, r_m: float, psi_rad: float
+) -> np.ndarray:
+    """Convert a task-frame force between frames at a tool pose.
+
+    Cylindrical ``(f_r, f_z, tau_psi)`` with ``tau_psi = f_t r`` (N, N, N m); Cartesian
+    ``(f_x, f_y, f_z)`` (N).  ``r_m`` and ``psi_rad`` locate the tool (``r_m`` must be non-zero
+    to produce ``f_t`` from ``tau_psi``, and is only needed in that direction).
+    """
+    check_frame(from_frame)
+    check_frame(to_frame)
+    vals = [float(v) for v in f]
+    if from_frame == to_frame:
+        return np.array(vals)
+    cp, sp = math.cos(psi_rad), math.sin(psi_rad)
+    if from_frame == "cylindrical":
+        if r_m == 0.0:
+            raise KinematicsError("cannot turn tau_psi into a tangential force on the waist axis (r = 0)")
+        f_r, f_z, f_t = vals[0], vals[1], vals[2] / r_m
+        return np.array([f_r * cp - f_t * sp, f_r * sp + f_t * cp, f_z])
+    fx, fy, fz = vals
+    return np.array([fx * cp + fy * sp, fz, (-fx * sp + fy * cp) * r_m])
+
+
+def _wrist_relative(
+    x_task: Sequence[float] | np.ndarray, frame: str, geometry: ArmGeometry
+) -> tuple[float, float, float]:
     """(r_w, z_w - h_s, psi) for a task point: the wrist relative to the shoulder."""
     check_frame(frame)
     cyl = np.asarray(x_task, dtype=float) if frame == "cylindrical" else cartesian_to_cylindrical(x_task)
@@ -401,7 +438,10 @@ def _wrist_relative(x_task: Sequence[float] | np.ndarray, frame: str, geometry: 
 
 
 def reachable(
-    x_task: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL, margin_m: float = 0.0
+    x_task: Sequence[float] | np.ndarray,
+    frame: str = "cylindrical",
+    geometry: ArmGeometry = XR1_NOMINAL,
+    margin_m: float = 0.0,
 ) -> bool:
     """Whether a task point is inside the workspace with ``margin_m`` to every singular set.
 

@@ -23,6 +23,9 @@ it is a small TOML file::
     speed_mm_s = 40.0              # the segment that arrives here
     dwell_s = 0.2
     contact = false                # True: the segment is meant to touch (metrics)
+    stiffness = [2000.0, 20.0, 180.0]   # optional per-axis K (N/m, N m/rad on psi)
+    damping = [0.0, 0.0, 0.0]           # optional per-axis B (N s/m, N m s/rad)
+    p_gain = [2.0, 0.5, 2.0]            # optional workspace gain P of Fig. 4-2
 
 Files are parsed as data only (:mod:`tomllib`, nothing is evaluated), checked
 field by field, and every problem raises :class:`rhino_hil.errors.ProgramError`
@@ -91,9 +94,15 @@ _SETTING_BOUNDS: dict[str, tuple[float, float]] = {
     "accel_mm_s2": (0.1, 10_000.0),
     "dwell_s": (0.0, 3600.0),
 }
-_STIFFNESS_BOUNDS = (1e-3, 1e6)  # N/m (N m/rad on psi)
+_VECTOR_BOUNDS: dict[str, tuple[float, float]] = {
+    "stiffness": (0.0, 1e6),  # N/m (N m/rad on psi); 0 = no spring (needs damping)
+    "damping": (0.0, 1e5),  # N s/m (N m s/rad on psi)
+    "p_gain": (0.0, 100.0),  # dimensionless workspace gain of Fig. 4-2
+}
 
-_SETTING_KEYS = ("speed_mm_s", "accel_mm_s2", "impedance", "preset", "stiffness", "dwell_s", "contact")
+_SETTING_KEYS = (
+    "speed_mm_s", "accel_mm_s2", "impedance", "preset", "stiffness", "damping", "p_gain", "dwell_s", "contact",
+)
 _TOP_KEYS = ("version", "name", "frame", "description", "defaults", "waypoints")
 
 _BUILTIN_DEFAULTS: dict[str, Any] = {
@@ -102,6 +111,8 @@ _BUILTIN_DEFAULTS: dict[str, Any] = {
     "impedance": True,
     "preset": None,
     "stiffness": None,
+    "damping": None,
+    "p_gain": None,
     "dwell_s": 0.0,
     "contact": False,
 }
@@ -125,6 +136,10 @@ class Waypoint:
         Gain preset applied at the segment start (``None``: keep the current gains).
     stiffness
         Per-axis stiffness override in task units (N/m, N m/rad on ``psi``), or ``None``.
+    damping
+        Per-axis reference-model damping override (N s/m, N m s/rad on ``psi``), or ``None``.
+    p_gain
+        Per-axis workspace gain P of thesis Fig. 4-2 (dimensionless), or ``None``.
     dwell_s
         Time to hold the pose after arriving.
     contact
@@ -140,6 +155,8 @@ class Waypoint:
     stiffness: tuple[float, float, float] | None = None
     dwell_s: float = 0.0
     contact: bool = False
+    damping: tuple[float, float, float] | None = None
+    p_gain: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -186,8 +203,10 @@ class Program:
             d["impedance"] = wp.impedance
             if wp.preset is not None:
                 d["preset"] = wp.preset
-            if wp.stiffness is not None:
-                d["stiffness"] = list(wp.stiffness)
+            for key in ("stiffness", "damping", "p_gain"):
+                vec = getattr(wp, key)
+                if vec is not None:
+                    d[key] = list(vec)
             d["dwell_s"] = wp.dwell_s
             d["contact"] = wp.contact
             wps.append(d)
@@ -294,10 +313,10 @@ class _Checker:
                 out[key] = self.boolean(sub, value)
             elif key == "preset":
                 out[key] = self.choice(sub, value, PRESETS)
-            elif key == "stiffness":
+            elif key in _VECTOR_BOUNDS:
                 if not isinstance(value, list) or len(value) != 3:
-                    raise self.fail(sub, f"expected a list of 3 numbers, got {_kind(value)}")
-                out[key] = tuple(self.number(f"{sub}[{i}]", v, *_STIFFNESS_BOUNDS) for i, v in enumerate(value))
+                    raise self.fail(sub, f"expected a list of 3 numbers (one per task axis), got {_kind(value)}")
+                out[key] = tuple(self.number(f"{sub}[{i}]", v, *_VECTOR_BOUNDS[key]) for i, v in enumerate(value))
         return out
 
 
@@ -381,6 +400,8 @@ def program_from_dict(data: Any, source: str = "<program>", lines: dict[str, int
                 stiffness=s["stiffness"],
                 dwell_s=s["dwell_s"],
                 contact=s["contact"],
+                damping=s["damping"],
+                p_gain=s["p_gain"],
             )
         )
     return Program(

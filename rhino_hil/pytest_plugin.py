@@ -28,6 +28,7 @@ directly, and are skipped on a real board.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -191,10 +192,8 @@ def rhino_session(rhino_port: str) -> Iterator[Session]:
         session.handshake()
         yield session
     finally:
-        try:
+        with contextlib.suppress(Exception):  # best effort; the device's watchdog covers us
             session.disable()
-        except Exception:  # noqa: BLE001 - best effort on teardown; the device's watchdog covers us
-            pass
         session.close()
 
 

@@ -265,8 +265,10 @@ class ReferenceModel:
             Force the environment exerts on the tool per axis (N, or N m on psi).
         """
         decay = self._decay
+        rl = r.tolist() if isinstance(r, np.ndarray) else [float(v) for v in r]
+        fl = f.tolist() if isinstance(f, np.ndarray) else [float(v) for v in f]
         for i in range(3):
-            ri, fi = float(r[i]), float(f[i])
+            ri, fi = rl[i], fl[i]
             m = self._models[i]
             ad, bd = m.ad, m.bd
             if m.algebraic:

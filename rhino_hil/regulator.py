@@ -72,21 +72,59 @@ class PIRegulator:
             raise GainError(f"period_s must be > 0, got {period_s}")
         self.n = n
         self.period_s = float(period_s)
-        self.kp_v_per_rad = _per_joint(kp_v_per_rad, n, "kp_v_per_rad")
-        self.ki_v_per_rad_s = _per_joint(ki_v_per_rad_s, n, "ki_v_per_rad_s")
-        self.voltage_limit_v = _per_joint(voltage_limit_v, n, "voltage_limit_v")
+        self._kp = _per_joint(kp_v_per_rad, n, "kp_v_per_rad").tolist()
+        self._ki = _per_joint(ki_v_per_rad_s, n, "ki_v_per_rad_s").tolist()
+        self._lim = _per_joint(voltage_limit_v, n, "voltage_limit_v").tolist()
         self.anti_windup = anti_windup
-        self.integral_v = np.zeros(n)
-        self.last_error_rad = np.zeros(n)
-        self.last_output_v = np.zeros(n)
-        self.saturated = np.zeros(n, dtype=bool)
+        self._integral = [0.0] * n
+        self._last_error = [0.0] * n
+        self._last_output = [0.0] * n
+        self._saturated = [False] * n
+
+    # The cycle works on Python floats (a 6-element numpy pipeline costs ~10x more per call);
+    # the public views are arrays.
+
+    @property
+    def kp_v_per_rad(self) -> np.ndarray:
+        """Proportional gain k per joint (V/rad); change with :meth:`set_gains`."""
+        return np.array(self._kp)
+
+    @property
+    def ki_v_per_rad_s(self) -> np.ndarray:
+        """Integral gain P per joint (V/(rad s)); change with :meth:`set_gains`."""
+        return np.array(self._ki)
+
+    @property
+    def voltage_limit_v(self) -> np.ndarray:
+        """Output clamp per joint (V)."""
+        return np.array(self._lim)
+
+    @property
+    def integral_v(self) -> np.ndarray:
+        """Integral term per joint in volts (``ki`` inside the sum)."""
+        return np.array(self._integral)
+
+    @property
+    def last_error_rad(self) -> np.ndarray:
+        """Joint errors of the last step (or of the last bumpless transfer)."""
+        return np.array(self._last_error)
+
+    @property
+    def last_output_v(self) -> np.ndarray:
+        """Clamped output of the last step."""
+        return np.array(self._last_output)
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Joints whose last unclamped output exceeded the voltage limit."""
+        return np.array(self._saturated, dtype=bool)
 
     def reset(self, integral_v: float | Sequence[float] | np.ndarray = 0.0) -> None:
         """Clear the state (call on enable); optionally preload the integral in volts."""
-        self.integral_v = np.array(np.broadcast_to(np.asarray(integral_v, dtype=float), (self.n,)))
-        self.last_error_rad = np.zeros(self.n)
-        self.last_output_v = self.integral_v.copy()
-        self.saturated = np.zeros(self.n, dtype=bool)
+        self._integral = np.broadcast_to(np.asarray(integral_v, dtype=float), (self.n,)).tolist()
+        self._last_error = [0.0] * self.n
+        self._last_output = list(self._integral)
+        self._saturated = [False] * self.n
 
     def set_gains(
         self,
@@ -118,9 +156,9 @@ class PIRegulator:
             if ki_v_per_rad_s is not None:
                 ki = _per_joint(ki_v_per_rad_s, self.n, "ki_v_per_rad_s")
         # Bumpless: keep kp e + I unchanged for the last error.
-        self.integral_v = self.integral_v + (self.kp_v_per_rad - kp) * self.last_error_rad
-        self.kp_v_per_rad = kp
-        self.ki_v_per_rad_s = ki
+        self._integral = (self.integral_v + (self.kp_v_per_rad - kp) * self.last_error_rad).tolist()
+        self._kp = kp.tolist()
+        self._ki = ki.tolist()
 
     def bumpless_transfer(self, error_before_rad: np.ndarray, error_after_rad: np.ndarray) -> None:
         """Shift the integral so that ``kp e + I`` is the same for the new error as for the old.
@@ -130,8 +168,8 @@ class PIRegulator:
         """
         before = np.asarray(error_before_rad, dtype=float)
         after = np.asarray(error_after_rad, dtype=float)
-        self.integral_v = self.integral_v + self.kp_v_per_rad * (before - after)
-        self.last_error_rad = after.copy()
+        self._integral = (self.integral_v + self.kp_v_per_rad * (before - after)).tolist()
+        self._last_error = after.tolist()
 
     def step(self, error_rad: np.ndarray) -> np.ndarray:
         """One period: joint errors in radians -> voltages, clamped to the voltage limit.
@@ -141,22 +179,27 @@ class PIRegulator:
         numpy.ndarray
             Voltages in volts (a new array).
         """
-        e = np.asarray(error_rad, dtype=float)
-        kp, lim = self.kp_v_per_rad, self.voltage_limit_v
-        candidate = self.integral_v + self.ki_v_per_rad_s * self.period_s * e
-        u = kp * e + candidate
-        over = np.abs(u) > lim
-        if self.anti_windup:
-            # Integrate only where unsaturated or where integrating pulls the output back in.
-            pushing = over & (np.sign(e) == np.sign(u))
-            integral = np.where(pushing, self.integral_v, candidate)
-            integral = np.clip(integral, -lim, lim)
-            u = kp * e + integral
-        else:
-            integral = candidate
-        out = np.clip(u, -lim, lim)
-        self.integral_v = integral
-        self.last_error_rad = e.copy()
-        self.last_output_v = out
-        self.saturated = np.abs(u) > lim
-        return out.copy()
+        e = error_rad.tolist() if isinstance(error_rad, np.ndarray) else [float(v) for v in error_rad]
+        kp, ki, lim = self._kp, self._ki, self._lim
+        integral = self._integral
+        t = self.period_s
+        aw = self.anti_windup
+        out = [0.0] * self.n
+        sat = [False] * self.n
+        for j in range(self.n):
+            ej, lj = e[j], lim[j]
+            cand = integral[j] + ki[j] * t * ej
+            u = kp[j] * ej + cand
+            if aw:
+                # Integrate only where unsaturated or where integrating pulls the output back in.
+                if (u > lj and ej > 0.0) or (u < -lj and ej < 0.0):
+                    cand = integral[j]
+                cand = lj if cand > lj else (-lj if cand < -lj else cand)
+                u = kp[j] * ej + cand
+            integral[j] = cand
+            sat[j] = u > lj or u < -lj
+            out[j] = lj if u > lj else (-lj if u < -lj else u)
+        self._last_error = e
+        self._last_output = out
+        self._saturated = sat
+        return np.array(out)

@@ -133,7 +133,7 @@ class SampleRing:
         if not len(v):
             return {"n": 0, "p50": math.nan, "p99": math.nan, "max": math.nan}
         p50, p99 = np.percentile(v, [50.0, 99.0])
-        return {"n": int(len(v)), "p50": float(p50), "p99": float(p99), "max": float(v.max())}
+        return {"n": len(v), "p50": float(p50), "p99": float(p99), "max": float(v.max())}
 
 
 class LinkStats:

@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 
 __all__ = [
-    "AxisImpedance",
     "CELL_COUNTS_PER_G",
     "CELL_NAMES",
     "CELL_RANGE_G",
@@ -34,26 +33,27 @@ __all__ = [
     "LINK_LENGTH_M",
     "LOOP_PERIOD_S",
     "MOTOR_TIME_CONSTANT_S",
-    "N_JOINTS",
-    "NORMALISED_P_ONLY_K",
     "NORMALISED_PI_K",
     "NORMALISED_PI_ZERO_RAD_S",
+    "NORMALISED_P_ONLY_K",
+    "N_JOINTS",
     "PI_KI_V_PER_RAD_S",
     "PI_KP_V_PER_RAD",
     "PLANT_GAIN_RAD_PER_VS",
-    "P_ONLY_KP_V_PER_RAD",
     "PRESETS",
     "PRESET_NAMES",
+    "P_ONLY_KP_V_PER_RAD",
     "REFERENCE_BUMPLESS_TAU_S",
     "SHOULDER_HEIGHT_M",
     "TARE_CYCLES",
-    "THESIS_P_ONLY_POLES_AS_PRINTED",
     "THESIS_PHASE_MARGIN_DEG_AS_PRINTED",
     "THESIS_PI_POLES_AS_PRINTED",
+    "THESIS_P_ONLY_POLES_AS_PRINTED",
     "TOOL_FORCE_LIMIT_G",
     "TOOL_OFFSET_M",
     "VOLTAGE_LIMIT_V",
     "WRITING_RADIUS_M",
+    "AxisImpedance",
 ]
 
 # --------------------------------------------------------------------------- loop
@@ -81,7 +81,8 @@ TOOL_OFFSET_M = 0.10
 # -------------------------------------------------------------------------- plant
 
 MOTOR_TIME_CONSTANT_S = 0.10
-"""Mechanical time constant of the joint motors: "a mechanical time constant of 0.10 sec was measured" (§4.4, eq. 4-4)."""
+"""Mechanical time constant of the joint motors: "a mechanical time constant of 0.10 sec was
+measured" (§4.4, eq. 4-4)."""
 
 PLANT_GAIN_RAD_PER_VS = 0.1
 """Joint speed per volt, making eq. 4-4 physical: g(s) = 0.1 / (s (0.1 s + 1)) rad/V (DESIGN §1)."""

@@ -30,6 +30,7 @@ __all__ = [
     "MIN_ARC_RADIUS_M",
     "MIN_LENGTH_M",
     "OVERRIDE_RAMP_PER_S",
+    "JogRamp",
     "Playback",
     "Segment",
     "Trapezoid",
@@ -47,17 +48,18 @@ OVERRIDE_RAMP_PER_S = 4.0
 100 % to 0 % (a pause) takes 0.25 s of device time."""
 
 
-def path_length_m(frame: str, start: Sequence[float], end: Sequence[float]) -> float:
+def path_length_m(frame: str, start: Sequence[float] | np.ndarray, end: Sequence[float] | np.ndarray) -> float:
     """Tool-tip length of the straight task-frame line from ``start`` to ``end``, in metres.
 
     Parameters
     ----------
     frame
-        ``"cylindrical"`` (``r_m, z_m, psi_rad``) or ``"cartesian"`` (``x_m, y_m, z_m``).
+        ``"cylindrical"`` (``r_m, z_m, psi_rad``), ``"cartesian"`` (``x_m, y_m, z_m``), or
+        ``"joint"`` (arm joint angles; the "length" is then in radians, speeds in rad/s).
     start, end
         Task poses in that frame.
     """
-    if frame == "cartesian":
+    if frame in ("cartesian", "joint"):
         return math.dist(start, end)
     if frame != "cylindrical":
         raise ValueError(f"unknown frame {frame!r}")
@@ -151,8 +153,8 @@ class Segment:
     def line(
         cls,
         frame: str,
-        start: Sequence[float],
-        end: Sequence[float],
+        start: Sequence[float] | np.ndarray,
+        end: Sequence[float] | np.ndarray,
         speed_m_s: float,
         accel_m_s2: float,
         *,
@@ -294,3 +296,68 @@ class Playback:
         if self.done or self.held:
             return pose, np.zeros(3)
         return pose, vel * self.override
+
+
+class JogRamp:
+    """A manual-motion reference: continuous jogs at a speed, or fixed increments reached at that speed.
+
+    Works on any vector of coordinates (task axes or joint angles).  A continuous
+    jog moves one axis at ``speed`` until device time passes its deadline (the
+    release timeout: a terminal sends no key-up, so the pendant re-sends the jog
+    while the key is held); a step jog moves the goal by an increment and the
+    position follows at ``speed``.  No acceleration phase: the regulator and the
+    reference model filter the corners (jog speeds are low).
+
+    Parameters
+    ----------
+    position
+        Starting coordinates.
+    """
+
+    def __init__(self, position: Sequence[float] | np.ndarray) -> None:
+        self.position = np.array(position, dtype=float)
+        self.goal = self.position.copy()
+        self.axis = -1
+        self.velocity = 0.0
+        self.deadline_s = -math.inf
+        self.step_speed = 0.0
+
+    @property
+    def active(self) -> bool:
+        """Whether the reference is still moving."""
+        return self.velocity != 0.0 or bool(np.any(self.goal != self.position))
+
+    def continuous(self, axis: int, velocity: float, deadline_s: float) -> None:
+        """Move ``axis`` at ``velocity`` (units per second) until device time ``deadline_s``."""
+        if axis != self.axis:
+            self.goal = self.position.copy()
+        self.axis, self.velocity, self.deadline_s = axis, float(velocity), float(deadline_s)
+
+    def increment(self, axis: int, delta: float, speed: float) -> None:
+        """Move the goal of ``axis`` by ``delta``; the position follows at ``speed`` (> 0)."""
+        self.velocity = 0.0
+        self.goal = self.position.copy() if axis != self.axis else self.goal
+        self.axis = axis
+        self.goal[axis] += delta
+        self.step_speed = abs(float(speed))
+
+    def stop(self) -> None:
+        """Stop where the reference is now."""
+        self.velocity = 0.0
+        self.goal = self.position.copy()
+
+    def advance(self, dt_s: float, t_s: float) -> np.ndarray:
+        """Advance by ``dt_s`` at device time ``t_s``; return the reference (the live array)."""
+        if self.velocity != 0.0:
+            if t_s >= self.deadline_s:
+                self.stop()
+            else:
+                self.position[self.axis] += self.velocity * dt_s
+                self.goal[self.axis] = self.position[self.axis]
+        elif self.axis >= 0:
+            i = self.axis
+            gap = self.goal[i] - self.position[i]
+            if gap != 0.0:
+                step = self.step_speed * dt_s
+                self.position[i] = self.goal[i] if abs(gap) <= step else self.position[i] + math.copysign(step, gap)
+        return self.position

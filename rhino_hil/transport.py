@@ -14,7 +14,8 @@ URLs
     Starts ``virtual-rhino`` (``sys.executable -m virtual_rhino``), reads the
     ``PTY /dev/pts/N`` line it prints first and opens that pty with pyserial
     exactly like a USB port.  The process is stopped on close; ``reopen()``
-    restarts it if it died.  Keys: ``scene seed rate faults violate record link``,
+    restarts it if it died, or follows it to a new pty.  Keys: ``scene seed rate
+    watchdog_ms faults violate record link``,
     the flag ``lockstep`` and ``log=PATH`` (keep the device's output there).
 ``sim:?scene=free&seed=1&lockstep=1``
     An in-process :class:`virtual_rhino.model.DeviceModel`, for unit tests only.
@@ -58,7 +59,7 @@ DEFAULT_BAUD = 1_000_000
 SPAWN_START_TIMEOUT_S = 15.0
 """How long ``spawn:`` waits for the ``PTY ...`` line (Python start-up on a loaded machine)."""
 
-_SPAWN_VALUE_KEYS = ("scene", "seed", "rate", "faults", "violate", "record", "link")
+_SPAWN_VALUE_KEYS = ("scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link")
 _SPAWN_FLAG_KEYS = ("lockstep",)
 _TRUE = ("1", "true", "yes", "on", "")
 
@@ -181,7 +182,8 @@ class SerialTransport(Transport):
         fd = self._fd
         if fd < 0:
             raise TransportError(f"{self.port} is not open")
-        if timeout_s > 0.0 and not self._poll.poll(timeout_s * 1000.0):
+        ready = self._poll.poll(timeout_s * 1000.0 if timeout_s > 0.0 else 0)
+        if not ready:
             return b""
         try:
             data = os.read(fd, max_bytes)
@@ -191,8 +193,10 @@ class SerialTransport(Transport):
             self._drop()
             raise TransportError(f"read from {self.port} failed: {exc}") from exc
         if not data:
-            self._drop()
-            raise TransportError(f"{self.port} hung up (EOF): the device went away")
+            # A raw tty (VMIN = VTIME = 0) also reads 0 bytes when merely empty: only a hangup is EOF.
+            if ready[0][1] & (select.POLLHUP | select.POLLERR | select.POLLNVAL):
+                self._drop()
+                raise TransportError(f"{self.port} hung up (EOF): the device went away")
         return data
 
     def write(self, data: bytes) -> None:
@@ -271,6 +275,7 @@ class SpawnTransport(Transport):
         self._proc: subprocess.Popen[bytes] | None = None
         self._serial: SerialTransport | None = None
         self.pty_path = ""
+        self._run_offset = 0
         self.starts = 0
         """How many times the device process has been started."""
         self._start()
@@ -279,6 +284,7 @@ class SpawnTransport(Transport):
     def _device_argv(options: dict[str, str]) -> list[str]:
         argv: list[str] = []
         for key, value in options.items():
+            key = key.replace("_", "-")
             if key in _SPAWN_VALUE_KEYS:
                 argv += [f"--{key}", value]
             elif key in _SPAWN_FLAG_KEYS:
@@ -312,7 +318,7 @@ class SpawnTransport(Transport):
         argv = [self._python, "-m", "virtual_rhino", *self._argv]
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         with open(self.log_path, "ab") as log:
-            start_of_run = log.tell()
+            start_of_run = self._run_offset = log.tell()
             try:
                 proc = subprocess.Popen(
                     argv,
@@ -341,9 +347,9 @@ class SpawnTransport(Transport):
             with open(self.log_path, "rb") as log:
                 log.seek(offset)
                 text = log.read().decode("utf-8", errors="replace")
-            for line in text.splitlines():
-                if line.startswith("PTY "):
-                    return line[4:].strip()
+            found = [line[4:].strip() for line in text.splitlines() if line.startswith("PTY ")]
+            if found:
+                return found[-1]
             if proc.poll() is not None:
                 raise TransportError(
                     f"virtual-rhino exited with code {proc.returncode} before its PTY line:\n{text[-2000:]}"
@@ -374,9 +380,12 @@ class SpawnTransport(Transport):
 
     def reopen(self) -> str:
         proc = self._proc
-        if proc is not None and proc.poll() is None and self._serial is not None:
-            self._serial.reopen()
-            return f"reopened {self.pty_path} (virtual-rhino pid {proc.pid} still running)"
+        if proc is not None and proc.poll() is None:
+            path = self._wait_for_pty(proc, self._run_offset)  # the device may have moved to a new pty
+            self._close_serial()
+            self._serial = SerialTransport(path, low_latency=False)
+            moved, self.pty_path = path != self.pty_path, path
+            return f"{'moved to' if moved else 'reopened'} {path} (virtual-rhino pid {proc.pid} still running)"
         code = proc.returncode if proc is not None else None
         self._close_serial()
         self._stop_process()
@@ -436,10 +445,9 @@ class SimTransport(Transport):
 
     def _open(self) -> None:
         # The device package is needed by this transport only.
-        from virtual_rhino.scene import load_scene
-
         from virtual_rhino.model import DeviceModel
         from virtual_rhino.physics import Plant
+        from virtual_rhino.scene import load_scene
 
         opts = self._options
         try:

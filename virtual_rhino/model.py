@@ -50,7 +50,7 @@ from protocol import (
     Status,
 )
 from protocol import messages as m
-from protocol.framing import frame
+from protocol.framing import frame as _frame
 
 from . import __version__
 from .faults import FaultInjector
@@ -88,6 +88,15 @@ _NAK_FOR_REJECT = {
     "length": NakCode.BAD_LENGTH,
 }
 _SV = int(MsgType.SET_VOLTAGES)
+_ENABLED, _STOPPED = DeviceState.ENABLED, DeviceState.STOPPED
+# Status bits as plain ints: IntFlag arithmetic costs microseconds in the 1 kHz path.
+_ST_ENABLED = int(Status.ENABLED)
+_ST_STOP_LATCHED = int(Status.STOP_LATCHED)
+_ST_FAULT_LATCHED = int(Status.FAULT_LATCHED)
+_ST_CMD_LATE = int(Status.CMD_LATE)
+_ST_CLAMPED = int(Status.CLAMPED)
+_ST_LIMIT_ACTIVE = int(Status.LIMIT_ACTIVE)
+_ST_CELL_SATURATED = int(Status.CELL_SATURATED)
 _TLM_HEAD = struct.Struct("<BBHIIIIHHHBBBB")
 
 
@@ -184,6 +193,9 @@ class DeviceModel:
             motors=motors,
             cells=cells,
         )
+        self._status_base = int(Status.LOCKSTEP) if lockstep else 0
+        # The physics knows where its ADC clipped; fall back to the 110 % level of INFO's range.
+        self._plant_sat_bits: Callable[[], int] | None = getattr(plant, "cell_saturated_bits", None)
         self._cell_sat = tuple(
             min(32767, int(1.1 * c.range_g * c.counts_per_gram_milli / 1000.0)) for c in cells
         )
@@ -312,7 +324,8 @@ class DeviceModel:
             return self._t0_us + self._next_tick_us
         if not self._tlm_seq or not self._hello_seen:
             return None
-        return max(self._last_rx_us, self._last_tlm_wall_us) + RESEND_AFTER_US
+        due = max(self._last_rx_us, self._last_tlm_wall_us) + RESEND_AFTER_US
+        return due if due < self._last_rx_us + SILENCE_PAUSE_US else None
 
     def take_output(self) -> bytes:
         """Bytes for the host produced since the last call (complete frames)."""
@@ -420,34 +433,33 @@ class DeviceModel:
         seq = self._tlm_seq + 1
         self._tlm_seq = seq
         state = self.state
-        enabled = state == DeviceState.ENABLED
-        status = Status.LOCKSTEP if self.lockstep else 0
-        if enabled:
-            status |= Status.ENABLED
+        plant = self.plant
+        status = self._status_base
+        if state == _ENABLED:
+            status |= _ST_ENABLED
             if self._prev_tlm_enabled and self._applied_seq != seq - 1:
-                status |= Status.CMD_LATE
+                status |= _ST_CMD_LATE
             if self._clamped:
-                status |= Status.CLAMPED
-        elif state == DeviceState.STOPPED:
-            status |= Status.STOP_LATCHED
+                status |= _ST_CLAMPED
+            self._prev_tlm_enabled = True
+        else:
+            if state == _STOPPED:
+                status |= _ST_STOP_LATCHED
+            self._prev_tlm_enabled = False
         if self.fault:
-            status |= Status.FAULT_LATCHED
+            status |= _ST_FAULT_LATCHED
         if self._limits:
-            status |= Status.LIMIT_ACTIVE
-        cells = self.plant.cell_raw()
-        sat = 0
-        for i, (raw, lim) in enumerate(zip(cells, self._cell_sat)):
-            if raw >= lim or raw <= -lim:
-                sat |= 1 << i
+            status |= _ST_LIMIT_ACTIVE
+        cells = plant.cell_raw()
+        sat = self._saturated(cells)
         if sat:
-            status |= Status.CELL_SATURATED
-        if sat != self._sat_mask:
-            rising = sat & ~self._sat_mask
-            self._sat_mask = sat
-            for i in range(self.n_cells):
-                if rising >> i & 1:
-                    self._event(EventCode.CELL_SATURATED, Severity.WARNING, i, value=cells[i] & 0xFFFF, t_us=t_us)
-        self._prev_tlm_enabled = enabled
+            status |= _ST_CELL_SATURATED
+            if sat != self._sat_mask:
+                rising = sat & ~self._sat_mask
+                for i in range(self.n_cells):
+                    if rising >> i & 1:
+                        self._event(EventCode.CELL_SATURATED, Severity.WARNING, i, cells[i] & 0xFFFF, t_us)
+        self._sat_mask = sat
         hseq = self._enc.seq
         self._enc.seq = (hseq + 1) & 0xFFFF
         raw_frame = self._tlm.pack(
@@ -458,21 +470,32 @@ class DeviceModel:
             seq & 0xFFFFFFFF,
             self._applied_seq & 0xFFFFFFFF,
             self._turnaround_us,
-            int(status),
-            self.rx_errors,
+            status,
+            (sum(self._dec.rejected.values()) + self._own_rejects) & 0xFFFF,
             self._limits,
-            int(state),
-            int(self.fault),
+            state,
+            self.fault,
             self.n_motors,
             self.n_cells,
-            *self.plant.encoder_counts(),
+            *plant.encoder_counts(),
             *self._eff_mv,
             *cells,
         )
         self._last_tlm_raw = raw_frame
-        self._sent_at[seq & 255] = (seq, self._now_dev(now_us))
+        self._sent_at[seq & 255] = (seq, t_us if self.lockstep else now_us - self._t0_us)
         self._last_tlm_wall_us = now_us
-        self._out.append(frame(raw_frame))
+        self._out.append(_frame(raw_frame))
+
+    def _saturated(self, cells: tuple[int, ...]) -> int:
+        """Bit i set where cell channel i reads at its clipping level."""
+        bits_of = self._plant_sat_bits
+        if bits_of is not None:
+            return bits_of()
+        sat = 0
+        for i, (raw, lim) in enumerate(zip(cells, self._cell_sat)):
+            if raw >= lim or raw <= -lim:
+                sat |= 1 << i
+        return sat
 
     def _resend_telemetry(self, now_us: int) -> None:
         """Send the latest TELEMETRY again under the next header sequence number."""
@@ -480,7 +503,7 @@ class DeviceModel:
         self._enc.seq = (hseq + 1) & 0xFFFF
         raw = self._last_tlm_raw
         self._last_tlm_wall_us = now_us
-        self._out.append(frame(raw[:2] + hseq.to_bytes(2, "little") + raw[4:]))
+        self._out.append(_frame(raw[:2] + hseq.to_bytes(2, "little") + raw[4:]))
 
     # ------------------------------------------------------------------ answers
     def _send(self, msg: m.Message) -> None:

@@ -129,6 +129,7 @@ def curve_a(
     m_e: ArrayLike,
     omega_rad_s: ArrayLike,
     p_task: ArrayLike | None = None,
+    b_e: ArrayLike | None = None,
 ) -> FloatArray:
     """Curve A: ``sigma_min[I + (P M(jw) F(jw))^-1]`` (eq. 3-11, right side; §4.5 with ``P``).
 
@@ -143,6 +144,8 @@ def curve_a(
         Frequencies, shape ``(n_w,)``.
     p_task
         Work-space gain ``P`` of Fig. 4-2 (diagonal, invertible); identity if None.
+    b_e
+        Environment damping [N s/m] (``F = K_E + s B_E + s^2 M_E``; the thesis has none), optional.
 
     Returns
     -------
@@ -150,25 +153,37 @@ def curve_a(
         Shape ``broadcast(...) + (n_w,)``; ``inf`` where the environment exerts no force.
     """
     mats = [np.asarray(x, dtype=float) for x in (m, b, k, k_e, m_e)]
+    be = np.zeros_like(mats[3]) if b_e is None else np.broadcast_to(np.asarray(b_e, dtype=float), mats[3].shape)
     n = mats[2].shape[-1]
     p = np.eye(n) if p_task is None else np.asarray(p_task, dtype=float)
     w = np.asarray(omega_rad_s, dtype=float)
     if any(x.shape[-2:] != (n, n) for x in [*mats, p]):
         raise AnalysisError("M, B, K, K_E, M_E and P must all be n x n")
-    mm, bb, kk, ke, me = (x[..., None, :, :] for x in mats)  # add the frequency axis
-    s = (1j * w)[:, None, None]
-    if _is_diag(*mats, p):
-        dg = [np.diagonal(x, axis1=-2, axis2=-1) for x in (mm, bb, kk, ke, me)]
+    if _is_diag(*mats, p, be):
+        # per channel; a channel without dynamics (M = B = M_E = B_E = 0, chapter 4) is frequency independent
         pd = np.diagonal(p)
-        sd = 1j * w[:, None]
-        z = dg[0] * sd**2 + dg[1] * sd + dg[2]
-        f = dg[3] + sd**2 * dg[4]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(f == 0, 0.0, f / (z / pd + f))
-        smax = np.max(np.abs(t), axis=-1)
+        sd = 1j * w
+        shape = np.broadcast_shapes(*(x.shape[:-2] for x in mats), be.shape[:-2])
+        smax = np.zeros((*shape, w.size))
+        for i in range(n):
+            mi, bi, ki, kei, mei, bei = (np.broadcast_to(x[..., i, i], shape) for x in (*mats, be))
+            if not np.any(kei) and not np.any(mei) and not np.any(bei):
+                continue  # no environment on this channel: no constraint
+            if not (np.any(mi) or np.any(bi) or np.any(mei) or np.any(bei)):
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ti = np.where(kei == 0, 0.0, np.abs(kei / (ki / pd[i] + kei)))
+                smax = np.maximum(smax, ti[..., None])
+                continue
+            z = mi[..., None] * sd**2 + bi[..., None] * sd + ki[..., None]
+            f = kei[..., None] + sd * bei[..., None] + sd**2 * mei[..., None]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ti = np.where(f == 0, 0.0, np.abs(f / (z / pd[i] + f)))
+            smax = np.maximum(smax, ti)
     else:
+        mm, bb, kk, ke, me, bbe = (x[..., None, :, :] for x in (*mats, be))  # add the frequency axis
+        s = (1j * w)[:, None, None]
         z = mm * s**2 + bb * s + kk
-        f = ke + s**2 * me
+        f = ke + s * bbe + s**2 * me
         lhs = z @ np.linalg.inv(p) + f
         t = np.linalg.solve(lhs, f + 0j)
         smax = _sigma_max(t)
@@ -442,6 +457,8 @@ def robustness_test(
         hw = hw * np.eye(n)
     if hw.shape[-1] != n:
         raise AnalysisError(f"H is {hw.shape[-1]}x{hw.shape[-1]} but J is {n}x{n}")
+    if np.asarray(k).shape[-1] != n:
+        raise AnalysisError(f"K is {np.asarray(k).shape[-1]}x{np.asarray(k).shape[-1]} but J is {n}x{n}")
     a = curve_a(m, b, k, k_e, m_e, w, p_task)
     if a.ndim != 1:
         raise AnalysisError("robustness_test takes one set of M, B, K, K_E, M_E; use curve_a for grids")

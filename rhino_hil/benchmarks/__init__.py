@@ -17,6 +17,8 @@ __all__ = ["BENCH_MODULES", "register"]
 BENCH_MODULES: tuple[str, ...] = (
     # one line per benchmark module, each exposing register(subparsers)
     "rhino_hil.benchmarks.codec",
+    "rhino_hil.benchmarks.analysis",
+    "rhino_hil.benchmarks.loop",
 )
 
 

@@ -17,8 +17,11 @@ Five rates, all measured in the same run on the same TELEMETRY stream (6 motors,
     HIGHRES_IMU messages (63-byte payload, 75 bytes on the wire), the nearest
     common MAVLink message in size.
 
-Each rate is the median of ``--repeats`` rounds; the rounds interleave the five
-measurements so that load changes on a shared machine hit all of them alike.
+The three decoders get the same stream in the same ``--read-size`` chunks (a
+partial frame at the end of a chunk is carried over).  Each rate is the median
+of ``--repeats`` rounds and each ratio the median of the per-round ratios; the
+rounds interleave the five measurements so that load changes on a shared
+machine hit all of them alike.
 """
 
 from __future__ import annotations
@@ -37,9 +40,14 @@ from typing import Any
 from cobs import cobs
 
 from protocol import Decoder, Encoder, MsgType, Telemetry, encode
+from protocol.framing import CRC_RESIDUES
 
-__all__ = ["register", "run_codec_benchmark", "sample_telemetry", "format_table"]
+__all__ = ["format_table", "register", "run_codec_benchmark", "sample_telemetry"]
 
+READ_SIZE = 1024
+"""Bytes handed to each decoder per call: a host reads its port in chunks like
+this and handles the messages of each chunk before the next, so no decoder
+keeps thousands of decoded objects alive (which would measure the allocator)."""
 TARGET_VS_PYMAVLINK = 5.0
 """Issue 2: decode at least 5x pymavlink's MAVLink 2 parser."""
 TARGET_VS_FLOOR = 2.0
@@ -104,14 +112,14 @@ def _pymavlink_stream(n_frames: int) -> tuple[bytes, Any]:
     sender = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
     frames = []
     for i in range(n_frames):
-        msg = mavlink2.MAVLink_highres_imu_message(
-            1_000_000 + 1000 * i, 0.1, -0.2, 9.81, 0.01, 0.02, -0.03, 0.3, 0.4, -0.5, 1013.25, 0.5, 120.0, 25.0, 0x1FFF, 1
-        )
+        accel, gyro, mag = (0.1, -0.2, 9.81), (0.01, 0.02, -0.03), (0.3, 0.4, -0.5)
+        pressures = (1013.25, 0.5, 120.0, 25.0)
+        msg = mavlink2.MAVLink_highres_imu_message(1_000_000 + 1000 * i, *accel, *gyro, *mag, *pressures, 0x1FFF, 1)
         frames.append(msg.pack(sender))
     return b"".join(frames), mavlink2
 
 
-def run_codec_benchmark(n_frames: int = 2000, repeats: int = 7) -> dict[str, Any]:
+def run_codec_benchmark(n_frames: int = 2000, repeats: int = 15, read_size: int = READ_SIZE) -> dict[str, Any]:
     """Measure the five rates and their ratios; see the module docstring.
 
     Parameters
@@ -120,6 +128,8 @@ def run_codec_benchmark(n_frames: int = 2000, repeats: int = 7) -> dict[str, Any
         TELEMETRY frames per measurement.
     repeats
         Rounds; each rate is the median over rounds.
+    read_size
+        Bytes per ``feed`` / ``parse_buffer`` call, as a host's serial reads deliver them.
 
     Returns
     -------
@@ -137,9 +147,12 @@ def run_codec_benchmark(n_frames: int = 2000, repeats: int = 7) -> dict[str, Any
     if b"".join(encode_floor(v) for v in flats) != stream:
         raise AssertionError("floor encoder does not produce the codec's bytes")
     mav_stream, mavlink2 = _pymavlink_stream(n_frames)
+    chunks = [stream[i : i + read_size] for i in range(0, len(stream), read_size)]
+    mav_chunks = [mav_stream[i : i + read_size] for i in range(0, len(mav_stream), read_size)]
     unpack_from = layout.unpack_from
     crc = binascii.crc_hqx
     unstuff = cobs.decode
+    residues = CRC_RESIDUES  # the decoder's CRC check, so the floor is no slower than it needs to be
 
     def run_encode() -> int:
         enc = Encoder()
@@ -153,20 +166,31 @@ def run_codec_benchmark(n_frames: int = 2000, repeats: int = 7) -> dict[str, Any
         return n_frames
 
     def run_decode() -> int:
-        return len(Decoder("host").feed(stream))
+        decoder = Decoder("host")
+        count = 0
+        for chunk in chunks:
+            count += len(decoder.feed(chunk))
+        return count
 
     def run_floor_decode() -> int:
         count = 0
-        for body in stream.split(b"\x00")[:-1]:
-            raw = unstuff(body)
-            if crc(raw[:-2], 0xFFFF) == raw[-2] | (raw[-1] << 8):
-                unpack_from(raw)
-                count += 1
+        tail = b""
+        for chunk in chunks:
+            parts = (tail + chunk).split(b"\x00")
+            tail = parts.pop()
+            for body in parts:
+                raw = unstuff(body)
+                if crc(raw, 0xFFFF) == residues[raw[-1] ^ raw[-2]]:
+                    unpack_from(raw)
+                    count += 1
         return count
 
     def run_pymavlink() -> int:
         receiver = mavlink2.MAVLink(None)
-        return len(receiver.parse_buffer(mav_stream) or [])
+        count = 0
+        for chunk in mav_chunks:
+            count += len(receiver.parse_buffer(chunk) or [])
+        return count
 
     runs: dict[str, Callable[[], int]] = {
         "encode_fps": run_encode,
@@ -185,15 +209,21 @@ def run_codec_benchmark(n_frames: int = 2000, repeats: int = 7) -> dict[str, Any
                 raise AssertionError(f"{name}: {done} of {n_frames} frames")
             samples[name].append(n_frames / elapsed_s)
     result: dict[str, Any] = {name: round(statistics.median(s)) for name, s in samples.items()}
-    result["decode_vs_pymavlink"] = round(result["decode_fps"] / result["pymavlink_decode_fps"], 2)
-    result["floor_decode_vs_decode"] = round(result["floor_decode_fps"] / result["decode_fps"], 2)
-    result["floor_encode_vs_encode"] = round(result["floor_encode_fps"] / result["encode_fps"], 2)
+    # Ratios per round, then the median: a load spike slows one round's five
+    # measurements together, so per-round ratios are steadier than ratios of medians.
+    def ratio(num: str, den: str) -> float:
+        return round(statistics.median(a / b for a, b in zip(samples[num], samples[den], strict=True)), 2)
+
+    result["decode_vs_pymavlink"] = ratio("decode_fps", "pymavlink_decode_fps")
+    result["floor_decode_vs_decode"] = ratio("floor_decode_fps", "decode_fps")
+    result["floor_encode_vs_encode"] = ratio("floor_encode_fps", "encode_fps")
     result["meets_targets"] = bool(
         result["decode_vs_pymavlink"] >= TARGET_VS_PYMAVLINK and result["floor_decode_vs_decode"] <= TARGET_VS_FLOOR
     )
     result["telemetry_wire_bytes"] = len(frames[0])
     result["pymavlink_wire_bytes"] = len(mav_stream) // n_frames
     result["n_frames"] = n_frames
+    result["read_size"] = read_size
     result["repeats"] = repeats
     result["python"] = platform.python_version()
     result["samples_fps"] = {name: [round(x) for x in s] for name, s in samples.items()}
@@ -215,7 +245,8 @@ def format_table(result: dict[str, Any]) -> str:
     """
     lines = [
         f"codec benchmark: TELEMETRY {result['telemetry_wire_bytes']} B/frame, "
-        f"{result['n_frames']} frames x {result['repeats']} rounds (medians), Python {result['python']}",
+        f"{result['n_frames']} frames x {result['repeats']} rounds (medians), "
+        f"{result['read_size']} B reads, Python {result['python']}",
         f"{'measurement':<24}{'frames/s':>12}",
     ]
     for name in ("encode_fps", "floor_encode_fps", "decode_fps", "floor_decode_fps", "pymavlink_decode_fps"):
@@ -230,7 +261,7 @@ def format_table(result: dict[str, Any]) -> str:
 
 
 def _main(args: argparse.Namespace) -> int:
-    result = run_codec_benchmark(n_frames=args.frames, repeats=args.repeats)
+    result = run_codec_benchmark(n_frames=args.frames, repeats=args.repeats, read_size=args.read_size)
     if args.json:
         print(json.dumps(result, sort_keys=True))
     else:
@@ -250,5 +281,6 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser("codec", help="protocol encode/decode rate vs struct floor and pymavlink")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--frames", type=int, default=2000, help="TELEMETRY frames per measurement")
-    parser.add_argument("--repeats", type=int, default=7, help="rounds; rates are medians")
+    parser.add_argument("--repeats", type=int, default=15, help="rounds; rates are medians")
+    parser.add_argument("--read-size", type=int, default=READ_SIZE, help="bytes per decoder call")
     parser.set_defaults(func=_main)

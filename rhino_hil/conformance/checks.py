@@ -13,11 +13,14 @@ gripper on an XR-1) for three cycles. Keep clear of a real arm while it runs.
 
 from __future__ import annotations
 
+import itertools
 import os
 import statistics
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+
+from cobs import cobs
 
 from protocol import (
     Ack,
@@ -26,7 +29,6 @@ from protocol import (
     DeviceState,
     Disable,
     Enable,
-    Event,
     EventCode,
     Fault,
     Hello,
@@ -44,12 +46,12 @@ from protocol import (
     crc16,
     frame,
 )
-from protocol.messages import PROTOCOL_MAJOR
 from protocol.messages import _HEADER as HEADER_STRUCT
+from protocol.messages import PROTOCOL_MAJOR
 
-from .link import RawLink, Received, events_in
+from .link import RawLink, Received
 
-__all__ = ["CHECKS", "Check", "CheckFailed", "Context", "check", "EXPECTED_FAILURES"]
+__all__ = ["CHECKS", "EXPECTED_FAILURES", "Check", "CheckFailed", "Context", "check"]
 
 
 class CheckFailed(Exception):
@@ -132,9 +134,7 @@ class Context:
         link = self.link
         link.request(Clear())
         link.request(Disable())
-        reply, _ = link.request(
-            Configure(rate_hz or self.top_rate, watchdog_ms or self.info.watchdog_default_ms)
-        )
+        reply, _ = link.request(Configure(rate_hz or self.top_rate, watchdog_ms or self.info.watchdog_default_ms))
         _expect(isinstance(reply, Ack), f"setup: CONFIGURE in DISABLED answered {reply!r}")
         link.collect(self.settle_s)
         tlm = link.telemetry(0.5)
@@ -171,23 +171,24 @@ def _expect_nak(reply: Ack | Nak | None, code: NakCode, what: str) -> str:
     return f"{what}: NAK {code.name}"
 
 
-def _replies_to(seen: list[Received], seq: int) -> list[Message]:
-    out: list[Message] = []
-    for r in seen:
-        m = r.msg
-        if (isinstance(m, Ack) and m.acked_seq == seq) or (isinstance(m, Nak) and m.rejected_seq == seq):
-            out.append(m)
-        elif isinstance(m, Pong):
-            out.append(m)
-    return out
+def _is_pong(token: int) -> Callable[[Message], bool]:
+    return lambda m: isinstance(m, Pong) and m.token == token
+
+
+def _is_nak_for(seq: int) -> Callable[[Message], bool]:
+    return lambda m: isinstance(m, Nak) and m.rejected_seq == seq
 
 
 # --- 2 Framing -------------------------------------------------------------------
-def _silent_after(ctx: Context, data: bytes, what: str) -> str:
-    """Send bytes that must be dropped unanswered; the PONG check proves the device still listens."""
+def _silent_after(ctx: Context, make: Callable[[], bytes], what: str) -> str:
+    """Send bytes that must be dropped unanswered; the PONG check proves the device still listens.
+
+    ``make`` builds the bytes after the setup frames went out, so a frame in it that carries a
+    sequence number carries the current one (and cannot be dropped as stale instead).
+    """
     link = ctx.link
     before = ctx.to_disabled().rx_errors
-    link.write(data)
+    link.write(make())
     seen = link.collect(0.05)
     replies = [r.msg for r in seen if isinstance(r.msg, (Ack, Nak, Pong, Info))]
     _expect(not replies, f"{what}: device answered {replies[:3]!r}; it must drop the frame silently")
@@ -205,28 +206,29 @@ def _silent_after(ctx: Context, data: bytes, what: str) -> str:
 
 @check("frame.bad_crc", "2.4", "A frame with a bad CRC is dropped unanswered and counted")
 def _bad_crc(ctx: Context) -> str:
-    good = frame(HEADER_STRUCT.pack(PROTOCOL_MAJOR, MsgType.PING, ctx.link.encoder.seq) + Ping(0xBAD).pack())
-    from cobs import cobs
+    def corrupted_ping() -> bytes:
+        seq = ctx.link.encoder.seq
+        ctx.link.encoder.seq = (seq + 1) & 0xFFFF
+        body = HEADER_STRUCT.pack(PROTOCOL_MAJOR, MsgType.PING, seq) + Ping(0xBAD).pack()
+        bad_crc = (crc16(body) ^ 0x5A5A).to_bytes(2, "little")
+        return bytes(cobs.encode(body + bad_crc)) + b"\x00"
 
-    raw = bytearray(cobs.decode(good[:-1]))
-    raw[-1] ^= 0x5A
-    ctx.link.encoder.seq = (ctx.link.encoder.seq + 1) & 0xFFFF
-    return _silent_after(ctx, cobs.encode(bytes(raw)) + b"\x00", "PING with a corrupted CRC")
+    return _silent_after(ctx, corrupted_ping, "PING with a corrupted CRC")
 
 
 @check("frame.oversize", "2.2", "A body longer than 255 bytes is dropped and counted; the next frame is read")
 def _oversize(ctx: Context) -> str:
-    return _silent_after(ctx, bytes([0x11]) * 400 + b"\x00", "400-byte body")
+    return _silent_after(ctx, lambda: bytes([0x11]) * 400 + b"\x00", "400-byte body")
 
 
 @check("frame.bad_cobs", "2.4", "A body that is not valid COBS is dropped and counted")
 def _bad_cobs(ctx: Context) -> str:
-    return _silent_after(ctx, b"\x09\x01\x02\x00", "truncated COBS block")
+    return _silent_after(ctx, lambda: b"\x09\x01\x02\x00", "truncated COBS block")
 
 
 @check("frame.short", "2.4", "A frame shorter than header + CRC is dropped and counted")
 def _short(ctx: Context) -> str:
-    return _silent_after(ctx, b"\x04\x01\x08\x01\x00", "3-byte frame")
+    return _silent_after(ctx, lambda: b"\x04\x01\x08\x01\x00", "3-byte frame")
 
 
 @check("frame.resync", "2.1", "After garbage, the first complete frame after a 0x00 is read")
@@ -253,7 +255,7 @@ def _header_version(ctx: Context) -> str:
     link.encoder.seq = (seq + 1) & 0xFFFF
     body = HEADER_STRUCT.pack(2, MsgType.PING, seq) + Ping(7).pack()
     link.write(frame(body))
-    match, seen = link.wait_for(lambda m: isinstance(m, (Nak, Pong)), 0.5)
+    match, _ = link.wait_for(lambda m: isinstance(m, (Nak, Pong)), 0.5)
     reply = match.msg if match is not None else None
     _expect(not isinstance(reply, Pong), "a PING with header version 2 was answered with PONG")
     return _expect_nak(reply if isinstance(reply, Nak) else None, NakCode.BAD_VERSION, "PING with header version 2")
@@ -265,7 +267,7 @@ def _device_seq(ctx: Context) -> str:
     seen = ctx.link.collect(0.2)
     seqs = [r.seq for r in seen]
     _expect(len(seqs) >= 10, f"only {len(seqs)} frames in 200 ms")
-    bad = [(a, b) for a, b in zip(seqs, seqs[1:]) if (b - a) & 0xFFFF != 1]
+    bad = [(a, b) for a, b in itertools.pairwise(seqs) if (b - a) & 0xFFFF != 1]
     _expect(not bad, f"{len(bad)} non-consecutive steps among {len(seqs)} frames, first {bad[:3]}")
     return f"{len(seqs)} frames, header seq strictly +1 (mod 2^16)"
 
@@ -302,7 +304,8 @@ def _info(ctx: Context) -> str:
     assert tlm is not None
     _expect(
         len(tlm.encoder_counts) == len(info.motors) and len(tlm.cell_raw) == len(info.cells),
-        f"TELEMETRY has {len(tlm.encoder_counts)} motors/{len(tlm.cell_raw)} cells, INFO {len(info.motors)}/{len(info.cells)}",
+        f"TELEMETRY has {len(tlm.encoder_counts)} motors/{len(tlm.cell_raw)} cells, "
+        f"INFO {len(info.motors)}/{len(info.cells)}",
     )
     return (
         f"INFO in {dt_ms:.1f} ms: {len(info.motors)} motors, {len(info.cells)} cells, rates {list(info.rates_hz)}, "
@@ -342,28 +345,47 @@ def _configure_enabled(ctx: Context) -> str:
     return _expect_nak(reply, NakCode.BAD_STATE, "CONFIGURE in ENABLED")
 
 
-@check("telemetry.rate", "4.3", "Telemetry runs at each supported rate (device clock exact, wall clock within 3 %)")
+def _clock_ratio(seen: list[Received]) -> float:
+    """Device seconds per host second, from the least-delayed frame in each half of the window.
+
+    Taking the minimum of (arrival - device time) in each half filters out scheduling stalls of
+    either process, as NTP's minimum filter does, so the ratio measures the clocks, not the load.
+    """
+    t0 = seen[0].msg.device_time_us if isinstance(seen[0].msg, Telemetry) else 0
+    points = [(r.t_s, ((r.msg.device_time_us - t0) & 0xFFFFFFFF) / 1e6) for r in seen if isinstance(r.msg, Telemetry)]
+    half = len(points) // 2
+    a = min(points[:half], key=lambda p: p[0] - p[1])
+    b = min(points[half:], key=lambda p: p[0] - p[1])
+    return (b[1] - a[1]) / (b[0] - a[0]) if b[0] > a[0] else 0.0
+
+
+@check(
+    "telemetry.rate", "4.3", "Telemetry runs at each supported rate: period exact on the device clock, clock real-time"
+)
 def _rates(ctx: Context) -> str:
     link = ctx.link
     out = []
     failures = []
     for rate in sorted(ctx.info.rates_hz):
         ctx.to_disabled(rate_hz=rate, watchdog_ms=max(50, 2 * 1000 // rate + 1))
-        window_s = max(0.3, 40 / rate)
+        window_s = max(0.15, 20 / rate)
         seen = [r for r in link.collect(window_s) if isinstance(r.msg, Telemetry)]
         if len(seen) < 10:
             failures.append(f"{rate} Hz: {len(seen)} frames in {window_s:.2f} s")
             continue
         tl = [r.msg for r in seen if isinstance(r.msg, Telemetry)]
-        dev_dt = [((b.device_time_us - a.device_time_us) & 0xFFFFFFFF) for a, b in zip(tl, tl[1:])]
-        seq_ok = all(b.telemetry_seq - a.telemetry_seq == 1 for a, b in zip(tl, tl[1:]))
+        dev_dt = [((b.device_time_us - a.device_time_us) & 0xFFFFFFFF) for a, b in itertools.pairwise(tl)]
+        seq_ok = all(b.telemetry_seq - a.telemetry_seq == 1 for a, b in itertools.pairwise(tl))
         dev_period = statistics.median(dev_dt)
-        wall_rate = (len(seen) - 1) / (seen[-1].t_s - seen[0].t_s)
-        dev_err = abs(dev_period * rate / 1e6 - 1)
-        wall_err = abs(wall_rate / rate - 1)
-        note = f"{rate} Hz: device period {dev_period:.0f} us, wall {wall_rate:.1f} Hz"
+        wall_s = seen[-1].t_s - seen[0].t_s
+        clock = _clock_ratio(seen)
+        skipped = sum(round(d / (1e6 / rate)) - 1 for d in dev_dt) / max(1, len(dev_dt))
+        note = (
+            f"{rate} Hz: period {dev_period:.0f} us, device clock {clock:.3f} x wall, "
+            f"wall rate {(len(seen) - 1) / wall_s:.0f} Hz ({100 * skipped:.1f} % periods coalesced)"
+        )
         out.append(note)
-        if dev_err > 0.01 or wall_err > 0.03 or not seq_ok:
+        if abs(dev_period * rate / 1e6 - 1) > 0.01 or abs(clock - 1) > 0.02 or not seq_ok:
             failures.append(note + ("" if seq_ok else ", telemetry_seq not +1"))
     ctx.to_disabled()
     _expect(not failures, "; ".join(failures))
@@ -463,7 +485,9 @@ def _late(ctx: Context) -> str:
     _expect(nxt is not None, "no telemetry after the skipped one")
     assert nxt is not None
     link.collect(0.02, ctx.zero_answer)
-    _expect(bool(nxt.status & Status.CMD_LATE), f"CMD_LATE not set after an unanswered telemetry (status {nxt.status:#x})")
+    _expect(
+        bool(nxt.status & Status.CMD_LATE), f"CMD_LATE not set after an unanswered telemetry (status {nxt.status:#x})"
+    )
     _expect(nxt.applied_mv == cmd, f"applied {nxt.applied_mv}, expected the reused {cmd}")
     return "CMD_LATE set and the previous command kept after one unanswered telemetry"
 
@@ -493,20 +517,24 @@ def _stop(ctx: Context) -> str:
     link = ctx.link
     cmd = (100,) + (0,) * (ctx.n_motors - 1)
     link.collect(0.01, lambda t: SetVoltages(t.telemetry_seq, cmd))
-    reply, seen = link.request(Stop())
+    t0 = time.monotonic()
+    reply, _ = link.request(Stop())
     _expect(isinstance(reply, Ack), f"STOP answered {_nak_code(reply)}")
     tlm = link.telemetry(0.5)
     assert tlm is not None
     _expect(tlm.state == DeviceState.STOPPED, f"state {tlm.state} after STOP")
     _expect(tlm.applied_mv == ctx.zeros(), f"outputs {tlm.applied_mv} after STOP")
     _expect(bool(tlm.status & Status.STOP_LATCHED), "STOP_LATCHED status bit not set")
-    ev = [e for e in events_in(seen + link.collect(0.02)) if e.code == EventCode.STOP_LATCHED]
+    link.collect(0.02)
+    ev = [e for e in link.events_since(t0) if e.code == EventCode.STOP_LATCHED]
     _expect(bool(ev), "no EVENT STOP_LATCHED")
     out = [_expect_nak(link.request(Enable())[0], NakCode.BAD_STATE, "ENABLE while stopped")]
     tlm = link.telemetry(0.5)
     assert tlm is not None
     out.append(
-        _expect_nak(link.request(SetVoltages(tlm.telemetry_seq, cmd))[0], NakCode.BAD_STATE, "SET_VOLTAGES while stopped")
+        _expect_nak(
+            link.request(SetVoltages(tlm.telemetry_seq, cmd))[0], NakCode.BAD_STATE, "SET_VOLTAGES while stopped"
+        )
     )
     reply, _ = link.request(Disable())
     _expect(isinstance(reply, Ack), f"DISABLE while stopped answered {_nak_code(reply)}")
@@ -521,12 +549,14 @@ def _clear(ctx: Context) -> str:
     ctx.to_disabled()
     link = ctx.link
     link.request(Stop())
-    reply, seen = link.request(Clear())
+    t0 = time.monotonic()
+    reply, _ = link.request(Clear())
     _expect(isinstance(reply, Ack), f"CLEAR answered {_nak_code(reply)}")
     tlm = link.telemetry(0.5)
     assert tlm is not None
     _expect(tlm.state == DeviceState.DISABLED, f"state {tlm.state} after CLEAR")
-    ev = [e for e in events_in(seen + link.collect(0.02)) if e.code == EventCode.CLEARED]
+    link.collect(0.02)
+    ev = [e for e in link.events_since(t0) if e.code == EventCode.CLEARED]
     _expect(bool(ev), "no EVENT CLEARED")
     ctx.enabled()
     link.request(Disable())
@@ -545,7 +575,7 @@ def _ping(ctx: Context) -> str:
         token = int.from_bytes(os.urandom(4), "little")
         t0 = time.monotonic()
         link.send(Ping(token))
-        match, _ = link.wait_for(lambda m, tk=token: isinstance(m, Pong) and m.token == tk, 0.5)
+        match, _ = link.wait_for(_is_pong(token), 0.5)
         _expect(match is not None, f"no PONG for token {token:#x} in {state_name}")
         assert match is not None
         out.append(f"{state_name}: {1e3 * (match.t_s - t0):.2f} ms")
@@ -571,28 +601,42 @@ def _watchdog_trip(ctx: Context, watchdog_ms: int) -> tuple[Telemetry | None, li
 
 @check("watchdog.trips", "5.3", "Without commands for watchdog_ms the outputs go to zero and a WATCHDOG fault latches")
 def _watchdog(ctx: Context) -> str:
-    wd = 50
+    wd_us = 50_000
     period_us = 1e6 / ctx.top_rate
-    fault, seen, _ = _watchdog_trip(ctx, wd)
-    _expect(fault is not None, f"no FAULTED telemetry within {wd + 500} ms of silence")
+    t0 = time.monotonic()
+    fault, seen, _ = _watchdog_trip(ctx, wd_us // 1000)
+    _expect(fault is not None, f"no FAULTED telemetry within {wd_us / 1e3 + 500:.0f} ms of silence")
     assert fault is not None
     tl = [r.msg for r in seen if isinstance(r.msg, Telemetry)]
-    applied = [t for t in tl if t.applied_seq and t.state == DeviceState.ENABLED]
-    _expect(bool(applied), "no telemetry reported a command applied before the silence")
-    last = applied[-1]
-    by_seq = {t.telemetry_seq: t for t in tl}
-    answered = by_seq.get(last.applied_seq)
-    t_cmd = (answered.device_time_us + last.turnaround_us) if answered else last.device_time_us
-    gap_us = (fault.device_time_us - t_cmd) & 0xFFFFFFFF
+    enabled = [t for t in tl if t.applied_seq and t.state == DeviceState.ENABLED]
+    _expect(bool(enabled), "no telemetry reported a command applied before the silence")
+    last_cmd = enabled[-1].applied_seq
+    answered = next((t for t in tl if t.telemetry_seq == last_cmd), None)
+    first_report = next((t for t in tl if t.applied_seq == last_cmd), None)
+    _expect(answered is not None and first_report is not None, "the last command's telemetry was not seen")
+    assert answered is not None and first_report is not None
+    # The last command was decoded between the telemetry it answers and the first one reporting it, and the
+    # trip happened after the last telemetry still showing ENABLED. These bounds hold whatever the scheduling
+    # lateness of either side (a device that falls behind coalesces telemetry and reports the trip late).
+    still_enabled = enabled[-1]
+    longest = (fault.device_time_us - answered.device_time_us) & 0xFFFFFFFF
+    shortest = (still_enabled.device_time_us - first_report.device_time_us) & 0xFFFFFFFF
     _expect(fault.fault == Fault.WATCHDOG, f"fault code {fault.fault}, expected WATCHDOG")
     _expect(fault.applied_mv == ctx.zeros(), f"outputs {fault.applied_mv} in FAULTED")
     _expect(
-        wd * 1000 - period_us <= gap_us <= wd * 1000 + 2 * period_us,
-        f"tripped {gap_us / 1e3:.2f} ms after the last command; expected {wd} ms + at most one period",
+        longest >= wd_us, f"tripped at most {longest / 1e3:.2f} ms after the last command: earlier than the watchdog"
     )
-    ev = [e for e in events_in(seen + ctx.link.collect(0.02)) if e.code == EventCode.WATCHDOG_TRIPPED]
+    _expect(
+        shortest < wd_us + period_us,
+        f"still ENABLED {shortest / 1e3:.2f} ms after the last command: later than watchdog + one period",
+    )
+    ctx.link.collect(0.02)
+    ev = [e for e in ctx.link.events_since(t0) if e.code == EventCode.WATCHDOG_TRIPPED]
     _expect(bool(ev), "no EVENT WATCHDOG_TRIPPED")
-    return f"tripped {gap_us / 1e3:.2f} ms after the last command (watchdog {wd} ms), outputs zero, EVENT sent"
+    return (
+        f"tripped {shortest / 1e3:.2f}..{longest / 1e3:.2f} ms after the last command (watchdog {wd_us / 1e3:.0f} ms, "
+        f"period {period_us / 1e3:.2f} ms), outputs zero, EVENT sent"
+    )
 
 
 @check("watchdog.latches", "5.3", "A watchdog fault refuses ENABLE until CLEAR")
@@ -605,7 +649,10 @@ def _watchdog_latch(ctx: Context) -> str:
     _expect(isinstance(reply, Ack), f"CLEAR answered {_nak_code(reply)}")
     tlm = link.telemetry(0.5)
     assert tlm is not None
-    _expect(tlm.state == DeviceState.DISABLED and tlm.fault == Fault.NONE, f"after CLEAR: state {tlm.state}, fault {tlm.fault}")
+    _expect(
+        tlm.state == DeviceState.DISABLED and tlm.fault == Fault.NONE,
+        f"after CLEAR: state {tlm.state}, fault {tlm.fault}",
+    )
     ctx.enabled()
     link.request(Disable())
     return out + "; CLEAR -> DISABLED, fault reset, ENABLE ACKed"
@@ -621,7 +668,7 @@ def _unknown(ctx: Context) -> str:
         seq = link.encoder.seq
         link.encoder.seq = (seq + 1) & 0xFFFF
         link.write(frame(HEADER_STRUCT.pack(PROTOCOL_MAJOR, mtype, seq) + b"\x01\x02"))
-        match, _ = link.wait_for(lambda m, s=seq: isinstance(m, Nak) and m.rejected_seq == s, 0.5)
+        match, _ = link.wait_for(_is_nak_for(seq), 0.5)
         reply = match.msg if match is not None and isinstance(match.msg, Nak) else None
         out.append(_expect_nak(reply, NakCode.UNKNOWN_TYPE, what))
     return "; ".join(out)

@@ -10,6 +10,7 @@ one transport interface, so it runs unchanged against a real board.
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
@@ -31,7 +32,7 @@ from protocol import (
 from ..errors import TransportError
 from ..transport import Transport, open_transport
 
-__all__ = ["RawLink", "Received", "Answer"]
+__all__ = ["Answer", "RawLink", "Received"]
 
 Answer = Callable[[Telemetry], "SetVoltages | None"]
 """Given a TELEMETRY, the SET_VOLTAGES to answer it with (or None to stay silent)."""
@@ -65,6 +66,8 @@ class RawLink:
         self.encoder = Encoder()
         self.last_telemetry: Telemetry | None = None
         self.info: Info | None = None
+        self.event_log: deque[tuple[float, Event]] = deque(maxlen=512)
+        """Every EVENT received, with its host arrival time, whichever call read it."""
         self.open()
 
     # -- lifetime -------------------------------------------------------------
@@ -137,7 +140,13 @@ class RawLink:
         for r in out:
             if isinstance(r.msg, Telemetry):
                 self.last_telemetry = r.msg
+            elif isinstance(r.msg, Event):
+                self.event_log.append((r.t_s, r.msg))
         return out
+
+    def events_since(self, t_s: float) -> list[Event]:
+        """EVENTs that arrived at or after host time ``t_s`` (``time.monotonic()``)."""
+        return [e for t, e in self.event_log if t >= t_s]
 
     def collect(self, duration_s: float, answer: Answer | None = None) -> list[Received]:
         """Receive for ``duration_s``; answer each TELEMETRY with ``answer(tlm)`` if given."""
@@ -216,8 +225,3 @@ class RawLink:
         """An :data:`Answer` that commands the same voltages every cycle."""
         vals = tuple(int(v) for v in voltages_mv)
         return lambda tlm: SetVoltages(tlm.telemetry_seq, vals)
-
-
-def events_in(seen: Sequence[Received]) -> list[Event]:
-    """The EVENT messages among ``seen``."""
-    return [r.msg for r in seen if isinstance(r.msg, Event)]

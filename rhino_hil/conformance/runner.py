@@ -16,7 +16,7 @@ from .checks import CHECKS, CheckFailed, Context
 from .link import RawLink
 from .report import CheckResult, Report
 
-__all__ = ["run_conformance", "register"]
+__all__ = ["register", "run_conformance"]
 
 
 def run_conformance(url: str, only: Iterable[str] | None = None, progress: Any = None) -> Report:

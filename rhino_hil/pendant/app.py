@@ -10,7 +10,6 @@ scene happen in thread workers that report back with ``post_message``.
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -21,6 +20,7 @@ from textual import on, work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
 from textual.message import Message
 from textual.widgets import Button, Footer, TabbedContent, TabPane
 
@@ -53,7 +53,7 @@ from .screens import (
     WaypointEditScreen,
 )
 from .view import LinkMonitor, LinkStatus, SnapshotView
-from .widgets import EventLog, StatusBar, TraceStrip
+from .widgets import EventLog, LiveStatic, StatusBar, TraceStrip
 
 __all__ = ["EVENTS_EVERY_POLLS", "POLL_HZ", "TABS", "PendantApp"]
 
@@ -62,6 +62,9 @@ POLL_HZ = 25.0
 
 EVENTS_EVERY_POLLS = 5
 """Drain the loop's events every this many polls (5 Hz)."""
+
+TRACE_EVERY_POLLS = 2
+"""Redraw the sparklines every this many polls (12.5 Hz; they sample at every poll)."""
 
 TABS: tuple[str, ...] = ("jog", "compliance", "program", "monitor", "device")
 """Tab ids (``tab-<name>``), in the order of the number keys 1-5."""
@@ -106,7 +109,7 @@ class PendantApp(App[int]):
         Autorepeat tracker for continuous jogging (tests pass their own timeouts).
     """
 
-    CSS_PATH = "pendant.tcss"
+    CSS_PATH = str(Path(__file__).with_name("pendant.tcss"))
     TITLE = "rhino-hil teach pendant"
     BINDINGS = [
         Binding("space", "stop", "STOP", priority=True),
@@ -138,9 +141,16 @@ class PendantApp(App[int]):
         jog_tracker: JogKeyTracker | None = None,
     ) -> None:
         super().__init__()
+        # multiprocessing starts its resource tracker with sys.stderr's descriptor; once Textual runs,
+        # sys.stderr is a capture object without one, and spawning the loop process from a worker
+        # fails ("bad value(s) in fds_to_keep").  Start the tracker now, while stderr is real.
+        from multiprocessing import resource_tracker
+
+        resource_tracker.ensure_running()
         self.url = url
         self._factory = client_factory or _default_factory
         self.client: PendantClient | None = client
+        self._owns_client = client is None
         self.runner: CommandRunner | None = None
         self.device: DeviceDescription | None = None
         self.clock = clock
@@ -181,10 +191,20 @@ class PendantApp(App[int]):
                 yield Button("Reset F4", id="reset", variant="warning")
                 yield Button("Impedance F5", id="impedance", variant="primary")
                 yield Button("Frame F6", id="frame")
+                yield LiveStatic(id="side-pose", fixed_size=True)
         yield EventLog(id="log", max_lines=500, wrap=False)
         yield Footer()
 
     def on_mount(self) -> None:
+        self._status = self.query_one(StatusBar)
+        self._side_pose = self.query_one("#side-pose", LiveStatic)
+        self._tabs = self.query_one(TabbedContent)
+        self._traces = self.query_one(TraceStrip)
+        self._event_log = self.query_one(EventLog)
+        self._program = self.query_one(ProgramPane)
+        self._compliance = self.query_one(CompliancePane)
+        self._device_pane = self.query_one(DevicePane)
+        self._panes = (self.query_one(JogPane), self._compliance, self._program, self.query_one(MonitorPane))
         if self.client is not None:
             self._use_client(self.client)
         else:
@@ -205,7 +225,7 @@ class PendantApp(App[int]):
         except Exception as exc:  # the client failed between handshake and now
             self.device = None
             self.log_note(f"device description unavailable: {exc}", "warning")
-        self.query_one(DevicePane).show_device(self.device, self.url, self.is_virtual, self.scene)
+        self._device_pane.show_device(self.device, self.url, self.is_virtual, self.scene)
         self.log_note(f"connected to {self.url}")
         self.send("program_get", tag="program")
 
@@ -252,6 +272,9 @@ class PendantApp(App[int]):
         new_url = with_params(self.url, scene=scene)
         self.log_note(f"restarting the virtual Rhino with scene {scene!r}")
         old, self.client = self.client, None
+        if not self._owns_client:
+            old = None  # the caller's client: theirs to close
+        self._owns_client = True
         if self.runner is not None:
             self.runner.close()
             self.runner = None
@@ -268,7 +291,8 @@ class PendantApp(App[int]):
             self.runner = None
         if self.client is not None:
             client, self.client = self.client, None
-            client.close()
+            if self._owns_client:
+                client.close()
 
     # --- polling -------------------------------------------------------------------------
     def poll(self) -> None:
@@ -284,16 +308,29 @@ class PendantApp(App[int]):
                 self.monitor.mark_lost()
         if snap is not None:
             self.view = SnapshotView(snap)
-        self.link = self.monitor.update(self.view.telemetry_seq if snap is not None else None, now)
+        loop = self.view.loop
+        self.link = self.monitor.update(
+            self.view.telemetry_seq if snap is not None else None,
+            now,
+            _opt_float(loop.get("taken_s")),
+            _opt_float(loop.get("heartbeat_age_s")),
+            None if not loop else str(loop.get("link", "up")),
+        )
         if not self._override_synced and self.view.get("speed_override") is not None:
             self.override_pct = int(self.view.speed_override_percent)
             self._override_synced = True
-        if self.tracker.poll(now) is JogDecision.STOP:
+        decision = self.tracker.poll(now)
+        if decision is JogDecision.STOP:
             self.send("jog_stop")
-        self.query_one(TraceStrip).push(self.view)
+        elif decision is JogDecision.RENEW and self.tracker.active is not None:
+            self.send("jog", self.tracker.active.command_args(self.jog_mode, self.step_size))
+        self._traces.push(self.view)
         if self.polls % EVENTS_EVERY_POLLS == 0:
             self._drain_events()
-        self.redraw()
+        try:
+            self.redraw()
+        except NoMatches:  # the app is tearing its widgets down while the timer still ticks
+            return
 
     def _drain_events(self) -> None:
         if self.client is None:
@@ -303,7 +340,7 @@ class PendantApp(App[int]):
         except Exception as exc:  # as in poll
             self.log_note(f"events failed: {exc}", "fault")
             return
-        log = self.query_one(EventLog)
+        log = self._event_log
         for event in events:
             log.add_event(event)
             if "lost" in event.text.lower() and event.source in ("link", "loop", "session"):
@@ -312,20 +349,23 @@ class PendantApp(App[int]):
     def redraw(self) -> None:
         """Render the status bar and the visible tab from the latest snapshot."""
         label = self._device_label()
-        self.query_one(StatusBar).show(self.link, self.view, label, self.reconnecting)
+        self._status.show(self.link, self.view, label, self.reconnecting, self.clock())
+        side = side_pose_text(self.view)
+        self._side_pose.set(side, side)
         active = self.active_tab
         view = self.view
+        jog_pane, compliance, program, monitor = self._panes
         if active == "jog":
             jog = self.tracker.active
             text = f"{jog.axis} {'+' if jog.direction > 0 else '−'}" if jog else ""
-            self.query_one(JogPane).show(self.jog_space, self.jog_mode, self.step_size, self.override_pct, view, text)
+            jog_pane.show(self.jog_space, self.jog_mode, self.step_size, self.override_pct, view, text)
         elif active == "compliance":
-            self.query_one(CompliancePane).show(view)
+            compliance.show(view)
             self._maybe_check_robustness()
         elif active == "program":
-            self.query_one(ProgramPane).show(view)
+            program.show(view)
         elif active == "monitor":
-            self.query_one(MonitorPane).show(view, self.device)
+            monitor.show(view, self.device, traces=self.polls % TRACE_EVERY_POLLS == 0)
 
     def _device_label(self) -> str:
         if self.device is None:
@@ -337,7 +377,7 @@ class PendantApp(App[int]):
     @property
     def active_tab(self) -> str:
         """Name of the tab shown (``jog``, ``compliance`` ...)."""
-        return str(self.query_one(TabbedContent).active).removeprefix("tab-")
+        return str(self._tabs.active).removeprefix("tab-")
 
     # --- commands ------------------------------------------------------------------------
     def send(self, command: str, args: dict[str, Any] | None = None, tag: str = "") -> bool:
@@ -375,7 +415,7 @@ class PendantApp(App[int]):
             except ProgramError as exc:
                 self.log_note(f"host program unreadable: {exc}", "warning")
                 return
-        self.query_one(ProgramPane).set_program(program)
+        self._program.set_program(program)
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """Jog keys act only while the jog tab is shown."""
@@ -435,7 +475,7 @@ class PendantApp(App[int]):
 
     def action_tab(self, name: str) -> None:
         """Show tab ``name``."""
-        self.query_one(TabbedContent).active = f"tab-{name}"
+        self._tabs.active = f"tab-{name}"
 
     async def action_quit(self) -> None:
         """Stop any jog, close the loop (and a spawned device), and exit."""
@@ -528,7 +568,7 @@ class PendantApp(App[int]):
     # --- program ------------------------------------------------------------------------
     def action_teach(self) -> None:
         """Record the current pose as a waypoint."""
-        name = self.query_one(ProgramPane).teach_name()
+        name = self._program.teach_name()
         if self.send("teach", {"name": name}):
             self.log_note(f"teach {name!r}")
 
@@ -542,7 +582,7 @@ class PendantApp(App[int]):
 
     @on(Button.Pressed, "#wp-delete, #wp-up, #wp-down")
     def _edit_rows(self, event: Button.Pressed) -> None:
-        pane = self.query_one(ProgramPane)
+        pane = self._program
         index = pane.selected_index()
         if pane.program is None or index is None:
             return
@@ -562,7 +602,7 @@ class PendantApp(App[int]):
 
     @on(Button.Pressed, "#wp-edit")
     def _edit_waypoint(self) -> None:
-        pane = self.query_one(ProgramPane)
+        pane = self._program
         index = pane.selected_index()
         if pane.program is None or index is None:
             return
@@ -580,7 +620,7 @@ class PendantApp(App[int]):
     def _playback(self, event: Button.Pressed) -> None:
         bid = event.button.id or ""
         if bid == "wp-goto":
-            index = self.query_one(ProgramPane).selected_index()
+            index = self._program.selected_index()
             if index is not None:
                 self.send("goto", {"index": index})
                 self.log_note(f"go to waypoint {index}")
@@ -593,7 +633,7 @@ class PendantApp(App[int]):
     def _file(self, event: Button.Pressed) -> None:
         from rhino_hil.program import load_program, save_program
 
-        pane = self.query_one(ProgramPane)
+        pane = self._program
         path = pane.path()
         if not path:
             self.log_note("type a program file path first", "warning")
@@ -619,7 +659,7 @@ class PendantApp(App[int]):
         self._maybe_check_robustness()
 
     def _maybe_check_robustness(self) -> None:
-        pane = self.query_one(CompliancePane)
+        pane = self._compliance
         env = pane.environment_stiffness_n_m()
         gains = self.view.gains
         if env is None or not gains:
@@ -643,13 +683,14 @@ class PendantApp(App[int]):
         style = "bold green" if message.safe else "bold red" if message.safe is False else "yellow"
         from rich.text import Text
 
-        self.query_one(CompliancePane).show_robustness(Text(f"robustness: {message.text}", style=style))
+        self._compliance.show_robustness(Text(f"robustness: {message.text}", style=style))
 
     # --- log ------------------------------------------------------------------------------------
     def log_note(self, text: str, level: str = "info") -> None:
         """Write a pendant line to the event log."""
-        with contextlib.suppress(Exception):  # before compose or after teardown
-            self.query_one(EventLog).add_note(text, level)
+        log: EventLog | None = getattr(self, "_event_log", None)  # None before mount
+        if log is not None:
+            log.add_note(text, level)
 
 
 class RobustDone(Message):
@@ -657,6 +698,26 @@ class RobustDone(Message):
         super().__init__()
         self.text = text
         self.safe = safe
+
+
+def _opt_float(value: Any) -> float | None:
+    return float(value) if isinstance(value, int | float) else None
+
+
+def side_pose_text(view: SnapshotView) -> str:
+    """The compact pose block under the safety buttons (mm and degrees)."""
+    import math
+
+    from .view import fmt_num
+
+    pose = view.pose
+    lines = [
+        f"r   {fmt_num(pose.get('r', math.nan) * 1e3, 1, 7)} mm",
+        f"z   {fmt_num(pose.get('z', math.nan) * 1e3, 1, 7)} mm",
+        f"psi {fmt_num(math.degrees(pose.get('psi', math.nan)), 2, 7)} deg",
+        f"|F| {fmt_num(view.force_magnitude_g, 0, 7)} g",
+    ]
+    return "\n".join(lines)
 
 
 def _default_factory(url: str) -> PendantClient:

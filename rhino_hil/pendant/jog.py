@@ -206,11 +206,25 @@ class JogKeyTracker:
         return JogDecision.NOTHING
 
     def poll(self, now_s: float) -> JogDecision:
-        """Check the release timeout at ``now_s``: STOP once, when the held key has gone quiet."""
-        if self._active is not None and now_s >= self._deadline_s:
+        """Check the held key at ``now_s``.
+
+        Returns
+        -------
+        JogDecision
+            STOP once, when the key has gone quiet for its release timeout; RENEW when
+            the key still counts as held and its command is due to be re-sent (this
+            keeps the host's own jog dead-man alive through the autorepeat delay);
+            NOTHING otherwise.
+        """
+        if self._active is None:
+            return JogDecision.NOTHING
+        if now_s >= self._deadline_s:
             self._active = None
             self._repeats = 0
             return JogDecision.STOP
+        if now_s - self._last_sent_s >= self.renew_interval_s:
+            self._last_sent_s = now_s
+            return JogDecision.RENEW
         return JogDecision.NOTHING
 
     def cancel(self) -> bool:

@@ -25,7 +25,7 @@ from rhino_hil.program import POSE_KEYS, Program, Waypoint
 
 from .jog import AXES, JogMode, JogSpace, StepSize
 from .view import SnapshotView, fmt_num
-from .widgets import ForceReadout, JointReadout, PoseReadout, TraceStrip
+from .widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout, TraceStrip
 
 __all__ = [
     "GAIN_FIELDS",
@@ -90,8 +90,12 @@ def _parse_float(text: str) -> float | None:
 class JogPane(Vertical):
     """Jog settings and one minus/plus button pair per axis of the active space."""
 
+    def __init__(self, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self._space: JogSpace | None = None
+
     def compose(self) -> ComposeResult:
-        yield Static(id="jog-settings")
+        yield LiveStatic(id="jog-settings", fixed_size=True)
         with Grid(id="jog-grid"):
             for i in range(6):
                 yield Button("−", id=f"jog-{i}-minus", classes="jog-btn")
@@ -130,7 +134,10 @@ class JogPane(Vertical):
         text.append(f"{cap} mm/s" if cap is not None else "host default", style="bold")
         text.append("\njogging ", style="dim")
         text.append(active or "—", style="bold green" if active else "dim")
-        self.query_one("#jog-settings", Static).update(text)
+        self.query_one("#jog-settings", LiveStatic).set(text, text.plain)
+        if space is self._space:
+            return
+        self._space = space
         axes = AXES[space]
         for i in range(6):
             visible = i < len(axes)
@@ -155,6 +162,9 @@ class CompliancePane(VerticalScroll):
         super().__init__(id=id)
         self._synced: dict[str, dict[str, float]] = {}
         self._frame = "cylindrical"
+        self._key: object = None
+        self.robust_text = "robustness: not checked yet"
+        """The verdict line as plain text."""
 
     def compose(self) -> ComposeResult:
         with Grid(id="gain-grid"):
@@ -185,10 +195,14 @@ class CompliancePane(VerticalScroll):
 
     def show(self, view: SnapshotView) -> None:
         """Refresh the fields from the host's gains, leaving any field the user is editing alone."""
-        self._frame = view.frame if view.frame in TASK_AXES else "cylindrical"
         gains = view.gains
         compliant = set(view.compliant_axes)
         focused = self.screen.focused
+        key = (repr(gains), tuple(sorted(compliant)), view.frame, view.preset, focused)
+        if key == self._key:
+            return
+        self._key = key
+        self._frame = view.frame if view.frame in TASK_AXES else "cylindrical"
         for i, axis in enumerate(self.axes()):
             self.query_one(f"#gain-axis-{i}", Label).update(axis)
             current = gains.get(axis, {})
@@ -229,6 +243,7 @@ class CompliancePane(VerticalScroll):
 
     def show_robustness(self, text: Text | str) -> None:
         """Show the robustness verdict line."""
+        self.robust_text = text.plain if isinstance(text, Text) else text
         self.query_one("#robust-line", Static).update(text)
 
     @on(Button.Pressed, "#gains-apply")
@@ -278,7 +293,7 @@ class ProgramPane(Vertical):
             yield Input(placeholder="program.toml", id="prog-path")
             yield Button("Save", id="prog-save")
             yield Button("Load", id="prog-load")
-        yield Static("", id="pb-status", classes="hint")
+        yield LiveStatic(id="pb-status", fixed_size=True)
 
     def on_mount(self) -> None:
         table = self.query_one("#wp-table", DataTable)
@@ -319,7 +334,9 @@ class ProgramPane(Vertical):
         n = len(self.program.waypoints) if self.program else 0
         name = self.program.name if self.program else "—"
         where = f" at waypoint {index}" if index is not None else ""
-        self.query_one("#pb-status", Static).update(f"program {name!r}: {n} waypoints · playback {state}{where}")
+        self.query_one("#pb-status", LiveStatic).set(
+            f"program {name!r}: {n} waypoints · playback {state}{where}", (name, n, state, where)
+        )
 
     def teach_name(self) -> str:
         """The name typed for the next waypoint, or a fresh ``wpN``."""
@@ -427,6 +444,10 @@ class ConfirmResetScreen(ModalScreen[bool]):
 class MonitorPane(VerticalScroll):
     """Live readouts: joints, pose, forces, limits, traces, and the tare button."""
 
+    def __init__(self, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self._parts: tuple[JointReadout, ForceReadout, PoseReadout, TraceStrip] | None = None
+
     def compose(self) -> ComposeResult:
         with Horizontal(id="monitor-top"):
             yield JointReadout(id="joints")
@@ -436,12 +457,19 @@ class MonitorPane(VerticalScroll):
         with Horizontal(classes="button-row"):
             yield Button("Tare (F9)", id="tare")
 
-    def show(self, view: SnapshotView, device: DeviceDescription | None) -> None:
-        """Render every readout."""
-        self.query_one(JointReadout).show(view, device)
-        self.query_one(ForceReadout).show(view, device)
-        self.query_one(PoseReadout).show(view)
-        self.query_one(TraceStrip).redraw()
+    def show(self, view: SnapshotView, device: DeviceDescription | None, traces: bool = True) -> None:
+        """Render every readout (the sparklines only when ``traces``)."""
+        if self._parts is None:
+            self._parts = (
+                self.query_one(JointReadout), self.query_one(ForceReadout),
+                self.query_one(PoseReadout), self.query_one(TraceStrip),
+            )
+        joints, forces, pose, strip = self._parts
+        joints.show(view, device)
+        forces.show(view, device)
+        pose.show(view)
+        if traces:
+            strip.redraw()
 
     @on(Button.Pressed, "#tare")
     def _tare(self) -> None:

@@ -81,26 +81,51 @@ class LinkMonitor:
         """The loop reported the link lost; shown until telemetry flows again."""
         self._lost = True
 
-    def update(self, seq: int | None, now_s: float) -> LinkStatus:
-        """Feed the telemetry sequence of the latest snapshot (None if there is none) at ``now_s``."""
+    def update(
+        self,
+        seq: int | None,
+        now_s: float,
+        loop_time_s: float | None = None,
+        loop_heartbeat_s: float | None = None,
+        loop_link: str | None = None,
+    ) -> LinkStatus:
+        """Feed the latest snapshot's telemetry sequence (None if there is none) at ``now_s``.
+
+        Parameters
+        ----------
+        seq
+            ``telemetry_seq`` of the snapshot.
+        now_s
+            The pendant's monotonic clock.
+        loop_time_s
+            When the loop took the snapshot, on the same system-wide monotonic clock
+            (``loop.taken_s``); with it the rate is measured on the loop's clock and the
+            heartbeat age includes the age of the snapshot itself.
+        loop_heartbeat_s
+            Time since the last valid TELEMETRY when the snapshot was taken (``loop.heartbeat_age_s``).
+        loop_link
+            The loop's own link state (``up`` or another word, e.g. ``lost``).
+        """
+        stamp = loop_time_s if loop_time_s is not None else now_s
         if seq is not None and seq != self._last_seq:
             self._last_seq = seq
             self._last_change_s = now_s
             self._lost = False
-            self._samples.append((now_s, seq))
-        while self._samples and now_s - self._samples[0][0] > RATE_WINDOW_S:
-            if len(self._samples) <= 2:
-                break
+            self._samples.append((stamp, seq))
+        while len(self._samples) > 2 and stamp - self._samples[0][0] > RATE_WINDOW_S:
             self._samples.popleft()
         if self._last_change_s is None:
             return LinkStatus("connecting", math.inf, 0.0)
-        age = now_s - self._last_change_s
+        if loop_time_s is not None and loop_heartbeat_s is not None:
+            age = max(0.0, now_s - loop_time_s) + max(0.0, loop_heartbeat_s)
+        else:
+            age = now_s - self._last_change_s
         rate = 0.0
         if len(self._samples) >= 2 and age < LOST_AFTER_S:
             (t0, s0), (t1, s1) = self._samples[0], self._samples[-1]
             if t1 > t0:
                 rate = (s1 - s0) / (t1 - t0)
-        if self._lost or age >= LOST_AFTER_S:
+        if self._lost or age >= LOST_AFTER_S or (loop_link not in (None, "up")):
             state = "lost"
         elif age >= STALE_AFTER_S:
             state = "stale"
@@ -167,6 +192,18 @@ class SnapshotView:
     def present(self) -> bool:
         """Whether there is a snapshot at all."""
         return bool(self.raw)
+
+    @property
+    def loop(self) -> Mapping[str, Any]:
+        """The loop's own entry (``link``, ``heartbeat_age_s``, ``taken_s``, ``device_state`` ...)."""
+        value = self.get("loop", default={})
+        return value if isinstance(value, Mapping) else {}
+
+    @property
+    def device_state_telemetry(self) -> str:
+        """The device state as the latest TELEMETRY reported it (lower case), or the handler's view."""
+        state = self.loop.get("device_state")
+        return str(state).lower() if state is not None else self.device_state
 
     @property
     def telemetry_seq(self) -> int | None:
@@ -245,12 +282,24 @@ class SnapshotView:
     @property
     def pose(self) -> dict[str, float]:
         """Tool pose: cylindrical ``r z psi`` and Cartesian ``x y`` (m, rad) where the snapshot has them."""
-        pose = self.get("pose", default={})
+        pose = self.get("pose")
         if isinstance(pose, Mapping):
-            return {str(k): float(v) for k, v in pose.items()}
-        vals = _floats(pose, 3)
-        r, z, psi = vals[:3]
-        return {"r": r, "z": z, "psi": psi, "x": r * math.cos(psi), "y": r * math.sin(psi)}
+            out = {str(k): float(v) for k, v in pose.items() if isinstance(v, int | float)}
+        elif pose is not None:
+            r, z, psi = _floats(pose, 3)[:3]
+            out = {"r": r, "z": z, "psi": psi}
+        else:
+            theta = self.joint_rad(3)
+            if not all(math.isfinite(t) for t in theta):
+                return {}
+            from rhino_hil.kinematics import forward
+
+            r, z, psi = (float(v) for v in forward(theta, "cylindrical"))
+            out = {"r": r, "z": z, "psi": psi}
+        if "r" in out and "psi" in out:
+            out.setdefault("x", out["r"] * math.cos(out["psi"]))
+            out.setdefault("y", out["r"] * math.sin(out["psi"]))
+        return out
 
     @property
     def tool_force_n(self) -> list[float]:
@@ -291,7 +340,14 @@ class SnapshotView:
         if isinstance(raw, Mapping):
             for axis, vals in raw.items():
                 if isinstance(vals, Mapping):
-                    out[str(axis)] = {str(k): float(v) for k, v in vals.items() if isinstance(v, int | float)}
+                    # the host reports a rigid axis (K = inf) as stiffness None
+                    entry: dict[str, float] = {}
+                    for k, v in vals.items():
+                        if isinstance(v, int | float):
+                            entry[str(k)] = float(v)
+                        elif v is None and k == "stiffness":
+                            entry["stiffness"] = math.inf
+                    out[str(axis)] = entry
         return out
 
     @property

@@ -12,7 +12,7 @@ import math
 from collections import deque
 from collections.abc import Sequence
 
-from rich.table import Table
+from rich.console import RenderableType
 from rich.text import Text
 from textual.app import ComposeResult
 from textual.containers import Horizontal, Vertical
@@ -23,7 +23,16 @@ from rhino_hil.state import G_TO_N, LoopEvent
 
 from .view import LinkStatus, SnapshotView, fmt_num, limit_flags
 
-__all__ = ["EventLog", "ForceReadout", "JointReadout", "PoseReadout", "StatusBar", "TraceStrip", "state_style"]
+__all__ = [
+    "EventLog",
+    "ForceReadout",
+    "JointReadout",
+    "LiveStatic",
+    "PoseReadout",
+    "StatusBar",
+    "TraceStrip",
+    "state_style",
+]
 
 _STATE_STYLES = {
     "enabled": "bold black on green",
@@ -40,11 +49,60 @@ def state_style(state: str) -> str:
     return _STATE_STYLES.get(state, "bold black on yellow")
 
 
-class StatusBar(Static):
-    """The always-visible line: link, heartbeat, loop rate, state, frame, impedance, force."""
+class LiveStatic(Static):
+    """A Static redrawn only when its content key changes (most polls change nothing visible).
 
-    def show(self, link: LinkStatus, view: SnapshotView, device_label: str, reconnecting: bool = False) -> None:
-        """Render the bar from the link monitor and the latest snapshot."""
+    Parameters
+    ----------
+    fixed_size
+        The widget's size does not depend on its content (a fixed CSS height), so an
+        update needs no layout pass; layout passes dominate the pendant's CPU time.
+    """
+
+    def __init__(self, content: str = "", *, fixed_size: bool = False, id: str | None = None) -> None:
+        super().__init__(content, id=id)
+        self._key: object = None
+        self._fixed_size = fixed_size
+        self.plain = content
+        """The text shown, without styles (what a reader of the screen sees)."""
+
+    def set(self, content: RenderableType, key: object) -> bool:
+        """Show ``content`` unless ``key`` equals the key of what is shown; True if redrawn."""
+        if key == self._key:
+            return False
+        self._key = key
+        self.plain = content.plain if isinstance(content, Text) else str(content)
+        self.update(content, layout=not self._fixed_size)
+        return True
+
+
+class StatusBar(LiveStatic):
+    """The always-visible line: link, heartbeat, loop rate, state, frame, impedance, force.
+
+    A change of state (link, device state, trip, frame, impedance, force warning) is drawn at
+    once; the numbers alone (heartbeat age, rate, force) are redrawn at most every
+    :attr:`NUMBERS_PERIOD_S`, which is what a reader can follow and halves the pendant's CPU.
+    """
+
+    NUMBERS_PERIOD_S = 0.2
+
+    def __init__(self, id: str | None = None) -> None:
+        super().__init__(fixed_size=True, id=id)
+        self._discrete: object = None
+        self._numbers_at_s = -1e9
+
+    def show(
+        self, link: LinkStatus, view: SnapshotView, device_label: str, reconnecting: bool = False, now_s: float = 0.0
+    ) -> None:
+        """Render the bar from the link monitor and the latest snapshot (``now_s``: the pendant's clock)."""
+        discrete = (
+            link.state, reconnecting, view.device_state, view.supervisor_trip, view.frame, view.impedance_on,
+            view.force_warning(), device_label,
+        )
+        if discrete == self._discrete and now_s - self._numbers_at_s < self.NUMBERS_PERIOD_S:
+            return
+        self._discrete = discrete
+        self._numbers_at_s = now_s
         text = Text(no_wrap=True, overflow="ellipsis")
         link_state = "reconnecting" if reconnecting else link.state
         text.append(f" ● {link_state.upper()} ", style=_LINK_STYLES.get(link.state, "yellow"))
@@ -69,11 +127,14 @@ class StatusBar(Static):
         if warn:
             text.append(" NEAR FORCE LIMIT ", style="bold white on red")
         text.append(f"  {device_label}", style="dim")
-        self.update(text)
+        self.set(text, (text.plain, warn, link.state))
 
 
-class JointReadout(Static):
+class JointReadout(LiveStatic):
     """Joint angles (deg and rad), encoder counts, applied voltages and limit switches."""
+
+    def __init__(self, id: str | None = None) -> None:
+        super().__init__(fixed_size=True, id=id)
 
     def show(self, view: SnapshotView, device: DeviceDescription | None) -> None:
         """Render the joint table."""
@@ -85,49 +146,59 @@ class JointReadout(Static):
         active = dict.fromkeys(names, "")
         for name, side in limit_flags(view.limits_bits, names):
             active[name] = side
-        table = Table(box=None, pad_edge=False, expand=False, header_style="bold")
-        for col in ("joint", "deg", "rad", "counts", "V", "limit"):
-            table.add_column(col, justify="left" if col in ("joint", "limit") else "right")
+        rows = []
         for i, name in enumerate(names):
             deg = math.degrees(rad[i]) if math.isfinite(rad[i]) else math.nan
-            lim = active[name]
-            table.add_row(
-                name,
-                fmt_num(deg, 2),
-                fmt_num(rad[i], 4),
-                fmt_num(counts[i], 0),
-                fmt_num(volts[i], 2),
-                Text(lim.upper() if lim else "·", style="bold red" if lim else "dim"),
+            rows.append(
+                (name, fmt_num(deg, 2), fmt_num(rad[i], 4), fmt_num(counts[i], 0), fmt_num(volts[i], 2), active[name])
             )
-        self.update(table)
+        key = tuple(rows)
+        if key == self._key:
+            return
+        text = Text(f"{'joint':<9}{'deg':>9}{'rad':>9}{'counts':>8}{'V':>7}  limit\n", style="bold")
+        for *cells, lim in rows:
+            name, deg_s, rad_s, cnt_s, volt_s = cells
+            text.append(f"{name:<9}{deg_s:>9}{rad_s:>9}{cnt_s:>8}{volt_s:>7}  ")
+            text.append((lim.upper() if lim else "·") + "\n", style="bold red" if lim else "dim")
+        text.rstrip()
+        self.set(text, key)
 
 
-class ForceReadout(Static):
+class ForceReadout(LiveStatic):
     """Per-cell forces (g and N) and the tool force in the task frame."""
+
+    def __init__(self, id: str | None = None) -> None:
+        super().__init__(fixed_size=True, id=id)
 
     def show(self, view: SnapshotView, device: DeviceDescription | None) -> None:
         """Render the load-cell table."""
         names = device.cell_names if device else ("Lz", "Lx", "Ly", "Rz", "Rx", "Ry")
         ranges = list(device.cell_range_g) if device else [math.nan] * len(names)
         cells = view.cell_g(len(names))
-        table = Table(box=None, pad_edge=False, header_style="bold")
-        for col in ("cell", "g", "N", "% range"):
-            table.add_column(col, justify="left" if col == "cell" else "right")
+        f = view.tool_force_n
+        key = (tuple(fmt_num(g, 1) for g in cells), tuple(fmt_num(v, 3) for v in f))
+        if key == self._key:
+            return
+        text = Text(f"{'cell':<20}{'g':>8}{'N':>9}{'% range':>9}\n", style="bold")
         for name, g, rng in zip(names, cells, ranges, strict=False):
             pct = 100.0 * abs(g) / rng if math.isfinite(g) and rng else math.nan
-            style = "bold red" if math.isfinite(pct) and pct >= 80 else ""
-            table.add_row(name, fmt_num(g, 1), fmt_num(g * G_TO_N, 3), Text(fmt_num(pct, 0), style=style))
-        f = view.tool_force_n
-        labels = ("f_r [N]", "f_z [N]", "tau_psi [N m]")
-        table.add_row("", "", "", "")
-        for label, val in zip(labels, f, strict=False):
+            text.append(f"{name:<20}{fmt_num(g, 1):>8}{fmt_num(g * G_TO_N, 3):>9}")
+            near = math.isfinite(pct) and pct >= 80
+            text.append(f"{fmt_num(pct, 0):>9}\n", style="bold red" if near else "")
+        text.append("\n")
+        for label, val in zip(("f_r [N]", "f_z [N]", "tau_psi [N m]"), f, strict=False):
             grams = val / G_TO_N if "N m" not in label else math.nan
-            table.add_row(Text(f"tool {label}", style="bold"), fmt_num(grams, 1), fmt_num(val, 3), "")
-        self.update(table)
+            text.append(f"{'tool ' + label:<20}", style="bold")
+            text.append(f"{fmt_num(grams, 1):>8}{fmt_num(val, 3):>9}\n")
+        text.rstrip()
+        self.set(text, key)
 
 
-class PoseReadout(Static):
+class PoseReadout(LiveStatic):
     """Tool pose in both task frames."""
+
+    def __init__(self, id: str | None = None) -> None:
+        super().__init__(fixed_size=True, id=id)
 
     def show(self, view: SnapshotView) -> None:
         """Render the pose block."""
@@ -144,7 +215,7 @@ class PoseReadout(Static):
             f"x {fmt_num(pose.get('x', math.nan) * mm, 1)} mm   y {fmt_num(pose.get('y', math.nan) * mm, 1)} mm   "
             f"z {fmt_num(pose.get('z', math.nan) * mm, 1)} mm"
         )
-        self.update(text)
+        self.set(text, text.plain)
 
 
 class TraceStrip(Vertical):
@@ -155,6 +226,7 @@ class TraceStrip(Vertical):
         self._force: deque[float] = deque(maxlen=samples)
         self._height: deque[float] = deque(maxlen=samples)
         self._radius: deque[float] = deque(maxlen=samples)
+        self._sparks: dict[str, tuple[Sparkline, Label]] = {}
 
     def compose(self) -> ComposeResult:
         for key, label in (("force", "|F| g"), ("height", "z mm"), ("radius", "r mm")):
@@ -175,10 +247,15 @@ class TraceStrip(Vertical):
 
     def redraw(self) -> None:
         """Copy the buffers into the sparklines (only while visible)."""
+        if not self._sparks:
+            for key in ("force", "height", "radius"):
+                spark = self.query_one(f"#spark-{key}", Sparkline)
+                self._sparks[key] = (spark, self.query_one(f"#spark-{key}-value", Label))
         for key, buf in (("force", self._force), ("height", self._height), ("radius", self._radius)):
             data: Sequence[float] = list(buf)
-            self.query_one(f"#spark-{key}", Sparkline).data = data
-            self.query_one(f"#spark-{key}-value", Label).update(fmt_num(data[-1] if data else math.nan, 1, 7))
+            spark, label = self._sparks[key]
+            spark.data = data
+            label.update(fmt_num(data[-1] if data else math.nan, 1, 7), layout=False)
 
 
 class EventLog(RichLog):

@@ -317,8 +317,9 @@ MOTORS: tuple[MotorConstants, ...] = (
 )
 
 # --- gripper and load cells ---------------------------------------------------------------
-JAW_LEAD_M_PER_RAD = 0.004
-"""Jaw gap change per gripper-shaft radian (assumed: 0..60 mm gap over 15 rad of shaft)."""
+JAW_LEAD_M_PER_RAD = 0.05
+"""Jaw gap change per gripper-shaft radian (assumed: 0..60 mm over 1.2 rad, 0.1 mm per count; 12 N of
+squeeze per volt above the deadband at stall, and the gear friction holds 12 N with the motor off)."""
 JAW_GAP_MAX_M = 0.060
 """Widest jaw opening (assumed)."""
 GRIP_STIFFNESS_N_M = 2.0e4

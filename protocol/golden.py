@@ -1,0 +1,664 @@
+"""Golden vectors of the protocol (SPEC.md section 7): build, load, check, write.
+
+The vectors are produced by this codec from the cases below and committed as
+JSON in ``protocol/vectors/``; a test fails if the committed files differ from
+what the codec produces now.  The generated blocks of ``SPEC.md`` (frame sizes,
+link budget, bad-frame table, worked examples) come from the same data::
+
+    python -m protocol.golden --check     # exit 1 if vectors or SPEC blocks are stale
+    python -m protocol.golden --write     # regenerate both
+
+Files (format in SPEC 7.1): ``messages.json`` (fields <-> exact frame bytes for
+every message type), ``bad_frames.json`` (byte strings a receiver must reject,
+with the reason and the NAK a device answers), ``sequence.json`` (header
+sequence-number scenarios of SPEC 3.2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import re
+import sys
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from cobs import cobs
+
+from .decoder import Decoder
+from .framing import CRC_SIZE, HEADER_SIZE, crc16
+from .messages import (
+    MESSAGE_CLASSES,
+    Ack,
+    CellInfo,
+    Clear,
+    Configure,
+    DeviceKind,
+    DeviceState,
+    Disable,
+    Enable,
+    Event,
+    EventCode,
+    Fault,
+    Hello,
+    Info,
+    InfoFlags,
+    Message,
+    MotorInfo,
+    MsgType,
+    Nak,
+    NakCode,
+    Ping,
+    Pong,
+    SetVoltages,
+    Severity,
+    Status,
+    Stop,
+    Telemetry,
+    encode,
+)
+
+__all__ = [
+    "SPEC_PATH",
+    "VECTOR_DIR",
+    "MessageCase",
+    "build_files",
+    "load_vectors",
+    "main",
+    "message_cases",
+    "message_from_fields",
+    "message_to_fields",
+    "render_spec_blocks",
+    "stale_files",
+    "update_spec",
+]
+
+VECTOR_DIR = Path(__file__).with_name("vectors")
+SPEC_PATH = Path(__file__).with_name("SPEC.md")
+FORMAT = "rhino-hil-golden-vectors/1"
+BITS_PER_BYTE_8N1 = 10
+"""A UART byte at 8N1 costs 10 bit times: start, 8 data, stop (SPEC 1)."""
+SPEC_BLOCK = re.compile(r"(<!-- golden:(\w+) -->\n)(.*?)(<!-- /golden:\2 -->)", re.S)
+
+
+class MessageCase(NamedTuple):
+    """One golden message: a name, the header seq it is sent with, the message, a note."""
+
+    name: str
+    seq: int
+    message: Message
+    note: str
+
+
+def _xr1_info(lockstep: bool) -> Info:
+    motors = (
+        MotorInfo("elbow", 500_400),  # 500.4 counts/rad (XR-1 demo software, field notes)
+        MotorInfo("shoulder", 500_400),
+        MotorInfo("waist", 416_670),
+        MotorInfo("wrist", 724_600),
+        MotorInfo("wristrot", 229_183),  # 4 counts/deg
+        MotorInfo("gripper", 500_400),
+    )
+    cells = tuple(
+        CellInfo(f"{side}{axis}", 10_000 if axis == "y" else 40_000, 2000 if axis == "y" else 500)
+        for side in "LR"
+        for axis in "zxy"
+    )
+    return Info(
+        proto_major=1,
+        proto_minor=0,
+        device_kind=DeviceKind.VIRTUAL if lockstep else DeviceKind.BOARD,
+        flags=InfoFlags.LOCKSTEP if lockstep else InfoFlags.NONE,
+        firmware=(0, 1, 0),
+        serial="VR1-00000001" if lockstep else "XR1-B0042",
+        voltage_limit_mv=12_000,
+        watchdog_default_ms=50,
+        rates_hz=(100, 200, 250, 500, 1000),
+        motors=motors,
+        cells=cells,
+    )
+
+
+def message_cases() -> list[MessageCase]:
+    """Every golden message, each type at least once (the order of SPEC 4).
+
+    Returns
+    -------
+    list of MessageCase
+        Names are unique; values are examples (an XR-1 with 6 motors and 6 cells).
+    """
+    enabled = Status.ENABLED | Status.LOCKSTEP
+    return [
+        MessageCase("hello", 0, Hello(1, 0), "host opens a session (SPEC 4.1)"),
+        MessageCase("hello_major_2", 0, Hello(2, 0), "a v2 host; a v1 device answers NAK BAD_VERSION"),
+        MessageCase("info_virtual_xr1", 0, _xr1_info(True), "virtual XR-1 in lockstep answers HELLO"),
+        MessageCase(
+            "info_minimal",
+            1,
+            Info(1, 0, DeviceKind.BOARD, 0, (2, 3, 4), "S1", 6000, 100, (500,), (MotorInfo("m0", 1000),), ()),
+            "one rate, one motor, no load cells",
+        ),
+        MessageCase("configure", 1, Configure(500, 20), "500 Hz telemetry, 20 ms watchdog"),
+        MessageCase("enable", 2, Enable(), "DISABLED -> ENABLED"),
+        MessageCase("disable", 7, Disable(), "ENABLED -> DISABLED"),
+        MessageCase(
+            "set_voltages",
+            3,
+            SetVoltages(1042, (1500, -2200, 0, 12_000, -12_000, 300)),
+            "answers TELEMETRY 1042; volts in mV, motor order of INFO",
+        ),
+        MessageCase(
+            "set_voltages_clamped",
+            4,
+            SetVoltages(1043, (-32_768, 32_767, 12_001, -12_001, 0, 0)),
+            "valid frame; a device with a 12 V limit clamps motors 0-3 and sets CLAMPED",
+        ),
+        MessageCase(
+            "set_voltages_max_size",
+            0xFFFF,
+            SetVoltages(0xFFFFFFFF, tuple(range(1, 123))),
+            "122 voltages: the largest frame (254 bytes unstuffed, 255 stuffed); seq 0xFFFF",
+        ),
+        MessageCase("stop", 5, Stop(), "latching stop from any state"),
+        MessageCase("clear", 6, Clear(), "STOPPED/FAULTED -> DISABLED"),
+        MessageCase("ping", 8, Ping(0xDEADBEEF), "liveness probe"),
+        MessageCase("pong", 9, Pong(0xDEADBEEF, 4_294_967_000), "answer; device time about to wrap"),
+        MessageCase(
+            "telemetry_enabled",
+            1043,
+            Telemetry(
+                1_043_000, 1043, 1042, 412, enabled, 0, 0, DeviceState.ENABLED, Fault.NONE,
+                (-1234, 5678, 0, 90_000, -7, 123_456), (1500, -2200, 0, 12_000, -12_000, 300),
+                (400, -40, 3, -395, 41, -2),
+            ),
+            "ENABLED, lockstep, command 1042 applied 412 us after TELEMETRY 1042 was sent",
+        ),
+        MessageCase(
+            "telemetry_faulted",
+            20,
+            Telemetry(
+                75_000, 21, 17, 655, Status.FAULT_LATCHED | Status.CMD_LATE | Status.LIMIT_ACTIVE, 3,
+                0b0000_0100, DeviceState.FAULTED, Fault.WATCHDOG,
+                (0, 0, 0, 0, 0, 0), (0, 0, 0, 0, 0, 0), (0, 0, 0, 0, 0, 0),
+            ),
+            "watchdog fault latched, outputs zero, motor 1 at its lower limit; many zero bytes",
+        ),
+        MessageCase(
+            "telemetry_no_cells",
+            0,
+            Telemetry(1, 1, 0, 0, 0, 0, 0, DeviceState.DISABLED, 0, (100, -100), (0, 0), ()),
+            "first TELEMETRY after power-up of a 2-motor board without cells",
+        ),
+        MessageCase("ack", 10, Ack(MsgType.ENABLE, 2), "ENABLE with header seq 2 accepted"),
+        MessageCase("nak_bad_state", 11, Nak(MsgType.SET_VOLTAGES, 3, NakCode.BAD_STATE), "SET_VOLTAGES, DISABLED"),
+        MessageCase("nak_bad_version", 12, Nak(MsgType.HELLO, 0, NakCode.BAD_VERSION), "answer to hello_major_2"),
+        MessageCase(
+            "event_boot", 0, Event(EventCode.BOOT, Severity.INFO, DeviceState.DISABLED, 0, 1500, 0), "self-test passed"
+        ),
+        MessageCase(
+            "event_watchdog",
+            13,
+            Event(EventCode.WATCHDOG_TRIPPED, Severity.FAULT, DeviceState.FAULTED, 0, 75_000, 52_000),
+            "no valid SET_VOLTAGES for 52 000 us (value) with watchdog_ms 50",
+        ),
+        MessageCase(
+            "event_limit_hit",
+            14,
+            Event(EventCode.LIMIT_HIT, Severity.WARNING, DeviceState.ENABLED, 1, 80_000, 0),
+            "motor 1 (arg) reached its lower (value 0) travel limit",
+        ),
+    ]
+
+
+# --- fields <-> messages --------------------------------------------------------
+def _jsonable(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple | list):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, int):  # IntEnum / IntFlag -> plain int
+        return int(value)
+    return value
+
+
+def message_to_fields(message: Message) -> dict[str, Any]:
+    """The fields of ``message`` as JSON-ready values (ints, strings, lists, dicts).
+
+    Parameters
+    ----------
+    message
+        Any catalogue message.
+
+    Returns
+    -------
+    dict
+        Field name -> value, in layout order; empty for ENABLE, DISABLE, STOP, CLEAR.
+    """
+    if not dataclasses.is_dataclass(message):
+        return {}
+    return {f.name: _jsonable(getattr(message, f.name)) for f in dataclasses.fields(message)}
+
+
+def message_from_fields(type_name: str, fields: dict[str, Any]) -> Message:
+    """Inverse of :func:`message_to_fields`.
+
+    Parameters
+    ----------
+    type_name
+        ``MsgType`` member name, e.g. ``"TELEMETRY"``.
+    fields
+        As produced by :func:`message_to_fields`.
+
+    Returns
+    -------
+    Message
+        The message object.
+    """
+    cls = MESSAGE_CLASSES[int(MsgType[type_name])]
+    args = dict(fields)
+    if cls is Info:
+        args["firmware"] = tuple(args["firmware"])
+        args["rates_hz"] = tuple(args["rates_hz"])
+        args["motors"] = tuple(MotorInfo(**m) for m in args["motors"])
+        args["cells"] = tuple(CellInfo(**c) for c in args["cells"])
+    else:
+        args = {k: tuple(v) if isinstance(v, list) else v for k, v in args.items()}
+    return cls(**args)
+
+
+def _hex(data: bytes) -> str:
+    return data.hex(" ")
+
+
+def _unhex(text: str) -> bytes:
+    return bytes.fromhex(text)
+
+
+def _message_vector(case: MessageCase) -> dict[str, Any]:
+    msg = case.message
+    frame = encode(msg, case.seq)
+    header = bytes([1, int(msg.TYPE)]) + (case.seq & 0xFFFF).to_bytes(2, "little")
+    payload = msg.pack()
+    return {
+        "name": case.name,
+        "type": msg.TYPE.name,
+        "type_code": int(msg.TYPE),
+        "direction": "host_to_device" if msg.TYPE < 0x80 else "device_to_host",
+        "seq": case.seq,
+        "note": case.note,
+        "fields": message_to_fields(msg),
+        "header_hex": _hex(header),
+        "payload_hex": _hex(payload),
+        "crc_hex": _hex(crc16(header + payload).to_bytes(2, "little")),
+        "frame_hex": _hex(frame),
+        "frame_bytes": len(frame),
+    }
+
+
+# --- bad frames -----------------------------------------------------------------
+def _stuffed(raw_without_crc: bytes, crc_xor: int = 0) -> bytes:
+    crc = crc16(raw_without_crc) ^ crc_xor
+    return cobs.encode(raw_without_crc + crc.to_bytes(2, "little")) + b"\x00"
+
+
+def _bad_cases() -> list[tuple[str, str, str, str, bytes, int]]:
+    """(name, receiver, reason, description, bytes, number of frames accepted)."""
+    ping = encode(_sequence_message("PING", 0x01020304), 8)
+    tlm = next(c for c in message_cases() if c.name == "telemetry_enabled")
+    tlm_frame = encode(tlm.message, tlm.seq)
+    tlm_raw = cobs.decode(tlm_frame[:-1])
+    ping_raw = cobs.decode(ping[:-1])
+    ping_body = bytearray(ping[:-1])
+    ping_body[5] ^= 0x10  # one bit of the payload
+    info_raw = cobs.decode(encode(_xr1_info(True), 0)[:-1])
+    sv = b"\x01\x05\x07\x00"
+    return [
+        ("empty", "device", "empty", "a lone delimiter: an empty frame", b"\x00", 0),
+        ("bad_crc", "device", "crc", "PING with its CRC inverted", _stuffed(ping_raw[:-2], 0xFFFF), 0),
+        ("bit_flip", "device", "crc", "PING with one payload bit flipped on the wire", bytes(ping_body) + b"\x00", 0),
+        (
+            "truncated", "host", "crc", "TELEMETRY that lost its last 3 unstuffed bytes (1 payload + CRC)",
+            cobs.encode(tlm_raw[:-3]) + b"\x00", 0,
+        ),
+        (
+            "truncated_cobs", "host", "cobs",
+            "TELEMETRY cut 3 bytes into a COBS block: the block's code byte points past the end",
+            tlm_frame[: _cut_inside_block(tlm_frame)] + b"\x00", 0,
+        ),
+        ("bad_cobs", "device", "cobs", "COBS code 0x05 with only 2 bytes after it", bytes.fromhex("05 11 22 00"), 0),
+        ("short", "device", "short", "5 bytes unstuffed (header + 1): shorter than header + CRC",
+         _stuffed(b"\x01\x08\x00"), 0),
+        ("crc_only", "device", "short", "2 bytes unstuffed", cobs.encode(b"\xff\xff") + b"\x00", 0),
+        ("oversize", "device", "oversize", "256 non-zero bytes before a delimiter", b"\x5a" * 256 + b"\x00", 0),
+        (
+            "oversize_then_frame", "device", "oversize",
+            "700 non-zero bytes, then a delimiter and a valid PING: one oversize, the PING accepted",
+            b"\xa5" * 700 + b"\x00" + ping, 1,
+        ),
+        ("unknown_type", "device", "unknown", "type 0x42 is not in the catalogue", _stuffed(b"\x01\x42\x05\x00"), 0),
+        ("wrong_direction", "device", "direction", "a TELEMETRY sent to a device", encode(tlm.message, 3), 0),
+        ("wrong_version", "device", "version", "PING with header version 2",
+         _stuffed(b"\x02\x08\x06\x00\x04\x03\x02\x01"), 0),
+        ("bad_length", "device", "length", "PING with a 3-byte payload", _stuffed(b"\x01\x08\x07\x00\x04\x03\x02"), 0),
+        ("bad_length_empty", "device", "length", "ENABLE with a 1-byte payload", _stuffed(b"\x01\x03\x07\x00\x00"), 0),
+        ("set_voltages_odd", "device", "length", "SET_VOLTAGES with 11 payload bytes", _stuffed(sv + bytes(11)), 0),
+        ("set_voltages_none", "device", "length", "SET_VOLTAGES with no voltages", _stuffed(sv + bytes(4)), 0),
+        (
+            "telemetry_counts", "host", "length", "TELEMETRY whose n_motors (5) disagrees with its size (6 motors)",
+            _stuffed(tlm_raw[:28] + b"\x05" + tlm_raw[29:-2]), 0,
+        ),
+        ("info_truncated", "host", "length", "INFO cut inside its motor table", _stuffed(info_raw[:60]), 0),
+    ]
+
+
+def _cut_inside_block(frame: bytes) -> int:
+    """Length of a prefix of ``frame`` that ends 3 bytes into a COBS block of at least 4 data bytes."""
+    i = 0
+    while True:
+        code = frame[i]
+        if code > 4:
+            return i + 4
+        i += code
+
+
+_NAK_FOR = {
+    "version": "BAD_VERSION",
+    "unknown": "UNKNOWN_TYPE",
+    "direction": "UNKNOWN_TYPE",
+    "length": "BAD_LENGTH",
+}
+"""Reject reason -> the NAK a device answers (SPEC 6.2); other reasons are never answered."""
+
+
+def _bad_vector(name: str, receiver: str, reason: str, description: str, data: bytes, n_ok: int) -> dict[str, Any]:
+    dec = Decoder(accept=receiver)
+    msgs = dec.feed_with_seq(data)
+    rejected = {k: v for k, v in dec.rejected.items() if v}
+    if rejected != {reason: 1} or len(msgs) != n_ok:
+        raise AssertionError(f"bad-frame case {name}: rejected {rejected}, accepted {len(msgs)}; expected {reason}")
+    vec: dict[str, Any] = {
+        "name": name,
+        "receiver": receiver,
+        "description": description,
+        "bytes_hex": _hex(data),
+        "reason": reason,
+        "nak": _NAK_FOR.get(reason),
+        "accepted": [{"type": m.TYPE.name, "seq": s, "fields": message_to_fields(m)} for s, m in msgs],
+    }
+    if reason in _NAK_FOR:
+        r = dec.rejects[0]
+        vec["rejected_type"], vec["rejected_seq"] = r.msg_type, r.seq
+    return vec
+
+
+# --- sequence scenarios (SPEC 3.2) ----------------------------------------------
+def _sequence_cases() -> list[tuple[str, str, list[tuple[str, int, str]], int]]:
+    """(name, receiver, [(type, header seq, expected outcome)], frames counted lost at the end)."""
+    p, ok = "PING", "accepted"
+    reanchor = [(p, 5000, ok)] + [(p, i, "stale") for i in range(16)] + [(p, 16, ok), (p, 17, ok)]
+    return [
+        ("in_order", "device", [(p, 0, ok), (p, 1, ok), (p, 2, ok)], 0),
+        ("gap_counts_lost", "device", [(p, 10, ok), (p, 13, ok)], 2),
+        ("duplicate", "device", [(p, 5, ok), (p, 5, "duplicate"), (p, 6, ok)], 0),
+        ("stale", "device", [(p, 100, ok), (p, 99, "stale"), (p, 101, ok)], 0),
+        ("wrap", "device", [(p, 65534, ok), (p, 65535, ok), (p, 0, ok), (p, 1, ok)], 0),
+        ("ahead_32767_accepted", "device", [(p, 0, ok), (p, 32767, ok)], 32766),
+        ("ahead_32768_is_stale", "device", [(p, 0, ok), (p, 32768, "stale")], 0),
+        ("re_anchor_after_16_stale", "device", reanchor, 0),
+        ("hello_resets", "device", [(p, 500, ok), ("HELLO", 3, ok), (p, 4, ok)], 0),
+        ("info_resets", "host", [("PONG", 900, ok), ("INFO", 0, ok), ("PONG", 1, ok)], 0),
+    ]
+
+
+def _sequence_message(type_name: str, i: int) -> Message:
+    if type_name == "HELLO":
+        return Hello()
+    if type_name == "INFO":
+        return _xr1_info(True)
+    if type_name == "PONG":
+        return Pong(i, 0)
+    return Ping(i)
+
+
+def _sequence_vector(name: str, receiver: str, frames: list[tuple[str, int, str]], lost: int) -> dict[str, Any]:
+    dec = Decoder(accept=receiver)
+    steps = []
+    for i, (type_name, seq, expected) in enumerate(frames):
+        data = encode(_sequence_message(type_name, i), seq)
+        before = dict(dec.rejected)
+        got = dec.feed(data)
+        outcome = "accepted" if got else next((k for k, v in dec.rejected.items() if v != before[k]), "?")
+        if outcome != expected:
+            raise AssertionError(f"sequence case {name} frame {i}: {outcome}, expected {expected}")
+        steps.append({"type": type_name, "seq": seq, "outcome": outcome, "frame_hex": _hex(data)})
+    if dec.lost != lost:
+        raise AssertionError(f"sequence case {name}: lost {dec.lost}, expected {lost}")
+    return {"name": name, "receiver": receiver, "frames": steps, "lost": lost}
+
+
+# --- files ----------------------------------------------------------------------
+def _document(kind: str, items: list[dict[str, Any]]) -> str:
+    doc: dict[str, Any] = {
+        "format": FORMAT,
+        "protocol": "1.0",
+        "kind": kind,
+        "generator": "python -m protocol.golden --write",
+    }
+    doc[kind] = items
+    return json.dumps(doc, indent=1, ensure_ascii=True) + "\n"
+
+
+def build_files() -> dict[str, str]:
+    """Build every vector file from the codec.
+
+    Returns
+    -------
+    dict
+        File name -> exact JSON text, as committed in ``protocol/vectors/``.
+    """
+    cases = message_cases()
+    return {
+        "messages.json": _document("messages", [_message_vector(c) for c in cases]),
+        "bad_frames.json": _document("bad_frames", [_bad_vector(*c) for c in _bad_cases()]),
+        "sequence.json": _document("sequences", [_sequence_vector(*c) for c in _sequence_cases()]),
+    }
+
+
+def load_vectors(name: str, directory: Path = VECTOR_DIR) -> list[dict[str, Any]]:
+    """Load one committed vector file.
+
+    Parameters
+    ----------
+    name
+        ``messages``, ``bad_frames`` or ``sequences`` (file ``sequence.json``).
+    directory
+        Where the files are.
+
+    Returns
+    -------
+    list of dict
+        The vectors, as documented in SPEC 7.1.
+    """
+    file = "sequence.json" if name == "sequences" else f"{name}.json"
+    doc = json.loads((directory / file).read_text(encoding="ascii"))
+    if doc.get("format") != FORMAT:
+        raise ValueError(f"{file}: format {doc.get('format')!r}, expected {FORMAT!r}")
+    items: list[dict[str, Any]] = doc[name]
+    return items
+
+
+def stale_files(directory: Path = VECTOR_DIR) -> list[str]:
+    """Names of vector files that are missing or differ from :func:`build_files`."""
+    stale = []
+    for name, text in build_files().items():
+        path = directory / name
+        if not path.exists() or path.read_text(encoding="ascii") != text:
+            stale.append(name)
+    return stale
+
+
+# --- generated SPEC.md blocks ---------------------------------------------------
+def _table(head: Iterable[str], rows: Iterable[Iterable[object]]) -> list[str]:
+    head = list(head)
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return lines
+
+
+def _sizes_block() -> list[str]:
+    rows = []
+    for c in message_cases():
+        if c.name in ("hello_major_2", "set_voltages_clamped", "nak_bad_version"):
+            continue
+        payload = len(c.message.pack())
+        raw = HEADER_SIZE + payload + CRC_SIZE
+        rows.append((c.message.TYPE.name, f"`{c.name}`", payload, raw, len(encode(c.message, c.seq))))
+    lines = _table(("type", "example", "payload B", "unstuffed B", "on the wire B"), rows)
+    tlm, sv = _link_frames()
+    lines += ["", f"With 6 motors and 6 cells a TELEMETRY is **{tlm} bytes** on the wire and a SET_VOLTAGES "
+              f"**{sv} bytes** (COBS adds exactly one byte to every frame, the delimiter one more)."]
+    return lines
+
+
+def _link_frames() -> tuple[int, int]:
+    tlm = len(encode(Telemetry(0, 0, 0, 0, 0, 0, 0, 0, 0, (0,) * 6, (0,) * 6, (0,) * 6)))
+    return tlm, len(encode(SetVoltages(0, (0,) * 6)))
+
+
+def _rates_block() -> list[str]:
+    tlm, sv = _link_frames()
+    bauds = (115_200, 1_000_000, 2_000_000)
+    head: list[str] = ["rate Hz", "period us"]
+    for baud in bauds:
+        head += [f"{baud:,} Bd: TLM link use", f"{baud:,} Bd: fits"]
+    rows = []
+    for rate in (50, 100, 200, 250, 500, 1000, 2000):
+        period_us = 1e6 / rate
+        cells: list[object] = [rate, f"{period_us:g}"]
+        for baud in bauds:
+            byte_us = BITS_PER_BYTE_8N1 * 1e6 / baud
+            use = tlm * byte_us / period_us
+            if use > 1 or sv * byte_us / period_us > 1:
+                verdict = "**no**"
+            elif (tlm + sv) * byte_us < period_us:
+                verdict = "yes"
+            else:
+                verdict = "late"
+            cells += [f"{100 * use:.0f} %", verdict]
+        rows.append(cells)
+    lines = _table(head, rows)
+    lines.append("")
+    for baud in bauds:
+        byte_us = BITS_PER_BYTE_8N1 * 1e6 / baud
+        lines.append(
+            f"- {baud:,} Bd: one byte {byte_us:.2f} us; TELEMETRY ({tlm} B) {tlm * byte_us:.0f} us, "
+            f"SET_VOLTAGES ({sv} B) {sv * byte_us:.0f} us, both {(tlm + sv) * byte_us:.0f} us."
+        )
+    return lines
+
+
+def _bad_block() -> list[str]:
+    rows = [
+        (f"`{v['name']}`", v["receiver"], v["description"], f"`{v['reason']}`", v["nak"] or "none (drop)")
+        for v in json.loads(build_files()["bad_frames.json"])["bad_frames"]
+    ]
+    return _table(("vector", "receiver", "bytes", "reason", "device answers"), rows)
+
+
+_ENUM_FIELDS: dict[str, Callable[[int], str]] = {
+    "state": lambda v: DeviceState(v).name if v in DeviceState._value2member_map_ else "?",
+    "fault": lambda v: Fault(v).name if v in Fault._value2member_map_ else "?",
+    "device_kind": lambda v: DeviceKind(v).name if v in DeviceKind._value2member_map_ else "?",
+    "severity": lambda v: Severity(v).name if v in Severity._value2member_map_ else "?",
+    "acked_type": lambda v: MsgType(v).name,
+    "rejected_type": lambda v: MsgType(v).name,
+    "status": lambda v: " | ".join(f.name or "" for f in Status if f and f & v) or "none",
+    "flags": lambda v: " | ".join(f.name or "" for f in InfoFlags if f and f & v) or "none",
+}
+_UNITS = {"_us": "us", "_mv": "mV", "_ms": "ms", "_hz": "Hz", "_g": "g"}
+
+
+def _field_lines(type_name: str, fields: dict[str, Any]) -> list[str]:
+    out = []
+    for name, value in fields.items():
+        if isinstance(value, list) and value and isinstance(value[0], dict):
+            for i, item in enumerate(value):
+                out.append(f"{name}[{i}]".ljust(22) + ", ".join(f"{k}={v!r}" for k, v in item.items()))
+            continue
+        text = json.dumps(value) if not isinstance(value, str) else repr(value)
+        if name in _ENUM_FIELDS and isinstance(value, int):
+            text += f" ({_ENUM_FIELDS[name](value)})"
+        elif name == "code" and isinstance(value, int):
+            enum = EventCode if type_name == "EVENT" else NakCode
+            text += f" ({enum(value).name})" if value in enum._value2member_map_ else ""
+        unit = next((u for suffix, u in _UNITS.items() if name.endswith(suffix)), "")
+        out.append(name.ljust(22) + text + (f" {unit}" if unit else ""))
+    return out or ["(no fields)"]
+
+
+def _examples_block() -> list[str]:
+    lines: list[str] = []
+    for v in json.loads(build_files()["messages.json"])["messages"]:
+        lines += [f"**`{v['name']}`**: {v['type']} (0x{v['type_code']:02X}), seq {v['seq']}; {v['note']}.", ""]
+        lines += ["```text", f"header  {v['header_hex']}"]
+        payload = v["payload_hex"].split()
+        for i in range(0, max(len(payload), 1), 24):
+            label = "payload" if i == 0 else "       "
+            lines.append(f"{label} {' '.join(payload[i : i + 24]) if payload else '(empty)'}")
+        lines.append(f"crc     {v['crc_hex']}")
+        wire = v["frame_hex"].split()
+        for i in range(0, len(wire), 24):
+            lines.append(f"{'wire' if i == 0 else '    '}    {' '.join(wire[i : i + 24])}")
+        lines += ["", *_field_lines(v["type"], v["fields"]), "```", ""]
+    return lines[:-1]
+
+
+_BLOCKS: dict[str, Callable[[], list[str]]] = {
+    "sizes": _sizes_block,
+    "rates": _rates_block,
+    "bad_frames": _bad_block,
+    "examples": _examples_block,
+}
+
+
+def render_spec_blocks() -> dict[str, str]:
+    """Text of every generated block of SPEC.md, by block name."""
+    return {name: "\n".join(fn()) + "\n" for name, fn in _BLOCKS.items()}
+
+
+def update_spec(text: str) -> str:
+    """Return ``text`` (SPEC.md) with every ``<!-- golden:NAME -->`` block regenerated."""
+    blocks = render_spec_blocks()
+
+    def repl(m: re.Match[str]) -> str:
+        return m.group(1) + blocks[m.group(2)] + m.group(4)
+
+    return SPEC_BLOCK.sub(repl, text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m protocol.golden [--write | --check]``; returns the exit code."""
+    parser = argparse.ArgumentParser(prog="python -m protocol.golden", description=__doc__.split("\n")[0])
+    parser.add_argument("--write", action="store_true", help="regenerate protocol/vectors/*.json and SPEC.md blocks")
+    parser.add_argument("--check", action="store_true", help="exit 1 if anything is stale (default)")
+    args = parser.parse_args(argv)
+    spec = SPEC_PATH.read_text(encoding="utf-8")
+    if args.write:
+        VECTOR_DIR.mkdir(exist_ok=True)
+        for name, text in build_files().items():
+            (VECTOR_DIR / name).write_text(text, encoding="ascii")
+        SPEC_PATH.write_text(update_spec(spec), encoding="utf-8")
+        print(f"wrote {', '.join(build_files())} and SPEC.md blocks {', '.join(_BLOCKS)}")
+        return 0
+    stale = stale_files() + (["SPEC.md"] if update_spec(spec) != spec else [])
+    if stale:
+        print("stale: " + ", ".join(stale) + " (run python -m protocol.golden --write)")
+        return 1
+    print("golden vectors and SPEC.md blocks are up to date")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

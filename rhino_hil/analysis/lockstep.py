@@ -1,0 +1,329 @@
+"""The simulated region of Fig. 4-9: the real controller pushing on the virtual Rhino's wall, in lockstep.
+
+For each (k, k_E) cell a scene file (the built-in ``wall`` with the stiffness set, written to a
+temporary directory; :mod:`virtual_rhino.scene` schema) is served by a ``virtual-rhino`` in
+lockstep (``spawn:?scene=FILE&lockstep=1``) and driven by :class:`ContactProbe` inside the
+loop process of :class:`rhino_hil.loop.LoopClient`.  The probe runs the impedance controller
+of Fig. 4-2 (:class:`rhino_hil.impedance.ImpedanceController`, writing preset, stiffness ``k``
+on the radial axis) and the force pipeline (:class:`rhino_hil.forces.ForceSensor`); it tares
+in free space, then moves the reference into the wall so that the static contact force is
+``CONTACT_FORCE_N``, and records the radial force.  A cell is *stable* if the force settles:
+the late peak-to-peak force stays below ``SETTLE_FRACTION`` of the static force (plus the
+cells' resolution) and nothing saturated or tripped.
+
+Results are cached as JSON per cell (key: every input plus :data:`PROBE_VERSION`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import kinematics as kin
+from .. import thesis_defaults as td
+from ..device import DeviceDescription
+from ..errors import SafetyTrip
+from ..state import G_TO_N, LoopEvent, RobotState
+
+__all__ = ["ContactProbe", "contact_theta", "wall_scene_text", "simulate_cell", "simulate_grid", "measure_latency", "PROBE_VERSION"]
+
+PROBE_VERSION = 1
+"""Bump when the probe's procedure changes: cached results of older versions are ignored."""
+
+WALL_X_M = 0.30
+"""Wall plane x (the built-in ``wall`` scene)."""
+START_GAP_M = 0.015
+"""The tool starts this far in front of the wall (scene ``[arm] initial_rad``)."""
+TOOL_Z_M = 0.10
+"""Height of the tool during the experiment (the wall's nominal point)."""
+CONTACT_FORCE_N = 2.0
+"""Static push on the wall: inside the x cells' 500 g range with margin for oscillation."""
+TARE_S = 0.15
+RAMP_S = 0.4
+SETTLE_FRACTION = 0.2
+FORCE_RESOLUTION_N = 2.0 * G_TO_N / td.CELL_COUNTS_PER_G[1]
+"""Two x cells' LSB (40 counts/g) in newtons: the smallest peak-to-peak the sensors can show."""
+TARE_CYCLES = 50
+"""Samples averaged for the free-space tare before contact."""
+
+
+class ContactProbe:
+    """A :class:`~rhino_hil.state.CycleHandler` that presses the tool on a wall and records the force.
+
+    Parameters
+    ----------
+    k_task_n_m
+        Desired stiffness on the radial axis (the map's k).
+    hold_s
+        Recording time after the ramp.
+    contact_force_n
+        Target static force.
+    """
+
+    def __init__(self, k_task_n_m: float, hold_s: float = 1.5, contact_force_n: float = CONTACT_FORCE_N) -> None:
+        from ..impedance import ImpedanceController
+
+        self.k = float(k_task_n_m)
+        self.hold_s = float(hold_s)
+        self.contact_force_n = float(contact_force_n)
+        self.ctrl = ImpedanceController(frame="cylindrical", preset="writing", mode="joint")
+        self.sensor: Any = None
+        self.t0: float | None = None
+        self.phase = "wait"
+        self.f: list[float] = []
+        self.x: list[float] = []
+        self.t: list[float] = []
+        self.tripped = ""
+        self._events: list[LoopEvent] = []
+        self._r0 = np.zeros(3)
+        self._n = 6
+
+    def start(self, device: DeviceDescription, period_s: float) -> None:
+        """Size the output and build the force pipeline from the device's INFO."""
+        from ..forces import ForceSensor
+
+        self._n = device.n_motors
+        self.sensor = ForceSensor.from_device(device, auto_tare=False)
+
+    def step(self, state: RobotState) -> np.ndarray:
+        """One cycle: tare, ramp the reference into the wall, hold and record."""
+        from ..forces import task_force
+
+        theta = np.asarray(state.joint_rad, dtype=float)
+        reading = self.sensor.update(state.cell_raw)
+        if not state.enabled:
+            return np.zeros(self._n)
+        if self.t0 is None:
+            self.t0 = state.t_s
+            self.ctrl.reset(theta)
+            self.sensor.request_tare(TARE_CYCLES)
+            self.phase = "tare"
+        t = state.t_s - self.t0
+        f = task_force(reading.tool_n, theta, "cylindrical")
+        if self.phase == "tare" and t >= TARE_S and not self.sensor.tare_pending:
+            self.ctrl.set_mode("task")
+            self.ctrl.set_axis_gains("r", stiffness=self.k)
+            self._r0 = kin.forward(theta, "cylindrical")
+            self.phase = "ramp"
+            self._t_ramp = t
+        if self.phase in ("ramp", "hold"):
+            s = min(1.0, (t - self._t_ramp) / RAMP_S)
+            target = WALL_X_M + self.contact_force_n / self.k
+            r = self._r0.copy()
+            r[0] = self._r0[0] + (target - self._r0[0]) * 0.5 * (1.0 - math.cos(math.pi * s))
+            self.ctrl.set_reference(r)
+            if s >= 1.0 and self.phase == "ramp":
+                self.phase = "hold"
+                self._t_hold = t
+            if self.phase == "hold":
+                self.f.append(float(f[0]))
+                self.x.append(float(kin.forward(theta, "cylindrical")[0]))
+                self.t.append(t)
+                if t - self._t_hold >= self.hold_s:
+                    self.phase = "done"
+        if reading.saturated and self.phase != "done":
+            self.tripped = "cell_saturated"
+            self.phase = "done"
+            raise SafetyTrip("cell_saturated", "load cell saturated during the contact experiment")
+        if self.phase == "done":
+            return np.zeros(self._n)
+        volts = self.ctrl.step(theta, f)
+        return np.asarray(volts[: self._n], dtype=float)
+
+    def command(self, name: str, args: dict[str, Any]) -> Any:
+        """``record``: the hold-phase samples; anything else is acknowledged and ignored."""
+        if name == "record":
+            return {"t_s": self.t, "f_r_n": self.f, "r_m": self.x, "tripped": self.tripped, "phase": self.phase}
+        return None
+
+    def snapshot(self) -> dict[str, Any]:
+        """Phase and sample count (cheap)."""
+        return {"phase": self.phase, "samples": len(self.f), "tripped": self.tripped}
+
+    def drain_events(self) -> list[LoopEvent]:
+        """No events of its own."""
+        out, self._events = self._events, []
+        return out
+
+
+def contact_theta() -> np.ndarray:
+    """Joint angles (elbow, shoulder, waist) with the tool on the wall at the experiment's height."""
+    return np.asarray(kin.inverse([WALL_X_M, TOOL_Z_M, 0.0], "cylindrical"), dtype=float)
+
+
+def wall_scene_text(k_env_n_m: float, damping_n_s_m: float = 0.0) -> str:
+    """The built-in wall scene with the stiffness set, the arm starting in front of it, no friction."""
+    theta = kin.inverse([WALL_X_M - START_GAP_M, TOOL_Z_M, 0.0], "cylindrical")
+    init = [float(theta[0]), float(theta[1]), 0.0, 0.0, 0.0, 0.0]
+    return (
+        "version = 1\n"
+        'name = "wall_map"\n'
+        f'description = "Fig. 4-9 map cell: wall stiffness {k_env_n_m:g} N/m"\n\n'
+        "[arm]\n"
+        f"initial_rad = [{', '.join(f'{v:.9f}' for v in init)}]\n\n"
+        "[[plane]]\n"
+        'name = "wall"\n'
+        f"point_m = [{WALL_X_M}, 0.0, {TOOL_Z_M}]\n"
+        "normal = [-1.0, 0.0, 0.0]\n"
+        f"stiffness_n_m = {float(k_env_n_m):.9g}\n"
+        f"damping_n_s_m = {float(damping_n_s_m):.9g}\n"
+        "friction = 0.0\n"
+    )
+
+
+def _classify(rec: dict[str, Any], contact_force_n: float) -> dict[str, Any]:
+    f = np.asarray(rec["f_r_n"], dtype=float)
+    out: dict[str, Any] = {"samples": int(f.size), "tripped": rec["tripped"]}
+    if rec["tripped"] or f.size < 20:
+        out.update(stable=False, reason=rec["tripped"] or "no hold phase")
+        return out
+    late = f[-min(f.size, 500) :]
+    early = f[: min(f.size, 300)]
+    ptp_late = float(np.ptp(late))
+    out.update(
+        mean_force_n=float(np.mean(late)),
+        ptp_late_n=ptp_late,
+        ptp_early_n=float(np.ptp(early)),
+        threshold_n=SETTLE_FRACTION * contact_force_n + FORCE_RESOLUTION_N,
+    )
+    out["stable"] = bool(ptp_late < out["threshold_n"])
+    out["reason"] = "settled" if out["stable"] else "sustained oscillation"
+    return out
+
+
+def simulate_cell(
+    k_task_n_m: float,
+    k_env_n_m: float,
+    duration_s: float = 1.5,
+    seed: int = 1,
+    damping_n_s_m: float = 0.0,
+    transport: str = "spawn",
+    timeout_s: float = 300.0,
+) -> dict[str, Any]:
+    """One lockstep run: scene file in a temp dir, LoopClient with :class:`ContactProbe`, classification.
+
+    Parameters
+    ----------
+    k_task_n_m, k_env_n_m
+        Desired and wall stiffness [N/m].
+    duration_s
+        Hold time recorded after the ramp (device time).
+    transport
+        ``spawn`` (a ``virtual-rhino`` process) or ``sim`` (in the loop process; faster).
+    """
+    from ..loop import LoopClient
+
+    with tempfile.TemporaryDirectory(prefix="rhino-map-") as tmp:
+        path = Path(tmp) / "wall_map.toml"
+        path.write_text(wall_scene_text(k_env_n_m, damping_n_s_m), encoding="utf-8")
+        url = f"{transport}:?scene={path}&seed={seed}&lockstep=1"
+        wall0 = time.monotonic()
+        args = {"k_task_n_m": k_task_n_m, "hold_s": duration_s}
+        with LoopClient(url, handler="rhino_hil.analysis.lockstep:ContactProbe", handler_args=args, realtime=False) as lc:
+            lc.enable()
+            while True:
+                snap = lc.snapshot() or {}
+                if snap.get("phase") == "done" or not lc.alive:
+                    break
+                if time.monotonic() - wall0 > timeout_s:
+                    break
+                time.sleep(0.05)
+            rec = lc.command("record")
+            stats = lc.stats()
+        res = _classify(rec, CONTACT_FORCE_N)
+        res.update(k_task_n_m=k_task_n_m, k_env_n_m=k_env_n_m, wall_s=time.monotonic() - wall0)
+        res["cycles"] = stats.get("enabled_cycles")
+        res["late_fraction"] = stats.get("late_fraction")
+        return res
+
+
+def _cache_dir(cache_dir: str | None) -> Path:
+    if cache_dir:
+        return Path(cache_dir)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "rhino-hil" / "lockstep-map"
+
+
+SIM_K_RANGE_N_M = (20.0, 2000.0)
+"""Default desired-stiffness range of the simulated grid: the static push stays 1-100 mm of reference offset."""
+SIM_K_ENV_RANGE_N_M = (1.0e3, 1.0e6)
+"""Default wall-stiffness range: penetration at most 2 mm, and the exact boundary (k_E/k ~ 200) inside."""
+
+
+def simulate_grid(
+    spec: Any,
+    n: int,
+    cache_dir: str | None = None,
+    duration_s: float = 1.5,
+    seed: int = 1,
+    transport: str = "spawn",
+    k_range_n_m: tuple[float, float] = SIM_K_RANGE_N_M,
+    k_env_range_n_m: tuple[float, float] = SIM_K_ENV_RANGE_N_M,
+) -> dict[str, Any]:
+    """An ``n x n`` grid of :func:`simulate_cell` (radial axis, log-spaced over the ranges), cached.
+
+    Returns
+    -------
+    dict
+        ``cells`` (one dict per run), ``scene``, and ``agreement_with_exact``: the share of
+        cells where the simulation and the exact sampled analysis (same latency, the
+        wall's damping) agree.
+    """
+    from .stability import MapSpec, stability_map
+
+    ks = np.logspace(np.log10(k_range_n_m[0]), np.log10(k_range_n_m[1]), n)
+    kes = np.logspace(np.log10(k_env_range_n_m[0]), np.log10(k_env_range_n_m[1]), n)
+    cdir = _cache_dir(cache_dir)
+    cdir.mkdir(parents=True, exist_ok=True)
+    cells = []
+    for k in ks:
+        for ke in kes:
+            key = json.dumps([PROBE_VERSION, float(k), float(ke), duration_s, seed, spec.env_damping_n_s_m, transport])
+            fn = cdir / (hashlib.sha256(key.encode()).hexdigest()[:20] + ".json")
+            if fn.exists():
+                cells.append(json.loads(fn.read_text(encoding="utf-8")))
+                continue
+            res = simulate_cell(float(k), float(ke), duration_s, seed, spec.env_damping_n_s_m, transport)
+            fn.write_text(json.dumps(res), encoding="utf-8")
+            cells.append(res)
+    exact = stability_map(
+        MapSpec(ks, kes, axis=0, theta_rad=contact_theta(), env_damping_n_s_m=spec.env_damping_n_s_m, loop=spec.loop),
+    ).regions["exact_sampled"]
+    sim = np.array([c["stable"] for c in cells]).reshape(n, n)
+    return {
+        "scene": "wall (file per cell)",
+        "cells": cells,
+        "agreement_with_exact": float(np.mean(sim == exact)),
+        "stable_share": float(np.mean(sim)),
+        "exact_stable_share": float(np.mean(exact)),
+    }
+
+
+def measure_latency(url: str, seconds: float = 2.0) -> dict[str, Any]:
+    """Median command turnaround on a real-time device URL (``turnaround_us`` of TELEMETRY, SPEC 4.10).
+
+    Runs the zero-volt handler for ``seconds`` and reads the loop's link statistics.
+    """
+    from ..loop import LoopClient
+
+    with LoopClient(url, handler="rhino_hil.handlers:ZeroHandler") as lc:
+        lc.enable()
+        time.sleep(0.2)
+        lc.stats(reset=True)
+        time.sleep(seconds)
+        stats = lc.stats()
+    turn = stats.get("turnaround_us") or {}
+    med = turn.get("p50") if isinstance(turn, dict) else None
+    if med is None or not math.isfinite(med):
+        from .robustness import AnalysisError
+
+        raise AnalysisError(f"the loop's stats carry no turnaround median: {sorted(stats)}")
+    return {"url": url, "turnaround_median_s": float(med) * 1e-6, "stats": turn}

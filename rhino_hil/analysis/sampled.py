@@ -1,0 +1,261 @@
+"""Exact stability of the linearised sampled-data loop of Fig. 4-2 (stiffness-only model, eq. 4-2).
+
+The loop the host actually runs, linearised about a contact configuration ``theta``:
+
+- every period ``T`` the device samples the encoders (``theta_k``) and the load cells
+  (``f_k = -K_E J (theta_k - theta_c)``: the environment of eq. 4-8 is a spring);
+- the host computes ``x_d = r + K^-1 f`` (eq. 4-2), ``e_theta = J^-1 P (x_d - T(theta))``
+  (Fig. 4-2, eq. 3-1), so ``e_k = -N_theta theta_k`` with ``N_theta = J^-1 P (I + K^-1 K_E) J``;
+- the PI of :mod:`rhino_hil.regulator`, backward rectangle rule:
+  ``I_k = I_{k-1} + ki T e_k``, ``u_k = kp e_k + I_k`` (eq. 4-6 discretised);
+- the command reaches the motors ``latency_s`` after the sample (the link's turnaround;
+  zero in lockstep, where device time waits for the command) and is held (ZOH) until
+  the next one arrives;
+- each joint is ``g(s) = a / (s (tau s + 1))`` rad/V (eq. 4-4, DESIGN §1).
+
+Writing the latency as ``m T + eps`` (``0 <= eps < T``), the plant update is
+``x_{k+1} = Phi x_k + Gamma_0 u_{k-m} + Gamma_1 u_{k-m-1}`` with
+``Gamma_0 = int_0^{T-eps} e^{A s} ds B`` and ``Gamma_1 = e^{A (T-eps)} int_0^{eps} e^{A s} ds B``;
+the closed loop is a linear recursion whose state matrix is affine in ``N_theta``, so its
+eigenvalues for a whole grid of gains come from one batched ``numpy.linalg.eigvals``.
+Stable means spectral radius < 1.
+
+When every joint has the same plant and PI (the Rhino's case), ``det(I + q N_theta) =
+det(I + q P (I + K^-1 K_E))``: the Jacobian drops out of the exact analysis and each
+eigenvalue ``mu`` of ``P (I + K^-1 K_E)`` gives a scalar loop with gain ``mu``
+(:meth:`SampledLoop.scalar_radius`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import expm
+
+from .. import thesis_defaults as td
+from .robustness import AnalysisError
+
+__all__ = ["SampledLoop", "zoh_delay", "coupling_matrices"]
+
+FloatArray = NDArray[np.float64]
+
+
+def zoh_delay(
+    a_gain_rad_per_vs: float, tau_s: float, period_s: float, latency_s: float
+) -> tuple[FloatArray, FloatArray, FloatArray, int]:
+    """ZOH discretisation of ``a / (s (tau s + 1))`` with an input delay.
+
+    Returns
+    -------
+    phi, gamma0, gamma1 : ndarray
+        ``(2, 2)``, ``(2,)``, ``(2,)`` for the state ``(theta_rad, omega_rad_s)``.
+    m : int
+        Whole periods of delay (``latency = m T + eps``).
+    """
+    if period_s <= 0 or latency_s < 0 or tau_s <= 0:
+        raise AnalysisError(f"bad loop timing: T={period_s} s, latency={latency_s} s, tau={tau_s} s")
+    a = np.array([[0.0, 1.0], [0.0, -1.0 / tau_s]])
+    b = np.array([0.0, a_gain_rad_per_vs / tau_s])
+    m = int(math.floor(latency_s / period_s + 1e-12))
+    eps = latency_s - m * period_s
+    if eps < 1e-15:
+        eps = 0.0
+
+    def phi_gamma(t: float) -> tuple[FloatArray, FloatArray]:
+        aug = np.zeros((3, 3))
+        aug[:2, :2] = a
+        aug[:2, 2] = b
+        e = expm(aug * t)
+        return e[:2, :2], e[:2, 2]
+
+    phi, _ = phi_gamma(period_s)
+    phi_a, g0 = phi_gamma(period_s - eps)
+    _, g_eps = phi_gamma(eps)
+    g1 = phi_a @ g_eps
+    return phi, g0, g1, m
+
+
+def coupling_matrices(
+    jac: ArrayLike, k_task: ArrayLike, k_env: ArrayLike, p_task: ArrayLike | None = None, b_env: ArrayLike | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """Joint-space loop couplings for broadcast stacks of ``K``, ``K_E`` (``(..., n, n)``).
+
+    Returns
+    -------
+    n_theta : ndarray
+        ``J^-1 P (I + K^-1 K_E) J`` (dimensionless).
+    n_b : ndarray or None
+        ``J^-1 P K^-1 B_E J`` [s] for an environment damping ``B_E`` [N s/m], else None.
+    """
+    j = np.asarray(jac, dtype=float)
+    k = np.asarray(k_task, dtype=float)
+    ke = np.asarray(k_env, dtype=float)
+    n = j.shape[-1]
+    p = np.eye(n) if p_task is None else np.asarray(p_task, dtype=float)
+    task = p @ (np.eye(n) + np.linalg.solve(k, ke))
+    n_theta = np.linalg.solve(j, task @ j)
+    if b_env is None:
+        return n_theta, None
+    task_b = p @ np.linalg.solve(k, np.broadcast_to(np.asarray(b_env, dtype=float), ke.shape))
+    return n_theta, np.linalg.solve(j, task_b @ j)
+
+
+@dataclass(frozen=True)
+class SampledLoop:
+    """The sampled loop's timing and per-joint dynamics (defaults: thesis §4.4 and DESIGN §1).
+
+    Attributes
+    ----------
+    period_s
+        Loop period ``T`` (1 ms, §4.5).
+    latency_s
+        Delay from the sample to the command taking effect (measured link turnaround).
+    plant_gain_rad_per_vs, motor_tau_s
+        ``g(s) = a / (s (tau s + 1))`` (eq. 4-4).
+    kp_v_per_rad, ki_v_per_rad_s
+        PI gains ``40 (s + 1)/s`` (eq. 4-6).
+    n_joints
+        Size of the arm's task space (3: r, z, psi).
+    """
+
+    period_s: float = td.LOOP_PERIOD_S
+    latency_s: float = 0.0
+    plant_gain_rad_per_vs: float = td.PLANT_GAIN_RAD_PER_VS
+    motor_tau_s: float = td.MOTOR_TIME_CONSTANT_S
+    kp_v_per_rad: float = td.PI_KP_V_PER_RAD
+    ki_v_per_rad_s: float = td.PI_KI_V_PER_RAD_S
+    n_joints: int = 3
+
+    def _scalar_parts(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``A0, A1, A2`` with ``A(mu, nu) = A0 + mu A1 + nu A2`` for one joint.
+
+        State ``(theta, omega, I, u_{k-1} .. u_{k-m-1})``; the error is
+        ``e_k = -mu theta_k - nu omega_k`` (``nu`` [s] from environment damping).
+        """
+        phi, g0, g1, m = zoh_delay(self.plant_gain_rad_per_vs, self.motor_tau_s, self.period_s, self.latency_s)
+        kp, ki, t = self.kp_v_per_rad, self.ki_v_per_rad_s, self.period_s
+        ns = 3 + m + 1
+        a0 = np.zeros((ns, ns))
+        a1 = np.zeros((ns, ns))
+        # u_k = (kp + ki T) e_k + I_k with e_k = -mu theta_k  ->  row vector (u0 + mu u1)
+        u0 = np.zeros(ns)
+        u0[2] = 1.0
+        u1 = np.zeros(ns)
+        u1[0] = -(kp + ki * t)
+        # plant: x+ = phi x + g0 u_{k-m} + g1 u_{k-m-1}
+        a0[:2, :2] = phi
+        if m == 0:
+            a0[:2] += np.outer(g0, u0)
+            a1[:2] += np.outer(g0, u1)
+        else:
+            a0[:2, 3 + m - 1] += g0
+        a0[:2, 3 + m] += g1
+        # integral: I+ = I + ki T e
+        a0[2, 2] = 1.0
+        a1[2, 0] = -ki * t
+        # delay line: d1+ = u_k, d_j+ = d_{j-1}
+        a0[3] += u0
+        a1[3] += u1
+        for j in range(1, m + 1):
+            a0[3 + j, 3 + j - 1] = 1.0
+        # the same error entering through omega instead of theta
+        a2 = np.zeros_like(a1)
+        a2[:, 1] = a1[:, 0]
+        return a0, a1, a2
+
+    def scalar_radius(self, mu: ArrayLike, nu: ArrayLike = 0.0) -> FloatArray:
+        """Spectral radius of one joint's loop with stiffness multiplier ``mu`` and damping multiplier ``nu`` [s].
+
+        ``mu`` and ``nu`` broadcast (any shape, complex allowed).
+        """
+        a0, a1, a2 = self._scalar_parts()
+        mu_arr, nu_arr = np.broadcast_arrays(np.asarray(mu), np.asarray(nu))
+        mats = a0 + mu_arr[..., None, None] * a1 + nu_arr[..., None, None] * a2
+        return np.max(np.abs(np.linalg.eigvals(mats)), axis=-1)
+
+    def mimo_matrix(self, coupling: ArrayLike, damping_coupling: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Closed-loop state matrices for joint-space couplings ``N_theta`` of shape ``(..., n, n)``.
+
+        State ordering: joint-major blocks of the scalar state; the coupling enters through
+        ``e_k = -N_theta theta_k - N_b omega_k`` (``N_b`` from environment damping, optional).
+        """
+        a0, a1, _ = self._scalar_parts()
+        nmat = np.asarray(coupling, dtype=float)
+        n = nmat.shape[-1]
+        ns = a0.shape[0]
+        big = np.kron(np.eye(n), a0)
+        big = np.broadcast_to(big, (*nmat.shape[:-2], n * ns, n * ns)).copy()
+        col = a1[:, 0]  # how theta_j's error enters joint i's block
+        nb = None if damping_coupling is None else np.broadcast_to(np.asarray(damping_coupling, float), nmat.shape)
+        for i in range(n):
+            for j in range(n):
+                big[..., i * ns : (i + 1) * ns, j * ns] += col * nmat[..., i, j, None]
+                if nb is not None:
+                    big[..., i * ns : (i + 1) * ns, j * ns + 1] += col * nb[..., i, j, None]
+        return big
+
+    def mimo_radius(self, coupling: ArrayLike, damping_coupling: ArrayLike | None = None) -> FloatArray:
+        """Spectral radius of the full loop for each coupling matrix (batched)."""
+        return np.max(np.abs(np.linalg.eigvals(self.mimo_matrix(coupling, damping_coupling))), axis=-1)
+
+    def critical_gain(self, mu_max: float = 1e6, nu_per_mu_s: float = 0.0) -> float:
+        """Smallest real ``mu > 0`` at which one joint's loop loses stability (inf if none below ``mu_max``).
+
+        ``nu_per_mu_s``: environment damping over stiffness ``b_E / k_E`` [s] (the damping
+        multiplier grows with ``mu - p`` in proportion; 0 for a pure spring).
+        """
+        grid = np.logspace(-3, math.log10(mu_max), 2000)
+        rad = self.scalar_radius(grid, grid * nu_per_mu_s)
+        bad = np.nonzero(rad >= 1.0)[0]
+        if bad.size == 0:
+            return math.inf
+        i = int(bad[0])
+        if i == 0:
+            return float(grid[0])
+        lo, hi = float(grid[i - 1]), float(grid[i])
+        for _ in range(60):
+            mid = math.sqrt(lo * hi)
+            if float(self.scalar_radius(np.array([mid]), mid * nu_per_mu_s)[0]) >= 1.0:
+                hi = mid
+            else:
+                lo = mid
+        return hi
+
+    def continuous_poles(self, mu: ArrayLike, nu: ArrayLike = 0.0) -> NDArray[np.complex128]:
+        """Poles of the loop without sampling or delay, shape ``broadcast(mu, nu) + (3,)``.
+
+        Roots of ``tau s^3 + (1 + a kp nu) s^2 + a (kp mu + ki nu) s + a ki mu`` (error
+        ``e = -mu theta - nu omega`` through the PI and ``g(s)``).
+        """
+        mu_b, nu_b = np.broadcast_arrays(np.asarray(mu, dtype=complex), np.asarray(nu, dtype=complex))
+        shape = mu_b.shape
+        m_arr, n_arr = mu_b.ravel(), nu_b.ravel()
+        a, kp, ki, tau = self.plant_gain_rad_per_vs, self.kp_v_per_rad, self.ki_v_per_rad_s, self.motor_tau_s
+        c2 = (1.0 + a * kp * n_arr) / tau
+        c1 = a * (kp * m_arr + ki * n_arr) / tau
+        c0 = a * ki * m_arr / tau
+        comp = np.zeros((m_arr.size, 3, 3), complex)
+        comp[:, 0, :] = -np.stack([c2, c1, c0], -1)
+        comp[:, 1, 0] = 1.0
+        comp[:, 2, 1] = 1.0
+        return np.linalg.eigvals(comp).reshape(*shape, 3)
+
+    def tracking_response(self, omega_rad_s: ArrayLike) -> NDArray[np.complex128]:
+        """Discrete tracking closed loop ``h(e^{j w T}) = q / (1 + q)`` per joint (latency and ZOH included).
+
+        This is the ``H`` of Fig. 3-5 for the sampled loop (``mu = 1``), usable in the
+        singular value test so that the test is valid for the sampled system.
+        """
+        a0, a1, _ = self._scalar_parts()
+        w = np.asarray(omega_rad_s, dtype=float)
+        z = np.exp(1j * w * self.period_s)
+        # open loop from e to theta: state matrix a0, input through the -a1 column scaled: use transfer of the
+        # closed loop with reference r: e = r - theta, so A_cl = a0 + a1 (mu = 1) and input b = -a1[:, 0]
+        acl = a0 + a1
+        bvec = -a1[:, 0]
+        eye = np.eye(a0.shape[0])
+        x = np.linalg.solve(z[:, None, None] * eye - acl, np.broadcast_to(bvec, (w.size, bvec.size))[..., None])
+        return x[:, 0, 0]

@@ -1,0 +1,476 @@
+"""The body of the loop process started by :class:`rhino_hil.loop.LoopClient`.
+
+One thread, no blocking call on the cycle path.  Per TELEMETRY:
+``state_from_telemetry -> handler.step -> Session.send_voltages``; after the
+answer is written: ACK/NAK bookkeeping, device EVENTs, client commands, and at
+UI rate the snapshot and the handler's events.  Link loss (SPEC 6.4) and
+reconnection are handled here too (see :mod:`rhino_hil.loop`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import math
+import os
+import pickle
+import select
+import signal
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from protocol import Ack, Clear, Configure, DeviceState, Disable, Enable, Fault, Message, Nak, NakCode, Stop
+from protocol import EventCode as _EC
+
+from .device import DeviceDescription
+from .errors import LinkError, LinkLostError, NakError, RhinoHilError, SafetyTrip
+from .loop import LoopConfig, SnapshotSlot, error_tuple, load_handler, request_realtime
+from .session import REPLY_TIMEOUT_S, SampleRing, Session, TelemetrySample, link_timeout_s
+from .state import LoopEvent, state_from_telemetry
+from .transport import open_transport
+
+__all__ = ["SNAPSHOT_HZ", "run_loop"]
+
+SNAPSHOT_HZ = 30.0
+"""UI rate of snapshots and handler-event collection."""
+_DEVICE_MESSAGES: dict[str, type[Enable | Disable | Stop | Clear]] = {
+    "enable": Enable,
+    "disable": Disable,
+    "stop": Stop,
+    "clear": Clear,
+}
+_ENABLED = int(DeviceState.ENABLED)
+_LOCKSTEP_BIT = 0x0080  # Status.LOCKSTEP
+_SEVERITY = {0: "info", 1: "warning", 2: "fault"}
+LOCKSTEP_LINK_TIMEOUT_S = 0.25
+"""Link-loss timeout for a lockstep device (SPEC 5.5).  Its device time stands still until the host
+answers, so the SPEC 6.4 wall-clock 20 ms would only measure how long the OS left either process
+unscheduled; just above the device's 200 ms re-send of TELEMETRY is the meaningful bound."""
+
+
+class _Runner:
+    """The body of the loop process (one thread, no blocking calls on the cycle path)."""
+
+    def __init__(self, cfg: LoopConfig, conn: Any, events: Any, slot: SnapshotSlot) -> None:
+        self.cfg = cfg
+        self.conn = conn
+        self.evt = events
+        self.slot = slot
+        self.evt_poll = select.poll()
+        self.evt_poll.register(events.fileno(), select.POLLOUT)
+        self.outbox: deque[LoopEvent] = deque(maxlen=1000)
+        self.handler = load_handler(cfg.handler, cfg.handler_args)
+        self.session: Session | None = None
+        self.device: DeviceDescription | None = None
+        self.link = "connecting"
+        self.quit = False
+        self.pending: dict[int, tuple[int | None, str, float]] = {}
+        self.tripped = ""
+        self.pending_stop = False
+        self.needs_configure = False
+        self.cycles = self.host_late = self.handler_errors = self.link_losses = self.reconnects = 0
+        self.step_us = SampleRing(1 << 15)
+        self.last_sample: TelemetrySample | None = None
+        self.zeros = np.zeros(0)
+        self.period_s = 1.0 / cfg.rate_hz
+        self.timeout_s = link_timeout_s(cfg.rate_hz)
+        self.realtime = (False, "not requested")
+        self.next_attempt = 0.0
+        self.attempts = 0
+
+    # ------------------------------------------------------------------ events and replies
+    def emit(self, level: str, source: str, text: str, **data: Any) -> None:
+        self.outbox.append(LoopEvent(time.monotonic(), level, source, text, data))
+        self.flush_events()
+
+    def flush_events(self) -> None:
+        outbox = self.outbox
+        while outbox and self.evt_poll.poll(0):
+            try:
+                self.evt.send(outbox.popleft())
+            except (OSError, EOFError):
+                outbox.clear()
+                self.quit = True
+                return
+
+    def reply(self, req_id: int | None, ok: bool, value: Any) -> None:
+        if req_id is None:
+            return
+        with contextlib.suppress(OSError, EOFError):
+            self.conn.send(("reply", req_id, ok, value if ok else error_tuple(value)))
+
+    # ------------------------------------------------------------------ connection
+    def connect(self) -> None:
+        cfg = self.cfg
+        self.session = Session(open_transport(cfg.url))
+        self.realtime = request_realtime(cfg.realtime)  # after the device started: it is not ours to boost
+        gc.collect()
+        gc.freeze()  # the start-up heap is never scanned again: shorter collections in the loop
+        sample = self.handshake(first=True)
+        self.handler.start(self.device_or_raise(), self.period_s)
+        self.link = "up"
+        self.run_cycle(sample)
+
+    def device_or_raise(self) -> DeviceDescription:
+        if self.device is None:
+            raise LinkError("no device")
+        return self.device
+
+    def handshake(self, first: bool, timeout_s: float = 0.5, attempts: int = 3) -> TelemetrySample:
+        """HELLO, INFO, first TELEMETRY; disable an enabled device; CONFIGURE when allowed."""
+        s = self.session
+        assert s is not None
+        device = s.handshake(timeout_s, attempts)
+        if self.device is not None and device.to_dict() != self.device.to_dict() and not first:
+            self.emit("warning", "link", f"a different device answered: {device.serial}", kind="device_changed")
+            self.handler.start(device, self.period_s)
+        self.device = device
+        self.zeros = np.zeros(device.n_motors)
+        sample = s.read_telemetry(max(timeout_s, 0.25), latest=True)
+        if sample is None:
+            raise LinkLostError(f"{self.cfg.url}: INFO but no TELEMETRY")
+        state = sample.telemetry.state
+        if state == _ENABLED:
+            s.disable()  # never continue commanding a device found enabled after a (re)connection
+        if state in (_ENABLED, int(DeviceState.DISABLED)):
+            self.configure_now()
+        else:
+            self.needs_configure = True
+            self.timeout_s = self.link_timeout(min(device.rates_hz))
+            fault = Fault(sample.telemetry.fault).name if sample.telemetry.fault in Fault._value2member_map_ else ""
+            self.emit(
+                "warning", "device", f"device is {DeviceState(state).name} {fault}: clear it to continue",
+                kind="device_latched", state=DeviceState(state).name, fault=fault,
+            )
+        newer = s.read_telemetry(0.0, latest=True)
+        return newer if newer is not None else sample
+
+    def configure_now(self) -> None:
+        s = self.session
+        assert s is not None
+        s.configure(self.cfg.rate_hz, self.cfg.watchdog_ms)
+        self.needs_configure = False
+        self.timeout_s = self.link_timeout(s.rate_hz)
+
+    def link_timeout(self, rate_hz: int) -> float:
+        """SPEC 6.4 timeout, or the configured override; a lockstep device gets LOCKSTEP_LINK_TIMEOUT_S."""
+        if self.cfg.link_timeout_s:
+            return self.cfg.link_timeout_s
+        if self.device is not None and self.device.lockstep:
+            return max(LOCKSTEP_LINK_TIMEOUT_S, link_timeout_s(rate_hz))
+        return link_timeout_s(rate_hz)
+
+    def link_lost(self, reason: str) -> None:
+        s = self.session
+        assert s is not None
+        now = time.monotonic()
+        self.link = "lost"
+        self.link_losses += 1
+        self.emit(
+            "fault", "link", f"link lost: {reason}; commanding stopped",
+            kind="link_lost", gap_s=now - s.last_rx_s, t_detect_s=now, last_telemetry_s=s.last_rx_s,
+        )
+        for seq, (req_id, name, _) in list(self.pending.items()):
+            self.reply(req_id, False, LinkLostError(f"link lost before the device answered {name}"))
+            del self.pending[seq]
+        self.forward("disable", {"reason": "link_lost"})
+        self.next_attempt = now
+        self.attempts = 0
+
+    def try_reconnect(self) -> None:
+        s = self.session
+        assert s is not None
+        note = ""
+        try:
+            if not s.transport.is_open:
+                note = s.transport.reopen()
+            sample = self.handshake(first=False, timeout_s=0.1, attempts=1)
+        except RhinoHilError as exc:
+            self.attempts += 1
+            if self.attempts % 5 == 0 and s.transport.is_open:
+                with contextlib.suppress(RhinoHilError):  # maybe stale: start afresh next time
+                    s.transport.reopen()
+            self.next_attempt = time.monotonic() + min(0.5, 0.025 * 2 ** min(self.attempts, 5))
+            if self.attempts == 1:
+                self.emit("info", "link", f"reconnecting: {exc}", kind="reconnecting")
+            return
+        if note.startswith("restarted"):
+            self.emit("warning", "link", f"virtual device {note}", kind="device_restarted")
+        self.link = "up"
+        self.reconnects += 1
+        tlm = sample.telemetry
+        self.emit(
+            "info", "link", f"link restored ({DeviceState(tlm.state).name}); enable again to move",
+            kind="reconnected", state=int(tlm.state), fault=int(tlm.fault), note=note,
+        )
+        if self.pending_stop:
+            self.pending_stop = False
+            self.send_device(None, "stop")
+        self.run_cycle(sample)
+
+    # ------------------------------------------------------------------ the cycle
+    def run_cycle(self, sample: TelemetrySample) -> None:
+        tlm = sample.telemetry
+        t0 = time.monotonic()
+        state = state_from_telemetry(tlm, self.device, sample.t_s)  # type: ignore[arg-type]
+        trip: tuple[str, str] | None = None
+        try:
+            volts = self.handler.step(state)
+        except SafetyTrip as exc:
+            volts, trip = self.zeros, (exc.reason, exc.detail)
+        except Exception as exc:  # a handler bug must stop the robot, not the loop
+            self.handler_errors += 1
+            volts, trip = self.zeros, ("handler_error", f"{type(exc).__name__}: {exc}")
+        if self.tripped:
+            volts = self.zeros
+        s = self.session
+        assert s is not None
+        if tlm.state == _ENABLED or tlm.status & _LOCKSTEP_BIT:  # answer in ENABLED, and always in lockstep
+            s.send_voltages(tlm.telemetry_seq, volts)
+        t1 = time.monotonic()
+        self.step_us.add((t1 - t0) * 1e6)
+        if t1 - sample.received_s > self.period_s:
+            self.host_late += 1
+        self.cycles += 1
+        self.last_sample = sample
+        if trip is not None:
+            self.trip(*trip)
+
+    def trip(self, reason: str, detail: str) -> None:
+        if self.tripped:
+            return
+        self.tripped = reason
+        self.send_device(None, "stop")
+        self.emit("fault", "loop", f"safety trip ({reason}): {detail}; STOP sent", kind="safety_trip", reason=reason)
+
+    def run_up(self) -> None:
+        s = self.session
+        assert s is not None
+        read = s.read_telemetry
+        poll_cmd = self.conn.poll
+        next_house = time.monotonic() + 1.0 / SNAPSHOT_HZ
+        while not self.quit:
+            now = time.monotonic()
+            wait = min(next_house, s.last_rx_s + self.timeout_s) - now
+            try:
+                sample = read(wait if wait > 0.0 else 0.0, latest=True)
+                if sample is not None:
+                    self.run_cycle(sample)
+                if self.pending:
+                    self.check_replies()
+                if s.events:
+                    self.device_events()
+            except LinkError as exc:
+                self.link_lost(f"line failed ({exc})")
+                return
+            if poll_cmd():
+                self.commands()
+            now = time.monotonic()
+            if now - s.last_rx_s > self.timeout_s:
+                self.link_lost(f"no valid TELEMETRY for {(now - s.last_rx_s) * 1e3:.1f} ms")
+                return
+            if now >= next_house:
+                self.housekeeping(now)
+                next_house = now + 1.0 / SNAPSHOT_HZ
+
+    def run_lost(self) -> None:
+        next_house = time.monotonic()
+        while not self.quit and self.link != "up":
+            now = time.monotonic()
+            if now >= self.next_attempt:
+                self.try_reconnect()
+                if self.link == "up":
+                    return
+            if now >= next_house:
+                self.housekeeping(now)
+                next_house = now + 1.0 / SNAPSHOT_HZ
+            wait = min(self.next_attempt, next_house) - time.monotonic()
+            if self.conn.poll(max(0.0, wait)):
+                self.commands()
+
+    # ------------------------------------------------------------------ commands
+    def send_device(self, req_id: int | None, name: str) -> None:
+        s = self.session
+        assert s is not None
+        message: Message
+        message = Configure(self.cfg.rate_hz, s.watchdog_ms) if name == "configure" else _DEVICE_MESSAGES[name]()
+        self.pending[s.send(message)] = (req_id, name, time.monotonic())
+
+    def check_replies(self) -> None:
+        s = self.session
+        assert s is not None
+        now = time.monotonic()
+        for seq, (req_id, name, t_sent) in list(self.pending.items()):
+            reply = s.replies.pop(seq, None)
+            if reply is None:
+                if now - t_sent > REPLY_TIMEOUT_S:
+                    del self.pending[seq]
+                    self.reply(req_id, False, LinkLostError(f"no answer to {name} within {REPLY_TIMEOUT_S} s"))
+                continue
+            del self.pending[seq]
+            if isinstance(reply, Nak):
+                code = NakCode(reply.code).name if reply.code in NakCode._value2member_map_ else str(reply.code)
+                self.reply(req_id, False, NakError(f"device refused {name.upper()}: NAK {code}", reply.code))
+                continue
+            assert isinstance(reply, Ack)
+            if name == "configure":
+                s.rate_hz = self.cfg.rate_hz
+                self.needs_configure = False
+                self.timeout_s = self.link_timeout(s.rate_hz)
+                continue
+            if name == "clear":
+                self.tripped = ""
+                if self.needs_configure:
+                    self.send_device(None, "configure")
+            if req_id is not None:
+                self.reply(req_id, True, self.forward(name, {}))
+
+    def forward(self, name: str, args: dict[str, Any]) -> Any:
+        try:
+            return self.handler.command(name, args)
+        except Exception as exc:  # the handler may not know the command; the device already obeyed
+            self.emit("warning", "handler", f"handler.command({name!r}) failed: {exc}", kind="handler_error")
+            return None
+
+    def commands(self) -> None:
+        conn = self.conn
+        while not self.quit and conn.poll():
+            try:
+                req_id, kind, name, args = conn.recv()
+            except (EOFError, OSError):
+                self.quit = True  # the client went away
+                return
+            try:
+                if kind == "device":
+                    if name not in _DEVICE_MESSAGES:
+                        raise ValueError(f"unknown device command {name!r}")
+                    if self.link == "up":
+                        self.send_device(req_id, name)
+                    elif name == "stop":
+                        self.pending_stop = True  # latched as soon as the device is back
+                        self.reply(req_id, True, self.forward("stop", {}))
+                    else:
+                        raise LinkLostError(f"link {self.link}: cannot {name} until the device is back")
+                elif kind == "handler":
+                    self.reply(req_id, True, self.handler.command(name, args))
+                elif name == "stats":
+                    self.reply(req_id, True, self.stats(bool(args.get("reset"))))
+                elif name == "close":
+                    self.quit = True
+                    self.reply(req_id, True, None)
+                else:
+                    raise ValueError(f"unknown loop request {kind}/{name}")
+            except Exception as exc:
+                self.reply(req_id, False, exc if isinstance(exc, RhinoHilError) else RhinoHilError(repr(exc)))
+
+    def device_events(self) -> None:
+        s = self.session
+        assert s is not None
+        while s.events:
+            ev = s.events.popleft()
+            name = _EC(ev.code).name if ev.code in _EC._value2member_map_ else f"EVENT {ev.code}"
+            self.emit(
+                _SEVERITY.get(ev.severity, "info"), "device", f"device {name} (arg {ev.arg}, value {ev.value})",
+                kind="device_event", code=name, state=ev.state, arg=ev.arg, value=ev.value,
+            )
+
+    # ------------------------------------------------------------------ UI rate
+    def housekeeping(self, now: float) -> None:
+        try:
+            events = self.handler.drain_events()
+            snap = dict(self.handler.snapshot())
+        except Exception as exc:
+            events, snap = [], {}
+            self.emit("warning", "handler", f"snapshot failed: {exc}", kind="handler_error")
+        self.outbox.extend(events)
+        snap["loop"] = self.loop_view(now)
+        data = pickle.dumps(snap, protocol=pickle.HIGHEST_PROTOCOL)
+        if not self.slot.write(data):
+            self.emit("warning", "loop", f"snapshot of {len(data)} bytes exceeds the slot", kind="snapshot_dropped")
+        self.flush_events()
+
+    def loop_view(self, now: float) -> dict[str, Any]:
+        s = self.session
+        st = s.stats if s is not None else None
+        view: dict[str, Any] = {
+            "taken_s": now,
+            "link": self.link,
+            "heartbeat_age_s": now - s.last_rx_s if s is not None and s.last_rx_s else math.inf,
+            "cycles": self.cycles,
+            "tripped": self.tripped,
+            "realtime": self.realtime[1],
+            "late": st.late if st else 0,
+            "missed": st.missed if st else 0,
+        }
+        sample = self.last_sample
+        if sample is not None and self.device is not None:
+            tlm = sample.telemetry
+            view.update(
+                t_s=sample.t_s, telemetry_seq=tlm.telemetry_seq, device_state=DeviceState(tlm.state).name
+                if tlm.state <= 4 else str(tlm.state), fault=tlm.fault, status=tlm.status, limits=tlm.limits,
+                joint_rad=(np.asarray(tlm.encoder_counts) / self.device.counts_per_rad).tolist(),
+                cell_g=(np.asarray(tlm.cell_raw) / self.device.counts_per_gram).tolist(),
+                applied_v=[v * 1e-3 for v in tlm.applied_mv],
+            )
+        return view
+
+    def stats(self, reset: bool) -> dict[str, Any]:
+        s = self.session
+        assert s is not None
+        out = s.statistics()
+        out.update(
+            link=self.link, cycles=self.cycles, host_late=self.host_late, step_us=self.step_us.summary(),
+            handler_errors=self.handler_errors, link_losses=self.link_losses, reconnects=self.reconnects,
+            realtime_granted=self.realtime[0], realtime=self.realtime[1], tripped=self.tripped,
+            link_timeout_s=self.timeout_s, period_s=self.period_s, pid=os.getpid(),
+        )
+        if reset:
+            s.reset_statistics()
+            self.step_us.clear()
+            self.cycles = self.host_late = 0
+        return out
+
+    # ------------------------------------------------------------------ lifetime
+    def main(self) -> None:
+        while not self.quit:
+            if self.link == "up":
+                self.run_up()
+            else:
+                self.run_lost()
+
+    def shutdown(self) -> None:
+        s = self.session
+        if s is None:
+            return
+        if self.link == "up":
+            with contextlib.suppress(RhinoHilError):
+                s.request(Disable(), 0.2)
+        s.close()
+
+
+
+
+def run_loop(cfg: LoopConfig, conn: Any, events: Any, raw_slot: Any) -> None:
+    """Entry point of the loop process (``multiprocessing`` target)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C belongs to the client, which closes us in order
+    runner: _Runner | None = None
+    try:
+        runner = _Runner(cfg, conn, events, SnapshotSlot(raw_slot))
+        runner.connect()
+        device = runner.device
+        conn.send(("ready", device, runner.realtime))
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            conn.send(("failed", error_tuple(exc)))
+        if runner is not None:
+            runner.shutdown()
+        return
+    try:
+        runner.main()
+    finally:
+        runner.shutdown()
+
+

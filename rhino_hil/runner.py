@@ -1,0 +1,265 @@
+"""``rhino-hil run PROGRAM``: play a taught program headless, with progress on stderr and a summary.
+
+The run goes through the same path as the pendant: a :class:`~rhino_hil.loop.LoopClient`
+starts the loop process on ``--port`` with :class:`~rhino_hil.app.ImpedanceApp` as its
+handler, the program is loaded with ``program_set``, the device enabled, and ``run``
+started.  Progress (device time, waypoint, pen force) goes to stderr, once per waypoint
+when stderr is not a terminal; the summary goes to stdout (``--json`` for machines).
+The exit code is 0 when the program finished, 1 on a safety trip, a device fault or a
+lost link, 2 when it timed out.
+
+``--impedance off`` plays every segment with impedance off (stiff position control),
+whatever the program says: thesis §4.5, "played back, with the impedance control on
+or off, as desired".  ``on`` plays the program as written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import IO, Any
+
+from .errors import LinkError
+from .program import Program, load_program
+
+__all__ = ["RunSummary", "execute_program", "program_with_impedance", "register"]
+
+TARE_WAIT_S = 0.3
+"""Device time to wait after start-up for the initial tare to finish (it averages 0.1 s)."""
+
+POLL_S = 0.02
+"""Wall-clock interval between snapshot polls."""
+
+
+@dataclass
+class RunSummary:
+    """What a headless run reports.
+
+    Attributes
+    ----------
+    program
+        Program name.
+    finished
+        The playback reached its last waypoint.
+    state
+        Final playback state (``done``, ``aborted``, ``timeout`` ...).
+    trip
+        Supervisor or loop trip reason ("" if none).
+    t_start_s, t_end_s
+        Device time at the ``run`` command and at the end.
+    waypoints_reached
+        Indices reported reached, in order.
+    peak_force_g
+        Largest tool-force magnitude seen in the snapshots (sampled at UI rate).
+    events
+        The run's events as ``(t_s, level, text)``.
+    """
+
+    program: str
+    finished: bool = False
+    state: str = "idle"
+    trip: str = ""
+    trip_detail: str = ""
+    t_start_s: float = math.nan
+    t_end_s: float = math.nan
+    waypoints_reached: list[int] = field(default_factory=list)
+    peak_force_g: float = 0.0
+    events: list[tuple[float, str, str]] = field(default_factory=list)
+
+    @property
+    def duration_s(self) -> float:
+        """Device time from ``run`` to the end."""
+        return self.t_end_s - self.t_start_s
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        out = asdict(self)
+        out["duration_s"] = self.duration_s
+        out["events"] = [{"t_s": t, "level": lv, "text": tx} for t, lv, tx in self.events]
+        return out
+
+
+def program_with_impedance(program: dict[str, Any], impedance: bool) -> dict[str, Any]:
+    """The program dict with every segment's impedance forced off (``impedance=False``), or unchanged."""
+    if impedance:
+        return program
+    out = dict(program)
+    out["waypoints"] = [dict(wp, impedance=False) for wp in program["waypoints"]]
+    if "defaults" in out:
+        out["defaults"] = dict(out["defaults"], impedance=False)
+    return out
+
+
+class Progress:
+    """Writes one-line progress reports to a stream (rewritten in place on a terminal)."""
+
+    def __init__(self, stream: IO[str] | None) -> None:
+        self.stream = stream
+        self.tty = bool(stream is not None and stream.isatty())
+        self._last = ""
+
+    def show(self, text: str, *, final: bool = False) -> None:
+        """Show ``text``; on a non-terminal only changed lines are written."""
+        if self.stream is None:
+            return
+        if self.tty:
+            self.stream.write("\r\x1b[2K" + text + ("\n" if final else ""))
+            self.stream.flush()
+        elif text != self._last or final:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+        self._last = text
+
+
+def _wait_device_time(client: Any, t_s: float, timeout_wall_s: float) -> dict[str, Any]:
+    deadline = time.monotonic() + timeout_wall_s
+    while True:
+        snap = client.snapshot() or {}
+        if snap.get("t_s", -math.inf) >= t_s and not snap.get("tare_pending", False):
+            return snap
+        if time.monotonic() > deadline:
+            raise LinkError(f"device time did not reach {t_s:.2f} s within {timeout_wall_s:.0f} s of wall time")
+        time.sleep(POLL_S)
+
+
+def execute_program(
+    client: Any,
+    program: dict[str, Any],
+    *,
+    max_device_s: float = 600.0,
+    progress: Progress | None = None,
+    on_snapshot: Callable[[dict[str, Any]], None] | None = None,
+    enable: bool = True,
+) -> RunSummary:
+    """Load ``program`` into the app behind ``client``, run it to its end, and summarise.
+
+    Parameters
+    ----------
+    client
+        A :class:`~rhino_hil.loop.LoopClient` whose handler is :class:`~rhino_hil.app.ImpedanceApp`.
+    program
+        Program dict (:meth:`rhino_hil.program.Program.to_dict` form).
+    max_device_s
+        Give up after this much device time from the start of the run.
+    progress
+        Where to report progress, or None.
+    on_snapshot
+        Called with every new snapshot polled (for live metrics).
+    enable
+        ENABLE the device first (and wait for the start-up tare).
+    """
+    summary = RunSummary(program=str(program.get("name", "program")))
+    if enable:
+        _wait_device_time(client, TARE_WAIT_S, 60.0)
+        client.enable()
+    client.command("program_set", program=program)
+    client.command("run")
+    snap = client.snapshot() or {}
+    summary.t_start_s = float(snap.get("t_s", 0.0))
+    last_t = summary.t_start_s
+    stall_deadline = time.monotonic() + 30.0
+    n_wp = len(program.get("waypoints", []))
+    while True:
+        for ev in client.events():
+            summary.events.append((ev.t_s, ev.level, ev.text))
+            if ev.source == "program" and ev.text.startswith("reached waypoint"):
+                summary.waypoints_reached.append(int(ev.data.get("index", -1)))
+            if ev.level == "fault" and not summary.trip:
+                summary.trip = str(ev.data.get("reason", "fault"))
+                summary.trip_detail = ev.text
+        snap = client.snapshot() or {}
+        if on_snapshot is not None:
+            on_snapshot(snap)
+        t = float(snap.get("t_s", last_t))
+        if t > last_t:
+            last_t = t
+            stall_deadline = time.monotonic() + 30.0
+        summary.peak_force_g = max(summary.peak_force_g, float(snap.get("force_magnitude_g", 0.0)))
+        pb = snap.get("playback", {})
+        state = str(pb.get("state", "idle"))
+        trip = str(snap.get("trip", "") or snap.get("loop", {}).get("tripped", "") or "")
+        if progress is not None:
+            where = pb.get("waypoint") or "-"
+            progress.show(
+                f"t={t:7.2f} s  {state:8s} waypoint {pb.get('index', '-')}/{n_wp} {where}  "
+                f"force {snap.get('force_magnitude_g', 0.0):6.1f} g"
+            )
+        if trip:
+            summary.trip = summary.trip or trip
+            summary.trip_detail = summary.trip_detail or str(snap.get("trip_detail", ""))
+            summary.state = "tripped"
+            break
+        if state in ("done", "aborted") and t > summary.t_start_s:
+            summary.state = state
+            summary.finished = state == "done"
+            break
+        if t - summary.t_start_s > max_device_s:
+            summary.state = "timeout"
+            client.command("abort")
+            break
+        if time.monotonic() > stall_deadline:
+            raise LinkError("device time stood still for 30 s of wall time: the loop or the device hangs")
+        time.sleep(POLL_S)
+    for ev in client.events():
+        summary.events.append((ev.t_s, ev.level, ev.text))
+    if summary.finished and n_wp - 1 not in summary.waypoints_reached:
+        summary.waypoints_reached.append(n_wp - 1)
+    summary.t_end_s = last_t
+    if progress is not None:
+        progress.show(f"t={last_t:7.2f} s  {summary.state}", final=True)
+    return summary
+
+
+def _print_summary(summary: RunSummary, prog: Program, stream: IO[str]) -> None:
+    names = [prog.waypoints[i].name for i in summary.waypoints_reached if 0 <= i < len(prog)]
+    stream.write(f"program {summary.program!r}: {summary.state}")
+    stream.write(f" after {summary.duration_s:.2f} s of device time\n")
+    stream.write(f"  waypoints reached: {len(names)}/{len(prog)} ({', '.join(names) or 'none'})\n")
+    stream.write(f"  peak tool force (UI-rate samples): {summary.peak_force_g:.1f} g\n")
+    if summary.trip:
+        stream.write(f"  SAFETY TRIP: {summary.trip} {summary.trip_detail}\n")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .loop import LoopClient
+
+    prog = load_program(args.program)
+    data = program_with_impedance(prog.to_dict(), args.impedance == "on")
+    handler_args: dict[str, Any] = {"frame": prog.frame}
+    if args.log:
+        handler_args["log_path"] = args.log
+    progress = Progress(None if args.quiet else sys.stderr)
+    with LoopClient(args.port, handler_args=handler_args) as client:
+        if args.speed is not None:
+            client.command("speed_override", percent=args.speed)
+        summary = execute_program(client, data, max_device_s=args.timeout, progress=progress)
+        if args.log:
+            client.command("log", path=None)
+    if args.json:
+        print(json.dumps(summary.to_dict(), indent=2))
+    else:
+        _print_summary(summary, prog, sys.stdout)
+    if summary.state == "timeout":
+        return 2
+    return 0 if summary.finished and not summary.trip else 1
+
+
+def register(subparsers: Any) -> None:
+    """Add ``rhino-hil run PROGRAM``."""
+    p = subparsers.add_parser("run", help="play a taught program headless and print a summary")
+    p.add_argument("program", help="program file (TOML, see rhino_hil.program)")
+    p.add_argument("--port", default="spawn:?scene=table&lockstep=1", help="device URL (default: %(default)s)")
+    p.add_argument("--impedance", choices=("on", "off"), default="on",
+                   help="on: as programmed; off: every segment stiff position control")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--log", metavar="CSV", help="write every cycle to this CSV log")
+    p.add_argument("--speed", type=float, metavar="PERCENT", help="speed override in percent (1-100)")
+    p.add_argument("--timeout", type=float, default=600.0, metavar="S", help="give up after S s of device time")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_cmd_run)
+

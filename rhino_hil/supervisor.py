@@ -1,0 +1,218 @@
+"""The safety supervisor: voltage clamp, joint soft limits, force limits, cond(J) limit, latching stop.
+
+The supervisor sits between the controller and the wire.  :meth:`Supervisor.check` looks at the
+measured state and raises :class:`~rhino_hil.errors.SafetyTrip` (with a ``reason``) when a limit is
+exceeded; :meth:`Supervisor.filter_volts` clamps the command to the voltage limit, zeroes any
+motor pushing further beyond its soft joint limit, and trips on a non-finite command.  A trip
+latches: every later call raises the same :class:`SafetyTrip` until :meth:`Supervisor.reset`
+(the deliberate reset a teach-pendant user expects).  The loop turns a :class:`SafetyTrip` into
+a latching STOP on the device (``rhino_hil.state.CycleHandler``).
+
+Trip reasons: ``joint_limit``, ``cell_force``, ``tool_force``, ``cond_limit``,
+``nonfinite_command``, plus whatever :meth:`Supervisor.trip` is given (``singular_jacobian``
+from the controller, ``stop`` from a user).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, NoReturn
+
+import numpy as np
+
+from . import thesis_defaults as td
+from .device import DeviceDescription
+from .errors import SafetyTrip
+
+__all__ = ["TRIP_REASONS", "Supervisor", "SupervisorLimits"]
+
+TRIP_REASONS: tuple[str, ...] = ("joint_limit", "cell_force", "tool_force", "cond_limit", "nonfinite_command")
+"""Reasons the supervisor's own checks give."""
+
+
+def _tuple(values: Sequence[float] | np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in values)
+
+
+@dataclass(frozen=True)
+class SupervisorLimits:
+    """Every limit the supervisor enforces.
+
+    Attributes
+    ----------
+    voltage_limit_v
+        Command clamp per motor (V).
+    joint_lower_rad, joint_upper_rad
+        Soft joint limits per motor (rad).
+    joint_trip_margin_rad
+        Trip when a joint is this far beyond a soft limit.
+    cell_limit_g
+        Per-channel limit on the untared reading (g), below saturation.
+    tool_force_limit_g
+        Limit on each gripper-frame component of the tared tool force (g).
+    cond_limit
+        Largest cond(J) accepted in task mode.
+    """
+
+    voltage_limit_v: tuple[float, ...] = (td.VOLTAGE_LIMIT_V,) * td.N_JOINTS
+    joint_lower_rad: tuple[float, ...] = td.JOINT_SOFT_LOWER_RAD
+    joint_upper_rad: tuple[float, ...] = td.JOINT_SOFT_UPPER_RAD
+    joint_trip_margin_rad: float = td.JOINT_LIMIT_TRIP_MARGIN_RAD
+    cell_limit_g: tuple[float, ...] = field(
+        default_factory=lambda: _tuple(td.FORCE_LIMIT_FRACTION * np.array(td.CELL_RANGE_G))
+    )
+    tool_force_limit_g: float = td.TOOL_FORCE_LIMIT_G
+    cond_limit: float = td.COND_J_LIMIT
+
+    @classmethod
+    def from_device(cls, device: DeviceDescription, **overrides: Any) -> SupervisorLimits:
+        """Defaults with the device's voltage limit and 90 % of its cells' ranges (INFO).
+
+        Parameters
+        ----------
+        device
+            The handshake's description.
+        **overrides
+            Scalar fields to replace (``cond_limit``, ``tool_force_limit_g``, ``joint_trip_margin_rad``).
+        """
+        limits = cls(
+            voltage_limit_v=(device.voltage_limit_mv * 1e-3,) * device.n_motors,
+            cell_limit_g=_tuple(td.FORCE_LIMIT_FRACTION * device.cell_range_g),
+        )
+        return dataclasses.replace(limits, **overrides) if overrides else limits
+
+
+class Supervisor:
+    """Checks, clamps and a latching trip.
+
+    Parameters
+    ----------
+    limits
+        The limits; :meth:`SupervisorLimits.from_device` adapts them to a device.
+    """
+
+    def __init__(self, limits: SupervisorLimits | None = None) -> None:
+        self.limits = limits or SupervisorLimits()
+        self._vlim = np.array(self.limits.voltage_limit_v, dtype=float)
+        self._lower = np.array(self.limits.joint_lower_rad, dtype=float)
+        self._upper = np.array(self.limits.joint_upper_rad, dtype=float)
+        self._cell_limit = np.array(self.limits.cell_limit_g, dtype=float)
+        self._trip: SafetyTrip | None = None
+        self.trip_count = 0
+        """Trips since construction."""
+        self.clamped = np.zeros(len(self._vlim), dtype=bool)
+        """Motors whose last command was clamped to the voltage limit."""
+        self.held = np.zeros(len(self._vlim), dtype=bool)
+        """Motors whose last command was zeroed at a soft joint limit."""
+
+    # ---------------------------------------------------------------- latch
+
+    @property
+    def tripped(self) -> bool:
+        """Whether the latch is set."""
+        return self._trip is not None
+
+    @property
+    def reason(self) -> str | None:
+        """Reason of the latched trip, or None."""
+        return None if self._trip is None else self._trip.reason
+
+    @property
+    def detail(self) -> str | None:
+        """Detail of the latched trip, or None."""
+        return None if self._trip is None else self._trip.detail
+
+    def trip(self, reason: str, detail: str) -> NoReturn:
+        """Latch a trip and raise it (an already latched trip is re-raised unchanged)."""
+        if self._trip is None:
+            self._trip = SafetyTrip(reason, detail)
+            self.trip_count += 1
+        raise self._trip
+
+    def reset(self) -> None:
+        """Clear the latch (the deliberate reset); the next check starts afresh."""
+        self._trip = None
+
+    def _raise_if_tripped(self) -> None:
+        if self._trip is not None:
+            raise self._trip
+
+    # ---------------------------------------------------------------- checks
+
+    def check(
+        self,
+        theta_rad: Sequence[float] | np.ndarray,
+        cell_g: Sequence[float] | np.ndarray | None = None,
+        tool_g: Sequence[float] | np.ndarray | None = None,
+        cond: float | None = None,
+    ) -> None:
+        """Check one cycle's measured state; raise :class:`SafetyTrip` on any violation.
+
+        Parameters
+        ----------
+        theta_rad
+            Joint angles (motor order).
+        cell_g
+            Untared per-channel readings in grams (:attr:`ForceReading.cell_g`).
+        tool_g
+            Tared tool force in the gripper frame in grams (:attr:`ForceReading.tool_g`).
+        cond
+            cond(J) in task mode (:attr:`ImpedanceController.cond`); ``None`` in joint mode.
+        """
+        self._raise_if_tripped()
+        theta = np.asarray(theta_rad, dtype=float)
+        n = min(len(theta), len(self._lower))
+        margin = self.limits.joint_trip_margin_rad
+        below = theta[:n] < self._lower[:n] - margin
+        above = theta[:n] > self._upper[:n] + margin
+        if np.any(below | above):
+            j = int(np.flatnonzero(below | above)[0])
+            self.trip(
+                "joint_limit",
+                f"joint {td.JOINT_NAMES[j] if j < len(td.JOINT_NAMES) else j} at {theta[j]:.3f} rad, soft limits "
+                f"[{self._lower[j]:.3f}, {self._upper[j]:.3f}] +- {margin:.3f} rad",
+            )
+        if cell_g is not None:
+            cells = np.abs(np.asarray(cell_g, dtype=float))
+            over = cells > self._cell_limit[: len(cells)]
+            if np.any(over):
+                c = int(np.flatnonzero(over)[0])
+                name = td.CELL_NAMES[c] if c < len(td.CELL_NAMES) else str(c)
+                self.trip("cell_force", f"load cell {name} reads {cells[c]:.0f} g, limit {self._cell_limit[c]:.0f} g")
+        if tool_g is not None:
+            tool = np.abs(np.asarray(tool_g, dtype=float))
+            if np.any(tool > self.limits.tool_force_limit_g):
+                a = int(np.argmax(tool))
+                self.trip(
+                    "tool_force",
+                    f"tool force {'xyz'[a]}_g {tool[a]:.0f} g, limit {self.limits.tool_force_limit_g:.0f} g",
+                )
+        if cond is not None and not cond <= self.limits.cond_limit:
+            self.trip("cond_limit", f"cond(J) = {cond:.1f} exceeds {self.limits.cond_limit:.1f} (near a singularity)")
+
+    def filter_volts(self, volts: Sequence[float] | np.ndarray, theta_rad: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Make a command safe to send: soft-limit hold, then the voltage clamp.
+
+        A motor beyond its soft limit gets 0 V if its command pushes further out (commands back
+        toward the range pass).  A NaN or infinite command trips ``nonfinite_command``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The voltages to send, in volts (a new array).
+        """
+        self._raise_if_tripped()
+        v = np.array(volts, dtype=float)
+        if not np.all(np.isfinite(v)):
+            self.trip("nonfinite_command", f"controller produced {v.tolist()}")
+        theta = np.asarray(theta_rad, dtype=float)
+        n = min(len(theta), len(v), len(self._lower))
+        hold = np.zeros(len(v), dtype=bool)
+        hold[:n] = ((theta[:n] >= self._upper[:n]) & (v[:n] > 0.0)) | ((theta[:n] <= self._lower[:n]) & (v[:n] < 0.0))
+        v[hold] = 0.0
+        lim = self._vlim[: len(v)]
+        self.clamped = np.abs(v) > lim
+        self.held = hold
+        return np.clip(v, -lim, lim)

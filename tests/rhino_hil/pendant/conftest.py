@@ -1,0 +1,39 @@
+"""Shared pieces of the pendant tests: a lockstep virtual Rhino behind a real loop client."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+from textual.pilot import Pilot
+
+from rhino_hil.loop import LoopClient
+from rhino_hil.pendant.bridge import spawn_url
+
+LOCKSTEP_URL = spawn_url("table", seed=1, lockstep=True)
+"""Every Pilot test runs on this device: lockstep (device time advances only when the host answers), seed 1."""
+
+
+@pytest.fixture(scope="module")
+def loop_client() -> Iterator[LoopClient]:
+    """One loop process and virtual Rhino per test module (starting them costs about 2 s)."""
+    with LoopClient(LOCKSTEP_URL) as client:
+        yield client
+
+
+async def until(pilot: Pilot[Any], cond: Callable[[], bool], timeout_s: float = 15.0, what: str = "") -> None:
+    """Let the app run until ``cond()`` holds (generous wall-clock bound, no timing assert)."""
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what or cond}")
+        await pilot.pause(0.05)
+
+
+def host(client: LoopClient) -> dict[str, Any]:
+    """The latest snapshot (the host's view; ``snap['loop']`` holds what the device's telemetry said)."""
+    snap = client.snapshot()
+    assert snap is not None
+    return snap

@@ -1,0 +1,168 @@
+"""The pendant driven by key presses and clicks (Textual Pilot) on a real loop and a lockstep virtual Rhino.
+
+Every test checks the effect where it lands: on the host (the impedance app's
+snapshot) and on the device (the state its TELEMETRY reports, ``snap['loop']``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from conftest import LOCKSTEP_URL, host, until
+from textual.widgets import Checkbox, DataTable, Input
+
+from rhino_hil.loop import LoopClient
+from rhino_hil.pendant.app import PendantApp
+from rhino_hil.pendant.screens import ConfirmResetScreen
+from rhino_hil.program import load_program
+
+SIZE = (160, 50)
+
+
+@pytest.fixture
+def client(loop_client: LoopClient) -> Iterator[LoopClient]:
+    """The shared loop client, disabled and cleared before each test."""
+    loop_client.clear()
+    loop_client.disable()
+    loop_client.command("abort")
+    yield loop_client
+
+
+def device_state(client: LoopClient) -> str:
+    return str(host(client)["loop"]["device_state"]).lower()
+
+
+async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> None:
+    app = PendantApp(LOCKSTEP_URL, client=client)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.link.state == "connected", what="connected")
+        await pilot.press("f2")
+        await until(pilot, lambda: device_state(client) == "enabled" and host(client)["state"] == "enabled",
+                    what="enabled on host and device")
+        await pilot.press("m")  # step mode
+        assert app.jog_mode.value == "step"
+        r0 = host(client)["pose"]["r"]
+        await pilot.press("q")  # radius + one small increment (1 mm)
+        await until(pilot, lambda: abs(host(client)["pose"]["r"] - (r0 + 0.001)) < 2e-4, what="r + 1 mm")
+        await pilot.press("n", "s")  # medium increment, height -
+        z0 = host(client)["pose"]["z"]
+        await until(pilot, lambda: abs(host(client)["pose"]["z"] - (z0 - 0.005)) < 5e-4, what="z - 5 mm")
+        assert host(client)["jog"]["step"] == "medium"
+
+        await pilot.press("space")  # STOP: priority binding, whatever has focus
+        await until(pilot, lambda: device_state(client) == "stopped", what="device STOPPED")
+        await until(pilot, lambda: "STOPPED" in app._status.plain, what="STOPPED on the status bar")
+        await pilot.press("f2")  # enable is refused while latched
+        await pilot.pause(0.3)
+        assert device_state(client) == "stopped"
+
+        await pilot.press("f4")  # reset asks first
+        await until(pilot, lambda: isinstance(app.screen, ConfirmResetScreen), what="confirm dialog")
+        await pilot.press("space")  # the stop key still works inside the dialog
+        await pilot.press("n")  # keep stopped
+        await until(pilot, lambda: not isinstance(app.screen, ConfirmResetScreen), what="dialog closed")
+        await pilot.pause(0.2)
+        assert device_state(client) == "stopped"
+        await pilot.press("f4")
+        await until(pilot, lambda: isinstance(app.screen, ConfirmResetScreen), what="confirm dialog")
+        await pilot.press("y")
+        await until(pilot, lambda: device_state(client) == "disabled", what="cleared to DISABLED")
+        await until(pilot, lambda: "DISABLED" in app._status.plain, what="DISABLED on the status bar")
+
+
+async def test_continuous_jog_stops_when_the_key_goes_quiet(client: LoopClient) -> None:
+    app = PendantApp(LOCKSTEP_URL, client=client)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.link.state == "connected", what="connected")
+        await pilot.press("f2")
+        await until(pilot, lambda: device_state(client) == "enabled", what="enabled")
+        assert app.jog_mode.value == "continuous"
+        z0 = host(client)["pose"]["z"]
+        for _ in range(6):  # a held key: presses arriving like autorepeat
+            await pilot.press("w")
+            await pilot.pause(0.05)
+        await until(pilot, lambda: host(client)["jog"]["active"], what="jog active on the host")
+        await until(pilot, lambda: app.tracker.active is None, what="the release timeout")
+        await until(pilot, lambda: not host(client)["jog"]["active"], what="jog stopped on the host")
+        z1 = host(client)["pose"]["z"]
+        assert z1 > z0 + 1e-4
+        await pilot.pause(0.3)
+        assert abs(host(client)["pose"]["z"] - z1) < 2e-3  # it stays where it stopped (ramp-down only)
+
+
+async def test_presets_gains_compliant_axes_and_robustness_line(client: LoopClient) -> None:
+    app = PendantApp(LOCKSTEP_URL, client=client)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.link.state == "connected", what="connected")
+        await pilot.press("2")
+        assert app.active_tab == "compliance"
+        await pilot.click("#preset-writing")
+        await until(pilot, lambda: host(client)["preset"] == "writing", what="writing preset on the host")
+        assert host(client)["gains"]["z"]["stiffness"] == pytest.approx(20.0)
+        assert host(client)["compliant_axes"] == ["r", "z", "psi"]
+        await until(pilot, lambda: "robustness: " in app._compliance.robust_text and "not checked" not in
+                    app._compliance.robust_text, what="robustness verdict")
+        assert "K_E = 10000 N/m" in app._compliance.robust_text
+        box = app._compliance.query_one("#gain-1-stiffness", Input)
+        await until(pilot, lambda: box.value == "20", what="z stiffness shown")
+        box.value = "35"
+        await pilot.click("#gains-apply")
+        await until(pilot, lambda: host(client)["gains"]["z"]["stiffness"] == pytest.approx(35.0), what="K_z = 35")
+        assert host(client)["preset"] == ""
+        check = app._compliance.query_one("#gain-0-compliant", Checkbox)
+        await until(pilot, lambda: check.value, what="r shown compliant")
+        check.value = False  # untick r: only z and psi stay compliant
+        await until(pilot, lambda: host(client)["compliant_axes"] == ["z", "psi"], what="r made rigid")
+        await pilot.click("#preset-stiff")
+        await until(pilot, lambda: host(client)["preset"] == "stiff", what="stiff preset")
+        await pilot.press("f5")
+        impedance = host(client)["impedance"]
+        await until(pilot, lambda: host(client)["impedance"] != impedance or not impedance, what="impedance toggled")
+
+
+async def test_teach_reorder_save_load_goto(client: LoopClient, tmp_path: Path) -> None:
+    client.command("program_set", program=None)
+    app = PendantApp(LOCKSTEP_URL, client=client)
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.link.state == "connected", what="connected")
+        await pilot.press("f2")
+        await until(pilot, lambda: device_state(client) == "enabled", what="enabled")
+        await pilot.press("m", "n", "n")  # step mode, large increments (20 mm)
+        await pilot.press("3")
+        app._program.query_one("#wp-name", Input).value = "home"
+        await pilot.press("f7")
+        table = app._program.query_one("#wp-table", DataTable)
+        await until(pilot, lambda: table.row_count == 1, what="one waypoint")
+        pose_home = host(client)["pose"]
+        await pilot.press("1", "q")  # jog radius +20 mm
+        await until(pilot, lambda: host(client)["pose"]["r"] > pose_home["r"] + 0.015, what="moved out")
+        await pilot.press("3")
+        app._program.query_one("#wp-name", Input).value = "out"
+        await pilot.press("f7")
+        await until(pilot, lambda: table.row_count == 2, what="two waypoints")
+        names = [wp["name"] for wp in client.command("program_get")["waypoints"]]
+        assert names == ["home", "out"]
+
+        table.move_cursor(row=1)
+        await pilot.click("#wp-up")
+        await until(pilot, lambda: [w["name"] for w in client.command("program_get")["waypoints"]] == ["out", "home"],
+                    what="reordered on the host")
+        path = tmp_path / "taught.toml"
+        app._program.query_one("#prog-path", Input).value = str(path)
+        await pilot.click("#prog-save")
+        await until(pilot, path.exists, what="program saved")
+        assert [wp.name for wp in load_program(path).waypoints] == ["out", "home"]
+
+        table.move_cursor(row=0)
+        await pilot.click("#wp-delete")
+        await until(pilot, lambda: table.row_count == 1, what="deleted")
+        await pilot.click("#prog-load")
+        await until(pilot, lambda: table.row_count == 2, what="loaded back")
+
+        table.move_cursor(row=1)  # "home"
+        await pilot.click("#wp-goto")
+        home_r = load_program(path).waypoints[1].pose[0]
+        await until(pilot, lambda: abs(host(client)["pose"]["r"] - home_r) < 1e-3, timeout_s=30, what="went home")
+        assert host(client)["loop"]["device_state"].lower() == "enabled"

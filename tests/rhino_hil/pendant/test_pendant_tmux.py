@@ -1,0 +1,118 @@
+"""End to end: ``rhino-hil`` in tmux as a user runs it: read the screen, jog, stop, quit.
+
+The pendant runs on a freshly spawned real-time virtual Rhino (the default with no
+arguments).  The test reads only what a user sees (``tmux capture-pane -p``) and,
+after quitting, checks that the device process the pendant spawned is gone.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import psutil
+import pytest
+
+pytestmark = [
+    pytest.mark.tmux,
+    pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed (apt-get install -y tmux)"),
+]
+
+RHINO_HIL = Path(sys.executable).with_name("rhino-hil")
+
+
+class Pane:
+    """One detached tmux session running a command."""
+
+    def __init__(self, command: str, width: int = 160, height: int = 50) -> None:
+        self.name = f"pendant-{uuid.uuid4().hex[:8]}"
+        subprocess.run(
+            ["tmux", "new-session", "-d", "-s", self.name, "-x", str(width), "-y", str(height), command],
+            check=True,
+        )
+        out = subprocess.run(
+            ["tmux", "display-message", "-p", "-t", self.name, "#{pane_pid}"], capture_output=True, text=True
+        )
+        self.pid = int(out.stdout.strip())
+
+    def screen(self) -> str:
+        out = subprocess.run(["tmux", "capture-pane", "-p", "-t", self.name], capture_output=True, text=True)
+        return out.stdout
+
+    def keys(self, *keys: str) -> None:
+        subprocess.run(["tmux", "send-keys", "-t", self.name, *keys], check=True)
+
+    def wait_for(self, predicate: Callable[[str], bool], timeout_s: float, what: str) -> str:
+        deadline = time.monotonic() + timeout_s
+        text = ""
+        while time.monotonic() < deadline:
+            text = self.screen()
+            if predicate(text):
+                return text
+            time.sleep(0.1)
+        raise AssertionError(f"timed out waiting for {what}; screen was:\n{text}")
+
+    def alive(self) -> bool:
+        out = subprocess.run(["tmux", "has-session", "-t", self.name], capture_output=True)
+        return out.returncode == 0
+
+    def kill(self) -> None:
+        subprocess.run(["tmux", "kill-session", "-t", self.name], capture_output=True)
+
+
+@pytest.fixture
+def pane() -> Iterator[Pane]:
+    # `; sleep 5` keeps the pane after the pendant exits so its last screen can be read
+    p = Pane(f"{RHINO_HIL} ; sleep 5")
+    try:
+        yield p
+    finally:
+        p.kill()
+
+
+def side_value(screen: str, label: str) -> float:
+    """A value of the pose block beside the buttons (``r    123.4 mm``)."""
+    m = re.search(rf"\b{label}\s+(-?\d+\.\d+)\s+(mm|deg|g)", screen)
+    assert m, f"no {label} readout on screen:\n{screen}"
+    return float(m.group(1))
+
+
+def device_processes(root_pid: int) -> list[psutil.Process]:
+    """Virtual Rhino processes below the pane's shell."""
+    try:
+        children = psutil.Process(root_pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+    return [c for c in children if "virtual_rhino" in " ".join(c.cmdline()) or "virtual-rhino" in c.name()]
+
+
+def test_rhino_hil_in_tmux_jog_stop_quit(pane: Pane) -> None:
+    screen = pane.wait_for(lambda s: "CONNECTED" in s and "DISABLED" in s, 40.0, "the pendant to connect")
+    assert "STOP" in screen and "IMPEDANCE" in screen and "loop" in screen
+    devices = device_processes(pane.pid)
+    assert devices, "the pendant did not spawn a virtual Rhino"
+    pane.keys("F2")  # enable
+    pane.wait_for(lambda s: "ENABLED" in s, 10.0, "ENABLED")
+    pane.keys("m")  # step mode: one fixed increment per press
+    pane.wait_for(lambda s: "step" in s and "mode step" in s, 5.0, "step mode")
+    r0 = side_value(pane.screen(), "r")
+    for _ in range(3):
+        pane.keys("q")  # radius +
+        time.sleep(0.3)
+    pane.wait_for(lambda s: side_value(s, "r") > r0 + 1.0, 15.0, "the radius to grow after jogging")
+    pane.keys("Space")  # STOP (priority key)
+    pane.wait_for(lambda s: "STOPPED" in s, 5.0, "STOPPED")
+    time.sleep(0.3)
+    assert "STOPPED" in pane.screen(), "the stop did not latch"
+    pane.keys("C-q")
+    deadline = time.monotonic() + 15.0
+    while time.monotonic() < deadline and any(d.is_running() and d.status() != psutil.STATUS_ZOMBIE for d in devices):
+        time.sleep(0.1)
+    alive = [d.pid for d in devices if d.is_running() and d.status() != psutil.STATUS_ZOMBIE]
+    assert not alive, f"spawned device processes still running after quit: {alive}"

@@ -1,0 +1,264 @@
+"""The ``virtual-rhino`` process on its pty, started with subprocess (lockstep wherever possible)."""
+
+from __future__ import annotations
+
+import os
+import re
+import select
+import signal
+import subprocess
+import sys
+import termios
+import time
+import tty
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import serial
+
+from protocol import (
+    Ack,
+    Decoder,
+    Enable,
+    Encoder,
+    Hello,
+    Info,
+    Message,
+    Ping,
+    Pong,
+    SetVoltages,
+    Telemetry,
+)
+
+PTY_LINE = re.compile(r"^PTY (/dev/pts/\d+)$")
+
+
+class Proc:
+    """A running ``virtual-rhino`` and the pty path it announced."""
+
+    def __init__(self, *args: str) -> None:
+        self.p = subprocess.Popen(
+            [sys.executable, "-m", "virtual_rhino", *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self.first_line = self.readline()
+        m = PTY_LINE.match(self.first_line)
+        self.path = m.group(1) if m else ""
+
+    def readline(self, timeout_s: float = 15.0) -> str:
+        assert self.p.stdout is not None
+        r, _, _ = select.select([self.p.stdout], [], [], timeout_s)
+        return self.p.stdout.readline().rstrip("\n") if r else ""
+
+    def stop(self, sig: int = signal.SIGTERM) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+        try:
+            return self.p.wait(10)
+        finally:
+            if self.p.poll() is None:
+                self.p.kill()
+                self.p.wait()
+
+
+@pytest.fixture
+def spawn() -> Iterator[type[Proc]]:
+    started: list[Proc] = []
+
+    class Tracked(Proc):
+        def __init__(self, *args: str) -> None:
+            super().__init__(*args)
+            started.append(self)
+
+    yield Tracked
+    for p in started:
+        p.stop(signal.SIGKILL)
+
+
+class RawHost:
+    """A minimal host on the pty slave: raw mode, protocol codec, blocking reads with a deadline."""
+
+    def __init__(self, path: str) -> None:
+        self.fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
+        tty.setraw(self.fd, termios.TCSANOW)  # no flush: keep the BOOT event, so runs compare byte for byte
+        self.enc, self.dec = Encoder(), Decoder(accept="host")
+        self.raw = bytearray()
+
+    def send(self, *msgs: Message, lead_zero: bool = False) -> None:
+        os.write(self.fd, (b"\x00" if lead_zero else b"") + b"".join(self.enc.encode(m) for m in msgs))
+
+    def read_until(self, kind: type, timeout_s: float = 5.0) -> list[Message]:
+        end = time.monotonic() + timeout_s
+        got: list[Message] = []
+        while time.monotonic() < end:
+            r, _, _ = select.select([self.fd], [], [], max(0.0, end - time.monotonic()))
+            if not r:
+                break
+            data = os.read(self.fd, 65536)
+            self.raw += data
+            got += self.dec.feed(data)
+            if any(isinstance(x, kind) for x in got):
+                return got
+        raise AssertionError(f"no {kind.__name__} within {timeout_s} s; got {got!r}")
+
+    def close(self) -> None:
+        os.close(self.fd)
+
+
+def _last(kind: type, msgs: list[Message]) -> Telemetry:
+    return [m for m in msgs if isinstance(m, kind)][-1]  # type: ignore[return-value]
+
+
+def test_first_line_handshake_and_raw_mode(spawn: type[Proc]) -> None:
+    p = spawn("--lockstep", "--seed", "3")
+    assert PTY_LINE.match(p.first_line), p.first_line
+    h = RawHost(p.path)
+    h.send(Hello(), lead_zero=True)
+    got = h.read_until(Telemetry)
+    info = _last(Info, got)
+    assert info.device_kind == 1 and info.flags == 1  # type: ignore[attr-defined]
+    token = 0x0D03117F  # CR, Ctrl-C, XON, DEL: cooked mode would mangle or act on these
+    h.send(Ping(token))
+    assert _last(Pong, h.read_until(Pong)).token == token  # type: ignore[attr-defined]
+    h.close()
+    assert p.stop() == 0
+
+
+def test_host_close_and_reopen_recovers(spawn: type[Proc]) -> None:
+    p = spawn("--lockstep")
+    port = serial.Serial(p.path, timeout=2.0)
+    enc, dec = Encoder(), Decoder(accept="host")
+
+    def exchange(data: bytes, kind: type) -> list[Message]:
+        port.write(data)
+        got: list[Message] = []
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end and not any(isinstance(x, kind) for x in got):
+            got += dec.feed(port.read(port.in_waiting or 1))
+        return got
+
+    t = _last(Telemetry, exchange(b"\x00" + enc.encode(Hello()) + enc.encode(Enable()), Telemetry))
+    for _ in range(20):
+        t = _last(Telemetry, exchange(enc.encode(SetVoltages(t.telemetry_seq, (500,) * 6)), Telemetry))
+    port.close()
+    time.sleep(0.3)  # the device re-sends into the void meanwhile
+    port = serial.Serial(p.path, timeout=2.0)  # pyserial flushes the input on open
+    enc, dec = Encoder(), Decoder(accept="host")
+    got = exchange(b"\x00" + enc.encode(Hello()), Telemetry)
+    assert any(isinstance(x, Info) for x in got)
+    t2 = _last(Telemetry, got)
+    assert t2.state == 2 and t2.device_time_us == t.device_time_us
+    t3 = _last(Telemetry, exchange(enc.encode(SetVoltages(t2.telemetry_seq, (500,) * 6)), Telemetry))
+    assert t3.device_time_us == t.device_time_us + 1000 and t3.applied_mv == (500,) * 6
+    port.close()
+    assert p.stop(signal.SIGINT) == 0
+
+
+def test_lockstep_bytes_reproducible_over_the_pty(spawn: type[Proc]) -> None:
+    def run() -> bytes:
+        p = spawn("--lockstep", "--scene", "table", "--seed", "11")
+        h = RawHost(p.path)
+        h.send(Hello(), Enable(), lead_zero=True)
+        t = _last(Telemetry, h.read_until(Telemetry))
+        for i in range(300):
+            h.send(SetVoltages(t.telemetry_seq, (i * 37 % 9000 - 4500, -1200, 600, 0, 0, 0)))
+            t = _last(Telemetry, h.read_until(Telemetry))
+        h.close()
+        assert p.stop() == 0
+        return bytes(h.raw)
+
+    first, second = run(), run()
+    assert len(first) > 300 * 60
+    assert first == second
+
+
+def test_sigterm_exits_zero_and_removes_the_link(spawn: type[Proc], tmp_path: Path) -> None:
+    link = tmp_path / "rhino"
+    p = spawn("--link", str(link))
+    assert os.readlink(link) == p.path
+    h = RawHost(str(link))
+    h.send(Hello(), lead_zero=True)
+    tl = [m for m in h.read_until(Telemetry, 5.0)]
+    assert tl
+    h.close()
+    assert p.stop(signal.SIGTERM) == 0
+    assert not os.path.lexists(link)
+
+
+def test_real_time_pacing_generous_bounds(spawn: type[Proc]) -> None:
+    p = spawn("--rate", "500")
+    h = RawHost(p.path)
+    h.send(Hello(), lead_zero=True)
+    h.read_until(Telemetry)
+    t0 = time.monotonic()
+    got: list[Message] = []
+    while time.monotonic() - t0 < 0.5:
+        r, _, _ = select.select([h.fd], [], [], 0.05)
+        if r:
+            got += h.dec.feed(os.read(h.fd, 1 << 16))
+    wall = time.monotonic() - t0
+    tl = [m for m in got if isinstance(m, Telemetry)]
+    assert 0.3 * 500 * wall <= len(tl) <= 1.2 * 500 * wall + 5  # generous: 2 shared cores
+    steps = {b.device_time_us - a.device_time_us for a, b in zip(tl, tl[1:])}
+    assert min(steps) % 2000 == 0  # ticks sit on absolute 2 ms deadlines (drift corrected)
+    h.close()
+    assert p.stop() == 0
+
+
+def test_link_refuses_foreign_files(spawn: type[Proc], tmp_path: Path) -> None:
+    plain = tmp_path / "plain"
+    plain.write_text("keep me")
+    p = spawn("--link", str(plain))
+    assert p.first_line == "" and p.p.wait(10) == 1
+    assert plain.read_text() == "keep me"
+    assert p.p.stderr is not None and "not a symlink" in p.p.stderr.read()
+    planted = tmp_path / "planted"
+    victim = tmp_path / "victim"
+    victim.write_text("x")
+    planted.symlink_to(victim)
+    p = spawn("--link", str(planted))
+    assert p.p.wait(10) == 1 and os.readlink(planted) == str(victim) and victim.read_text() == "x"
+    stale = tmp_path / "stale"
+    stale.symlink_to("/dev/pts/98765")
+    p = spawn("--link", str(stale), "--lockstep")
+    assert p.path and os.readlink(stale) == p.path
+    assert p.stop() == 0 and not os.path.lexists(stale)
+
+
+def test_disconnect_fault_brings_a_new_pty_back_at_the_link(spawn: type[Proc], tmp_path: Path) -> None:
+    link = tmp_path / "rhino"
+    p = spawn("--lockstep", "--link", str(link), "--faults", "disconnect_after_s=0.4,down_s=0.1")
+    first = p.path
+    second = p.readline(10.0)
+    assert PTY_LINE.match(second), second
+    path2 = second[4:]
+    assert os.readlink(link) == path2
+    h = RawHost(str(link))
+    h.send(Hello(), lead_zero=True)
+    assert h.read_until(Telemetry)
+    h.close()
+    assert first
+    assert p.stop() == 0
+
+
+def test_record_file_and_help(spawn: type[Proc], tmp_path: Path) -> None:
+    rec = tmp_path / "rec.csv"
+    p = spawn("--lockstep", "--record", str(rec))
+    h = RawHost(p.path)
+    h.send(Hello(), Enable(), lead_zero=True)
+    t = _last(Telemetry, h.read_until(Telemetry))
+    assert not [m for m in h.dec.feed(b"") if isinstance(m, Ack)]
+    for _ in range(50):
+        h.send(SetVoltages(t.telemetry_seq, (-3000, 0, 0, 0, 0, 0)))
+        t = _last(Telemetry, h.read_until(Telemetry))
+    h.close()
+    assert p.stop() == 0
+    lines = rec.read_text().splitlines()
+    assert lines[0].startswith("device_time_us,state,fault,applied_mv_elbow,applied_mv_shoulder")
+    assert lines[-1].split(",")[:4] == [str(t.device_time_us), "2", "0", "-3000"]
+    out = subprocess.run([sys.executable, "-m", "virtual_rhino", "--help"], capture_output=True, text=True, check=True)
+    for name in ("watchdog", "clamp", "crc", "rate", "stop-latch"):
+        assert re.search(rf"^\s+{name}\s+breaks SPEC", out.stdout, re.M), name

@@ -1,0 +1,251 @@
+"""``virtual-rhino bench [--json]``: how much faster than real time the lockstep device runs.
+
+The real-time factor (RTF) is simulated seconds per wall second in lockstep at
+1 kHz, with a minimal host (written with :mod:`protocol` only) that answers every
+TELEMETRY with one SET_VOLTAGES, as fast as it can:
+
+- ``rtf_in_process``: host and :class:`~virtual_rhino.model.DeviceModel` in this
+  process, bytes handed over directly (target >= 20).
+- ``rtf_pty``: the ``virtual-rhino --lockstep`` process over its pty (target >= 5).
+
+To tell the board logic's cost from the physics', the same in-process loop is
+also run on a :class:`FrozenPlant` (no physics at all), and ``Plant.step`` plus
+the sensor reads are timed alone.  Every figure is the median of ``--repeats``
+blocks measured in this run; the machine is shared, so compare ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import select
+import signal
+import statistics
+import subprocess
+import sys
+import time
+import tty
+from collections.abc import Sequence
+
+import numpy as np
+
+from protocol import CellInfo, Decoder, Enable, Encoder, Hello, MotorInfo, SetVoltages, Telemetry
+
+from .model import DeviceModel, PlantLike
+from .server import ServerError
+
+__all__ = ["FrozenPlant", "main", "measure_in_process", "measure_plant_step", "measure_pty"]
+
+RATE_HZ = 1000
+TARGET_RTF_IN_PROCESS = 20.0
+TARGET_RTF_PTY = 5.0
+_VOLTS_MV = (1500, -1500, 800, 0, 0, 0)
+
+
+class FrozenPlant:
+    """A plant that does no physics: the baseline that isolates the board logic and codec cost.
+
+    Parameters
+    ----------
+    like
+        The plant whose INFO tables, encoder counts and cell readings it repeats forever.
+    """
+
+    def __init__(self, like: PlantLike) -> None:
+        self._motors = tuple(like.motor_table())
+        self._cells_info = tuple(like.cell_table())
+        self._counts = like.encoder_counts()
+        self._cells = like.cell_raw()
+
+    def step(self, volts: np.ndarray, dt_s: float) -> None:
+        """Do nothing (that is the point)."""
+
+    def encoder_counts(self) -> tuple[int, ...]:
+        """The counts of the plant it was made from."""
+        return self._counts
+
+    def cell_raw(self) -> tuple[int, ...]:
+        """The cell readings of the plant it was made from."""
+        return self._cells
+
+    def limit_bits(self) -> int:
+        """No limit is ever active."""
+        return 0
+
+    def motor_table(self) -> Sequence[MotorInfo]:
+        """INFO motors of the plant it was made from."""
+        return self._motors
+
+    def cell_table(self) -> Sequence[CellInfo]:
+        """INFO cells of the plant it was made from."""
+        return self._cells_info
+
+
+def _make_plant(scene: str, seed: int) -> PlantLike:
+    from .physics import Plant
+    from .scene import load_scene
+
+    return Plant(load_scene(scene), seed)
+
+
+def measure_in_process(plant: PlantLike, periods: int, repeats: int) -> list[float]:
+    """Wall seconds per simulated period, one value per repeat, host and model in this process.
+
+    Parameters
+    ----------
+    plant
+        The physics to run (a real Plant, or a :class:`FrozenPlant` for the baseline).
+    periods
+        Periods per repeat.
+    repeats
+        Number of timed blocks.
+    """
+    model = DeviceModel(plant, lockstep=True, rate_hz=RATE_HZ)
+    enc, dec = Encoder(), Decoder(accept="host")
+    model.receive(b"\x00" + enc.encode(Hello()) + enc.encode(Enable()), 0)
+    seq = [m.telemetry_seq for m in dec.feed(model.take_output()) if isinstance(m, Telemetry)][-1]
+    out: list[float] = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(periods):
+            model.receive(enc.encode(SetVoltages(seq, _VOLTS_MV)), 0)
+            for msg in dec.feed(model.take_output()):
+                if isinstance(msg, Telemetry):
+                    seq = msg.telemetry_seq
+        out.append((time.perf_counter() - t0) / periods)
+    return out
+
+
+def measure_plant_step(plant: PlantLike, periods: int, repeats: int) -> list[float]:
+    """Wall seconds per ``step(1 ms)`` plus one read of every sensor, one value per repeat."""
+    volts = np.asarray(_VOLTS_MV, dtype=float) * 1e-3
+    out: list[float] = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(periods):
+            plant.step(volts, 1.0 / RATE_HZ)
+            plant.encoder_counts()
+            plant.cell_raw()
+            plant.limit_bits()
+        out.append((time.perf_counter() - t0) / periods)
+    return out
+
+
+def _read_until(fd: int, dec: Decoder, want: type, timeout_s: float) -> Telemetry | None:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        r, _, _ = select.select([fd], [], [], max(0.0, end - time.monotonic()))
+        if not r:
+            break
+        for msg in dec.feed(os.read(fd, 65536)):
+            if isinstance(msg, want):
+                return msg  # type: ignore[return-value]
+    return None
+
+
+def measure_pty(scene: str, seed: int, periods: int, repeats: int) -> list[float]:
+    """Wall seconds per simulated period over the pty of a ``virtual-rhino --lockstep`` process.
+
+    Raises
+    ------
+    ServerError
+        If the process does not start or stops answering.
+    """
+    cmd = [sys.executable, "-m", "virtual_rhino", "--lockstep", "--scene", scene, "--seed", str(seed)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    fd = -1
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline().strip()
+        if not line.startswith("PTY "):
+            raise ServerError(f"virtual-rhino did not announce its pty (got {line!r})")
+        fd = os.open(line[4:], os.O_RDWR | os.O_NOCTTY)
+        tty.setraw(fd)
+        enc, dec = Encoder(), Decoder(accept="host")
+        os.write(fd, b"\x00" + enc.encode(Hello()) + enc.encode(Enable()))
+        tlm = _read_until(fd, dec, Telemetry, 5.0)
+        if tlm is None:
+            raise ServerError("no TELEMETRY after HELLO")
+        seq = tlm.telemetry_seq
+        out: list[float] = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(periods):
+                os.write(fd, enc.encode(SetVoltages(seq, _VOLTS_MV)))
+                got = None
+                while got is None:
+                    r, _, _ = select.select([fd], [], [], 2.0)
+                    if not r:
+                        raise ServerError(f"no TELEMETRY answering seq {seq} within 2 s")
+                    for msg in dec.feed(os.read(fd, 65536)):
+                        if isinstance(msg, Telemetry):
+                            got = msg
+                seq = got.telemetry_seq
+            out.append((time.perf_counter() - t0) / periods)
+        return out
+    finally:
+        if fd >= 0:
+            os.close(fd)
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(5.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def run(scene: str = "free", seed: int = 1, periods: int = 2000, repeats: int = 5) -> dict[str, object]:
+    """Run every measurement and return the results (what ``--json`` prints)."""
+    plant = _make_plant(scene, seed)
+    frozen = FrozenPlant(plant)
+    s_frozen = statistics.median(measure_in_process(frozen, periods, repeats))
+    s_step = statistics.median(measure_plant_step(_make_plant(scene, seed), periods, repeats))
+    s_proc = statistics.median(measure_in_process(plant, periods, repeats))
+    s_pty = statistics.median(measure_pty(scene, seed, periods, repeats))
+    period_s = 1.0 / RATE_HZ
+    return {
+        "rtf_in_process": period_s / s_proc,
+        "rtf_pty": period_s / s_pty,
+        "rtf_in_process_frozen_plant": period_s / s_frozen,
+        "period_wall_us": {
+            "in_process": s_proc * 1e6,
+            "pty": s_pty * 1e6,
+            "board_and_host_codec_frozen_plant": s_frozen * 1e6,
+            "plant_step_and_sensors": s_step * 1e6,
+            "pty_transport_overhead": (s_pty - s_proc) * 1e6,
+        },
+        "targets": {"rtf_in_process": TARGET_RTF_IN_PROCESS, "rtf_pty": TARGET_RTF_PTY},
+        "targets_met": period_s / s_proc >= TARGET_RTF_IN_PROCESS and period_s / s_pty >= TARGET_RTF_PTY,
+        "rate_hz": RATE_HZ,
+        "scene": scene,
+        "seed": seed,
+        "periods_per_repeat": periods,
+        "repeats": repeats,
+        "statistic": "median",
+        "cpu_count": os.cpu_count(),
+        "load_avg_1min": os.getloadavg()[0],
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``virtual-rhino bench``; returns the exit code (0: the numbers are information, not a test)."""
+    parser = argparse.ArgumentParser(prog="virtual-rhino bench", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--scene", default="free", help="scene to simulate (default free)")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--periods", type=int, default=2000, help="periods per timed block (default 2000)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed blocks; the median is reported (default 5)")
+    args = parser.parse_args(argv)
+    res = run(args.scene, args.seed, args.periods, args.repeats)
+    if args.json:
+        print(json.dumps(res, indent=2))
+    else:
+        wall = res["period_wall_us"]
+        assert isinstance(wall, dict)
+        print(f"rtf_in_process {res['rtf_in_process']:8.1f}x  (target >= {TARGET_RTF_IN_PROCESS:g})")
+        print(f"rtf_pty        {res['rtf_pty']:8.1f}x  (target >= {TARGET_RTF_PTY:g})")
+        print(f"rtf_in_process_frozen_plant {res['rtf_in_process_frozen_plant']:.1f}x")
+        for k, v in wall.items():
+            print(f"  {k:36s} {v:8.1f} us/period")
+    return 0

@@ -1,0 +1,138 @@
+"""The two 3-axis load cells on the gripper jaws (thesis §4.3; DESIGN §1 channels and scales).
+
+Channels ``Lz Lx Ly Rz Rx Ry``.  Each reports the force the environment exerts on its jaw in
+the gripper frame (``z_g`` up, ``x_g`` radial, ``y_g`` the grip axis), as raw signed 16-bit
+ADC counts: z and x 40 counts/g over 500 g, y 10 counts/g over 2000 g, clipped at 110 %.
+
+What a reading contains, in grams-force, before the ADC:
+
+* half the tool force on each jaw (the tool is held symmetrically, so ``L + R`` is the tool
+  force per axis),
+* the grip squeeze along y: ``+F_grip`` on the left jaw, ``-F_grip`` on the right (it cancels
+  in ``Ly + Ry``),
+* half the weight of the gripped object on each z channel,
+* a power-up zero offset per channel (seeded, :data:`~.constants.CELL_BIAS_G` rms),
+* a grip offset: every time an object is gripped a new misalignment is drawn (jaws not
+  parallel, object not square: thesis §4.3) and each channel picks up its own fraction of
+  the grip force (:data:`~.constants.GRIP_OFFSET_PER_N` rms).  These do not cancel in
+  ``L + R``: the host must null the cells after every grip,
+* a compressive nonlinearity of 1 % of reading at full scale,
+* white noise, :data:`~.constants.CELL_NOISE_G` rms, from a seeded generator.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .constants import (
+    CELL_BIAS_G,
+    CELL_CHANNELS,
+    CELL_COUNTS_PER_G,
+    CELL_NOISE_G,
+    CELL_NONLINEARITY,
+    CELL_RANGE_G,
+    CELL_SATURATION,
+    GRAMS_PER_N,
+    GRIP_OFFSET_PER_N,
+)
+
+__all__ = ["LoadCells"]
+
+_BLOCK = 6 * 1024  # noise samples drawn per refill (numpy, amortised off the hot path)
+
+
+class LoadCells:
+    """Seeded model of the two load cells.
+
+    Parameters
+    ----------
+    seed
+        Seed of the cells' own generator (bias, misalignment draws, noise).
+    noise_g
+        Noise per channel, g rms.
+    """
+
+    def __init__(self, seed: int, noise_g: float = CELL_NOISE_G) -> None:
+        self._rng = np.random.Generator(np.random.PCG64(seed))
+        self.noise_g = noise_g
+        self.bias_g: tuple[float, ...] = tuple(float(x) for x in self._rng.normal(0.0, CELL_BIAS_G, 6))
+        self.grip_coeff: tuple[float, ...] = (0.0,) * 6
+        self._noise: list[float] = []
+        self._i = 0
+        self._limit = tuple(CELL_SATURATION * r * c for r, c in zip(CELL_RANGE_G, CELL_COUNTS_PER_G, strict=True))
+        self.saturated_bits = 0
+
+    def new_grip(self) -> None:
+        """Draw a new misalignment: called when the jaws close on an object."""
+        self.grip_coeff = tuple(float(x) for x in self._rng.normal(0.0, GRIP_OFFSET_PER_N, 6))
+
+    def grams(self, fz_n: float, fx_n: float, fy_n: float, grip_n: float, weight_g: float) -> tuple[float, ...]:
+        """Noise-free, linear per-channel forces in grams (what an ideal cell would read).
+
+        Parameters
+        ----------
+        fz_n, fx_n, fy_n
+            Tool force from the environment in the gripper frame, N.
+        grip_n
+            Grip squeeze, N (>= 0).
+        weight_g
+            Weight of the gripped object, g.
+
+        Returns
+        -------
+        tuple of float
+            ``Lz Lx Ly Rz Rx Ry`` in grams-force, including bias and grip offset.
+        """
+        hz = 0.5 * (fz_n * GRAMS_PER_N - weight_g)
+        hx = 0.5 * fx_n * GRAMS_PER_N
+        hy = 0.5 * fy_n * GRAMS_PER_N
+        g = grip_n * GRAMS_PER_N
+        b, k = self.bias_g, self.grip_coeff
+        return (
+            hz + b[0] + k[0] * g, hx + b[1] + k[1] * g, hy + g + b[2] + k[2] * g,
+            hz + b[3] + k[3] * g, hx + b[4] + k[4] * g, hy - g + b[5] + k[5] * g,
+        )  # fmt: skip
+
+    def raw(self, fz_n: float, fx_n: float, fy_n: float, grip_n: float, weight_g: float) -> tuple[int, ...]:
+        """Raw ADC counts for one sample (advances the noise stream).
+
+        Parameters
+        ----------
+        fz_n, fx_n, fy_n, grip_n, weight_g
+            As for :meth:`grams`.
+
+        Returns
+        -------
+        tuple of int
+            Six signed 16-bit counts; :attr:`saturated_bits` has bit i set where channel i clipped.
+        """
+        if self._i + 6 > len(self._noise):
+            self._noise = self._rng.standard_normal(_BLOCK).tolist()
+            self._i = 0
+        i = self._i
+        self._i = i + 6
+        noise = self._noise
+        out = []
+        bits = 0
+        sd = self.noise_g
+        for ch, gram in enumerate(self.grams(fz_n, fx_n, fy_n, grip_n, weight_g)):
+            rng = CELL_RANGE_G[ch]
+            value = gram * (1.0 - CELL_NONLINEARITY * abs(gram) / rng) + sd * noise[i + ch]
+            counts = value * CELL_COUNTS_PER_G[ch]
+            lim = self._limit[ch]
+            if counts >= lim:
+                counts = lim
+                bits |= 1 << ch
+            elif counts <= -lim:
+                counts = -lim
+                bits |= 1 << ch
+            out.append(math.floor(counts + 0.5))
+        self.saturated_bits = bits
+        return tuple(out)
+
+    @staticmethod
+    def channels() -> tuple[str, ...]:
+        """Channel names in wire order."""
+        return CELL_CHANNELS
