@@ -175,6 +175,7 @@ class ImpedanceApp:
         self._pb_segment = -1
         self._next_index = 0
         self.trip: SafetyTrip | None = None
+        self._row = np.zeros(len(LOG_COLUMNS))
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -760,18 +761,28 @@ class ImpedanceApp:
         if log is None:
             return
         ctrl = self.ctrl
-        seg_index = -1
-        contact = 0.0
-        if self.playback is not None:
-            seg_index = self.playback.segment.index
+        row = self._row
+        row[0], row[1], row[2], row[3], row[4] = st.t_s, st.telemetry_seq, int(st.status), int(st.state), st.limits
+        row[5:11] = st.joint_rad
+        row[11:17] = rd.tared_g
+        row[17:23] = st.applied_v
+        row[23:29] = self._volts
+        row[29:32] = ctrl.r
+        row[32:35] = ctrl.x_d
+        row[35:38] = ctrl.x
+        row[38:41] = self._f_task
+        row[41:44] = rd.tool_g
+        seg_index, contact = -1, 0.0
+        pb = self.playback
+        if pb is not None:
+            seg = pb.segment
+            seg_index = seg.index
             prog = self.program
-            if prog is not None and self.motion == "run" and self.playback.segment.frame != "joint" and seg_index >= 0:
+            if prog is not None and self.motion == "run" and seg.frame != "joint" and seg_index >= 0:
                 contact = float(prog.waypoints[seg_index].contact)
-        log.append((
-            st.t_s, st.telemetry_seq, int(st.status), int(st.state), st.limits,
-            *st.joint_rad.tolist(), *rd.tared_g.tolist(), *st.applied_v.tolist(), *self._volts.tolist(),
-            *ctrl.r.tolist(), *ctrl.x_d.tolist(), *ctrl.x.tolist(), *self._f_task.tolist(), *rd.tool_g.tolist(),
-            float(ctrl.mode == "task"), float(ctrl.impedance), float(ctrl.frame == "cartesian"),
-            _MOTIONS.index(self.motion), seg_index, contact, ctrl.cond if math.isfinite(ctrl.cond) else -1.0,
-            float(self.trip is not None),
-        ))
+        cond = ctrl.cond
+        row[44:] = (
+            ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", _MOTIONS.index(self.motion),
+            seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None,
+        )
+        log.append(row.tolist())

@@ -426,6 +426,7 @@ class _Runner:
             handler_errors=self.handler_errors, link_losses=self.link_losses, reconnects=self.reconnects,
             realtime_granted=self.realtime[0], realtime=self.realtime[1], tripped=self.tripped,
             link_timeout_s=self.timeout_s, period_s=self.period_s, pid=os.getpid(),
+            transport=s.transport.describe(),
         )
         if reset:
             s.reset_statistics()

@@ -161,12 +161,18 @@ Jacobian ... whose condition number we may allow to go to 10 or 20"; we take the
 :func:`rhino_hil.kinematics.planar_condition`.  With the correct value, 20 means the elbow is
 within about 5.7 degrees of straight or folded.)"""
 
-JOINT_SOFT_LOWER_RAD: tuple[float, ...] = (-0.6, -0.6, -3.0, -2.5, -3.1, -0.1)
-"""Soft lower joint limits in motor order (design choice, inside the XR-1's travel).  The elbow
-(forearm angle phi2) needs about 3.5 rad to reach r = 0.15 m on the table, hence the wide upper limit."""
+JOINT_SOFT_LOWER_RAD: tuple[float, ...] = (-0.18, -0.48, -2.48, -1.48, -2.98, -1.25)
+"""Soft lower joint limits in motor order: 0.12 rad inside the XR-1's end stops as modelled in
+``virtual_rhino/physics/constants.py`` (elbow -0.30, shoulder -0.60, waist -2.60, wrist -1.60,
+wristrot -3.10), whose limit switches sit 0.05 rad inside the stops, so a soft-limit trip
+(:data:`JOINT_LIMIT_TRIP_MARGIN_RAD` beyond) comes before the switch (design choice; a test checks the
+agreement).  Gripper: +-1.25 rad, just beyond the 1.2 rad of full jaw travel (the closing limit is the
+gripped object, not a stop)."""
 
-JOINT_SOFT_UPPER_RAD: tuple[float, ...] = (3.6, 2.2, 3.0, 2.5, 3.1, 1.6)
-"""Soft upper joint limits in motor order (design choice; see :data:`JOINT_SOFT_LOWER_RAD`)."""
+JOINT_SOFT_UPPER_RAD: tuple[float, ...] = (2.93, 1.78, 2.48, 1.48, 2.98, 1.25)
+"""Soft upper joint limits in motor order (end stops elbow 3.05, shoulder 1.90, waist 2.60, wrist 1.60,
+wristrot 3.10; see :data:`JOINT_SOFT_LOWER_RAD`).  The elbow's 2.93 rad (forearm 168 deg from the
+vertical) bounds the reach near the base: at tool height 0.05 m the smallest radius is about 0.23 m."""
 
 JOINT_LIMIT_TRIP_MARGIN_RAD = 0.05
 """Beyond a soft limit commands pushing further are zeroed; beyond it by this margin the supervisor trips."""

@@ -38,7 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="violations (--violate NAME; each breaks exactly one SPEC rule):\n" + help_text(),
     )
-    parser.add_argument("--link", metavar="PATH", help="stable symlink to the pty (replaced atomically, removed at exit)")
+    parser.add_argument(
+        "--link", metavar="PATH", help="stable symlink to the pty (replaced atomically, removed at exit)"
+    )
     parser.add_argument("--scene", default="free", metavar="NAME|FILE",
                         help="built-in scene (free table pad frame wall crank) or a scene TOML file (default free)")
     parser.add_argument("--seed", type=int, default=0, metavar="N", help="seed of every random draw (default 0)")

@@ -113,7 +113,7 @@ def parse_faults(text: str | None) -> FaultConfig:
         if key == "disconnect_after_s" and value <= 0:
             raise FaultSpecError("--faults disconnect_after_s must be > 0")
         values[key] = value
-    return FaultConfig(**values)  # type: ignore[arg-type]
+    return FaultConfig(**values)
 
 
 class _Channel:

@@ -492,7 +492,7 @@ class DeviceModel:
         if bits_of is not None:
             return bits_of()
         sat = 0
-        for i, (raw, lim) in enumerate(zip(cells, self._cell_sat)):
+        for i, (raw, lim) in enumerate(zip(cells, self._cell_sat, strict=True)):
             if raw >= lim or raw <= -lim:
                 sat |= 1 << i
         return sat

@@ -269,14 +269,31 @@ class _Checker:
 
 _TOP = ("version", "name", "description", "nominal", "arm", "tool", "plane", "crank")
 _PLANE = (
-    "name", "point_m", "normal", "offset_range_m", "stiffness_n_m", "damping_n_s_m", "friction",
-    "half_size_m", "depth_m", "steps", "motion",
-)  # fmt: skip
+    "name",
+    "point_m",
+    "normal",
+    "offset_range_m",
+    "stiffness_n_m",
+    "damping_n_s_m",
+    "friction",
+    "half_size_m",
+    "depth_m",
+    "steps",
+    "motion",
+)
 _MOTION = ("heave_amplitude_m", "heave_period_s", "tilt_amplitude_rad", "tilt_period_s", "tilt_axis_rad", "start_s")
 _CRANK = (
-    "center_m", "radius_range_m", "handle_height_m", "capture_m", "inertia_kg_m2", "damping_nm_s",
-    "friction_nm", "stiffness_n_m", "coupling_damping_n_s_m", "initial_angle_rad",
-)  # fmt: skip
+    "center_m",
+    "radius_range_m",
+    "handle_height_m",
+    "capture_m",
+    "inertia_kg_m2",
+    "damping_nm_s",
+    "friction_nm",
+    "stiffness_n_m",
+    "coupling_damping_n_s_m",
+    "initial_angle_rad",
+)
 _BIG = 1e9
 
 
@@ -422,9 +439,15 @@ def scene_from_dict(data: Any, source: str = "<scene>", lines: dict[str, int] | 
     planes = tuple(_plane(chk, p, f"plane[{i}]") for i, p in enumerate(planes_raw))
     crank = _crank(chk, d["crank"]) if "crank" in d else None
     return Scene(
-        name=name, source=source, description=desc, nominal=dict(nominal), arm=arm, tool=tool, planes=planes,
+        name=name,
+        source=source,
+        description=desc,
+        nominal=dict(nominal),
+        arm=arm,
+        tool=tool,
+        planes=planes,
         crank=crank,
-    )  # fmt: skip
+    )
 
 
 _TOML_POS_RE = re.compile(r"\(at line (\d+), column (\d+)\)")

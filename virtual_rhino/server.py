@@ -180,6 +180,7 @@ class PtyServer:
                 raise
         self._sel.register(master, selectors.EVENT_READ)
         self._want_write = False
+        self._write(b"\x00")  # SPEC 2.4: end whatever partial frame a reader may hold
         self._out.write(f"PTY {path}\n")
         self._out.flush()
         return path

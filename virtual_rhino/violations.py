@@ -58,8 +58,9 @@ class Violation:
 VIOLATIONS: dict[str, Violation] = {
     v.name: v
     for v in (
-        Violation("watchdog", "5.3", "the watchdog never trips: the last command stays applied when the host goes quiet"),
-        Violation("clamp", "4.6", "SET_VOLTAGES values beyond the voltage limit are applied unclamped, without CLAMPED"),
+        Violation("watchdog", "5.3",
+                  "the watchdog never trips: the last command stays applied when the host goes silent"),
+        Violation("clamp", "4.6", "SET_VOLTAGES beyond the voltage limit is applied unclamped, without CLAMPED"),
         Violation("crc", "2.4", "frames with a bad CRC are accepted and acted on instead of dropped and counted"),
         Violation("rate", "4.3", "telemetry runs at 0.9 x the configured rate"),
         Violation("stop-latch", "4.7", "ENABLE leaves STOPPED without CLEAR (the stop does not latch)"),

@@ -35,19 +35,30 @@ from ..state import G_TO_N, LoopEvent, RobotState
 
 __all__ = ["ContactProbe", "contact_theta", "wall_scene_text", "simulate_cell", "simulate_grid", "measure_latency", "PROBE_VERSION"]
 
-PROBE_VERSION = 1
+PROBE_VERSION = 2
 """Bump when the probe's procedure changes: cached results of older versions are ignored."""
 
 WALL_X_M = 0.30
 """Wall plane x (the built-in ``wall`` scene)."""
-START_GAP_M = 0.015
+START_GAP_M = 0.003
 """The tool starts this far in front of the wall (scene ``[arm] initial_rad``)."""
+APPROACH_SPEED_M_S = 0.01
+"""Reference creep speed towards the wall: slow enough that touching it is no impact."""
+CONTACT_DETECT_N = 0.2
+"""Radial force that ends the approach."""
+LOAD_S = 0.3
+"""Time to raise the push from contact to ``CONTACT_FORCE_N`` (cosine ramp of the reference)."""
+SATURATION_TRIP = 5.0
+"""Trip when the saturation count, decaying by 1 % per cycle, exceeds this (a few saturated cycles
+in a row, or an oscillation hitting the range again and again; one impact spike does not)."""
+HF_WINDOW = 51
+"""Moving-average length (cycles) removed before measuring oscillation: a 50 ms window keeps the
+PI's slow drift and friction hunting (below 20 Hz) out of the instability measure."""
 TOOL_Z_M = 0.10
 """Height of the tool during the experiment (the wall's nominal point)."""
 CONTACT_FORCE_N = 2.0
 """Static push on the wall: inside the x cells' 500 g range with margin for oscillation."""
 TARE_S = 0.15
-RAMP_S = 0.4
 SETTLE_FRACTION = 0.2
 FORCE_RESOLUTION_N = 2.0 * G_TO_N / td.CELL_COUNTS_PER_G[1]
 """Two x cells' LSB (40 counts/g) in newtons: the smallest peak-to-peak the sensors can show."""
@@ -83,14 +94,18 @@ class ContactProbe:
         self.t: list[float] = []
         self.tripped = ""
         self._events: list[LoopEvent] = []
-        self._r0 = np.zeros(3)
+        self._ref = np.zeros(3)
         self._n = 6
+        self._period_s = 1e-3
+        self._sat_recent = 0.0
+        self._t_load = self._t_hold = self._r_load = self._r_target = 0.0
 
     def start(self, device: DeviceDescription, period_s: float) -> None:
         """Size the output and build the force pipeline from the device's INFO."""
         from ..forces import ForceSensor
 
         self._n = device.n_motors
+        self._period_s = period_s
         self.sensor = ForceSensor.from_device(device, auto_tare=False)
 
     def step(self, state: RobotState) -> np.ndarray:
@@ -108,31 +123,38 @@ class ContactProbe:
             self.phase = "tare"
         t = state.t_s - self.t0
         f = task_force(reading.tool_n, theta, "cylindrical")
+        x_r = float(kin.forward(theta, "cylindrical")[0])
         if self.phase == "tare" and t >= TARE_S and not self.sensor.tare_pending:
             self.ctrl.set_mode("task")
             self.ctrl.set_axis_gains("r", stiffness=self.k)
-            self._r0 = kin.forward(theta, "cylindrical")
-            self.phase = "ramp"
-            self._t_ramp = t
-        if self.phase in ("ramp", "hold"):
-            s = min(1.0, (t - self._t_ramp) / RAMP_S)
-            target = WALL_X_M + self.contact_force_n / self.k
-            r = self._r0.copy()
-            r[0] = self._r0[0] + (target - self._r0[0]) * 0.5 * (1.0 - math.cos(math.pi * s))
-            self.ctrl.set_reference(r)
-            if s >= 1.0 and self.phase == "ramp":
+            self._ref = kin.forward(theta, "cylindrical")
+            self.phase = "approach"
+        if self.phase == "approach":
+            # creep towards the wall until it pushes back (no impact transient)
+            self._ref[0] += APPROACH_SPEED_M_S * self._period_s
+            self.ctrl.set_reference(self._ref)
+            if abs(float(f[0])) > CONTACT_DETECT_N or t > 10.0:
+                self.phase = "load"
+                self._t_load, self._r_load = t, float(self._ref[0])
+                self._r_target = x_r + self.contact_force_n / self.k
+        if self.phase in ("load", "hold"):
+            s = min(1.0, (t - self._t_load) / LOAD_S)
+            self._ref[0] = self._r_load + (self._r_target - self._r_load) * 0.5 * (1.0 - math.cos(math.pi * s))
+            self.ctrl.set_reference(self._ref)
+            if s >= 1.0 and self.phase == "load":
                 self.phase = "hold"
                 self._t_hold = t
             if self.phase == "hold":
                 self.f.append(float(f[0]))
-                self.x.append(float(kin.forward(theta, "cylindrical")[0]))
+                self.x.append(x_r)
                 self.t.append(t)
                 if t - self._t_hold >= self.hold_s:
                     self.phase = "done"
-        if reading.saturated and self.phase != "done":
+        self._sat_recent = self._sat_recent * 0.99 + (1.0 if reading.saturated else 0.0)
+        if self._sat_recent > SATURATION_TRIP and self.phase != "done":
             self.tripped = "cell_saturated"
             self.phase = "done"
-            raise SafetyTrip("cell_saturated", "load cell saturated during the contact experiment")
+            raise SafetyTrip("cell_saturated", "load cells saturating repeatedly during the contact experiment")
         if self.phase == "done":
             return np.zeros(self._n)
         volts = self.ctrl.step(theta, f)
@@ -180,21 +202,30 @@ def wall_scene_text(k_env_n_m: float, damping_n_s_m: float = 0.0) -> str:
 
 
 def _classify(rec: dict[str, Any], contact_force_n: float) -> dict[str, Any]:
+    """Stable iff nothing tripped and the oscillation above ~20 Hz dies out.
+
+    The late window's high-pass residual (force minus its 50 ms moving average) must have a
+    peak-to-peak below ``SETTLE_FRACTION`` of the static force plus the cells' resolution.
+    Slow drift (the PI's dominant pole near -1.45 rad/s, Coulomb-friction hunting) is not
+    counted: it is no instability of the loop the analysis models.
+    """
     f = np.asarray(rec["f_r_n"], dtype=float)
     out: dict[str, Any] = {"samples": int(f.size), "tripped": rec["tripped"]}
-    if rec["tripped"] or f.size < 20:
+    if rec["tripped"] or f.size < 4 * HF_WINDOW:
         out.update(stable=False, reason=rec["tripped"] or "no hold phase")
         return out
-    late = f[-min(f.size, 500) :]
-    early = f[: min(f.size, 300)]
-    ptp_late = float(np.ptp(late))
+    smooth = np.convolve(f, np.ones(HF_WINDOW) / HF_WINDOW, mode="valid")
+    hf = f[HF_WINDOW // 2 : HF_WINDOW // 2 + smooth.size] - smooth
+    late = hf[-min(hf.size, 300) :]
+    early = hf[: min(hf.size, 300)]
     out.update(
-        mean_force_n=float(np.mean(late)),
-        ptp_late_n=ptp_late,
-        ptp_early_n=float(np.ptp(early)),
+        mean_force_n=float(np.mean(f[-300:])),
+        ptp_late_n=float(np.ptp(f[-300:])),
+        hf_ptp_early_n=float(np.ptp(early)),
+        hf_ptp_late_n=float(np.ptp(late)),
         threshold_n=SETTLE_FRACTION * contact_force_n + FORCE_RESOLUTION_N,
     )
-    out["stable"] = bool(ptp_late < out["threshold_n"])
+    out["stable"] = bool(out["hf_ptp_late_n"] < out["threshold_n"])
     out["reason"] = "settled" if out["stable"] else "sustained oscillation"
     return out
 

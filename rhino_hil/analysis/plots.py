@@ -146,7 +146,7 @@ def fig_3_9(out: Path, k_e_n_m: float, cond_values: dict[str, float], name: str,
 def fig_3_11(out: Path) -> Path:
     """Fig. 3-11: circles of equal condition number in the arm's plane (d = 1), correct and as printed."""
     levels = [1.5, 2, 3, 5, 10, 23]
-    x = np.linspace(-2.05, 2.05, 401)
+    x = np.linspace(-2.05, 2.05, 201)
     xx, yy = np.meshgrid(x, x)
     r = np.hypot(xx, yy)
     alpha = 2.0 * np.arccos(np.clip(r / 2.0, 0, 1))  # r = 2 cos(alpha/2)

@@ -119,6 +119,13 @@ class SampledLoop:
         PI gains ``40 (s + 1)/s`` (eq. 4-6).
     n_joints
         Size of the arm's task space (3: r, z, psi).
+    joint_damping_nms_per_rad
+        ``None`` (the thesis's model): each joint is an ideal velocity source, the contact force
+        does not act back on it ("any coupling between joints is insignificant", §4.4).
+        A value ``B`` [N m s/rad] instead models the gear motor as ``J_tot theta'' = K_u u -
+        B theta' + tau_ext`` with ``K_u = a B`` and ``J_tot = tau B`` (so free motion is still
+        eq. 4-4) and the environment pushing back through ``tau_ext = -J^T (K_E J theta +
+        B_E J theta')``: see :meth:`backdrive_radius`.
     """
 
     period_s: float = td.LOOP_PERIOD_S
@@ -128,6 +135,7 @@ class SampledLoop:
     kp_v_per_rad: float = td.PI_KP_V_PER_RAD
     ki_v_per_rad_s: float = td.PI_KI_V_PER_RAD_S
     n_joints: int = 3
+    joint_damping_nms_per_rad: float | None = None
 
     def _scalar_parts(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``A0, A1, A2`` with ``A(mu, nu) = A0 + mu A1 + nu A2`` for one joint.
@@ -207,7 +215,7 @@ class SampledLoop:
         ``nu_per_mu_s``: environment damping over stiffness ``b_E / k_E`` [s] (the damping
         multiplier grows with ``mu - p`` in proportion; 0 for a pure spring).
         """
-        grid = np.logspace(-3, math.log10(mu_max), 2000)
+        grid = np.logspace(-3, math.log10(mu_max), 400)
         rad = self.scalar_radius(grid, grid * nu_per_mu_s)
         bad = np.nonzero(rad >= 1.0)[0]
         if bad.size == 0:
@@ -259,3 +267,91 @@ class SampledLoop:
         eye = np.eye(a0.shape[0])
         x = np.linalg.solve(z[:, None, None] * eye - acl, np.broadcast_to(bvec, (w.size, bvec.size))[..., None])
         return x[:, 0, 0]
+
+    def backdrive_radius(
+        self,
+        jac: ArrayLike,
+        k_task: ArrayLike,
+        k_env: ArrayLike,
+        p_task: ArrayLike | None = None,
+        b_env: ArrayLike | None = None,
+    ) -> FloatArray:
+        """Spectral radius of the sampled loop when the contact force also acts on the joints.
+
+        Same controller, timing and sensing as :meth:`mimo_radius`; the plant of the three arm
+        joints becomes ``J_tot theta'' = K_u u - B theta' - J^T K_E J theta - J^T B_E J theta'``
+        (``joint_damping_nms_per_rad`` must be set), discretised exactly (ZOH, latency) for
+        every grid point with one batched matrix exponential.
+
+        Parameters
+        ----------
+        jac
+            Task Jacobian ``(3, 3)`` at the contact configuration (rows in the units of ``K_E``).
+        k_task, k_env
+            Stacks ``(..., 3, 3)`` of desired and environment stiffness.
+        p_task
+            Work-space gain ``P`` (diagonal), identity if None.
+        b_env
+            Environment damping [N s/m] ``(3, 3)``, optional.
+        """
+        if self.joint_damping_nms_per_rad is None:
+            raise AnalysisError("backdrive_radius needs joint_damping_nms_per_rad")
+        bj = float(self.joint_damping_nms_per_rad)
+        jt = self.motor_tau_s * bj
+        ku = self.plant_gain_rad_per_vs * bj
+        j = np.asarray(jac, dtype=float)
+        ke = np.asarray(k_env, dtype=float)
+        kt = np.asarray(k_task, dtype=float)
+        shape = np.broadcast_shapes(ke.shape[:-2], kt.shape[:-2])
+        ke = np.broadcast_to(ke, (*shape, 3, 3))
+        be = np.zeros((3, 3)) if b_env is None else np.asarray(b_env, dtype=float)
+        n_theta, n_b = coupling_matrices(j, np.broadcast_to(kt, (*shape, 3, 3)), ke, p_task, be)
+        assert n_b is not None
+        kj = j.T @ ke @ j  # joint-space stiffness of the environment
+        bjm = j.T @ be @ j
+        n = 3
+        m = int(math.floor(self.latency_s / self.period_s + 1e-12))
+        eps = self.latency_s - m * self.period_s
+        eps = 0.0 if eps < 1e-15 else eps
+        # continuous plant, state (theta, omega), input u, batched over the grid
+        a = np.zeros((*shape, 2 * n, 2 * n))
+        a[..., :n, n:] = np.eye(n)
+        a[..., n:, :n] = -kj / jt
+        a[..., n:, n:] = -(bj * np.eye(n) + bjm) / jt
+        bu = np.zeros((2 * n, n))
+        bu[n:, :] = np.eye(n) * ku / jt
+
+        def phi_gamma(t: float) -> tuple[FloatArray, FloatArray]:
+            aug = np.zeros((*shape, 3 * n, 3 * n))
+            aug[..., : 2 * n, : 2 * n] = a
+            aug[..., : 2 * n, 2 * n :] = bu
+            e = expm(aug * t)
+            return e[..., : 2 * n, : 2 * n], e[..., : 2 * n, 2 * n :]
+
+        phi, _ = phi_gamma(self.period_s)
+        phi_a, g0 = phi_gamma(self.period_s - eps)
+        _, g_eps = phi_gamma(eps)
+        g1 = phi_a @ g_eps
+        c = self.kp_v_per_rad + self.ki_v_per_rad_s * self.period_s
+        # u_k = U x_k with x = (theta, omega, I, d_1 .. d_{m+1})
+        ns = 2 * n + n + n * (m + 1)
+        u_row = np.zeros((*shape, n, ns))
+        u_row[..., :, :n] = -c * n_theta
+        u_row[..., :, n : 2 * n] = -c * n_b
+        u_row[..., :, 2 * n : 3 * n] = np.eye(n)
+        acl = np.zeros((*shape, ns, ns))
+        acl[..., : 2 * n, : 2 * n] = phi
+        d = 3 * n  # first delay block
+        if m == 0:
+            acl[..., : 2 * n, :] += g0 @ u_row
+        else:
+            acl[..., : 2 * n, d + (m - 1) * n : d + m * n] += g0
+        acl[..., : 2 * n, d + m * n : d + (m + 1) * n] += g1
+        e_row = u_row.copy() / c  # e_k = -N theta - N_b omega: u_row without the integral columns
+        e_row[..., :, 2 * n : 3 * n] = 0.0
+        acl[..., 2 * n : 3 * n, :] = self.ki_v_per_rad_s * self.period_s * e_row
+        acl[..., 2 * n : 3 * n, 2 * n : 3 * n] += np.eye(n)
+        acl[..., d : d + n, :] = u_row
+        for i in range(1, m + 1):
+            acl[..., d + i * n : d + (i + 1) * n, d + (i - 1) * n : d + i * n] = np.eye(n)
+        return np.max(np.abs(np.linalg.eigvals(acl)), axis=-1)

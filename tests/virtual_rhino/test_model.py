@@ -6,6 +6,8 @@ the caller's clock (``now_us``) themselves.
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import pytest
 from cobs import cobs
 from vrhost import DoublePlant, Host, last_tlm, of
@@ -14,9 +16,11 @@ from protocol import (
     Ack,
     Clear,
     Configure,
+    Decoder,
     DeviceState,
     Disable,
     Enable,
+    Encoder,
     Event,
     EventCode,
     Fault,
@@ -77,7 +81,7 @@ def test_no_telemetry_before_hello_then_1khz_default() -> None:
     tl = of(Telemetry, h.wait(100_000))
     assert len(tl) == 100
     assert [t.telemetry_seq for t in tl] == list(range(1, 101))
-    assert {b.device_time_us - a.device_time_us for a, b in zip(tl, tl[1:])} == {1000}
+    assert {b.device_time_us - a.device_time_us for a, b in pairwise(tl)} == {1000}
 
 
 @pytest.mark.parametrize("rate", [100, 200, 250, 500, 1000])
@@ -86,7 +90,7 @@ def test_configured_rate_is_exact_in_device_time(rate: int) -> None:
     assert of(Ack, h.send(Configure(rate, 50)))
     tl = of(Telemetry, h.wait(200_000))
     assert abs(len(tl) - rate // 5) <= 1
-    assert {b.device_time_us - a.device_time_us for a, b in zip(tl, tl[1:])} == {1_000_000 // rate}
+    assert {b.device_time_us - a.device_time_us for a, b in pairwise(tl)} == {1_000_000 // rate}
 
 
 def test_hello_with_wrong_major_is_refused_and_version_byte_checked() -> None:
@@ -255,7 +259,7 @@ def test_lockstep_advances_one_period_per_answer_and_applies_in_enabled_only() -
     assert (t.device_time_us, t.telemetry_seq, t.applied_mv) == (1000, 2, Z6)
     h.send(Configure(250, 50))
     h.send(Enable())
-    for i in range(3):
+    for _ in range(3):
         t = last_tlm(h.answer(t, (3000,) * 6))
         assert t.applied_seq == t.telemetry_seq - 1 and not t.status & Status.CMD_LATE
     assert t.device_time_us == 1000 + 3 * 4000
@@ -414,3 +418,37 @@ def test_record_keeps_one_row_per_period_and_sinks_it() -> None:
     assert len(h.model.record) == len(rows) == 10
     assert [r.device_time_us for r in h.model.record] == list(range(1000, 10_001, 1000))
     assert {r.state for r in h.model.record} == {int(E)}
+
+
+# ---------------------------------------------------------------- with the real physics
+def _lockstep_bytes(scene: str, seed: int, periods: int = 400) -> bytes:
+    from virtual_rhino.physics import Plant
+    from virtual_rhino.scene import load_scene
+
+    model = DeviceModel(Plant(load_scene(scene), seed), lockstep=True, seed=seed)
+    enc = Encoder()
+    host_bytes = [b"\x00" + enc.encode(Hello()) + enc.encode(Enable())]
+    host_bytes += [enc.encode(SetVoltages(k + 1, (k * 53 % 8000 - 4000, 1500, -700, 0, 0, 0))) for k in range(periods)]
+    out = bytearray()
+    for chunk in host_bytes:  # the same host bytes, whatever the device says
+        model.receive(chunk, 0)
+        out += model.take_output()
+    return bytes(out)
+
+
+def test_lockstep_is_byte_for_byte_reproducible_with_the_real_plant() -> None:
+    a = _lockstep_bytes("table", 5)
+    assert a == _lockstep_bytes("table", 5)
+    assert a != _lockstep_bytes("table", 6)  # the seed reaches the device (noise, surface offset, serial)
+    tl = [m for m in Decoder(accept="host").feed(a) if isinstance(m, Telemetry)]
+    assert [t.telemetry_seq for t in tl] == list(range(1, 402))
+    assert tl[-1].device_time_us == 400_000 and tl[-1].applied_seq == 400
+
+
+def test_info_comes_from_the_real_plant_tables() -> None:
+    from virtual_rhino.physics import Plant
+
+    plant = Plant("free", 0)
+    info = DeviceModel(plant).info
+    assert info.motors == plant.motor_table() and info.cells == plant.cell_table()
+    assert [mo.name for mo in info.motors] == ["elbow", "shoulder", "waist", "wrist", "wristrot", "gripper"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 import re
 import select
@@ -12,13 +13,14 @@ import termios
 import time
 import tty
 from collections.abc import Iterator
+from itertools import pairwise
 from pathlib import Path
 
 import pytest
 import serial
+from vrhost import DoublePlant
 
 from protocol import (
-    Ack,
     Decoder,
     Enable,
     Encoder,
@@ -30,6 +32,8 @@ from protocol import (
     SetVoltages,
     Telemetry,
 )
+from virtual_rhino.model import DeviceModel
+from virtual_rhino.server import LinkPathError, PtyServer
 
 PTY_LINE = re.compile(r"^PTY (/dev/pts/\d+)$")
 
@@ -112,19 +116,63 @@ def _last(kind: type, msgs: list[Message]) -> Telemetry:
     return [m for m in msgs if isinstance(m, kind)][-1]  # type: ignore[return-value]
 
 
-def test_first_line_handshake_and_raw_mode(spawn: type[Proc]) -> None:
-    p = spawn("--lockstep", "--seed", "3")
+def test_process_announces_serves_raw_records_and_exits_on_sigterm(spawn: type[Proc], tmp_path: Path) -> None:
+    link, rec = tmp_path / "rhino", tmp_path / "rec.csv"
+    p = spawn("--lockstep", "--seed", "3", "--link", str(link), "--record", str(rec))
     assert PTY_LINE.match(p.first_line), p.first_line
-    h = RawHost(p.path)
-    h.send(Hello(), lead_zero=True)
+    assert os.readlink(link) == p.path
+    h = RawHost(str(link))
+    h.send(Hello(), Enable(), lead_zero=True)
     got = h.read_until(Telemetry)
     info = _last(Info, got)
     assert info.device_kind == 1 and info.flags == 1  # type: ignore[attr-defined]
-    token = 0x0D03117F  # CR, Ctrl-C, XON, DEL: cooked mode would mangle or act on these
+    token = 0x0D03117F  # CR, Ctrl-C, XON, DEL: a cooked pty would mangle or act on these
     h.send(Ping(token))
     assert _last(Pong, h.read_until(Pong)).token == token  # type: ignore[attr-defined]
+    t = _last(Telemetry, got)
+    for _ in range(50):
+        h.send(SetVoltages(t.telemetry_seq, (-3000, 0, 0, 0, 0, 0)))
+        t = _last(Telemetry, h.read_until(Telemetry))
     h.close()
-    assert p.stop() == 0
+    assert p.stop(signal.SIGTERM) == 0
+    assert not os.path.lexists(link)
+    lines = rec.read_text().splitlines()
+    assert lines[0].startswith("device_time_us,state,fault,applied_mv_elbow,applied_mv_shoulder")
+    assert len(lines) == 1 + 51  # header, the first TELEMETRY's row, one row per period
+    assert lines[-1].split(",")[:4] == [str(t.device_time_us), "2", "0", "-3000"]
+
+
+def test_help_lists_the_violations() -> None:
+    out = subprocess.run([sys.executable, "-m", "virtual_rhino", "--help"], capture_output=True, text=True, check=True)
+    for name in ("watchdog", "clamp", "crc", "rate", "stop-latch"):
+        assert re.search(rf"^\s+{name}\s+breaks SPEC", out.stdout, re.M), name
+
+
+def test_link_refuses_a_regular_file(spawn: type[Proc], tmp_path: Path) -> None:
+    plain = tmp_path / "plain"
+    plain.write_text("keep me")
+    p = spawn("--link", str(plain))
+    assert p.first_line == "" and p.p.wait(10) == 1
+    assert plain.read_text() == "keep me"
+    assert p.p.stderr is not None and "not a symlink" in p.p.stderr.read()
+
+
+def test_link_never_follows_a_planted_symlink_and_replaces_a_stale_one(tmp_path: Path) -> None:
+    planted, victim = tmp_path / "planted", tmp_path / "victim"
+    victim.write_text("x")
+    planted.symlink_to(victim)
+    out = io.StringIO()
+    with PtyServer(DeviceModel(DoublePlant()), link=str(planted), out=out) as srv, pytest.raises(LinkPathError):
+        srv.open()
+    assert os.readlink(planted) == str(victim) and victim.read_text() == "x" and out.getvalue() == ""
+    stale = tmp_path / "stale"
+    stale.symlink_to("/dev/pts/98765")
+    with PtyServer(DeviceModel(DoublePlant()), link=str(stale), out=out) as srv:
+        path = srv.open()
+        assert os.readlink(stale) == path and out.getvalue() == f"PTY {path}\n"
+        srv.close()
+        srv.close()  # idempotent
+    assert not os.path.lexists(stale)
 
 
 def test_host_close_and_reopen_recovers(spawn: type[Proc]) -> None:
@@ -175,19 +223,6 @@ def test_lockstep_bytes_reproducible_over_the_pty(spawn: type[Proc]) -> None:
     assert first == second
 
 
-def test_sigterm_exits_zero_and_removes_the_link(spawn: type[Proc], tmp_path: Path) -> None:
-    link = tmp_path / "rhino"
-    p = spawn("--link", str(link))
-    assert os.readlink(link) == p.path
-    h = RawHost(str(link))
-    h.send(Hello(), lead_zero=True)
-    tl = [m for m in h.read_until(Telemetry, 5.0)]
-    assert tl
-    h.close()
-    assert p.stop(signal.SIGTERM) == 0
-    assert not os.path.lexists(link)
-
-
 def test_real_time_pacing_generous_bounds(spawn: type[Proc]) -> None:
     p = spawn("--rate", "500")
     h = RawHost(p.path)
@@ -202,30 +237,10 @@ def test_real_time_pacing_generous_bounds(spawn: type[Proc]) -> None:
     wall = time.monotonic() - t0
     tl = [m for m in got if isinstance(m, Telemetry)]
     assert 0.3 * 500 * wall <= len(tl) <= 1.2 * 500 * wall + 5  # generous: 2 shared cores
-    steps = {b.device_time_us - a.device_time_us for a, b in zip(tl, tl[1:])}
+    steps = {b.device_time_us - a.device_time_us for a, b in pairwise(tl)}
     assert min(steps) % 2000 == 0  # ticks sit on absolute 2 ms deadlines (drift corrected)
     h.close()
     assert p.stop() == 0
-
-
-def test_link_refuses_foreign_files(spawn: type[Proc], tmp_path: Path) -> None:
-    plain = tmp_path / "plain"
-    plain.write_text("keep me")
-    p = spawn("--link", str(plain))
-    assert p.first_line == "" and p.p.wait(10) == 1
-    assert plain.read_text() == "keep me"
-    assert p.p.stderr is not None and "not a symlink" in p.p.stderr.read()
-    planted = tmp_path / "planted"
-    victim = tmp_path / "victim"
-    victim.write_text("x")
-    planted.symlink_to(victim)
-    p = spawn("--link", str(planted))
-    assert p.p.wait(10) == 1 and os.readlink(planted) == str(victim) and victim.read_text() == "x"
-    stale = tmp_path / "stale"
-    stale.symlink_to("/dev/pts/98765")
-    p = spawn("--link", str(stale), "--lockstep")
-    assert p.path and os.readlink(stale) == p.path
-    assert p.stop() == 0 and not os.path.lexists(stale)
 
 
 def test_disconnect_fault_brings_a_new_pty_back_at_the_link(spawn: type[Proc], tmp_path: Path) -> None:
@@ -244,21 +259,16 @@ def test_disconnect_fault_brings_a_new_pty_back_at_the_link(spawn: type[Proc], t
     assert p.stop() == 0
 
 
-def test_record_file_and_help(spawn: type[Proc], tmp_path: Path) -> None:
-    rec = tmp_path / "rec.csv"
-    p = spawn("--lockstep", "--record", str(rec))
+
+
+def test_latency_fault_delays_both_directions(spawn: type[Proc]) -> None:
+    p = spawn("--lockstep", "--faults", "latency_ms=30,jitter_ms=10")
     h = RawHost(p.path)
-    h.send(Hello(), Enable(), lead_zero=True)
-    t = _last(Telemetry, h.read_until(Telemetry))
-    assert not [m for m in h.dec.feed(b"") if isinstance(m, Ack)]
-    for _ in range(50):
-        h.send(SetVoltages(t.telemetry_seq, (-3000, 0, 0, 0, 0, 0)))
-        t = _last(Telemetry, h.read_until(Telemetry))
+    h.send(Hello(), lead_zero=True)
+    h.read_until(Telemetry)
+    t0 = time.monotonic()
+    h.send(Ping(77))
+    h.read_until(Pong)
+    assert time.monotonic() - t0 >= 0.060  # 30 ms each way at least; no upper bound on a shared machine
     h.close()
     assert p.stop() == 0
-    lines = rec.read_text().splitlines()
-    assert lines[0].startswith("device_time_us,state,fault,applied_mv_elbow,applied_mv_shoulder")
-    assert lines[-1].split(",")[:4] == [str(t.device_time_us), "2", "0", "-3000"]
-    out = subprocess.run([sys.executable, "-m", "virtual_rhino", "--help"], capture_output=True, text=True, check=True)
-    for name in ("watchdog", "clamp", "crc", "rate", "stop-latch"):
-        assert re.search(rf"^\s+{name}\s+breaks SPEC", out.stdout, re.M), name

@@ -5,13 +5,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+
 from protocol import (
     Ack,
     CellInfo,
     Decoder,
     Encoder,
-    Hello,
     Event,
+    Hello,
     Info,
     Message,
     MotorInfo,
@@ -42,7 +43,7 @@ class DoublePlant:
         self.time_s += dt_s
 
     def encoder_counts(self) -> tuple[int, ...]:
-        return tuple(round(a * c / 1000.0) for a, c in zip(self.angle_rad, CPR_MILLI))
+        return tuple(round(a * c / 1000.0) for a, c in zip(self.angle_rad, CPR_MILLI, strict=True))
 
     def cell_raw(self) -> tuple[int, ...]:
         return self.cells
@@ -51,7 +52,7 @@ class DoublePlant:
         return self.limits
 
     def motor_table(self) -> Sequence[MotorInfo]:
-        return tuple(MotorInfo(n, c) for n, c in zip(MOTORS, CPR_MILLI))
+        return tuple(MotorInfo(n, c) for n, c in zip(MOTORS, CPR_MILLI, strict=True))
 
     def cell_table(self) -> Sequence[CellInfo]:
         return tuple(CellInfo(n, 40000 if n[1] in "zx" else 10000, 500 if n[1] in "zx" else 2000)

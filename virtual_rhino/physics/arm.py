@@ -35,7 +35,7 @@ import math
 
 from .constants import ARM_MASS, LINK_M, SHOULDER_HEIGHT_M, TOOL_LENGTH_M, ArmMass
 
-__all__ = ["ArmModel", "tool_point_m", "tool_jacobian"]
+__all__ = ["ArmModel", "tool_jacobian", "tool_point_m"]
 
 
 class ArmModel:

@@ -32,7 +32,10 @@ Probe = tuple[float, float, float, float, float, float, float]
 _TWO_PI = 2.0 * math.pi
 
 
-def _rotate(v: tuple[float, float, float], a: tuple[float, float, float], c: float, s: float) -> tuple[float, ...]:
+Vec = tuple[float, float, float]
+
+
+def _rotate(v: Vec, a: Vec, c: float, s: float) -> Vec:
     """Rodrigues rotation of ``v`` about unit axis ``a`` by the angle with cosine c and sine s."""
     ax, ay, az = a
     vx, vy, vz = v
@@ -53,15 +56,31 @@ class Surface:
     """
 
     __slots__ = (
-        "c0", "damping", "depth", "e1", "e2", "friction", "half", "motion", "n0", "name", "q0", "static",
-        "steps", "stiffness",
-    )  # fmt: skip
+        "c0",
+        "damping",
+        "depth",
+        "e1",
+        "e2",
+        "friction",
+        "half",
+        "motion",
+        "n0",
+        "name",
+        "q0",
+        "static",
+        "steps",
+        "stiffness",
+    )
 
     def __init__(self, spec: PlaneSpec, offset_m: float = 0.0) -> None:
         n = spec.normal
         self.name = spec.name
         self.n0 = n
-        self.q0 = (spec.point_m[0] + offset_m * n[0], spec.point_m[1] + offset_m * n[1], spec.point_m[2] + offset_m * n[2])
+        self.q0 = (
+            spec.point_m[0] + offset_m * n[0],
+            spec.point_m[1] + offset_m * n[1],
+            spec.point_m[2] + offset_m * n[2],
+        )
         self.c0 = n[0] * self.q0[0] + n[1] * self.q0[1] + n[2] * self.q0[2]
         self.stiffness = spec.stiffness_n_m
         self.damping = spec.damping_n_s_m
@@ -77,9 +96,10 @@ class Surface:
         norm = math.sqrt(e2[0] ** 2 + e2[1] ** 2 + e2[2] ** 2)
         self.e2 = (e2[0] / norm, e2[1] / norm, e2[2] / norm)
         self.e1 = (
-            self.e2[1] * n[2] - self.e2[2] * n[1], self.e2[2] * n[0] - self.e2[0] * n[2],
+            self.e2[1] * n[2] - self.e2[2] * n[1],
+            self.e2[2] * n[0] - self.e2[0] * n[2],
             self.e2[0] * n[1] - self.e2[1] * n[0],
-        )  # fmt: skip
+        )
 
     def rise_m(self, t_s: float) -> tuple[float, float]:
         """Total rise of the surface along its normal from its steps, and its rate.
@@ -122,8 +142,9 @@ class Surface:
         if self.static:
             nx, ny, nz = self.n0
             dist = nx * px + ny * py + nz * pz - self.c0
-            if self.half is not None and not self._inside(px - self.q0[0], py - self.q0[1], pz - self.q0[2], self.e1,
-                                                          self.e2):  # fmt: skip
+            if self.half is not None and not self._inside(
+                px - self.q0[0], py - self.q0[1], pz - self.q0[2], self.e1, self.e2
+            ):
                 return None
             if self.depth is not None and dist < -self.depth:
                 return None
@@ -154,7 +175,7 @@ class Surface:
                 rate = m.tilt_amplitude_rad * _TWO_PI / m.tilt_period_s * math.cos(ph)
                 a = (math.cos(m.tilt_axis_rad), math.sin(m.tilt_axis_rad), 0.0)
                 c, s = math.cos(theta), math.sin(theta)
-                n = _rotate(n, a, c, s)  # type: ignore[assignment]
+                n = _rotate(n, a, c, s)
                 e1 = _rotate(e1, a, c, s)
                 e2 = _rotate(e2, a, c, s)
                 # velocity of the material point under the tool: omega x (p - pivot)

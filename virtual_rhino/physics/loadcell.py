@@ -91,9 +91,13 @@ class LoadCells:
         g = grip_n * GRAMS_PER_N
         b, k = self.bias_g, self.grip_coeff
         return (
-            hz + b[0] + k[0] * g, hx + b[1] + k[1] * g, hy + g + b[2] + k[2] * g,
-            hz + b[3] + k[3] * g, hx + b[4] + k[4] * g, hy - g + b[5] + k[5] * g,
-        )  # fmt: skip
+            hz + b[0] + k[0] * g,
+            hx + b[1] + k[1] * g,
+            hy + g + b[2] + k[2] * g,
+            hz + b[3] + k[3] * g,
+            hx + b[4] + k[4] * g,
+            hy - g + b[5] + k[5] * g,
+        )
 
     def raw(self, fz_n: float, fx_n: float, fy_n: float, grip_n: float, weight_g: float) -> tuple[int, ...]:
         """Raw ADC counts for one sample (advances the noise stream).
@@ -113,15 +117,15 @@ class LoadCells:
             self._i = 0
         i = self._i
         self._i = i + 6
-        noise = self._noise
+        noise = self._noise[i : i + 6]
+        sd = self.noise_g
         out = []
         bits = 0
-        sd = self.noise_g
-        for ch, gram in enumerate(self.grams(fz_n, fx_n, fy_n, grip_n, weight_g)):
-            rng = CELL_RANGE_G[ch]
-            value = gram * (1.0 - CELL_NONLINEARITY * abs(gram) / rng) + sd * noise[i + ch]
-            counts = value * CELL_COUNTS_PER_G[ch]
-            lim = self._limit[ch]
+        grams = self.grams(fz_n, fx_n, fy_n, grip_n, weight_g)
+        for ch, (gram, rng, cpg, lim) in enumerate(
+            zip(grams, CELL_RANGE_G, CELL_COUNTS_PER_G, self._limit, strict=True)
+        ):
+            counts = (gram * (1.0 - CELL_NONLINEARITY * abs(gram) / rng) + sd * noise[ch]) * cpg
             if counts >= lim:
                 counts = lim
                 bits |= 1 << ch

@@ -102,9 +102,12 @@ class GearMotor:
     __slots__ = ("b", "fc", "hi", "j", "ku", "lo", "q", "v")
 
     def __init__(
-        self, motor: MotorConstants, angle_rad: float = 0.0, lower_rad: float | None = None,
+        self,
+        motor: MotorConstants,
+        angle_rad: float = 0.0,
+        lower_rad: float | None = None,
         upper_rad: float | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         self.j = motor.inertia_kg_m2
         self.b = motor.damping_nm_s
         self.ku = motor.torque_per_volt_nm

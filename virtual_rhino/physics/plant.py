@@ -62,7 +62,7 @@ from .constants import (
 )
 from .contact import Crank, Surface
 from .loadcell import LoadCells
-from .motor import GearMotor, coulomb_step, encoder_count
+from .motor import GearMotor, coulomb_step
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -140,6 +140,9 @@ class Plant:
             lo, hi = scene.crank.radius_range_m
             self.crank = Crank(scene.crank, rng.uniform(lo, hi))
         self._h_max = min(self.max_substep_s, self._stable_substep_s())
+        self._res = tuple(mc.counts_per_rad for mc in MOTORS)
+        self._switch_lo = tuple(self.stops_rad(i)[0] + LIMIT_SWITCH_MARGIN_RAD for i in range(N_MOTORS))
+        self._switch_hi = tuple(self.stops_rad(i)[1] - LIMIT_SWITCH_MARGIN_RAD for i in range(N_MOTORS))
         self.cells = LoadCells(rng.getrandbits(63))
         self._grip_n = 0.0
         self._gripping = False
@@ -330,26 +333,46 @@ class Plant:
         return (self._v[0], self._v[1], self._v[2], self.wrist.v, self.wristrot.v, self.gripper.v)
 
     def encoder_counts(self) -> tuple[int, ...]:
-        """Integer quadrature counts per motor (count 0 = angle 0), DESIGN §1."""
-        q = self.joint_angles_rad()
-        return tuple(encoder_count(q[i], MOTORS[i].counts_per_rad) for i in range(N_MOTORS))
+        """Integer quadrature counts per motor (count 0 = angle 0), DESIGN §1.
+
+        Each count is :func:`~.motor.encoder_count` of the true angle (nearest integer),
+        written out here because the device reads it every period.
+        """
+        q, r, fl = self._q, self._res, math.floor
+        return (
+            fl(q[0] * r[0] + 0.5), fl(q[1] * r[1] + 0.5), fl(q[2] * r[2] + 0.5),
+            fl(self.wrist.q * r[3] + 0.5), fl(self.wristrot.q * r[4] + 0.5), fl(self.gripper.q * r[5] + 0.5),
+        )  # fmt: skip
 
     def limit_bits(self) -> int:
-        """Limit switches: bit ``2i`` = motor i at its lower limit, ``2i+1`` at its upper."""
-        q = self.joint_angles_rad()
+        """Limit switches: bit ``2i`` = motor i at its lower limit, ``2i+1`` at its upper.
+
+        A switch closes :data:`~.constants.LIMIT_SWITCH_MARGIN_RAD` before its hard end stop.
+        """
         bits = 0
-        for i in range(N_MOTORS):
-            lo, hi = self._stops(i)
-            if q[i] <= lo + LIMIT_SWITCH_MARGIN_RAD:
+        for i, angle in enumerate(self.joint_angles_rad()):
+            if angle <= self._switch_lo[i]:
                 bits |= 1 << (2 * i)
-            elif q[i] >= hi - LIMIT_SWITCH_MARGIN_RAD:
-                bits |= 1 << (2 * i + 1)
+            elif angle >= self._switch_hi[i]:
+                bits |= 2 << (2 * i)
         return bits
 
-    def _stops(self, i: int) -> tuple[float, float]:
-        if i < 3:
-            return self._lo[i], self._hi[i]
-        j = self._simple[i - 3]
+    def stops_rad(self, motor: int) -> tuple[float, float]:
+        """Hard end stops of one motor (the gripper's follow from the jaw gap and the gripped object).
+
+        Parameters
+        ----------
+        motor
+            Motor index, DESIGN §1 order.
+
+        Returns
+        -------
+        tuple of float
+            ``(lower_rad, upper_rad)``.
+        """
+        if motor < 3:
+            return self._lo[motor], self._hi[motor]
+        j = self._simple[motor - 3]
         return j.lo, j.hi
 
     def tool_point_m(self) -> tuple[float, float, float]:
@@ -402,9 +425,9 @@ class Plant:
     def cell_table(self) -> tuple[CellInfo, ...]:
         """Load-cell channels as INFO reports them: name, counts per gram (milli), range in g."""
         return tuple(
-            CellInfo(n, round(c * 1000), round(r)) for n, c, r in zip(CELL_CHANNELS, CELL_COUNTS_PER_G, CELL_RANGE_G,
-                                                                     strict=True)
-        )  # fmt: skip
+            CellInfo(n, round(c * 1000), round(r))
+            for n, c, r in zip(CELL_CHANNELS, CELL_COUNTS_PER_G, CELL_RANGE_G, strict=True)
+        )
 
     def truth(self) -> dict[str, Any]:
         """The seeded hidden facts of this run (surface offsets, crank radius), for records and tests."""

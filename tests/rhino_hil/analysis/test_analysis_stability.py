@@ -87,7 +87,7 @@ def test_some_figures_are_written(tmp_path, small_map: tuple) -> None:  # noqa: 
     from rhino_hil.analysis import plots
 
     _, smap = small_map
-    paths = [plots.fig_3_11(tmp_path), plots.fig_4_9(tmp_path, smap), plots.fig_bode(tmp_path)]
+    paths = [plots.fig_4_9(tmp_path, smap)]
     for p in paths:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -151,28 +151,57 @@ def test_frame_conversion_round_trip_and_unknown_frame() -> None:
 
 
 def test_writing_area_is_inside_the_soft_joint_limits() -> None:
-    # The table plane (z = 0) from r = 0.15 m to 0.38 m and psi +-1 rad must be reachable
-    # elbow-up without touching a soft limit, or the writing scenarios could not run.
+    # Tool heights of the table scenes (0.05 m +- 1 in, a 0.5 in pad, 10 mm of preload) from r = 0.25 m
+    # to 0.38 m and psi +-1 rad are reachable elbow-up without a soft limit, and well conditioned.
     lower, upper = np.array(td.JOINT_SOFT_LOWER_RAD), np.array(td.JOINT_SOFT_UPPER_RAD)
-    for r in np.linspace(0.15, 0.38, 6):
-        for psi in (-1.0, 0.0, 1.0):
-            theta = kin.inverse([r, 0.0, psi])
-            assert np.all(theta > lower[:3]) and np.all(theta < upper[:3]), (r, psi, theta)
-            assert kin.task_condition(theta) < td.COND_J_LIMIT
+    for z in (0.015, 0.05, 0.09):
+        for r in np.linspace(0.25, 0.38, 5):
+            for psi in (-1.0, 0.0, 1.0):
+                theta = kin.inverse([r, z, psi])
+                assert np.all(theta > lower[:3]) and np.all(theta < upper[:3]), (r, z, psi, theta)
+                assert kin.task_condition(theta) < td.COND_J_LIMIT
+    # Closer in, the elbow's soft limit (forearm 168 deg) is what stops the reach.
+    theta = kin.inverse([0.18, 0.05, 0.0])
+    assert theta[0] > td.JOINT_SOFT_UPPER_RAD[0]
+
+
+def test_soft_limits_trip_before_the_virtual_robots_limit_switches() -> None:
+    constants = pytest.importorskip("virtual_rhino.physics.constants")
+    for j, motor in enumerate(constants.MOTORS[:5]):  # the gripper's travel depends on the gripped tool
+        switch_lo = motor.lower_rad + constants.LIMIT_SWITCH_MARGIN_RAD
+        switch_hi = motor.upper_rad - constants.LIMIT_SWITCH_MARGIN_RAD
+        assert td.JOINT_SOFT_LOWER_RAD[j] - td.JOINT_LIMIT_TRIP_MARGIN_RAD > switch_lo, motor.name
+        assert td.JOINT_SOFT_UPPER_RAD[j] + td.JOINT_LIMIT_TRIP_MARGIN_RAD < switch_hi, motor.name
+        assert motor.name == td.JOINT_NAMES[j]
+    assert constants.LINK_M == pytest.approx(td.LINK_LENGTH_M)
+    assert constants.SHOULDER_HEIGHT_M == pytest.approx(td.SHOULDER_HEIGHT_M)
+    assert constants.TOOL_LENGTH_M == pytest.approx(td.TOOL_OFFSET_M)
 
 
 @pytest.mark.bench
-def test_bench_kinematics_per_call() -> None:
+def test_bench_kinematics_and_controller_per_call() -> None:
     import timeit
 
-    theta = POSES[0]
+    from rhino_hil.impedance import ImpedanceController
+
+    theta = np.concatenate([kin.inverse([0.3, 0.05, 0.2]), np.zeros(3)])
     jac = kin.jacobian(theta, "cartesian")
     e = np.ones(3)
+    ctl = ImpedanceController(preset="writing", mode="task")
+    ctl.reset(theta)
+    f = np.zeros(3)
     n = 20000
-    base = min(timeit.repeat(lambda: np.linalg.solve(jac, e), number=n, repeat=5)) / n
-    fj = min(timeit.repeat(lambda: kin.forward_jacobian(theta, "cartesian"), number=n, repeat=5)) / n
-    sv = min(timeit.repeat(lambda: kin.solve_jacobian(theta, e, "cartesian"), number=n, repeat=5)) / n
-    print(
-        f"\nnp.linalg.solve 3x3 {base * 1e6:.2f} us (baseline); forward_jacobian {fj * 1e6:.2f} us "
-        f"({fj / base:.2f}x); solve_jacobian {sv * 1e6:.2f} us ({sv / base:.2f}x)"
-    )
+
+    def per_call(fn: object) -> float:
+        return float(np.median(timeit.repeat(fn, number=n, repeat=7))) / n  # type: ignore[arg-type]
+
+    base = per_call(lambda: np.linalg.solve(jac, e))
+    rows = {
+        "forward_jacobian (cartesian)": per_call(lambda: kin.forward_jacobian(theta, "cartesian")),
+        "solve_jacobian (cartesian)": per_call(lambda: kin.solve_jacobian(theta, e, "cartesian")),
+        "task_condition (cartesian)": per_call(lambda: kin.task_condition(theta, "cartesian")),
+        "ImpedanceController.step (task mode)": per_call(lambda: ctl.step(theta, f)),
+    }
+    print(f"\nbaseline np.linalg.solve 3x3: {base * 1e6:.2f} us (median of 7 x {n})")
+    for name, t in rows.items():
+        print(f"{name:40s} {t * 1e6:7.2f} us  {t / base:5.2f}x baseline")

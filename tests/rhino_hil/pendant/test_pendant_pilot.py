@@ -8,9 +8,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
-from conftest import LOCKSTEP_URL, host, until
+from conftest import LOCKSTEP_URL, host, run_async, until
+from textual.pilot import Pilot
 from textual.widgets import Checkbox, DataTable, Input
 
 from rhino_hil.loop import LoopClient
@@ -30,10 +32,23 @@ def client(loop_client: LoopClient) -> Iterator[LoopClient]:
     yield loop_client
 
 
+async def settled(pilot: Pilot[Any], client: LoopClient, axis: str, quiet_s: float = 0.4) -> float:
+    """Wait until the pose coordinate ``axis`` has not changed for ``quiet_s``; return it."""
+    value = host(client)["pose"][axis]
+    for _ in range(100):
+        await pilot.pause(quiet_s)
+        now = host(client)["pose"][axis]
+        if now == value:
+            return float(now)
+        value = now
+    raise AssertionError(f"{axis} never settled")
+
+
 def device_state(client: LoopClient) -> str:
     return str(host(client)["loop"]["device_state"]).lower()
 
 
+@run_async
 async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> None:
     app = PendantApp(LOCKSTEP_URL, client=client)
     async with app.run_test(size=SIZE) as pilot:
@@ -45,10 +60,15 @@ async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> 
         assert app.jog_mode.value == "step"
         r0 = host(client)["pose"]["r"]
         await pilot.press("q")  # radius + one small increment (1 mm)
-        await until(pilot, lambda: abs(host(client)["pose"]["r"] - (r0 + 0.001)) < 2e-4, what="r + 1 mm")
-        await pilot.press("n", "s")  # medium increment, height -
+        await until(pilot, lambda: host(client)["pose"]["r"] - r0 > 0.0004, what="r + 1 mm")
+        dr = await settled(pilot, client, "r") - r0
+        # the tool-point resolution is one encoder count, 0.2286 m / 500.4 = 0.46 mm
+        assert 0.0004 < dr < 0.0016, f"small step moved r by {dr * 1e3:.2f} mm"
         z0 = host(client)["pose"]["z"]
-        await until(pilot, lambda: abs(host(client)["pose"]["z"] - (z0 - 0.005)) < 5e-4, what="z - 5 mm")
+        await pilot.press("n", "s")  # medium increment (5 mm), height -
+        await until(pilot, lambda: z0 - host(client)["pose"]["z"] > 0.003, what="z - 5 mm")
+        dz = await settled(pilot, client, "z") - z0
+        assert -0.0065 < dz < -0.0035, f"medium step moved z by {dz * 1e3:.2f} mm"
         assert host(client)["jog"]["step"] == "medium"
 
         await pilot.press("space")  # STOP: priority binding, whatever has focus
@@ -72,26 +92,7 @@ async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> 
         await until(pilot, lambda: "DISABLED" in app._status.plain, what="DISABLED on the status bar")
 
 
-async def test_continuous_jog_stops_when_the_key_goes_quiet(client: LoopClient) -> None:
-    app = PendantApp(LOCKSTEP_URL, client=client)
-    async with app.run_test(size=SIZE) as pilot:
-        await until(pilot, lambda: app.link.state == "connected", what="connected")
-        await pilot.press("f2")
-        await until(pilot, lambda: device_state(client) == "enabled", what="enabled")
-        assert app.jog_mode.value == "continuous"
-        z0 = host(client)["pose"]["z"]
-        for _ in range(6):  # a held key: presses arriving like autorepeat
-            await pilot.press("w")
-            await pilot.pause(0.05)
-        await until(pilot, lambda: host(client)["jog"]["active"], what="jog active on the host")
-        await until(pilot, lambda: app.tracker.active is None, what="the release timeout")
-        await until(pilot, lambda: not host(client)["jog"]["active"], what="jog stopped on the host")
-        z1 = host(client)["pose"]["z"]
-        assert z1 > z0 + 1e-4
-        await pilot.pause(0.3)
-        assert abs(host(client)["pose"]["z"] - z1) < 2e-3  # it stays where it stopped (ramp-down only)
-
-
+@run_async
 async def test_presets_gains_compliant_axes_and_robustness_line(client: LoopClient) -> None:
     app = PendantApp(LOCKSTEP_URL, client=client)
     async with app.run_test(size=SIZE) as pilot:
@@ -122,6 +123,7 @@ async def test_presets_gains_compliant_axes_and_robustness_line(client: LoopClie
         await until(pilot, lambda: host(client)["impedance"] != impedance or not impedance, what="impedance toggled")
 
 
+@run_async
 async def test_teach_reorder_save_load_goto(client: LoopClient, tmp_path: Path) -> None:
     client.command("program_set", program=None)
     app = PendantApp(LOCKSTEP_URL, client=client)

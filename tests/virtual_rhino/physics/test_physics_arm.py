@@ -12,6 +12,7 @@ from plantkit import run, scene_from_text
 from virtual_rhino.physics import Plant
 from virtual_rhino.physics.arm import ArmModel, tool_jacobian, tool_point_m
 from virtual_rhino.physics.constants import ELBOW, MOTORS, SHOULDER, WAIST
+from virtual_rhino.scene import Scene
 
 
 def _lagrange_reference(arm: ArmModel, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -28,11 +29,14 @@ def _lagrange_reference(arm: ArmModel, q: np.ndarray, qd: np.ndarray) -> tuple[n
 
     eps = 1e-4  # nested central differences: truncation ~eps^2, round-off ~1e-16/eps^2
     eye = np.eye(3)
-    mass = np.array([[(kinetic(q, eye[i] + eye[j]) - kinetic(q, eye[i]) - kinetic(q, eye[j])) for j in range(3)]
-                     for i in range(3)])  # fmt: skip
+    mass = np.array(
+        [[(kinetic(q, eye[i] + eye[j]) - kinetic(q, eye[i]) - kinetic(q, eye[j])) for j in range(3)] for i in range(3)]
+    )
 
     def dT_dqd(qq: np.ndarray, vv: np.ndarray) -> np.ndarray:
-        return np.array([(kinetic(qq, vv + eps * eye[i]) - kinetic(qq, vv - eps * eye[i])) / (2 * eps) for i in range(3)])
+        return np.array(
+            [(kinetic(qq, vv + eps * eye[i]) - kinetic(qq, vv - eps * eye[i])) / (2 * eps) for i in range(3)]
+        )
 
     # d/dt (dT/dqd) at zero acceleration = d(dT/dqd)/dq . qd
     ddt = sum(qd[k] * (dT_dqd(q + eps * eye[k], qd) - dT_dqd(q - eps * eye[k], qd)) / (2 * eps) for k in range(3))
@@ -41,12 +45,15 @@ def _lagrange_reference(arm: ArmModel, q: np.ndarray, qd: np.ndarray) -> tuple[n
     return mass, ddt - dT_dq + dV_dq
 
 
-@pytest.mark.parametrize("state", [(0.35, 2.5, 0.3, -0.4, 0.9), (1.1, 2.8, -1.2, 0.7, -1.5), (-0.3, 0.6, 2.0, 1.0, 0.2)])
+@pytest.mark.parametrize(
+    "state", [(0.35, 2.5, 0.3, -0.4, 0.9), (1.1, 2.8, -1.2, 0.7, -1.5), (-0.3, 0.6, 2.0, 1.0, 0.2)]
+)
 def test_lagrangian_terms_match_energy(state: tuple[float, ...]) -> None:
     phi1, phi2, w1, w2, wpsi = state
     arm = ArmModel()
-    d11, d12, d22, iz, h1, h2, hp = arm.terms(math.sin(phi1), math.cos(phi1), math.sin(phi2), math.cos(phi2), w1, w2,
-                                              wpsi)  # fmt: skip
+    d11, d12, d22, iz, h1, h2, hp = arm.terms(
+        math.sin(phi1), math.cos(phi1), math.sin(phi2), math.cos(phi2), w1, w2, wpsi
+    )
     mass, bias = _lagrange_reference(arm, np.array([phi1, phi2, 0.0]), np.array([w1, w2, wpsi]))
     np.testing.assert_allclose([[d11, d12, 0], [d12, d22, 0], [0, 0, iz]], mass, atol=1e-9)
     np.testing.assert_allclose([h1, h2, hp], bias, rtol=1e-6, atol=1e-7)
@@ -65,16 +72,17 @@ def test_jacobian_matches_forward_kinematics() -> None:
         np.testing.assert_allclose(jac[:, k], (hi - lo) / (2 * eps), atol=1e-8)
 
 
-def _pose_scene(tmp_path: Path, elbow: float, shoulder: float, gravity: float = 9.80665) -> object:
+def _pose_scene(tmp_path: Path, elbow: float, shoulder: float, gravity: float = 9.80665) -> Scene:
     return scene_from_text(
-        tmp_path, f'version = 1\nname = "pose"\n[arm]\ninitial_rad = [{elbow}, {shoulder}, 0, 0, 0, 0]\n'
-        f"gravity_m_s2 = {gravity}\n"
-    )  # fmt: skip
+        tmp_path,
+        f'version = 1\nname = "pose"\n[arm]\ninitial_rad = [{elbow}, {shoulder}, 0, 0, 0, 0]\n'
+        f"gravity_m_s2 = {gravity}\n",
+    )
 
 
 def test_gravity_sag_with_motors_off(tmp_path: Path) -> None:
     """Arm stretched out, 0 V (H-bridge braking): the shoulder sinks at (G - f_c) / B, the arm falls."""
-    plant = Plant(_pose_scene(tmp_path, 2.75, 1.2), seed=0)  # type: ignore[arg-type]
+    plant = Plant(_pose_scene(tmp_path, 2.75, 1.2), seed=0)
     arm = plant.arm
     start = plant.encoder_counts()
     z0 = plant.tool_point_m()[2]
@@ -94,7 +102,7 @@ def test_no_sag_where_friction_holds_and_none_without_gravity(tmp_path: Path) ->
     start = held.encoder_counts()
     run(held, np.zeros(6), 1.0)
     assert held.encoder_counts() == start
-    weightless = Plant(_pose_scene(tmp_path, 2.75, 1.2, gravity=0.0), seed=0)  # type: ignore[arg-type]
+    weightless = Plant(_pose_scene(tmp_path, 2.75, 1.2, gravity=0.0), seed=0)
     start = weightless.encoder_counts()
     run(weightless, np.zeros(6), 1.0)
     assert weightless.encoder_counts() == start
@@ -103,7 +111,9 @@ def test_no_sag_where_friction_holds_and_none_without_gravity(tmp_path: Path) ->
 def test_contact_force_enters_the_joints_through_j_transpose(tmp_path: Path) -> None:
     """Waist driven into a frictionless radial wall: stalled, the motor torque balances J^T f within friction."""
     psi_w = 0.2  # the wall contains the vertical axis and the radial line at psi_w: its force is purely tangential
-    scene = scene_from_text(tmp_path, f"""
+    scene = scene_from_text(
+        tmp_path,
+        f"""
 version = 1
 name = "side_wall"
 [[plane]]
@@ -112,8 +122,9 @@ point_m = [0.0, 0.0, 0.0]
 normal = [{math.sin(psi_w)!r}, {-math.cos(psi_w)!r}, 0.0]
 stiffness_n_m = 2.0e4
 damping_n_s_m = 50.0
-""")  # fmt: skip
-    plant = Plant(scene, seed=0)  # type: ignore[arg-type]
+""",
+    )
+    plant = Plant(scene, seed=0)
     volts = np.array([0.0, 0.0, 6.0, 0.0, 0.0, 0.0])
     start = plant.encoder_counts()
     run(plant, volts, 2.0)

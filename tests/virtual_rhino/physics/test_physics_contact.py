@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +16,7 @@ from virtual_rhino.physics.constants import ELBOW, SHOULDER, WAIST
 from virtual_rhino.scene import load_scene
 
 
-def _press(plant: Plant, r_m: float, z_m: float, psi: float = 0.0) -> object:
+def _press(plant: Plant, r_m: float, z_m: float, psi: float = 0.0) -> Callable[[Plant], np.ndarray]:
     phi1, phi2 = ik(r_m, z_m)
     return servo({ELBOW: phi2, SHOULDER: phi1, WAIST: psi})
 
@@ -22,7 +24,7 @@ def _press(plant: Plant, r_m: float, z_m: float, psi: float = 0.0) -> object:
 def test_free_space_never_touches() -> None:
     plant = Plant("free", seed=1)
     for r, z in [(0.30, 0.0), (0.15, -0.05), (0.40, 0.20)]:
-        run(plant, _press(plant, r, z), 1.0)  # type: ignore[arg-type]
+        run(plant, _press(plant, r, z), 1.0)
         assert plant.tool_force_xyz_n() == (0.0, 0.0, 0.0)
 
 
@@ -34,7 +36,7 @@ def test_table_height_is_seeded_within_an_inch_and_the_spring_pushes_back() -> N
     assert np.std(heights) > 0.005  # the offsets are spread over the band, not stuck at one value
     plant = Plant(scene, seed=7)
     h = plant.surfaces[0].q0[2]
-    run(plant, _press(plant, 0.25, h - 0.01), 2.0)  # type: ignore[arg-type]
+    run(plant, _press(plant, 0.25, h - 0.01), 2.0)
     f_r, f_z, tau_psi = plant.tool_force_n()
     z = plant.tool_point_m()[2]
     k, mu = scene.planes[0].stiffness_n_m, scene.planes[0].friction
@@ -45,17 +47,23 @@ def test_table_height_is_seeded_within_an_inch_and_the_spring_pushes_back() -> N
 
 
 def test_pad_slipped_under_the_paper_raises_the_surface_half_an_inch() -> None:
-    scene = load_scene("pad")
+    shipped = load_scene("pad")
+    step = shipped.planes[0].steps[0]
+    assert step.at_s == shipped.nominal["pad_at_s"] and step.rise_m == shipped.nominal["pad_thickness_m"]
+    # the shipped pad, slipped in at 2 s instead of 20 s to keep the test short
+    early = replace(shipped.planes[0], steps=(replace(step, at_s=2.0),))
+    scene = replace(shipped, planes=(early,))
     plant = Plant(scene, seed=7)
-    h, k = plant.surfaces[0].q0[2], scene.planes[0].stiffness_n_m
-    step = scene.planes[0].steps[0]
+    h, k = plant.surfaces[0].q0[2], early.stiffness_n_m
     ctl = _press(plant, 0.25, h - 0.01)
-    run(plant, ctl, step.at_s - 0.5)  # type: ignore[arg-type]
+    run(plant, ctl, 1.9)
     before = plant.tool_point_m()[2] + plant.tool_force_n()[1] / k  # where the spring says the surface is
-    run(plant, ctl, 1.5)  # type: ignore[arg-type]
+    f_before = plant.tool_force_n()[1]
+    run(plant, ctl, 1.5)
     after = plant.tool_point_m()[2] + plant.tool_force_n()[1] / k
     assert before == pytest.approx(h, abs=1e-5)
     assert after - before == pytest.approx(0.0127, abs=1e-5)
+    assert plant.tool_force_n()[1] > f_before + 5.0  # the stiff servo pushes back harder on the pad
 
 
 def test_frame_heaves_and_tilts_under_the_pen() -> None:
@@ -66,15 +74,15 @@ def test_frame_heaves_and_tilts_under_the_pen() -> None:
     plant = Plant(scene, seed=3)
     k = spec.stiffness_n_m
     ctl = _press(plant, 0.25, 0.045)
-    run(plant, ctl, motion.start_s)  # type: ignore[arg-type]
+    run(plant, ctl, motion.start_s)
     checked = 0
     for _ in range(16):
-        run(plant, ctl, 0.5)  # type: ignore[arg-type]
+        run(plant, ctl, 0.5)
         tau = plant.time_s - motion.start_s
         heave = motion.heave_amplitude_m * math.sin(2 * math.pi * tau / motion.heave_period_s)
         theta = motion.tilt_amplitude_rad * math.sin(2 * math.pi * tau / motion.tilt_period_s)
         n = (0.0, -math.sin(theta), math.cos(theta))  # (0, 0, 1) tilted about the x axis
-        x, y, z = plant.tool_point_m()
+        _, y, z = plant.tool_point_m()
         f = plant.tool_force_xyz_n()
         fn = sum(a * b for a, b in zip(f, n, strict=True))
         dist = n[1] * y + n[2] * (z - spec.point_m[2] - heave)
@@ -92,7 +100,7 @@ def test_frame_heaves_and_tilts_under_the_pen() -> None:
 def test_wall_pushes_back_with_its_stiffness() -> None:
     scene = load_scene("wall")
     plant = Plant(scene, seed=0)
-    run(plant, _press(plant, 0.31, 0.10), 2.0)  # type: ignore[arg-type]
+    run(plant, _press(plant, 0.31, 0.10), 2.0)
     fx, fy, fz = plant.tool_force_xyz_n()
     x = plant.tool_point_m()[0]
     assert fx < -5.0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -24,11 +25,11 @@ from virtual_rhino.physics.loadcell import LoadCells
 Z, X, Y = 0, 1, 2  # channel offsets within a cell
 
 
-def _mean_grams(plant: Plant, volts: object, samples: int) -> np.ndarray:
+def _mean_grams(plant: Plant, volts: Callable[[Plant], np.ndarray] | np.ndarray, samples: int) -> np.ndarray:
     """Average of the six channels in grams over ``samples`` steps (one cell sample per step)."""
     acc = np.zeros(6)
     for _ in range(samples):
-        plant.step(volts(plant) if callable(volts) else volts, 1e-3)  # type: ignore[arg-type]
+        plant.step(volts(plant) if callable(volts) else volts, 1e-3)
         acc += np.array(plant.cell_raw()) / np.array(CELL_COUNTS_PER_G)
     return acc / samples
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from plantkit import NO_TOOL_ZERO_G, run, scene_from_text
@@ -18,17 +16,18 @@ from virtual_rhino.physics.constants import (
     WAIST,
 )
 from virtual_rhino.physics.motor import encoder_count
+from virtual_rhino.scene import Scene
 
 
 @pytest.fixture(scope="module")
-def zero_g(tmp_path_factory: pytest.TempPathFactory) -> object:
+def zero_g(tmp_path_factory: pytest.TempPathFactory) -> Scene:
     return scene_from_text(tmp_path_factory.mktemp("scene"), NO_TOOL_ZERO_G)
 
 
 @pytest.mark.parametrize("joint", range(6), ids=JOINT_NAMES)
-def test_step_response_time_constant_and_gain_from_encoder_counts(zero_g: object, joint: int) -> None:
+def test_step_response_time_constant_and_gain_from_encoder_counts(zero_g: Scene, joint: int) -> None:
     """theta(t) = k u_eff (t - tau (1 - exp(-t/tau))): the asymptote's intercept is tau, its slope k u_eff."""
-    plant = Plant(zero_g, seed=1)  # type: ignore[arg-type]
+    plant = Plant(zero_g, seed=1)
     volts = np.zeros(6)
     volts[joint] = 4.0
     res = MOTORS[joint].counts_per_rad
@@ -56,27 +55,27 @@ def test_time_constant_from_true_speed_63_percent() -> None:
         plant.step(volts, 1e-3)
         w.append(plant.joint_speeds_rad_s()[WAIST])
     speed = np.array(w)
-    t63 = (np.interp(0.632 * speed[-1], speed, np.arange(1, 801)) * 1e-3)
+    t63 = np.interp(0.632 * speed[-1], speed, np.arange(1, 801)) * 1e-3
     assert t63 == pytest.approx(TAU_MECH_S, rel=0.05)
     assert speed[-1] == pytest.approx(0.1 * (6.0 - MOTORS[WAIST].deadband_v), rel=0.01)
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_friction_deadband(zero_g: object, sign: float) -> None:
+def test_friction_deadband(zero_g: Scene, sign: float) -> None:
     """Below the Coulomb deadband the joint sticks exactly; above it, speed = k (u - u_dead)."""
     dead = MOTORS[WAIST].deadband_v
-    below = Plant(zero_g, seed=2)  # type: ignore[arg-type]
+    below = Plant(zero_g, seed=2)
     run(below, np.array([0, 0, sign * 0.95 * dead, 0, 0, 0]), 1.0)
     assert below.encoder_counts()[WAIST] == 0
     assert below.joint_speeds_rad_s()[WAIST] == 0.0
-    above = Plant(zero_g, seed=2)  # type: ignore[arg-type]
+    above = Plant(zero_g, seed=2)
     run(above, np.array([0, 0, sign * (dead + 0.5), 0, 0, 0]), 1.0)
     assert above.joint_speeds_rad_s()[WAIST] == pytest.approx(sign * 0.1 * 0.5, rel=0.01)
     assert sign * above.encoder_counts()[WAIST] > 10
 
 
-def test_voltage_saturates_at_12_v(zero_g: object) -> None:
-    a, b, c = (Plant(zero_g, seed=3) for _ in range(3))  # type: ignore[arg-type]
+def test_voltage_saturates_at_12_v(zero_g: Scene) -> None:
+    a, b, c = (Plant(zero_g, seed=3) for _ in range(3))
     run(a, np.full(6, 12.0), 0.3)
     run(b, np.full(6, 40.0), 0.3)
     run(c, np.full(6, 11.0), 0.3)
@@ -84,9 +83,9 @@ def test_voltage_saturates_at_12_v(zero_g: object) -> None:
     assert a.joint_angles_rad()[WAIST] > c.joint_angles_rad()[WAIST]
 
 
-def test_encoder_counts_per_radian_are_integers(zero_g: object) -> None:
+def test_encoder_counts_per_radian_are_integers(zero_g: Scene) -> None:
     """Counts are Python ints, nearest to angle x resolution, and change by integer steps."""
-    plant = Plant(zero_g, seed=4)  # type: ignore[arg-type]
+    plant = Plant(zero_g, seed=4)
     volts = np.array([3.0, -3.0, 2.0, 5.0, -4.0, -2.0])
     prev = plant.encoder_counts()
     for _ in range(600):
@@ -103,8 +102,8 @@ def test_encoder_counts_per_radian_are_integers(zero_g: object) -> None:
     assert [m.counts_per_rad_milli for m in plant.motor_table()] == [500400, 500400, 416670, 724600, 229183, 500400]
 
 
-def test_hard_stop_and_limit_switch(zero_g: object) -> None:
-    plant = Plant(zero_g, seed=5)  # type: ignore[arg-type]
+def test_hard_stop_and_limit_switch(zero_g: Scene) -> None:
+    plant = Plant(zero_g, seed=5)
     upper = MOTORS[WAIST].upper_rad
     run(plant, np.array([0, 0, 12.0, 0, 0, 0]), 3.0)
     assert plant.joint_angles_rad()[WAIST] == upper

@@ -57,18 +57,30 @@ stiffness_n_m = 2.0e4
         ('version = 1\nname = "x"\n[arm]\ngravity_m_s2 = "down"\n', 4, "arm.gravity_m_s2", "number"),
         ('version = 1\nname = "x"\n[arm]\ninitial_rad = [0, 1]\n', 4, "arm.initial_rad", "list of 6"),
         ('version = 1\nname = "x"\n[tool]\npreload_n = 5.0\n', 4, "tool.preload_n", "width_m"),
-        (GOOD_PLANE + "\n[[plane]]\nname = \"b\"\npoint_m = [0, 0, 0]\nnormal = [0, 0, 1]\nstiffness_n_m = -5.0\n",
-         14, "plane[1].stiffness_n_m", "outside"),
-        (GOOD_PLANE + "friction = 0.3\n[plane.motion]\nheave_period_s = 0.0\n", 11, "plane[0].motion.heave_period_s",
-         "outside"),
+        (
+            GOOD_PLANE + '\n[[plane]]\nname = "b"\npoint_m = [0, 0, 0]\nnormal = [0, 0, 1]\nstiffness_n_m = -5.0\n',
+            14,
+            "plane[1].stiffness_n_m",
+            "outside",
+        ),
+        (
+            GOOD_PLANE + "friction = 0.3\n[plane.motion]\nheave_period_s = 0.0\n",
+            11,
+            "plane[0].motion.heave_period_s",
+            "outside",
+        ),
         (GOOD_PLANE + "[[plane.steps]]\nat_s = 3.0\n", 9, "plane[0].steps[0].rise_m", "missing"),
         (GOOD_PLANE.replace("[0.0, 0.0, 1.0]", "[0.0, 0.0, 0.0]"), 7, "plane[0].normal", "zero"),
-        ('version = 1\nname = "x"\n[crank]\ncenter_m = [0.2, 0, 0]\nradius_range_m = [0.08, 0.04]\n', 5,
-         "crank.radius_range_m", "exceeds"),
+        (
+            'version = 1\nname = "x"\n[crank]\ncenter_m = [0.2, 0, 0]\nradius_range_m = [0.08, 0.04]\n',
+            5,
+            "crank.radius_range_m",
+            "exceeds",
+        ),
         ('version = 1\nname = "x"\n[nominal]\nthing = {a = 1}\n', 4, "nominal.thing", "number, string"),
         ('version = 1\nname = "x"\n[[plane]\n', 3, "", "TOML syntax"),
     ],
-)  # fmt: skip
+)
 def test_bad_scene_names_file_line_and_field(tmp_path: Path, text: str, line: int, field: str, words: str) -> None:
     path = write_scene(tmp_path, text, "bad.toml")
     with pytest.raises(FileFormatError) as info:

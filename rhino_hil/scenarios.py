@@ -1,0 +1,483 @@
+"""The thesis demonstrations (§4.5) as scenarios against a spawned virtual Rhino in lockstep.
+
+``rhino-hil scenario list`` names them; ``rhino-hil scenario run NAME [--impedance on|off]
+[--json]`` spawns ``virtual-rhino`` with the scene (``spawn:?scene=..&lockstep=1&seed=..``),
+runs a program through :class:`~rhino_hil.loop.LoopClient` and
+:class:`~rhino_hil.app.ImpedanceApp` exactly as ``rhino-hil run`` would, logs every cycle to
+CSV, and computes the metrics from that log.
+
+Programs are designed from what a user knows: the scene file's ``[nominal]`` table (the
+measured height and its uncertainty, the pad's thickness, the frame's range of motion),
+never from the seeded true offset the device draws.  The vertical compliance is chosen so
+that the pen force stays in a band over the whole uncertainty (:func:`compliance_for_band`,
+the stiffness-only model of eq. 4-2: ``f = K (z_surface - r_z)``); the pen descends through
+the uncertain band at :data:`DESCENT_MM_S`, because no controller can soften the impact
+of the arm's reflected motor inertia (about 20 kg at the pen for 524:1 gears) faster than
+the 0.1 s motor time constant allows.
+
+Metrics (over the cycles of segments marked ``contact`` in the program):
+
+``force_min_g``, ``force_mean_g``, ``force_max_g``
+    Pen force along the surface normal from the tared load cells.
+``lateral_rms_error_mm``
+    RMS horizontal distance from the pen tip to the written strokes (the straight task-frame
+    lines of the program): how far the ink is from where it should be.
+``tracking_rms_error_mm``
+    RMS horizontal distance from the pen tip to the reference at the same instant (includes
+    the lag along the stroke of a PI loop without velocity feed-forward).
+``contact_lost_fraction``
+    Fraction of those cycles with a pen force under :data:`CONTACT_THRESHOLD_G`.
+``supervisor_tripped``, ``trip``
+    Whether (and why) the safety supervisor stopped the robot.
+``oscillating``, ``oscillation_amplitude_g``, ``oscillation_frequency_hz``
+    From the force with its 0.25 s moving average removed: oscillating when the residual's RMS
+    exceeds :data:`OSCILLATION_RMS_G` and 10 % of the mean force; amplitude is sqrt(2) times
+    that RMS, frequency the residual's spectral peak.
+``peak_force_g``
+    Largest pen force of the whole run (impacts included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import os
+import re
+import sys
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import thesis_defaults as td
+from .datalog import LogData, read_log
+from .errors import LinkError
+from .runner import Progress, RunSummary, execute_program, program_with_impedance
+from .state import G_TO_N
+
+__all__ = [
+    "CONTACT_THRESHOLD_G",
+    "DESCENT_MM_S",
+    "FORCE_BAND_G",
+    "SCENARIOS",
+    "Scenario",
+    "compliance_for_band",
+    "compute_metrics",
+    "register",
+    "run_scenario",
+]
+
+CONTACT_THRESHOLD_G = 5.0
+"""A pen force below this counts as contact lost (7x the 0.7 g rms noise of two summed channels)."""
+
+FORCE_BAND_G = (30.0, 150.0)
+"""Pen-force band the writing programs design for, inside the 10-200 g target with margins."""
+
+DESCENT_MM_S = 10.0
+"""Speed through the band where the surface may be: an impact at 10 mm/s peaks near 100 g on the
+table scene (measured); 40 mm/s trips the 450 g supervisor limit."""
+
+CLEARANCE_M = 0.005
+"""Safe height above the highest possible surface."""
+
+OSCILLATION_RMS_G = 5.0
+"""Residual force RMS above which contact counts as oscillating."""
+
+STROKE_MM_S = 20.0
+STROKE_ACCEL_MM_S2 = 100.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A demonstration: a scene, a program designed from its nominal facts, and how to run it."""
+
+    name: str
+    scene: str
+    description: str
+    build: Callable[[dict[str, Any], dict[str, Any]], dict[str, Any]]
+    normal_axis: str = "tool_z_g"
+    normal_sign: float = 1.0
+    repetitions: int = 1
+    max_device_s: float = 60.0
+
+
+def compliance_for_band(range_m: float, band_g: tuple[float, float] = FORCE_BAND_G) -> tuple[float, float]:
+    """Vertical stiffness (N/m) and depth below the lowest surface (m) keeping ``f = K delta`` in ``band_g``.
+
+    With the reference ``delta`` below the lowest possible surface, the force is ``K delta`` there
+    and ``K (delta + range_m)`` at the highest: ``K = (f_hi - f_lo) / range`` and ``delta = f_lo / K``.
+    """
+    lo_n, hi_n = band_g[0] * G_TO_N, band_g[1] * G_TO_N
+    k = (hi_n - lo_n) / max(range_m, 1e-3)
+    return k, lo_n / k
+
+
+def _letter_program(
+    name: str, r0: float, psi0: float, z_low: float, z_high: float, letter: list[tuple[float, float]],
+    options: dict[str, Any],
+) -> dict[str, Any]:
+    """A program that writes a continuous letter (points in mm, x radial, y tangential) once."""
+    k_z, depth = compliance_for_band(z_high - z_low)
+    z_safe = z_high + CLEARANCE_M
+    z_write = z_low - depth
+    writing = td.PRESETS["writing"]["cylindrical"]
+    stiffness = [writing[0].stiffness, k_z, writing[2].stiffness]
+    p_gain = [writing[0].p_gain, float(options.get("p_gain", writing[1].p_gain)), writing[2].p_gain]
+
+    def pose(dx_mm: float, dy_mm: float, z: float) -> dict[str, float]:
+        r = r0 + dx_mm * 1e-3
+        return {"r_m": r, "z_m": z, "psi_rad": psi0 + dy_mm * 1e-3 / r0}
+
+    x0, y0 = letter[0]
+    wps: list[dict[str, Any]] = [
+        {"name": "above", **pose(x0, y0, z_safe), "speed_mm_s": 40.0, "impedance": False, "preset": "stiff",
+         "dwell_s": 0.2},
+        {"name": "touch", **pose(x0, y0, z_write), "speed_mm_s": DESCENT_MM_S, "accel_mm_s2": 50.0,
+         "impedance": True, "preset": "writing", "stiffness": stiffness, "p_gain": p_gain, "dwell_s": 0.4},
+    ]
+    for i, (x, y) in enumerate(letter[1:], start=1):
+        wps.append({"name": f"stroke{i}", **pose(x, y, z_write), "speed_mm_s": STROKE_MM_S,
+                    "accel_mm_s2": STROKE_ACCEL_MM_S2, "impedance": True, "preset": "writing",
+                    "stiffness": stiffness, "p_gain": p_gain, "dwell_s": 0.05, "contact": True})
+    xl, yl = letter[-1]
+    wps.append({"name": "lift", **pose(xl, yl, z_safe), "speed_mm_s": 30.0, "impedance": True,
+                "preset": "writing", "stiffness": stiffness, "p_gain": p_gain})
+    return {
+        "version": 1, "name": name, "frame": "cylindrical", "waypoints": wps,
+        "description": f"designed for a surface between {z_low:.4f} and {z_high:.4f} m: "
+        f"K_z = {k_z:.1f} N/m, reference {depth * 1e3:.1f} mm below the lowest surface",
+    }
+
+
+_LETTER_Z = [(15.0, -15.0), (15.0, 15.0), (-15.0, -15.0), (-15.0, 15.0)]
+"""A "Z" 30 mm tall (x is radial, away from the robot; y tangential), written in one stroke."""
+_LETTER_W = [(15.0, -24.0), (-15.0, -12.0), (5.0, 0.0), (-15.0, 12.0), (15.0, 24.0)]
+"""A "W" 30 mm tall and 48 mm wide, in one stroke."""
+
+
+def _writing_uncertain(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    h = float(nominal["table_height_m"])
+    unc = float(nominal["height_uncertainty_m"])
+    pad = float(nominal.get("pad_thickness_m", 0.0))
+    r_lo, r_hi = nominal.get("writing_radius_m", [0.18, 0.30])
+    r0 = 0.5 * (float(r_lo) + float(r_hi))
+    return _letter_program("writing-uncertain", r0, 0.0, h - unc, h + unc + pad, _LETTER_Z, options)
+
+
+def _writing_frame(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    h = float(nominal["sheet_height_m"])
+    cx, cy, _ = (float(v) for v in nominal["sheet_center_m"])
+    heave = float(nominal.get("heave_amplitude_m", 0.0))
+    tilt = float(nominal.get("tilt_amplitude_rad", 0.0))
+    half_y = max(abs(y) for _, y in _LETTER_W) * 1e-3 + abs(cy)
+    swing = heave + math.tan(tilt) * half_y  # tilt about the x axis moves the sheet by y tan(tilt)
+    r0, psi0 = math.hypot(cx, cy), math.atan2(cy, cx)
+    return _letter_program("writing-frame", r0, psi0, h - swing, h + swing, _LETTER_W, options)
+
+
+def _stiff_surface(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    wall = float(nominal["wall_x_m"])
+    k_r = float(options.get("stiffness", 200.0))
+    force_g = float(options.get("force_g", 150.0))
+    depth = force_g * G_TO_N / k_r
+    writing = td.PRESETS["writing"]["cylindrical"]
+    stiff = [k_r, writing[0].stiffness, writing[2].stiffness]
+    p_gain = [float(options.get("p_gain", 1.0)), 2.0, 2.0]
+    z = 0.10
+    return {
+        "version": 1, "name": "stiff-surface", "frame": "cylindrical",
+        "description": f"press on the wall at x = {wall} m with K_r = {k_r:g} N/m towards {force_g:g} g",
+        "waypoints": [
+            {"name": "clear", "r_m": wall - 0.04, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 30.0,
+             "impedance": False, "preset": "stiff"},
+            {"name": "near", "r_m": wall - 0.004, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 20.0,
+             "impedance": True, "stiffness": stiff, "p_gain": p_gain, "dwell_s": 0.3},
+            {"name": "press", "r_m": wall + depth, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 2.0,
+             "accel_mm_s2": 20.0, "impedance": True, "stiffness": stiff, "p_gain": p_gain, "dwell_s": 0.5},
+            {"name": "hold", "r_m": wall + depth, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 2.0,
+             "impedance": True, "stiffness": stiff, "p_gain": p_gain, "dwell_s": 2.0, "contact": True},
+            {"name": "back", "r_m": wall - 0.04, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 20.0,
+             "impedance": True, "stiffness": stiff, "p_gain": p_gain},
+        ],
+    }
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("writing-uncertain", "pad",
+                 "write a Z on a table known only to +-1 in; again after a 0.5 in pad is slipped under the paper",
+                 _writing_uncertain, repetitions=2),
+        Scenario("writing-frame", "frame", "write a W on a sheet in a space frame that heaves and tilts",
+                 _writing_frame),
+        Scenario("stiff-surface", "wall", "press on a stiff wall: does the contact oscillate (thesis Fig. 4-9)?",
+                 _stiff_surface, normal_axis="tool_x_g", normal_sign=-1.0),
+    )
+}
+"""The scenarios by name."""
+
+
+# -- metrics ------------------------------------------------------------------------------------
+
+
+def _stroke_polyline(program: dict[str, Any], samples: int = 200) -> np.ndarray:
+    """Horizontal (x, y) points along the program's contact segments (straight in its task frame)."""
+    wps = program["waypoints"]
+    pts: list[np.ndarray] = []
+    for prev, wp in itertools.pairwise(wps):
+        if not wp.get("contact"):
+            continue
+        a = np.array([prev["r_m"], prev["psi_rad"]])
+        b = np.array([wp["r_m"], wp["psi_rad"]])
+        s = np.linspace(0.0, 1.0, samples)[:, None]
+        rp = a + s * (b - a)
+        pts.append(np.column_stack([rp[:, 0] * np.cos(rp[:, 1]), rp[:, 0] * np.sin(rp[:, 1])]))
+    return np.vstack(pts) if pts else np.zeros((0, 2))
+
+
+def _xy(log: LogData, prefix: str, mask: np.ndarray) -> np.ndarray:
+    r, psi = log[f"{prefix}0"][mask], log[f"{prefix}2"][mask]
+    return np.column_stack([r * np.cos(psi), r * np.sin(psi)])
+
+
+def _nan_to_none(value: float) -> float | None:
+    return None if not math.isfinite(value) else float(value)
+
+
+def compute_metrics(
+    log: LogData, program: dict[str, Any], *, normal_axis: str = "tool_z_g", normal_sign: float = 1.0,
+    t_range: tuple[float, float] = (-math.inf, math.inf),
+) -> dict[str, Any]:
+    """Metrics of one run (see the module docstring) from its CSV log, within device times ``t_range``."""
+    t = log["t_s"]
+    in_time = (t >= t_range[0]) & (t <= t_range[1])
+    running = in_time & (log["motion"] == 3)
+    contact = running & (log["contact_expected"] > 0) & (log["tripped"] == 0)
+    force = normal_sign * log[normal_axis]
+    out: dict[str, Any] = {"contact_cycles": int(contact.sum())}
+    if running.any():
+        out["peak_force_g"] = float(np.max(force[running]))
+    else:
+        out["peak_force_g"] = None
+    if not contact.any():
+        out.update(force_min_g=None, force_mean_g=None, force_max_g=None, lateral_rms_error_mm=None,
+                   tracking_rms_error_mm=None, contact_lost_fraction=None, oscillating=False,
+                   oscillation_amplitude_g=None, oscillation_frequency_hz=None)
+        return out
+    f = force[contact]
+    pen = _xy(log, "x", contact)
+    ref = _xy(log, "r", contact)
+    tracking = np.linalg.norm(pen - ref, axis=1)
+    poly = _stroke_polyline(program)
+    if len(poly):
+        d = np.sqrt(((pen[:, None, :] - poly[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
+    else:
+        d = tracking
+    period = float(np.median(np.diff(t))) if len(t) > 1 else td.LOOP_PERIOD_S
+    n_win = max(3, round(0.25 / period))
+    resid = f - np.convolve(f, np.ones(n_win) / n_win, mode="same")
+    core = resid[n_win:-n_win] if len(resid) > 3 * n_win else resid
+    osc_rms = float(np.sqrt(np.mean(core**2))) if len(core) else 0.0
+    freq = math.nan
+    if len(core) >= 16:
+        spec = np.abs(np.fft.rfft(core * np.hanning(len(core))))
+        freqs = np.fft.rfftfreq(len(core), period)
+        band = freqs > 1.0
+        if band.any():
+            freq = float(freqs[band][np.argmax(spec[band])])
+    mean_f = float(np.mean(f))
+    oscillating = osc_rms > max(OSCILLATION_RMS_G, 0.1 * abs(mean_f))
+    out.update(
+        force_min_g=float(np.min(f)), force_mean_g=mean_f, force_max_g=float(np.max(f)),
+        lateral_rms_error_mm=float(np.sqrt(np.mean(d**2)) * 1e3),
+        tracking_rms_error_mm=float(np.sqrt(np.mean(tracking**2)) * 1e3),
+        contact_lost_fraction=float(np.mean(f < CONTACT_THRESHOLD_G)),
+        oscillating=bool(oscillating), oscillation_rms_g=osc_rms,
+        oscillation_amplitude_g=math.sqrt(2.0) * osc_rms if oscillating else None,
+        oscillation_frequency_hz=_nan_to_none(freq) if oscillating else None,
+    )
+    return out
+
+
+# -- running ------------------------------------------------------------------------------------
+
+
+def _load_nominal(scene: str) -> tuple[dict[str, Any], str]:
+    """The scene's ``[nominal]`` facts and its TOML text (built-in name or path)."""
+    from importlib import resources
+
+    from virtual_rhino.scene import BUILTIN_SCENES, load_scene  # the device package knows its scenes
+
+    sc = load_scene(scene)
+    if scene in BUILTIN_SCENES:
+        text = (resources.files("virtual_rhino") / "scenes" / f"{scene}.toml").read_text(encoding="utf-8")
+    else:
+        text = Path(scene).read_text(encoding="utf-8")
+    return dict(sc.nominal), text
+
+
+def _pad_scene(text: str, pad_at_s: float, directory: str) -> str:
+    """A copy of the pad scene with the pad slipped in at ``pad_at_s`` (a user-written scene file)."""
+    from virtual_rhino.scene import load_scene
+
+    text, n_steps = re.subn(r"(?m)^(\s*at_s\s*=\s*)[0-9.eE+-]+", rf"\g<1>{pad_at_s:.3f}", text)
+    text = re.sub(r"(?m)^(\s*pad_at_s\s*=\s*)[0-9.eE+-]+", rf"\g<1>{pad_at_s:.3f}", text)
+    path = os.path.join(directory, "pad.toml")
+    Path(path).write_text(text, encoding="utf-8")
+    steps = [st.at_s for plane in load_scene(path).planes for st in plane.steps]
+    if n_steps != 1 or steps != [round(pad_at_s, 3)]:
+        raise LinkError(f"cannot move the pad of the scene to {pad_at_s:.3f} s (steps found: {steps})")
+    return path
+
+
+def _estimate_duration_s(program: dict[str, Any]) -> float:
+    from .trajectory import Segment
+
+    wps = program["waypoints"]
+    total = 2.0  # joint-space approach from the power-up pose (at most ~2 s at 0.3 rad/s)
+    for prev, wp in itertools.pairwise(wps):
+        a = (prev["r_m"], prev["z_m"], prev["psi_rad"])
+        b = (wp["r_m"], wp["z_m"], wp["psi_rad"])
+        seg = Segment.line("cylindrical", a, b, wp["speed_mm_s"] * 1e-3, wp.get("accel_mm_s2", 200.0) * 1e-3,
+                           dwell_s=wp.get("dwell_s", 0.0))
+        total += seg.duration_s
+    return total + wps[0].get("dwell_s", 0.0)
+
+
+def run_scenario(
+    name: str, *, impedance: bool = True, seed: int = 1, options: dict[str, Any] | None = None,
+    log_path: str | None = None, progress: Progress | None = None,
+) -> dict[str, Any]:
+    """Run scenario ``name`` on a freshly spawned lockstep virtual Rhino and return its metrics.
+
+    Parameters
+    ----------
+    name
+        A key of :data:`SCENARIOS`.
+    impedance
+        Off plays the same program with impedance off on every segment (stiff position control).
+    seed
+        Device seed (draws the hidden true surface offset).
+    options
+        Scenario knobs: ``p_gain`` (compliant axis), and for ``stiff-surface`` ``stiffness`` (N/m)
+        and ``force_g``.
+    log_path
+        Keep the CSV log here (default: a temporary file, deleted).
+    """
+    from .loop import LoopClient
+
+    sc = SCENARIOS.get(name)
+    if sc is None:
+        raise LinkError(f"unknown scenario {name!r}; try: {', '.join(SCENARIOS)}")
+    opts = dict(options or {})
+    nominal, scene_text = _load_nominal(sc.scene)
+    program = program_with_impedance(sc.build(nominal, opts), impedance)
+    with tempfile.TemporaryDirectory(prefix="rhino-scenario-") as tmp:
+        scene_arg = sc.scene
+        pad_at = math.nan
+        if sc.repetitions > 1 and "pad_at_s" in nominal:
+            pad_at = 1.0 + _estimate_duration_s(program) + 1.0
+            scene_arg = _pad_scene(scene_text, pad_at, tmp)
+        log = log_path or os.path.join(tmp, f"{name}.csv")
+        url = f"spawn:?scene={scene_arg}&lockstep=1&seed={int(seed)}"
+        runs: list[RunSummary] = []
+        with LoopClient(url, handler_args={"frame": "cylindrical", "log_path": log}) as client:
+            for rep in range(sc.repetitions):
+                if rep > 0 and math.isfinite(pad_at):
+                    _wait_until(client, pad_at + 0.5)
+                summary = execute_program(client, program, max_device_s=sc.max_device_s, progress=progress,
+                                          enable=rep == 0)
+                runs.append(summary)
+                if summary.trip or not summary.finished:
+                    break
+            client.command("log", path=None)
+        data = read_log(log)
+    result: dict[str, Any] = {
+        "scenario": name, "scene": sc.scene, "seed": seed, "impedance": "on" if impedance else "off",
+        "description": program.get("description", ""),
+    }
+    trip = next((r.trip for r in runs if r.trip), "")
+    metrics = compute_metrics(data, program, normal_axis=sc.normal_axis, normal_sign=sc.normal_sign)
+    result.update(metrics)
+    result.update(supervisor_tripped=bool(trip), trip=trip, finished=all(r.finished for r in runs),
+                  repetitions=len(runs), device_time_s=float(data["t_s"][-1]) if len(data) else 0.0)
+    if sc.repetitions > 1:
+        reps = []
+        for r in runs:
+            m = compute_metrics(data, program, normal_axis=sc.normal_axis, normal_sign=sc.normal_sign,
+                                t_range=(r.t_start_s, r.t_end_s))
+            m.update(t_start_s=r.t_start_s, t_end_s=r.t_end_s)
+            reps.append(m)
+        result["runs"] = reps
+        if math.isfinite(pad_at):
+            result["pad_at_s"] = pad_at
+            result["pad_during_writing"] = bool(runs and runs[0].t_end_s > pad_at)
+    return result
+
+
+def _wait_until(client: Any, t_s: float) -> None:
+    import time
+
+    deadline = time.monotonic() + 120.0
+    while (client.snapshot() or {}).get("t_s", 0.0) < t_s:
+        if time.monotonic() > deadline:
+            raise LinkError(f"device time did not reach {t_s:.1f} s")
+        time.sleep(0.02)
+
+
+# -- command line -------------------------------------------------------------------------------
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    for sc in SCENARIOS.values():
+        print(f"{sc.name:18s} scene {sc.scene:6s} {sc.description}")
+    return 0
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.3f}"
+    return str(value)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    options: dict[str, Any] = {}
+    if args.p_gain is not None:
+        options["p_gain"] = args.p_gain
+    if args.stiffness is not None:
+        options["stiffness"] = args.stiffness
+    progress = Progress(None if args.quiet else sys.stderr)
+    result = run_scenario(args.name, impedance=args.impedance == "on", seed=args.seed, options=options,
+                          log_path=args.log, progress=progress)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for key, value in result.items():
+            if key != "runs":
+                print(f"{key:26s} {_fmt(value)}")
+        for i, rep in enumerate(result.get("runs", [])):
+            print(f"run {i + 1}: " + ", ".join(f"{k}={_fmt(v)}" for k, v in rep.items()))
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``rhino-hil scenario list|run``."""
+    p = subparsers.add_parser("scenario", help="the thesis demonstrations on a virtual Rhino")
+    sub = p.add_subparsers(dest="scenario_command", metavar="ACTION")
+    lst = sub.add_parser("list", help="list the scenarios")
+    lst.set_defaults(func=_cmd_list)
+    run = sub.add_parser("run", help="run one scenario and print its metrics")
+    run.add_argument("name", choices=sorted(SCENARIOS))
+    run.add_argument("--impedance", choices=("on", "off"), default="on")
+    run.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    run.add_argument("--seed", type=int, default=1, help="device seed: draws the hidden surface offset")
+    run.add_argument("--p-gain", type=float, help="workspace gain P on the compliant axis (thesis Fig. 4-2)")
+    run.add_argument("--stiffness", type=float, help="stiff-surface: desired stiffness K_r in N/m")
+    run.add_argument("--log", metavar="CSV", help="keep the per-cycle log here")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    run.set_defaults(func=_cmd_run)
