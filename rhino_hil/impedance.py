@@ -88,7 +88,7 @@ class ImpedanceController:
         self.reference_model = ReferenceModel(self._frame_gains[self._frame], self.period_s, impedance)
         self.regulator = PIRegulator(td.N_JOINTS, self.period_s, kp_v_per_rad, ki_v_per_rad_s, voltage_limit_v)
         self._mode = mode
-        self._p = np.array([g.p_gain for g in self._frame_gains[self._frame]])
+        self._p_list = [g.p_gain for g in self._frame_gains[self._frame]]
         n = td.N_JOINTS
         self.r = np.zeros(3)
         """Task reference r (frame units)."""
@@ -137,12 +137,13 @@ class ImpedanceController:
         """e_theta for the current mode at ``theta`` (no state change)."""
         e = self.joint_targets_rad - theta
         if self._mode == "task":
-            x = kin.forward(theta, self._frame, self.geometry)
-            e_x = (x_d - x) * self._p
             try:
-                e[:3] = kin.solve_jacobian(theta, e_x, self._frame, self.geometry)
+                _, _, e_arm, _ = kin.resolve_task_error(
+                    theta.tolist(), x_d.tolist(), self._p_list, self._frame, self.geometry
+                )
             except kin.KinematicsError as exc:
                 raise SafetyTrip("singular_jacobian", str(exc)) from exc
+            e[:3] = e_arm
         return e
 
     def _retune(self) -> None:
@@ -244,7 +245,7 @@ class ImpedanceController:
         self.reference_model.set_axis(i, stiffness, damping, mass, p_gain)
         self._frame_gains[self._frame][i] = self.reference_model.gains[i]
         if p_gain is not None:
-            self._p[i] = float(p_gain)
+            self._p_list[i] = float(p_gain)
             self._retune()
 
     def apply_preset(self, name: str) -> None:
@@ -283,13 +284,13 @@ class ImpedanceController:
         self.reference_model.set_gains(self._frame_gains[new])
         self.reference_model.reset(x_d, r, self.f_task)
         self.x_d = x_d
-        self._p = np.array([g.p_gain for g in self._frame_gains[new]])
+        self._p_list = [g.p_gain for g in self._frame_gains[new]]
         if self._mode == "task":
             self._retune()
 
     def _set_frame_gains(self) -> None:
         self.reference_model.set_gains(self._frame_gains[self._frame])
-        self._p = np.array([g.p_gain for g in self._frame_gains[self._frame]])
+        self._p_list = [g.p_gain for g in self._frame_gains[self._frame]]
         self._retune()
 
     def _axis_index(self, axis: int | str) -> int:
@@ -326,27 +327,25 @@ class ImpedanceController:
         SafetyTrip
             ``singular_jacobian`` if ``J`` is exactly singular in task mode.
         """
-        theta = np.asarray(theta_rad, dtype=float)
-        f = np.asarray(f_task, dtype=float)
+        theta = np.array(theta_rad, dtype=float)
+        f = np.array(f_task, dtype=float)
         self.theta_rad = theta
         self.f_task = f
+        th = theta.tolist()
+        e = (self.joint_targets_rad - theta).tolist()
         if self._mode == "task":
-            x = kin.forward(theta, self._frame, self.geometry)
-            x_d = self.reference_model.step(self.r, f)
-            e_x = x_d - x
-            e = self.joint_targets_rad - theta
+            x_d = self.reference_model.advance(self.r.tolist(), f.tolist())
             try:
-                e[:3] = kin.solve_jacobian(theta, e_x * self._p, self._frame, self.geometry)
+                x, e_x, e_arm, self.cond = kin.resolve_task_error(th, x_d, self._p_list, self._frame, self.geometry)
             except kin.KinematicsError as exc:
                 raise SafetyTrip("singular_jacobian", str(exc)) from exc
-            self.cond = kin.task_condition(theta, self._frame, self.geometry)
-            self.x, self.x_d, self.e_x = x, x_d, e_x
+            e[0], e[1], e[2] = e_arm
+            self.x, self.x_d, self.e_x = np.array(x), np.array(x_d), np.array(e_x)
         else:
-            e = self.joint_targets_rad - theta
-            self.x = kin.forward(theta, self._frame, self.geometry)
+            self.x = kin.forward(th, self._frame, self.geometry)
             self.x_d = self.x
             self.e_x = np.zeros(3)
-        self.e_theta_rad = e
+        self.e_theta_rad = np.array(e)
         self.volts = self.regulator.step(e)
         return self.volts
 

@@ -52,6 +52,7 @@ __all__ = [
     "planar_jacobian",
     "planar_singular_values",
     "reachable",
+    "resolve_task_error",
     "singularity_margins",
     "solve_jacobian",
     "task_condition",
@@ -307,6 +308,73 @@ def solve_jacobian(
     d_phi2 = (-d * s1 * e_r - d * c1 * e_z) / det
     d_phi1 = (d * c2 * e_z + d * s2 * e_r) / det
     return np.array([d_phi2, d_phi1, d_psi])
+
+
+def resolve_task_error(
+    theta: Sequence[float],
+    x_d: Sequence[float],
+    p_gain: Sequence[float],
+    frame: str = "cylindrical",
+    geometry: ArmGeometry = XR1_NOMINAL,
+) -> tuple[list[float], list[float], list[float], float]:
+    """One pass of eq. 3-1 for the loop: ``x = T(theta)``, ``e_x = x_d - x``, ``J e_theta = P e_x``, cond(J).
+
+    The same arithmetic as :func:`forward`, :func:`solve_jacobian` and :func:`task_condition`
+    with one set of sines and cosines and plain floats (the tests check the agreement).
+
+    Parameters
+    ----------
+    theta
+        Joint angles (motor order; the first three are used), as floats.
+    x_d
+        Desired task position (frame units).
+    p_gain
+        Diagonal of the workspace gain matrix P (Fig. 4-2).
+
+    Returns
+    -------
+    x, e_x, e_theta, cond
+        Tool position, task error, arm joint error (motor order, rad) and cond(J).
+
+    Raises
+    ------
+    KinematicsError
+        If the Jacobian is exactly singular or the frame is unknown.
+    """
+    phi2, phi1, psi = float(theta[0]), float(theta[1]), float(theta[2])
+    d = geometry.link_m
+    s1, c1, s2, c2 = math.sin(phi1), math.cos(phi1), math.sin(phi2), math.cos(phi2)
+    r = d * (s1 + s2)
+    z = geometry.shoulder_height_m + d * (c1 + c2) - geometry.tool_offset_m
+    c = abs(c1 * c2 + s1 * s2)  # |cos(phi1 - phi2)|
+    arm_cond = math.inf if c >= 1.0 else math.sqrt((1.0 + c) / (1.0 - c))
+    if frame == "cylindrical":
+        x = [r, z, psi]
+        e_x = [float(x_d[0]) - r, float(x_d[1]) - z, float(x_d[2]) - psi]
+        e_r, e_z = e_x[0] * float(p_gain[0]), e_x[1] * float(p_gain[1])
+        d_psi = e_x[2] * float(p_gain[2])
+        cond = arm_cond
+    elif frame == "cartesian":
+        cp, sp = math.cos(psi), math.sin(psi)
+        x = [r * cp, r * sp, z]
+        e_x = [float(x_d[0]) - x[0], float(x_d[1]) - x[1], float(x_d[2]) - z]
+        ex, ey = e_x[0] * float(p_gain[0]), e_x[1] * float(p_gain[1])
+        e_z = e_x[2] * float(p_gain[2])
+        e_r = cp * ex + sp * ey
+        if r == 0.0:
+            raise KinematicsError("Cartesian Jacobian singular: tool on the waist axis (r = 0)")
+        d_psi = (-sp * ex + cp * ey) / r
+        smax, smin = d * math.sqrt(1.0 + c), d * math.sqrt(max(0.0, 1.0 - c))
+        ar = abs(r)
+        lo, hi = min(smin, ar), max(smax, ar)
+        cond = math.inf if lo == 0.0 else hi / lo
+    else:
+        raise KinematicsError(f"unknown task frame {frame!r}")
+    det = d * d * (c1 * s2 - c2 * s1)
+    if det == 0.0:
+        raise KinematicsError("arm Jacobian singular (elbow straight or folded)")
+    e_theta = [(-d * s1 * e_r - d * c1 * e_z) / det, (d * c2 * e_z + d * s2 * e_r) / det, d_psi]
+    return x, e_x, e_theta, cond
 
 
 def condition_number(matrix: np.ndarray) -> float:

@@ -106,10 +106,15 @@ class _Runner:
     def connect(self) -> None:
         cfg = self.cfg
         self.session = Session(open_transport(cfg.url))
-        self.realtime = request_realtime(cfg.realtime)  # after the device started: it is not ours to boost
         gc.collect()
         gc.freeze()  # the start-up heap is never scanned again: shorter collections in the loop
         sample = self.handshake(first=True)
+        if self.device_or_raise().lockstep:
+            # A lockstep device waits for us: there is no deadline to meet, and a real-time
+            # process ping-ponging with it would only take CPU from everyone else.
+            self.realtime = (False, "not requested: lockstep device (no deadlines)")
+        else:  # requested after the device process started: its scheduling is not ours to change
+            self.realtime = request_realtime(cfg.realtime)
         self.handler.start(self.device_or_raise(), self.period_s)
         self.link = "up"
         self.run_cycle(sample)

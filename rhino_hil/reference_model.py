@@ -264,20 +264,25 @@ class ReferenceModel:
         f
             Force the environment exerts on the tool per axis (N, or N m on psi).
         """
-        decay = self._decay
         rl = r.tolist() if isinstance(r, np.ndarray) else [float(v) for v in r]
         fl = f.tolist() if isinstance(f, np.ndarray) else [float(v) for v in f]
+        return np.array(self.advance(rl, fl))
+
+    def advance(self, r: list[float], f: list[float]) -> list[float]:
+        """:meth:`step` on plain float lists, for the loop; returns the internal list (do not modify)."""
+        decay = self._decay
+        xs, vs, offs, rs, fs = self._x, self._v, self._offset, self._r, self._f
         for i in range(3):
-            ri, fi = rl[i], fl[i]
+            ri, fi = r[i], f[i]
             m = self._models[i]
             ad, bd = m.ad, m.bd
             if m.algebraic:
-                off = self._offset[i] * decay
-                self._offset[i] = off
-                self._x[i] = bd[0] * ri + bd[1] * fi + off
+                off = offs[i] * decay
+                offs[i] = off
+                xs[i] = bd[0] * ri + bd[1] * fi + off
             else:
-                x, v = self._x[i], self._v[i]
-                self._x[i] = ad[0] * x + ad[1] * v + bd[0] * ri + bd[1] * fi
-                self._v[i] = ad[2] * x + ad[3] * v + bd[2] * ri + bd[3] * fi
-            self._r[i], self._f[i] = ri, fi
-        return np.array(self._x)
+                x, v = xs[i], vs[i]
+                xs[i] = ad[0] * x + ad[1] * v + bd[0] * ri + bd[1] * fi
+                vs[i] = ad[2] * x + ad[3] * v + bd[2] * ri + bd[3] * fi
+            rs[i], fs[i] = ri, fi
+        return xs

@@ -171,7 +171,7 @@ class PIRegulator:
         self._integral = (self.integral_v + self.kp_v_per_rad * (before - after)).tolist()
         self._last_error = after.tolist()
 
-    def step(self, error_rad: np.ndarray) -> np.ndarray:
+    def step(self, error_rad: np.ndarray | Sequence[float]) -> np.ndarray:
         """One period: joint errors in radians -> voltages, clamped to the voltage limit.
 
         Returns
@@ -180,6 +180,8 @@ class PIRegulator:
             Voltages in volts (a new array).
         """
         e = error_rad.tolist() if isinstance(error_rad, np.ndarray) else [float(v) for v in error_rad]
+        if len(e) != self.n:
+            raise GainError(f"expected {self.n} joint errors, got {len(e)}")
         kp, ki, lim = self._kp, self._ki, self._lim
         integral = self._integral
         t = self.period_s

@@ -28,8 +28,6 @@ import time
 import tty
 from collections.abc import Sequence
 
-import numpy as np
-
 from protocol import CellInfo, Decoder, Enable, Encoder, Hello, MotorInfo, SetVoltages, Telemetry
 
 from .model import DeviceModel, PlantLike
@@ -58,7 +56,7 @@ class FrozenPlant:
         self._counts = like.encoder_counts()
         self._cells = like.cell_raw()
 
-    def step(self, volts: np.ndarray, dt_s: float) -> None:
+    def step(self, volts: Sequence[float], dt_s: float) -> None:
         """Do nothing (that is the point)."""
 
     def encoder_counts(self) -> tuple[int, ...]:
@@ -119,7 +117,7 @@ def measure_in_process(plant: PlantLike, periods: int, repeats: int) -> list[flo
 
 def measure_plant_step(plant: PlantLike, periods: int, repeats: int) -> list[float]:
     """Wall seconds per ``step(1 ms)`` plus one read of every sensor, one value per repeat."""
-    volts = np.asarray(_VOLTS_MV, dtype=float) * 1e-3
+    volts = tuple(v * 1e-3 for v in _VOLTS_MV)
     out: list[float] = []
     for _ in range(repeats):
         t0 = time.perf_counter()

@@ -29,8 +29,6 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from typing import NamedTuple, Protocol
 
-import numpy as np
-
 from protocol import (
     PROTOCOL_MAJOR,
     PROTOCOL_MINOR,
@@ -103,8 +101,11 @@ _TLM_HEAD = struct.Struct("<BBHIIIIHHHBBBB")
 class PlantLike(Protocol):
     """What the model needs of the physics (DESIGN.md section 2, ``virtual_rhino.physics.Plant``)."""
 
-    def step(self, volts: np.ndarray, dt_s: float) -> None:
-        """Advance the physics by ``dt_s`` seconds with motor voltages ``volts`` held."""
+    def step(self, volts: Sequence[float], dt_s: float) -> None:
+        """Advance the physics by ``dt_s`` seconds with motor voltages ``volts`` (V) held.
+
+        The model passes a tuple of floats (DESIGN says ndarray; the Plant takes either).
+        """
 
     def encoder_counts(self) -> tuple[int, ...]:
         """Integer encoder counts per motor."""
@@ -228,7 +229,7 @@ class DeviceModel:
         self._prev_tlm_enabled = False
         self._cmd_mv: tuple[int, ...] = (0,) * self.n_motors
         self._eff_mv: tuple[int, ...] = self._cmd_mv
-        self._volts = np.zeros(self.n_motors)
+        self._volts: tuple[float, ...] = (0.0,) * self.n_motors
         self._clamped = False
         self._applied_seq = 0
         self._turnaround_us = 0
@@ -426,7 +427,7 @@ class DeviceModel:
             eff = cmd
         if eff != self._eff_mv:
             self._eff_mv = eff
-            self._volts = np.asarray(eff, dtype=float) * 1e-3
+            self._volts = tuple([v * 1e-3 for v in eff])
 
     # ------------------------------------------------------------------ telemetry
     def _send_telemetry(self, t_us: int, now_us: int) -> None:
@@ -555,11 +556,7 @@ class DeviceModel:
         if self.violation == "clamp":
             self._clamped = False
         else:
-            clamped = False
-            for v in values:
-                if v > limit or v < -limit:
-                    clamped = True
-                    break
+            clamped = max(values) > limit or min(values) < -limit
             if clamped:
                 values = tuple(limit if v > limit else -limit if v < -limit else v for v in values)
             self._clamped = clamped

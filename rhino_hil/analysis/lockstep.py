@@ -35,7 +35,7 @@ from ..state import G_TO_N, LoopEvent, RobotState
 
 __all__ = ["ContactProbe", "contact_theta", "wall_scene_text", "simulate_cell", "simulate_grid", "measure_latency", "PROBE_VERSION"]
 
-PROBE_VERSION = 2
+PROBE_VERSION = 3
 """Bump when the probe's procedure changes: cached results of older versions are ignored."""
 
 WALL_X_M = 0.30
@@ -48,9 +48,15 @@ CONTACT_DETECT_N = 0.2
 """Radial force that ends the approach."""
 LOAD_S = 0.3
 """Time to raise the push from contact to ``CONTACT_FORCE_N`` (cosine ramp of the reference)."""
+KICK_FRACTION = 0.25
+"""At the start of the hold the push steps up by this fraction of the contact force."""
 SATURATION_TRIP = 5.0
 """Trip when the saturation count, decaying by 1 % per cycle, exceeds this (a few saturated cycles
 in a row, or an oscillation hitting the range again and again; one impact spike does not)."""
+GROWTH_FACTOR = 1.5
+"""Late/early oscillation rms ratio that counts as growth."""
+NOISE_RMS_N = 0.02
+"""High-pass rms of the virtual cells' noise at rest is about 0.01 N (0.5 g per channel, two channels)."""
 HF_WINDOW = 51
 """Moving-average length (cycles) removed before measuring oscillation: a 50 ms window keeps the
 PI's slow drift and friction hunting (below 20 Hz) out of the instability measure."""
@@ -144,6 +150,9 @@ class ContactProbe:
             if s >= 1.0 and self.phase == "load":
                 self.phase = "hold"
                 self._t_hold = t
+                # a step kick excites the loop above the motors' friction deadband
+                self._r_target += KICK_FRACTION * self.contact_force_n / self.k
+                self._r_load = self._r_target
             if self.phase == "hold":
                 self.f.append(float(f[0]))
                 self.x.append(x_r)
@@ -202,10 +211,12 @@ def wall_scene_text(k_env_n_m: float, damping_n_s_m: float = 0.0) -> str:
 
 
 def _classify(rec: dict[str, Any], contact_force_n: float) -> dict[str, Any]:
-    """Stable iff nothing tripped and the oscillation above ~20 Hz dies out.
+    """Stable iff nothing tripped and the oscillation above ~20 Hz, excited by the kick, dies out.
 
-    The late window's high-pass residual (force minus its 50 ms moving average) must have a
-    peak-to-peak below ``SETTLE_FRACTION`` of the static force plus the cells' resolution.
+    On the high-pass residual (force minus its 50 ms moving average): the last 0.3 s must have a
+    peak-to-peak below ``SETTLE_FRACTION`` of the static force plus the cells' resolution, and the
+    rms of the last 0.1 s must not exceed ``GROWTH_FACTOR`` times that of the first 0.1 s (unless
+    it is at the sensor noise, ``NOISE_RMS_N``).
     Slow drift (the PI's dominant pole near -1.45 rad/s, Coulomb-friction hunting) is not
     counted: it is no instability of the loop the analysis models.
     """
@@ -216,17 +227,21 @@ def _classify(rec: dict[str, Any], contact_force_n: float) -> dict[str, Any]:
         return out
     smooth = np.convolve(f, np.ones(HF_WINDOW) / HF_WINDOW, mode="valid")
     hf = f[HF_WINDOW // 2 : HF_WINDOW // 2 + smooth.size] - smooth
+    n_w = 100  # 0.1 s windows
+    rms = np.sqrt(np.mean(hf[: hf.size // n_w * n_w].reshape(-1, n_w) ** 2, axis=1))
     late = hf[-min(hf.size, 300) :]
-    early = hf[: min(hf.size, 300)]
     out.update(
         mean_force_n=float(np.mean(f[-300:])),
         ptp_late_n=float(np.ptp(f[-300:])),
-        hf_ptp_early_n=float(np.ptp(early)),
         hf_ptp_late_n=float(np.ptp(late)),
+        hf_rms_first_n=float(rms[0]),
+        hf_rms_last_n=float(rms[-1]),
         threshold_n=SETTLE_FRACTION * contact_force_n + FORCE_RESOLUTION_N,
     )
-    out["stable"] = bool(out["hf_ptp_late_n"] < out["threshold_n"])
-    out["reason"] = "settled" if out["stable"] else "sustained oscillation"
+    growing = rms[-1] > GROWTH_FACTOR * max(rms[0], 1e-12) and rms[-1] > NOISE_RMS_N
+    large = out["hf_ptp_late_n"] > out["threshold_n"]
+    out["stable"] = bool(not growing and not large)
+    out["reason"] = "settled" if out["stable"] else ("sustained oscillation" if large else "growing oscillation")
     return out
 
 

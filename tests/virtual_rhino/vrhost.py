@@ -37,9 +37,9 @@ class DoublePlant:
         self.cells: tuple[int, ...] = (0,) * 6
         self.steps: list[tuple[tuple[float, ...], float]] = []
 
-    def step(self, volts: np.ndarray, dt_s: float) -> None:
+    def step(self, volts: Sequence[float], dt_s: float) -> None:
         self.steps.append((tuple(float(v) for v in volts), dt_s))
-        self.angle_rad += 0.1 * volts * dt_s
+        self.angle_rad += 0.1 * np.asarray(volts) * dt_s
         self.time_s += dt_s
 
     def encoder_counts(self) -> tuple[int, ...]:

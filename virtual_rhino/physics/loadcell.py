@@ -62,6 +62,8 @@ class LoadCells:
         self._noise: list[float] = []
         self._i = 0
         self._limit = tuple(CELL_SATURATION * r * c for r, c in zip(CELL_RANGE_G, CELL_COUNTS_PER_G, strict=True))
+        self._lim_min = min(self._limit)
+        self._nl = tuple(CELL_NONLINEARITY / r for r in CELL_RANGE_G)
         self.saturated_bits = 0
 
     def new_grip(self) -> None:
@@ -113,28 +115,29 @@ class LoadCells:
             Six signed 16-bit counts; :attr:`saturated_bits` has bit i set where channel i clipped.
         """
         if self._i + 6 > len(self._noise):
-            self._noise = self._rng.standard_normal(_BLOCK).tolist()
+            self._noise = (self._rng.standard_normal(_BLOCK) * self.noise_g).tolist()
             self._i = 0
         i = self._i
         self._i = i + 6
-        noise = self._noise[i : i + 6]
-        sd = self.noise_g
-        out = []
-        bits = 0
         grams = self.grams(fz_n, fx_n, fy_n, grip_n, weight_g)
-        for ch, (gram, rng, cpg, lim) in enumerate(
-            zip(grams, CELL_RANGE_G, CELL_COUNTS_PER_G, self._limit, strict=True)
-        ):
-            counts = (gram * (1.0 - CELL_NONLINEARITY * abs(gram) / rng) + sd * noise[ch]) * cpg
-            if counts >= lim:
-                counts = lim
+        values = [
+            (g * (1.0 - nl * abs(g)) + n) * c
+            for g, nl, n, c in zip(grams, self._nl, self._noise[i : i + 6], CELL_COUNTS_PER_G, strict=True)
+        ]
+        fl = math.floor
+        if max(values) < self._lim_min and min(values) > -self._lim_min:  # the common case: nothing clips
+            self.saturated_bits = 0
+            return tuple([fl(x + 0.5) for x in values])
+        bits = 0
+        for ch, lim in enumerate(self._limit):
+            if values[ch] >= lim:
+                values[ch] = lim
                 bits |= 1 << ch
-            elif counts <= -lim:
-                counts = -lim
+            elif values[ch] <= -lim:
+                values[ch] = -lim
                 bits |= 1 << ch
-            out.append(math.floor(counts + 0.5))
         self.saturated_bits = bits
-        return tuple(out)
+        return tuple([fl(x + 0.5) for x in values])
 
     @staticmethod
     def channels() -> tuple[str, ...]:

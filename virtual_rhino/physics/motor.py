@@ -130,9 +130,12 @@ class GearMotor:
             Step length, s.
         """
         u = VOLTAGE_LIMIT_V if volts > VOLTAGE_LIMIT_V else (-VOLTAGE_LIMIT_V if volts < -VOLTAGE_LIMIT_V else volts)
-        mh = self.j + 0.5 * h_s * self.b
         v0 = self.v
-        v1 = v0 + h_s * (self.ku * u - self.b * v0 + tau_ext_nm) / mh
+        drive = self.ku * u + tau_ext_nm
+        if v0 == 0.0 and -self.fc <= drive <= self.fc:
+            return  # stuck, and the net torque is inside the friction band: nothing moves
+        mh = self.j + 0.5 * h_s * self.b
+        v1 = v0 + h_s * (drive - self.b * v0) / mh
         v1 = coulomb_step(v1, mh, self.fc * h_s)
         q = self.q + 0.5 * h_s * (v0 + v1)
         if q > self.hi:

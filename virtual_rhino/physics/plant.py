@@ -349,11 +349,23 @@ class Plant:
 
         A switch closes :data:`~.constants.LIMIT_SWITCH_MARGIN_RAD` before its hard end stop.
         """
+        lo, hi = self._switch_lo, self._switch_hi
+        q = self._q
+        w, wr, g = self.wrist.q, self.wristrot.q, self.gripper.q
+        if (
+            lo[0] < q[0] < hi[0]
+            and lo[1] < q[1] < hi[1]
+            and lo[2] < q[2] < hi[2]
+            and lo[3] < w < hi[3]
+            and lo[4] < wr < hi[4]
+            and lo[5] < g < hi[5]
+        ):
+            return 0  # the common case: no switch closed
         bits = 0
-        for i, angle in enumerate(self.joint_angles_rad()):
-            if angle <= self._switch_lo[i]:
+        for i, angle in enumerate((q[0], q[1], q[2], w, wr, g)):
+            if angle <= lo[i]:
                 bits |= 1 << (2 * i)
-            elif angle >= self._switch_hi[i]:
+            elif angle >= hi[i]:
                 bits |= 2 << (2 * i)
         return bits
 

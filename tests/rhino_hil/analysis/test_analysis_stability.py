@@ -64,10 +64,14 @@ def test_wall_scene_file_loads_with_the_set_stiffness(tmp_path) -> None:  # noqa
 
 def test_classification_of_records() -> None:
     t = np.arange(800) * 1e-3
-    settled = {"f_r_n": list(-2.0 + 0.01 * np.sin(60 * t)), "tripped": ""}
-    ringing = {"f_r_n": list(-2.0 + 1.0 * np.sin(60 * t)), "tripped": ""}
+    settled = {"f_r_n": list(-2.0 + 0.5 * np.exp(-10 * t) * np.sin(150 * t)), "tripped": ""}
+    ringing = {"f_r_n": list(-2.0 + 1.0 * np.sin(150 * t)), "tripped": ""}
+    growing = {"f_r_n": list(-2.0 + 0.01 * np.exp(3 * t) * np.sin(150 * t)), "tripped": ""}
+    drifting = {"f_r_n": list(-2.0 + 0.5 * np.exp(-1.45 * t)), "tripped": ""}
     assert lockstep._classify(settled, 2.0)["stable"]
-    assert not lockstep._classify(ringing, 2.0)["stable"]
+    assert lockstep._classify(drifting, 2.0)["stable"]  # the slow PI pole is no instability
+    assert lockstep._classify(ringing, 2.0)["reason"] == "sustained oscillation"
+    assert lockstep._classify(growing, 2.0)["reason"] == "growing oscillation"
     assert not lockstep._classify({"f_r_n": [], "tripped": "cell_saturated"}, 2.0)["stable"]
 
 

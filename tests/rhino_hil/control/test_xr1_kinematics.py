@@ -205,3 +205,19 @@ def test_bench_kinematics_and_controller_per_call() -> None:
     print(f"\nbaseline np.linalg.solve 3x3: {base * 1e6:.2f} us (median of 7 x {n})")
     for name, t in rows.items():
         print(f"{name:40s} {t * 1e6:7.2f} us  {t / base:5.2f}x baseline")
+
+
+@pytest.mark.parametrize("frame", kin.TASK_FRAMES)
+def test_fused_loop_path_equals_the_separate_functions(frame: str) -> None:
+    p = [2.0, 0.5, 1.5]
+    for theta in POSES:
+        if abs(kin.jacobian_det(theta, frame)) < 1e-6:
+            continue
+        x_d = kin.forward(theta, frame) + RNG.normal(scale=0.01, size=3)
+        x, e_x, e_theta, cond = kin.resolve_task_error(theta.tolist(), x_d.tolist(), p, frame)
+        np.testing.assert_allclose(x, kin.forward(theta, frame), atol=1e-15)
+        np.testing.assert_allclose(e_x, x_d - kin.forward(theta, frame), atol=1e-15)
+        np.testing.assert_allclose(e_theta, kin.solve_jacobian(theta, np.array(e_x) * p, frame), rtol=1e-9, atol=1e-15)
+        assert cond == pytest.approx(kin.task_condition(theta, frame), rel=1e-9)
+    with pytest.raises(kin.KinematicsError):
+        kin.resolve_task_error([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], p, frame)

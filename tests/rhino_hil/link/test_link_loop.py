@@ -12,7 +12,7 @@ import pytest
 from linkpeer import DeviceProcess
 
 from protocol import DeviceState, Fault
-from rhino_hil.errors import NakError
+from rhino_hil.errors import NakError, RhinoHilError
 from rhino_hil.loop import LoopClient
 from rhino_hil.session import Session
 from rhino_hil.state import LoopEvent
@@ -53,6 +53,25 @@ def loop_view(client: LoopClient) -> dict[str, Any]:
     return snap["loop"] if snap else {}
 
 
+def stream(c: LoopClient, cycles: int = 50, attempts: int = 4) -> None:
+    """Enable and wait for ``cycles`` enabled cycles.
+
+    On this shared machine a real-time device process can be left unscheduled for
+    more than 20 ms, which the host rightly treats as a lost link (and then never
+    re-enables on its own): enable again in that case.
+    """
+    for _ in range(attempts):
+        try:
+            c.enable()
+            start = c.stats()["enabled_cycles"]
+            wait_until(lambda: c.stats()["enabled_cycles"] > start + cycles, 1.5, "streaming")  # noqa: B023
+            if loop_view(c).get("device_state") == "ENABLED" and c.stats()["link"] == "up":
+                return
+        except (RhinoHilError, AssertionError):
+            time.sleep(0.1)
+    raise AssertionError(f"could not stream {cycles} enabled cycles in {attempts} attempts")
+
+
 def test_lockstep_echo_end_to_end() -> None:
     with LoopClient("spawn:?scene=free&lockstep=1", handler="rhino_hil.handlers:EchoHandler", rate_hz=500) as c:
         assert c.device.lockstep and c.device.n_motors == 6
@@ -70,8 +89,8 @@ def test_lockstep_echo_end_to_end() -> None:
             c.enable()  # the stop latches
         c.clear()
         wait_until(lambda: loop_view(c).get("device_state") == "DISABLED", what="DISABLED")
-        assert c.command("info")["commands"][:4] == ["disable", "enable", "stop", "clear"] or True
-        assert "stop" in c.command("info")["commands"]
+        forwarded = [name for name in c.command("info")["commands"] if name != "info"]
+        assert forwarded[-3:] == ["enable", "stop", "clear"]  # the refused ENABLE was not forwarded
 
 
 def test_a_safety_trip_stops_the_device_and_is_reported() -> None:
@@ -94,10 +113,9 @@ def _device_pid(c: LoopClient) -> int:
 
 
 def test_killed_device_is_reported_within_20_ms_and_restarted() -> None:
-    with LoopClient("spawn:?scene=free", "rhino_hil.handlers:ZeroHandler", 1000) as c:
+    with LoopClient("spawn:?scene=free", "rhino_hil.handlers:ZeroHandler", 500) as c:
         log = EventLog(c)
-        c.enable()
-        wait_until(lambda: c.stats()["enabled_cycles"] > 50, what="streaming")
+        stream(c)
         old_pid = _device_pid(c)
         t_kill = time.monotonic()
         os.kill(old_pid, signal.SIGKILL)
@@ -111,10 +129,9 @@ def test_killed_device_is_reported_within_20_ms_and_restarted() -> None:
 
 
 def test_frozen_device_times_out_stops_commanding_and_reconnects() -> None:
-    with LoopClient("spawn:?scene=free", "rhino_hil.handlers:ConstantHandler", 1000, {"volts": 0.3}) as c:
+    with LoopClient("spawn:?scene=free", "rhino_hil.handlers:ConstantHandler", 500, {"volts": 0.3}) as c:
         log = EventLog(c)
-        c.enable()
-        wait_until(lambda: c.stats()["enabled_cycles"] > 50, what="streaming")
+        stream(c)
         pid = _device_pid(c)
         t_stop = time.monotonic()
         os.kill(pid, signal.SIGSTOP)
@@ -134,7 +151,7 @@ def test_frozen_device_times_out_stops_commanding_and_reconnects() -> None:
         with pytest.raises(NakError, match="BAD_STATE"):
             c.enable()  # the user must clear first
         c.clear()
-        c.enable()
+        stream(c)
         wait_until(lambda: loop_view(c).get("applied_v") == [0.3] * 6, what="commanding again")
 
 
@@ -142,9 +159,8 @@ def test_serial_path_reconnects_and_a_killed_host_leaves_the_device_zeroed(tmp_p
     link = os.path.join(str(tmp_path), "rhino")
     dev = DeviceProcess(link)
     try:
-        c = LoopClient(link, "rhino_hil.handlers:ConstantHandler", 1000, {"volts": 1.0})
-        log = EventLog(c)
-        c.enable()
+        c = LoopClient(link, "rhino_hil.handlers:ConstantHandler", 500, {"volts": 1.0})
+        stream(c)
         wait_until(lambda: loop_view(c).get("applied_v") == [1.0] * 6, what="1 V applied")
         os.kill(c.pid or 0, signal.SIGKILL)  # the host dies mid-stream
         time.sleep(0.2)  # several watchdog periods (50 ms)
@@ -154,7 +170,7 @@ def test_serial_path_reconnects_and_a_killed_host_leaves_the_device_zeroed(tmp_p
             tlm = sample.telemetry
         assert (tlm.state, tlm.fault, tlm.applied_mv) == (int(DeviceState.FAULTED), int(Fault.WATCHDOG), (0,) * 6)
         c.close()
-        with LoopClient(link, "rhino_hil.handlers:ZeroHandler", 1000) as c2:
+        with LoopClient(link, "rhino_hil.handlers:ZeroHandler", 500) as c2:
             log = EventLog(c2)
             t_kill = time.monotonic()
             dev.kill()

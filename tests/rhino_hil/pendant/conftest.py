@@ -30,7 +30,9 @@ async def until(pilot: Pilot[Any], cond: Callable[[], bool], timeout_s: float = 
     deadline = time.monotonic() + timeout_s
     while not cond():
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what or cond}")
+            app: Any = pilot.app
+            recent = "\n".join(f"  {r.name} {dict(r.args)} ok={r.ok} {r.error}" for r in getattr(app, "results", [])[-8:])
+            raise AssertionError(f"timed out waiting for {what or cond}; last commands:\n{recent}")
         await pilot.pause(0.05)
 
 
