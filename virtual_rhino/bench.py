@@ -33,7 +33,7 @@ from protocol import CellInfo, Decoder, Enable, Encoder, Hello, MotorInfo, SetVo
 from .model import DeviceModel, PlantLike
 from .server import ServerError
 
-__all__ = ["FrozenPlant", "main", "measure_in_process", "measure_plant_step", "measure_pty"]
+__all__ = ["FrozenPlant", "main", "measure_host_codec", "measure_in_process", "measure_plant_step", "measure_pty", "run"]
 
 RATE_HZ = 1000
 TARGET_RTF_IN_PROCESS = 20.0
@@ -109,6 +109,33 @@ def measure_in_process(plant: PlantLike, periods: int, repeats: int) -> list[flo
         for _ in range(periods):
             model.receive(enc.encode(SetVoltages(seq, _VOLTS_MV)), 0)
             for msg in dec.feed(model.take_output()):
+                if isinstance(msg, Telemetry):
+                    seq = msg.telemetry_seq
+        out.append((time.perf_counter() - t0) / periods)
+    return out
+
+
+def measure_host_codec(plant: PlantLike, periods: int, repeats: int) -> list[float]:
+    """Wall seconds per period spent by the bench's host alone: encode SET_VOLTAGES, decode TELEMETRY.
+
+    The TELEMETRY frames are recorded from a lockstep run first, so only the host side is timed.
+    """
+    model = DeviceModel(plant, lockstep=True, rate_hz=RATE_HZ)
+    enc = Encoder()
+    model.receive(b"\x00" + enc.encode(Hello()) + enc.encode(Enable()), 0)
+    model.take_output()
+    frames = []
+    for k in range(periods):
+        model.receive(enc.encode(SetVoltages(k + 1, _VOLTS_MV)), 0)
+        frames.append(model.take_output())
+    out: list[float] = []
+    for _ in range(repeats):
+        henc, dec = Encoder(), Decoder(accept="host")
+        seq = 1
+        t0 = time.perf_counter()
+        for data in frames:
+            henc.encode(SetVoltages(seq, _VOLTS_MV))
+            for msg in dec.feed(data):
                 if isinstance(msg, Telemetry):
                     seq = msg.telemetry_seq
         out.append((time.perf_counter() - t0) / periods)
@@ -198,6 +225,7 @@ def run(scene: str = "free", seed: int = 1, periods: int = 2000, repeats: int = 
     plant = _make_plant(scene, seed)
     frozen = FrozenPlant(plant)
     s_frozen = statistics.median(measure_in_process(frozen, periods, repeats))
+    s_host = statistics.median(measure_host_codec(FrozenPlant(plant), periods, repeats))
     s_step = statistics.median(measure_plant_step(_make_plant(scene, seed), periods, repeats))
     s_proc = statistics.median(measure_in_process(plant, periods, repeats))
     s_pty = statistics.median(measure_pty(scene, seed, periods, repeats))
@@ -210,6 +238,8 @@ def run(scene: str = "free", seed: int = 1, periods: int = 2000, repeats: int = 
             "in_process": s_proc * 1e6,
             "pty": s_pty * 1e6,
             "board_and_host_codec_frozen_plant": s_frozen * 1e6,
+            "host_codec_only": s_host * 1e6,
+            "board_only": (s_frozen - s_host) * 1e6,
             "plant_step_and_sensors": s_step * 1e6,
             "pty_transport_overhead": (s_pty - s_proc) * 1e6,
         },
