@@ -24,7 +24,13 @@ stale      sequence number behind the expected one
 
 Frames rejected for ``version``, ``unknown``, ``direction`` or ``length`` had a
 valid CRC, so their type and sequence number are trustworthy; they are also
-queued in ``Decoder.rejects`` so that a device can answer them with NAK.
+queued in ``Decoder.rejects`` so that a device can answer them with NAK
+(SPEC 6.6 maps reasons to NAK codes).
+
+Speed: TELEMETRY, the loop's clock, takes an inlined path (one ``struct`` call
+for header and payload, and :class:`_TelemetryBuilder` instead of the frozen
+dataclass ``__init__``); ``rhino-hil bench codec`` measures it against a bare
+struct + CRC + COBS floor and against pymavlink.
 """
 
 from __future__ import annotations
@@ -42,13 +48,12 @@ from .messages import (
     DEVICE_TO_HOST,
     HOST_TO_DEVICE,
     MESSAGE_CLASSES,
-    PARSERS,
     PROTOCOL_MAJOR,
     TELEMETRY_FIXED_SIZE,
     Message,
     MsgType,
     PayloadError,
-    _build_telemetry,
+    Telemetry,
     _tlm_struct,
 )
 
@@ -76,12 +81,60 @@ _RESET_TYPES = frozenset((int(MsgType.HELLO), int(MsgType.INFO)))
 _HALF = 1 << 15
 _TELEMETRY = int(MsgType.TELEMETRY)
 _TLM_MIN_RAW = MIN_RAW_SIZE + TELEMETRY_FIXED_SIZE
-_TLM_UNPACK: dict[int, Callable[[bytes, int], tuple[int, ...]]] = {}
-"""``(n_motors << 8) | n_cells -> unpack_from`` of that TELEMETRY layout."""
+_TLM_UNPACK: dict[int, Callable[[bytes], tuple[int, ...]]] = {}
+"""``(n_motors << 8) | n_cells -> unpack_from`` of that TELEMETRY frame (header and payload)."""
 _HEADER_UNPACK = struct.Struct("<BBH").unpack_from
 _cobs_decode = cobs.decode
 _CobsError = cobs.DecodeError
 _crc_hqx = binascii.crc_hqx
+
+
+class _TelemetryBuilder:
+    """Builds a :class:`Telemetry` about twice as fast as its ``__init__``.
+
+    A frozen dataclass sets each field through ``object.__setattr__``.  This
+    class has the very same slots, so its plain ``__init__`` stores them directly
+    and then turns the instance into a real :class:`Telemetry` by ``__class__``
+    assignment (allowed because the two slot layouts are identical).  The result
+    is indistinguishable from ``Telemetry(...)``: same type, equality, hash and
+    immutability.  TELEMETRY is decoded at the loop rate, so this matters.
+    ``v`` is the unpacked frame (header fields first), ``m`` the index of ``applied_mv[0]``.
+    """
+
+    __slots__ = Telemetry.__slots__
+
+    def __init__(self, v: tuple[int, ...], m: int, nm: int) -> None:
+        self.device_time_us = v[3]
+        self.telemetry_seq = v[4]
+        self.applied_seq = v[5]
+        self.turnaround_us = v[6]
+        self.status = v[7]
+        self.rx_errors = v[8]
+        self.limits = v[9]
+        self.state = v[10]
+        self.fault = v[11]
+        self.encoder_counts = v[14:m]
+        self.applied_mv = v[m : m + nm]
+        self.cell_raw = v[m + nm :]
+        self.__class__ = Telemetry  # type: ignore[assignment]
+
+
+def _build_telemetry_slow(v: tuple[int, ...], m: int, nm: int) -> Telemetry:
+    return Telemetry(v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[14:m], v[m : m + nm], v[m + nm :])
+
+
+def _pick_telemetry_builder() -> Callable[[tuple[int, ...], int, int], Telemetry]:
+    probe = tuple(range(20))
+    try:
+        fast: Telemetry = _TelemetryBuilder(probe, 16, 2)  # type: ignore[assignment]
+    except TypeError:  # an interpreter that refuses the __class__ assignment
+        return _build_telemetry_slow
+    if type(fast) is Telemetry and fast == _build_telemetry_slow(probe, 16, 2):
+        return _TelemetryBuilder  # type: ignore[return-value]
+    return _build_telemetry_slow
+
+
+_build_telemetry = _pick_telemetry_builder()
 
 
 class Reject(NamedTuple):
@@ -130,7 +183,7 @@ class Decoder:
             self._accept = frozenset(MESSAGE_CLASSES)
         else:
             raise ValueError(f"accept must be 'device', 'host' or 'any', not {accept!r}")
-        self._parsers = {t: PARSERS[t] for t in self._accept}
+        self._parsers: dict[int, Callable[[bytes], Message]] = {t: MESSAGE_CLASSES[t].unpack for t in self._accept}
         self._buf = b""
         self._discarding = False
         self._track = track_seq
@@ -229,23 +282,27 @@ class Decoder:
             if _crc_hqx(raw, CRC_INIT) != residues[raw[-1] ^ raw[-2]]:  # see framing.CRC_RESIDUES
                 rejected["crc"] += 1
                 continue
-            version, mtype, seq = _HEADER_UNPACK(raw)
-            if mtype == tlm_type and version == PROTOCOL_MAJOR:
-                # Fast path for the loop's clock: the rules of messages._telemetry_from, inlined.
+            if raw[1] == tlm_type and raw[0] == PROTOCOL_MAJOR:
+                # Fast path for the loop's clock (the rules of Telemetry.unpack, inlined): one
+                # Struct call unpacks header and payload, _TelemetryBuilder makes the object.
                 if n < _TLM_MIN_RAW:
-                    self._reject("length", mtype, seq)
+                    self._reject("length", tlm_type, raw[2] | (raw[3] << 8))
                     continue
                 nm = raw[28]
                 nc = raw[29]
                 if n != _TLM_MIN_RAW + 6 * nm + 2 * nc:
-                    self._reject("length", mtype, seq)
+                    self._reject("length", tlm_type, raw[2] | (raw[3] << 8))
                     continue
                 key = (nm << 8) | nc
                 unpack = tlm_layouts.get(key)
                 if unpack is None:  # first frame of this shape; bounded by the frame size
-                    unpack = tlm_layouts[key] = _tlm_struct(nm, nc).unpack_from
-                msg: Message = _build_telemetry(unpack(raw, HEADER_SIZE), 11 + nm, nm)
+                    unpack = tlm_layouts[key] = struct.Struct(f"<BBH{_tlm_struct(nm, nc).format[1:]}").unpack_from
+                v = unpack(raw)
+                mtype = tlm_type
+                seq = v[2]
+                msg: Message = _build_telemetry(v, 14 + nm, nm)
             else:
+                version, mtype, seq = _HEADER_UNPACK(raw)
                 parse = parsers.get(mtype) if version == PROTOCOL_MAJOR else None
                 if parse is None:
                     if version != PROTOCOL_MAJOR:
@@ -257,7 +314,7 @@ class Decoder:
                     self._reject(reason, mtype, seq)
                     continue
                 try:
-                    msg = parse(raw, HEADER_SIZE, n - MIN_RAW_SIZE)
+                    msg = parse(raw[HEADER_SIZE:-2])
                 except PayloadError:
                     self._reject("length", mtype, seq)
                     continue

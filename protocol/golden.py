@@ -61,18 +61,8 @@ from .messages import (
 )
 
 __all__ = [
-    "SPEC_PATH",
-    "VECTOR_DIR",
-    "MessageCase",
-    "build_files",
-    "load_vectors",
-    "main",
-    "message_cases",
-    "message_from_fields",
-    "message_to_fields",
-    "render_spec_blocks",
-    "stale_files",
-    "update_spec",
+    "SPEC_PATH", "VECTOR_DIR", "MessageCase", "build_files", "load_vectors", "main", "message_cases",
+    "message_from_fields", "message_to_fields", "render_spec_blocks", "stale_files", "update_spec",
 ]
 
 VECTOR_DIR = Path(__file__).with_name("vectors")
@@ -92,33 +82,23 @@ class MessageCase(NamedTuple):
     note: str
 
 
-def _xr1_info(lockstep: bool) -> Info:
+def _xr1_info() -> Info:
+    """A virtual XR-1 in lockstep: scales from the 1983 demo software (field notes), cells of DESIGN.md 1."""
     motors = (
-        MotorInfo("elbow", 500_400),  # 500.4 counts/rad (XR-1 demo software, field notes)
+        MotorInfo("elbow", 500_400),  # 500.4 counts/rad
         MotorInfo("shoulder", 500_400),
         MotorInfo("waist", 416_670),
         MotorInfo("wrist", 724_600),
         MotorInfo("wristrot", 229_183),  # 4 counts/deg
-        MotorInfo("gripper", 500_400),
+        MotorInfo("gripper", 500_400),  # not in the field notes: an example value
     )
     cells = tuple(
         CellInfo(f"{side}{axis}", 10_000 if axis == "y" else 40_000, 2000 if axis == "y" else 500)
         for side in "LR"
         for axis in "zxy"
     )
-    return Info(
-        proto_major=1,
-        proto_minor=0,
-        device_kind=DeviceKind.VIRTUAL if lockstep else DeviceKind.BOARD,
-        flags=InfoFlags.LOCKSTEP if lockstep else InfoFlags.NONE,
-        firmware=(0, 1, 0),
-        serial="VR1-00000001" if lockstep else "XR1-B0042",
-        voltage_limit_mv=12_000,
-        watchdog_default_ms=50,
-        rates_hz=(100, 200, 250, 500, 1000),
-        motors=motors,
-        cells=cells,
-    )
+    rates, flags = (100, 200, 250, 500, 1000), InfoFlags.LOCKSTEP
+    return Info(1, 0, DeviceKind.VIRTUAL, flags, (0, 1, 0), "VR1-00000001", 12_000, 50, rates, motors, cells)
 
 
 def message_cases() -> list[MessageCase]:
@@ -129,87 +109,46 @@ def message_cases() -> list[MessageCase]:
     list of MessageCase
         Names are unique; values are examples (an XR-1 with 6 motors and 6 cells).
     """
-    enabled = Status.ENABLED | Status.LOCKSTEP
+    c, on, ds = MessageCase, Status.ENABLED | Status.LOCKSTEP, DeviceState
+    faulted = Status.FAULT_LATCHED | Status.CMD_LATE | Status.LIMIT_ACTIVE
+    zeros = (0,) * 6
+    minimal = Info(1, 0, DeviceKind.BOARD, 0, (2, 3, 4), "S1", 6000, 100, (500,), (MotorInfo("m0", 1000),), ())
     return [
-        MessageCase("hello", 0, Hello(1, 0), "host opens a session (SPEC 4.1)"),
-        MessageCase("hello_major_2", 0, Hello(2, 0), "a v2 host; a v1 device answers NAK BAD_VERSION"),
-        MessageCase("info_virtual_xr1", 0, _xr1_info(True), "virtual XR-1 in lockstep answers HELLO"),
-        MessageCase(
-            "info_minimal",
-            1,
-            Info(1, 0, DeviceKind.BOARD, 0, (2, 3, 4), "S1", 6000, 100, (500,), (MotorInfo("m0", 1000),), ()),
-            "one rate, one motor, no load cells",
-        ),
-        MessageCase("configure", 1, Configure(500, 20), "500 Hz telemetry, 20 ms watchdog"),
-        MessageCase("enable", 2, Enable(), "DISABLED -> ENABLED"),
-        MessageCase("disable", 7, Disable(), "ENABLED -> DISABLED"),
-        MessageCase(
-            "set_voltages",
-            3,
-            SetVoltages(1042, (1500, -2200, 0, 12_000, -12_000, 300)),
-            "answers TELEMETRY 1042; volts in mV, motor order of INFO",
-        ),
-        MessageCase(
-            "set_voltages_clamped",
-            4,
-            SetVoltages(1043, (-32_768, 32_767, 12_001, -12_001, 0, 0)),
-            "valid frame; a device with a 12 V limit clamps motors 0-3 and sets CLAMPED",
-        ),
-        MessageCase(
-            "set_voltages_max_size",
-            0xFFFF,
-            SetVoltages(0xFFFFFFFF, tuple(range(1, 123))),
-            "122 voltages: the largest frame (254 bytes unstuffed, 255 stuffed); seq 0xFFFF",
-        ),
-        MessageCase("stop", 5, Stop(), "latching stop from any state"),
-        MessageCase("clear", 6, Clear(), "STOPPED/FAULTED -> DISABLED"),
-        MessageCase("ping", 8, Ping(0xDEADBEEF), "liveness probe"),
-        MessageCase("pong", 9, Pong(0xDEADBEEF, 4_294_967_000), "answer; device time about to wrap"),
-        MessageCase(
-            "telemetry_enabled",
-            1043,
-            Telemetry(
-                1_043_000, 1043, 1042, 412, enabled, 0, 0, DeviceState.ENABLED, Fault.NONE,
-                (-1234, 5678, 0, 90_000, -7, 123_456), (1500, -2200, 0, 12_000, -12_000, 300),
-                (400, -40, 3, -395, 41, -2),
-            ),
-            "ENABLED, lockstep, command 1042 applied 412 us after TELEMETRY 1042 was sent",
-        ),
-        MessageCase(
-            "telemetry_faulted",
-            20,
-            Telemetry(
-                75_000, 21, 17, 655, Status.FAULT_LATCHED | Status.CMD_LATE | Status.LIMIT_ACTIVE, 3,
-                0b0000_0100, DeviceState.FAULTED, Fault.WATCHDOG,
-                (0, 0, 0, 0, 0, 0), (0, 0, 0, 0, 0, 0), (0, 0, 0, 0, 0, 0),
-            ),
-            "watchdog fault latched, outputs zero, motor 1 at its lower limit; many zero bytes",
-        ),
-        MessageCase(
-            "telemetry_no_cells",
-            0,
-            Telemetry(1, 1, 0, 0, 0, 0, 0, DeviceState.DISABLED, 0, (100, -100), (0, 0), ()),
-            "first TELEMETRY after power-up of a 2-motor board without cells",
-        ),
-        MessageCase("ack", 10, Ack(MsgType.ENABLE, 2), "ENABLE with header seq 2 accepted"),
-        MessageCase("nak_bad_state", 11, Nak(MsgType.SET_VOLTAGES, 3, NakCode.BAD_STATE), "SET_VOLTAGES, DISABLED"),
-        MessageCase("nak_bad_version", 12, Nak(MsgType.HELLO, 0, NakCode.BAD_VERSION), "answer to hello_major_2"),
-        MessageCase(
-            "event_boot", 0, Event(EventCode.BOOT, Severity.INFO, DeviceState.DISABLED, 0, 1500, 0), "self-test passed"
-        ),
-        MessageCase(
-            "event_watchdog",
-            13,
-            Event(EventCode.WATCHDOG_TRIPPED, Severity.FAULT, DeviceState.FAULTED, 0, 75_000, 52_000),
-            "no valid SET_VOLTAGES for 52 000 us (value) with watchdog_ms 50",
-        ),
-        MessageCase(
-            "event_limit_hit",
-            14,
-            Event(EventCode.LIMIT_HIT, Severity.WARNING, DeviceState.ENABLED, 1, 80_000, 0),
-            "motor 1 (arg) reached its lower (value 0) travel limit",
-        ),
-    ]
+        c("hello", 0, Hello(1, 0), "host opens a session (SPEC 4.1)"),
+        c("hello_major_2", 0, Hello(2, 0), "a v2 host; a v1 device answers NAK BAD_VERSION"),
+        c("info_virtual_xr1", 0, _xr1_info(), "virtual XR-1 in lockstep answers HELLO"),
+        c("info_minimal", 1, minimal, "one rate, one motor, no load cells"),
+        c("configure", 1, Configure(500, 20), "500 Hz telemetry, 20 ms watchdog"),
+        c("enable", 2, Enable(), "DISABLED -> ENABLED"),
+        c("disable", 7, Disable(), "ENABLED -> DISABLED"),
+        c("set_voltages", 3, SetVoltages(1042, (1500, -2200, 0, 12_000, -12_000, 300)),
+          "answers TELEMETRY 1042; volts in mV, motor order of INFO"),
+        c("set_voltages_clamped", 4, SetVoltages(1043, (-32_768, 32_767, 12_001, -12_001, 0, 0)),
+          "valid frame; a device with a 12 V limit clamps motors 0-3 and sets CLAMPED"),
+        c("set_voltages_max_size", 0xFFFF, SetVoltages(0xFFFFFFFF, tuple(range(1, 123))),
+          "122 voltages: the largest frame (254 bytes unstuffed, 255 stuffed); seq 0xFFFF"),
+        c("stop", 5, Stop(), "latching stop from any state"),
+        c("clear", 6, Clear(), "STOPPED/FAULTED -> DISABLED"),
+        c("ping", 8, Ping(0xDEADBEEF), "liveness probe"),
+        c("pong", 9, Pong(0xDEADBEEF, 4_294_967_000), "answer; device time about to wrap"),
+        c("telemetry_enabled", 1043, Telemetry(
+            1_043_000, 1043, 1042, 412, on, 0, 0, ds.ENABLED, Fault.NONE, (-1234, 5678, 0, 90_000, -7, 123_456),
+            (1500, -2200, 0, 12_000, -12_000, 300), (400, -40, 3, -395, 41, -2)),
+          "ENABLED, lockstep, command 1042 applied 412 us after TELEMETRY 1042 was sent"),
+        c("telemetry_faulted", 20, Telemetry(75_000, 21, 17, 655, faulted, 3, 0b100, ds.FAULTED, Fault.WATCHDOG,
+                                             zeros, zeros, zeros),
+          "watchdog fault latched, outputs zero, motor 1 at its lower limit; many zero bytes"),
+        c("telemetry_no_cells", 0, Telemetry(1, 1, 0, 0, 0, 0, 0, ds.DISABLED, 0, (100, -100), (0, 0), ()),
+          "first TELEMETRY after power-up of a 2-motor board without cells"),
+        c("ack", 10, Ack(MsgType.ENABLE, 2), "ENABLE with header seq 2 accepted"),
+        c("nak_bad_state", 11, Nak(MsgType.SET_VOLTAGES, 3, NakCode.BAD_STATE), "SET_VOLTAGES while DISABLED"),
+        c("nak_bad_version", 12, Nak(MsgType.HELLO, 0, NakCode.BAD_VERSION), "answer to hello_major_2"),
+        c("event_boot", 0, Event(EventCode.BOOT, Severity.INFO, ds.DISABLED, 0, 1500, 0), "self-test passed"),
+        c("event_watchdog", 13, Event(EventCode.WATCHDOG_TRIPPED, Severity.FAULT, ds.FAULTED, 0, 75_000, 52_000),
+          "no valid SET_VOLTAGES for 52 000 us (value) with watchdog_ms 50"),
+        c("event_limit_hit", 14, Event(EventCode.LIMIT_HIT, Severity.WARNING, ds.ENABLED, 1, 80_000, 0),
+          "motor 1 (arg) reached its lower (value 0) travel limit"),
+    ]  # fmt: skip
 
 
 # --- fields <-> messages --------------------------------------------------------
@@ -312,7 +251,7 @@ def _bad_cases() -> list[tuple[str, str, str, str, bytes, int]]:
     ping_raw = cobs.decode(ping[:-1])
     ping_body = bytearray(ping[:-1])
     ping_body[5] ^= 0x10  # one bit of the payload
-    info_raw = cobs.decode(encode(_xr1_info(True), 0)[:-1])
+    info_raw = cobs.decode(encode(_xr1_info(), 0)[:-1])
     sv = b"\x01\x05\x07\x00"
     return [
         ("empty", "device", "empty", "a lone delimiter: an empty frame", b"\x00", 0),
@@ -363,12 +302,7 @@ def _cut_inside_block(frame: bytes) -> int:
         i += code
 
 
-_NAK_FOR = {
-    "version": "BAD_VERSION",
-    "unknown": "UNKNOWN_TYPE",
-    "direction": "UNKNOWN_TYPE",
-    "length": "BAD_LENGTH",
-}
+_NAK_FOR = {"version": "BAD_VERSION", "unknown": "UNKNOWN_TYPE", "direction": "UNKNOWN_TYPE", "length": "BAD_LENGTH"}
 """Reject reason -> the NAK a device answers (SPEC 6.2); other reasons are never answered."""
 
 
@@ -378,15 +312,9 @@ def _bad_vector(name: str, receiver: str, reason: str, description: str, data: b
     rejected = {k: v for k, v in dec.rejected.items() if v}
     if rejected != {reason: 1} or len(msgs) != n_ok:
         raise AssertionError(f"bad-frame case {name}: rejected {rejected}, accepted {len(msgs)}; expected {reason}")
-    vec: dict[str, Any] = {
-        "name": name,
-        "receiver": receiver,
-        "description": description,
-        "bytes_hex": _hex(data),
-        "reason": reason,
-        "nak": _NAK_FOR.get(reason),
-        "accepted": [{"type": m.TYPE.name, "seq": s, "fields": message_to_fields(m)} for s, m in msgs],
-    }
+    accepted = [{"type": m.TYPE.name, "seq": s, "fields": message_to_fields(m)} for s, m in msgs]
+    vec: dict[str, Any] = {"name": name, "receiver": receiver, "description": description, "bytes_hex": _hex(data)}
+    vec.update(reason=reason, nak=_NAK_FOR.get(reason), accepted=accepted)
     if reason in _NAK_FOR:
         r = dec.rejects[0]
         vec["rejected_type"], vec["rejected_seq"] = r.msg_type, r.seq
@@ -416,7 +344,7 @@ def _sequence_message(type_name: str, i: int) -> Message:
     if type_name == "HELLO":
         return Hello()
     if type_name == "INFO":
-        return _xr1_info(True)
+        return _xr1_info()
     if type_name == "PONG":
         return Pong(i, 0)
     return Ping(i)
@@ -440,13 +368,8 @@ def _sequence_vector(name: str, receiver: str, frames: list[tuple[str, int, str]
 
 # --- files ----------------------------------------------------------------------
 def _document(kind: str, items: list[dict[str, Any]]) -> str:
-    doc: dict[str, Any] = {
-        "format": FORMAT,
-        "protocol": "1.0",
-        "kind": kind,
-        "generator": "python -m protocol.golden --write",
-    }
-    doc[kind] = items
+    doc = {"format": FORMAT, "protocol": "1.0", "kind": kind, "generator": "python -m protocol.golden --write"}
+    doc[kind] = items  # type: ignore[assignment]
     return json.dumps(doc, indent=1, ensure_ascii=True) + "\n"
 
 

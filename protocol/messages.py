@@ -9,49 +9,19 @@ are below 0x80, device-to-host types are 0x80 and above (SPEC 4.0).
 from __future__ import annotations
 
 import enum
+import functools
 import struct
-from collections.abc import Callable
-from dataclasses import dataclass, field, fields
-from typing import ClassVar, TypeAlias
+from dataclasses import dataclass, field
+from typing import ClassVar, Self, TypeAlias
 
 from .errors import ProtocolError
 from .framing import HEADER_SIZE, MAX_PAYLOAD_SIZE, frame
 
 __all__ = [
-    "DEVICE_TO_HOST",
-    "HOST_TO_DEVICE",
-    "MESSAGE_CLASSES",
-    "PROTOCOL_MAJOR",
-    "PROTOCOL_MINOR",
-    "Ack",
-    "CellInfo",
-    "Clear",
-    "Configure",
-    "DeviceKind",
-    "DeviceState",
-    "Disable",
-    "Enable",
-    "Encoder",
-    "Event",
-    "EventCode",
-    "Fault",
-    "Hello",
-    "Info",
-    "InfoFlags",
-    "Message",
-    "MotorInfo",
-    "MsgType",
-    "Nak",
-    "NakCode",
-    "PayloadError",
-    "Ping",
-    "Pong",
-    "SetVoltages",
-    "Severity",
-    "Status",
-    "Stop",
-    "Telemetry",
-    "encode",
+    "DEVICE_TO_HOST", "HOST_TO_DEVICE", "MESSAGE_CLASSES", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "Ack", "CellInfo",
+    "Clear", "Configure", "DeviceKind", "DeviceState", "Disable", "Enable", "Encoder", "Event", "EventCode",
+    "Fault", "Hello", "Info", "InfoFlags", "Message", "MotorInfo", "MsgType", "Nak", "NakCode", "PayloadError",
+    "Ping", "Pong", "SetVoltages", "Severity", "Status", "Stop", "Telemetry", "encode",
 ]
 
 # --- 3.1 Header ----------------------------------------------------------------
@@ -178,11 +148,6 @@ class PayloadError(ProtocolError, ValueError):
         self.reason = reason
 
 
-_new = object.__new__
-"""Allocates a message without running its frozen-dataclass ``__init__``; the
-fast parsers below then set the slots directly (about three times faster)."""
-
-
 def _need(payload: bytes, size: int, name: str) -> None:
     if len(payload) != size:
         raise PayloadError("length", f"{name} payload is {len(payload)} bytes, expected {size}")
@@ -199,9 +164,22 @@ def _pad(text: str, width: int, name: str) -> bytes:
     return data.ljust(width, b"\x00")
 
 
+class _Fixed:
+    """Base of the messages whose payload is one fixed ``struct`` layout ``_S`` of all fields."""
+
+    __slots__ = ()
+    TYPE: ClassVar[MsgType]
+    _S: ClassVar[struct.Struct]
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Self:
+        _need(payload, cls._S.size, cls.TYPE.name)
+        return cls(*cls._S.unpack(payload))
+
+
 # --- 4.1 HELLO -----------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
-class Hello:
+class Hello(_Fixed):
     """Host asks the device to identify itself; resets the sequence tracking."""
 
     TYPE: ClassVar[MsgType] = MsgType.HELLO
@@ -211,11 +189,6 @@ class Hello:
 
     def pack(self) -> bytes:
         return self._S.pack(self.proto_major, self.proto_minor)
-
-    @classmethod
-    def unpack(cls, payload: bytes) -> Hello:
-        _need(payload, cls._S.size, "HELLO")
-        return cls(*cls._S.unpack(payload))
 
 
 # --- 4.2 INFO ------------------------------------------------------------------
@@ -334,7 +307,7 @@ class Info:
 
 # --- 4.3 CONFIGURE -------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
-class Configure:
+class Configure(_Fixed):
     """Set the telemetry rate (Hz) and watchdog timeout (ms). Allowed in DISABLED only."""
 
     TYPE: ClassVar[MsgType] = MsgType.CONFIGURE
@@ -345,11 +318,6 @@ class Configure:
     def pack(self) -> bytes:
         return self._S.pack(self.telemetry_rate_hz, self.watchdog_ms)
 
-    @classmethod
-    def unpack(cls, payload: bytes) -> Configure:
-        _need(payload, cls._S.size, "CONFIGURE")
-        return cls(*cls._S.unpack(payload))
-
 
 # --- 4.4 - 4.7 ENABLE, DISABLE, STOP, CLEAR (empty payloads) --------------------
 class _Empty:
@@ -358,6 +326,11 @@ class _Empty:
 
     def pack(self) -> bytes:
         return b""
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Self:
+        _need(payload, 0, cls.TYPE.name)
+        return cls()
 
     def __eq__(self, other: object) -> bool:
         return type(other) is type(self)
@@ -375,22 +348,12 @@ class Enable(_Empty):
     __slots__ = ()
     TYPE: ClassVar[MsgType] = MsgType.ENABLE
 
-    @classmethod
-    def unpack(cls, payload: bytes) -> Enable:
-        _need(payload, 0, "ENABLE")
-        return cls()
-
 
 class Disable(_Empty):
     """ENABLED -> DISABLED; outputs to zero (SPEC 4.5)."""
 
     __slots__ = ()
     TYPE: ClassVar[MsgType] = MsgType.DISABLE
-
-    @classmethod
-    def unpack(cls, payload: bytes) -> Disable:
-        _need(payload, 0, "DISABLE")
-        return cls()
 
 
 class Stop(_Empty):
@@ -399,11 +362,6 @@ class Stop(_Empty):
     __slots__ = ()
     TYPE: ClassVar[MsgType] = MsgType.STOP
 
-    @classmethod
-    def unpack(cls, payload: bytes) -> Stop:
-        _need(payload, 0, "STOP")
-        return cls()
-
 
 class Clear(_Empty):
     """STOPPED or FAULTED -> DISABLED (SPEC 4.8)."""
@@ -411,24 +369,16 @@ class Clear(_Empty):
     __slots__ = ()
     TYPE: ClassVar[MsgType] = MsgType.CLEAR
 
-    @classmethod
-    def unpack(cls, payload: bytes) -> Clear:
-        _need(payload, 0, "CLEAR")
-        return cls()
-
 
 # --- 4.6 SET_VOLTAGES ----------------------------------------------------------
-_SV_CACHE: dict[int, struct.Struct] = {}
 SET_VOLTAGES_MAX_MOTORS = (MAX_PAYLOAD_SIZE - 4) // 2
 """122: the most voltages a SET_VOLTAGES frame can carry; a device NAKs any count
 other than its own motor count (SPEC 4.6)."""
 
 
+@functools.lru_cache(maxsize=256)
 def _sv_struct(n: int) -> struct.Struct:
-    s = _SV_CACHE.get(n)
-    if s is None:
-        s = _SV_CACHE[n] = struct.Struct(f"<I{n}h")
-    return s
+    return struct.Struct(f"<I{n}h")
 
 
 @dataclass(frozen=True, slots=True)
@@ -444,27 +394,16 @@ class SetVoltages:
 
     @classmethod
     def unpack(cls, payload: bytes) -> SetVoltages:
-        return _set_voltages_from(payload, 0, len(payload))
-
-
-_sv_seq, _sv_mv = (getattr(SetVoltages, f.name).__set__ for f in fields(SetVoltages))
-
-
-def _set_voltages_from(buf: bytes, offset: int, size: int) -> SetVoltages:
-    """Parse a SET_VOLTAGES payload of ``size`` bytes at ``buf[offset:]``."""
-    n, odd = divmod(size - 4, 2)
-    if n < 1 or odd or n > SET_VOLTAGES_MAX_MOTORS:
-        raise PayloadError("length", f"SET_VOLTAGES payload of {size} bytes")
-    v = _sv_struct(n).unpack_from(buf, offset)
-    m = _new(SetVoltages)
-    _sv_seq(m, v[0])
-    _sv_mv(m, v[1:])
-    return m
+        n, odd = divmod(len(payload) - 4, 2)
+        if n < 1 or odd or n > SET_VOLTAGES_MAX_MOTORS:
+            raise PayloadError("length", f"SET_VOLTAGES payload of {len(payload)} bytes")
+        vals = _sv_struct(n).unpack(payload)
+        return cls(vals[0], vals[1:])
 
 
 # --- 4.9 PING / PONG -----------------------------------------------------------
 @dataclass(frozen=True, slots=True)
-class Ping:
+class Ping(_Fixed):
     """Liveness probe with an opaque token, answered by PONG in any state (SPEC 4.9)."""
 
     TYPE: ClassVar[MsgType] = MsgType.PING
@@ -474,14 +413,9 @@ class Ping:
     def pack(self) -> bytes:
         return self._S.pack(self.token)
 
-    @classmethod
-    def unpack(cls, payload: bytes) -> Ping:
-        _need(payload, cls._S.size, "PING")
-        return cls(*cls._S.unpack(payload))
-
 
 @dataclass(frozen=True, slots=True)
-class Pong:
+class Pong(_Fixed):
     """Answer to PING: the token and the device time in microseconds."""
 
     TYPE: ClassVar[MsgType] = MsgType.PONG
@@ -492,17 +426,10 @@ class Pong:
     def pack(self) -> bytes:
         return self._S.pack(self.token, self.device_time_us)
 
-    @classmethod
-    def unpack(cls, payload: bytes) -> Pong:
-        _need(payload, cls._S.size, "PONG")
-        return cls(*cls._S.unpack(payload))
-
 
 # --- 4.10 TELEMETRY ------------------------------------------------------------
-_TLM_FIXED = struct.Struct("<IIIIHHHBBBB")
-TELEMETRY_FIXED_SIZE = _TLM_FIXED.size
+TELEMETRY_FIXED_SIZE = struct.calcsize("<IIIIHHHBBBB")
 """Bytes of TELEMETRY before the arrays (26); ``n_motors`` and ``n_cells`` are its last two."""
-_TLM_CACHE: dict[tuple[int, int], struct.Struct] = {}
 
 
 def telemetry_payload_size(n_motors: int, n_cells: int) -> int:
@@ -510,15 +437,10 @@ def telemetry_payload_size(n_motors: int, n_cells: int) -> int:
     return TELEMETRY_FIXED_SIZE + 6 * n_motors + 2 * n_cells
 
 
+@functools.lru_cache(maxsize=256)
 def _tlm_struct(n_motors: int, n_cells: int) -> struct.Struct:
-    # Whole payload in one Struct.  Only called for sizes that fit a frame, so
-    # the cache holds at most the few hundred (n_motors, n_cells) pairs that do.
-    s = _TLM_CACHE.get((n_motors, n_cells))
-    if s is None:
-        s = _TLM_CACHE[(n_motors, n_cells)] = struct.Struct(
-            f"<IIIIHHHBBBB{n_motors}i{n_motors}h{n_cells}h"
-        )
-    return s
+    """The whole TELEMETRY payload as one Struct (bounded cache: garbage cannot grow it)."""
+    return struct.Struct(f"<IIIIHHHBBBB{n_motors}i{n_motors}h{n_cells}h")
 
 
 @dataclass(frozen=True, slots=True)
@@ -567,70 +489,20 @@ class Telemetry:
 
     @classmethod
     def unpack(cls, payload: bytes) -> Telemetry:
-        return _telemetry_from(payload, 0, len(payload))
-
-
-class _TelemetryBuilder:
-    """Builds a :class:`Telemetry` about three times faster than its ``__init__``.
-
-    A frozen dataclass sets each field through ``object.__setattr__``.  This
-    class has the very same slots, so its plain ``__init__`` stores them directly
-    and then turns the instance into a real :class:`Telemetry` by ``__class__``
-    assignment (allowed because the two slot layouts are identical).  The result
-    is indistinguishable from ``Telemetry(...)``: same type, equality, hash and
-    immutability.  TELEMETRY is decoded at the loop rate, so this matters.
-    """
-
-    __slots__ = Telemetry.__slots__
-
-    def __init__(self, v: tuple[int, ...], m: int, nm: int) -> None:
-        self.device_time_us = v[0]
-        self.telemetry_seq = v[1]
-        self.applied_seq = v[2]
-        self.turnaround_us = v[3]
-        self.status = v[4]
-        self.rx_errors = v[5]
-        self.limits = v[6]
-        self.state = v[7]
-        self.fault = v[8]
-        self.encoder_counts = v[11:m]
-        self.applied_mv = v[m : m + nm]
-        self.cell_raw = v[m + nm :]
-        self.__class__ = Telemetry  # type: ignore[assignment]
-
-
-def _build_telemetry_slow(v: tuple[int, ...], m: int, nm: int) -> Telemetry:
-    return Telemetry(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[11:m], v[m : m + nm], v[m + nm :])
-
-
-def _pick_telemetry_builder() -> Callable[[tuple[int, ...], int, int], Telemetry]:
-    probe = tuple(range(17))
-    try:
-        fast: Telemetry = _TelemetryBuilder(probe, 13, 2)  # type: ignore[assignment]
-    except TypeError:  # an interpreter that refuses the __class__ assignment
-        return _build_telemetry_slow
-    if type(fast) is Telemetry and fast == _build_telemetry_slow(probe, 13, 2):
-        return _TelemetryBuilder  # type: ignore[return-value]
-    return _build_telemetry_slow
-
-
-_build_telemetry = _pick_telemetry_builder()
-
-
-def _telemetry_from(buf: bytes, offset: int, size: int) -> Telemetry:
-    """Parse a TELEMETRY payload of ``size`` bytes at ``buf[offset:]``."""
-    if size < TELEMETRY_FIXED_SIZE or size > MAX_PAYLOAD_SIZE:
-        raise PayloadError("length", f"TELEMETRY payload of {size} bytes")
-    nm = buf[offset + 24]
-    nc = buf[offset + 25]
-    if size != TELEMETRY_FIXED_SIZE + 6 * nm + 2 * nc:
-        raise PayloadError("length", f"TELEMETRY payload of {size} bytes for {nm} motors, {nc} cells")
-    return _build_telemetry(_tlm_struct(nm, nc).unpack_from(buf, offset), 11 + nm, nm)
+        size = len(payload)
+        if size < TELEMETRY_FIXED_SIZE or size > MAX_PAYLOAD_SIZE:
+            raise PayloadError("length", f"TELEMETRY payload of {size} bytes")
+        nm, nc = payload[24], payload[25]
+        if size != telemetry_payload_size(nm, nc):
+            raise PayloadError("length", f"TELEMETRY payload of {size} bytes for {nm} motors, {nc} cells")
+        v = _tlm_struct(nm, nc).unpack(payload)
+        m = 11 + nm
+        return cls(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[11:m], v[m : m + nm], v[m + nm :])
 
 
 # --- 4.11 ACK / 4.12 NAK -------------------------------------------------------
 @dataclass(frozen=True, slots=True)
-class Ack:
+class Ack(_Fixed):
     """A command was accepted: its type and header sequence number (SPEC 4.11)."""
 
     TYPE: ClassVar[MsgType] = MsgType.ACK
@@ -641,14 +513,9 @@ class Ack:
     def pack(self) -> bytes:
         return self._S.pack(self.acked_type, self.acked_seq)
 
-    @classmethod
-    def unpack(cls, payload: bytes) -> Ack:
-        _need(payload, cls._S.size, "ACK")
-        return cls(*cls._S.unpack(payload))
-
 
 @dataclass(frozen=True, slots=True)
-class Nak:
+class Nak(_Fixed):
     """A frame with a valid CRC was refused, with the reason (SPEC 4.12, 6)."""
 
     TYPE: ClassVar[MsgType] = MsgType.NAK
@@ -660,15 +527,10 @@ class Nak:
     def pack(self) -> bytes:
         return self._S.pack(self.rejected_type, self.rejected_seq, self.code)
 
-    @classmethod
-    def unpack(cls, payload: bytes) -> Nak:
-        _need(payload, cls._S.size, "NAK")
-        return cls(*cls._S.unpack(payload))
-
 
 # --- 4.13 EVENT ----------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
-class Event:
+class Event(_Fixed):
     """Something happened on the device: a fault, a state change, a limit (SPEC 4.13)."""
 
     TYPE: ClassVar[MsgType] = MsgType.EVENT
@@ -682,11 +544,6 @@ class Event:
 
     def pack(self) -> bytes:
         return self._S.pack(self.code, self.severity, self.state, self.arg, self.device_time_us, self.value)
-
-    @classmethod
-    def unpack(cls, payload: bytes) -> Event:
-        _need(payload, cls._S.size, "EVENT")
-        return cls(*cls._S.unpack(payload))
 
 
 Message: TypeAlias = (
@@ -754,22 +611,6 @@ class Encoder:
         data = frame(self._header.pack(PROTOCOL_MAJOR, message.TYPE, seq) + _payload(message))
         self.seq = (seq + 1) & 0xFFFF
         return data
-
-
-def _generic_parser(cls: type[Message]) -> Callable[[bytes, int, int], Message]:
-    unpack = cls.unpack
-
-    def parse(buf: bytes, offset: int, size: int) -> Message:
-        return unpack(buf[offset : offset + size])
-
-    return parse
-
-
-PARSERS: dict[int, Callable[[bytes, int, int], Message]] = {t: _generic_parser(c) for t, c in MESSAGE_CLASSES.items()}
-"""``type -> parse(buf, offset, size)``: parse a payload in place, without slicing it
-out first; raises :class:`PayloadError`.  Used by :class:`protocol.decoder.Decoder`."""
-PARSERS[MsgType.TELEMETRY] = _telemetry_from
-PARSERS[MsgType.SET_VOLTAGES] = _set_voltages_from
 
 
 assert _HEADER.size == HEADER_SIZE

@@ -77,6 +77,9 @@ STEP_SIZES: dict[str, dict[str, float]] = {
 }
 """Fixed jog increments: tool-tip metres on linear axes, radians on joints and psi (design choice)."""
 
+ENABLE_WAIT_CYCLES = 500
+"""After ``enable``, motion commands are accepted for this many cycles before the device reports ENABLED."""
+
 TASK_COND_MARGIN = 0.5
 """Task moves start only where cond(J) <= this fraction of the supervisor's limit (design choice)."""
 
@@ -165,6 +168,7 @@ class ImpedanceApp:
         self._f_task = np.zeros(3)
         self._volts = np.zeros(td.N_JOINTS)
         self._driving = False
+        self._enable_wait = 0
         self._t_prev: float | None = None
         self.override = 1.0
         self.motion = "hold"
@@ -239,15 +243,19 @@ class ImpedanceApp:
         f_task = task_force(reading.tool_n, theta, ctrl.frame, wristrot_rad=float(theta[4]))
         self._f_task = f_task
         if not state.enabled or self.trip is not None:
-            if self._driving:
-                self._driving = False
+            self._enable_wait -= 1
+            if self._driving or (self.motion != "hold" and self._enable_wait <= 0):
                 self._halt_motion("device not enabled" if self.trip is None else "stopped")
+            self._driving = False
+            ctrl.reset(theta, f_task)  # hold the measured pose, so that enabling is bumpless
             self._volts = np.zeros(len(theta))
             self._log_row(state, reading)
             return self._volts
         if not self._driving:
-            ctrl.reset(theta, f_task if ctrl.mode == "task" else None)
+            if self._enable_wait <= 0:  # enabled by someone else: start from the measured pose
+                ctrl.reset(theta, f_task)
             self._driving = True
+            self._enable_wait = 0
         try:
             self._advance_motion(t, dt, theta)
             volts = ctrl.step(theta, f_task)
@@ -441,7 +449,9 @@ class ImpedanceApp:
 
     # device-level commands the loop forwards after sending them
     def _cmd_enable(self) -> None:
-        self._driving = False  # the next enabled cycle resets from the measured pose
+        # The device is being enabled: commands may start motion now; it begins with the first
+        # ENABLED cycle, from the pose held meanwhile (or is dropped if ENABLED never comes).
+        self._enable_wait = ENABLE_WAIT_CYCLES
 
     def _cmd_disable(self) -> None:
         self._halt_motion("disabled")
@@ -459,7 +469,7 @@ class ImpedanceApp:
     def _require_driving(self) -> None:
         if self.trip is not None:
             raise CommandError(f"stopped by a safety trip ({self.trip.reason}): clear first")
-        if not self._driving:
+        if not self._driving and self._enable_wait <= 0:
             raise CommandError("the robot is not enabled")
 
     def _require_program(self) -> Program:

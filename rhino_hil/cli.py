@@ -23,6 +23,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rhino_hil.benchmarks",
     "rhino_hil.conformance.runner",
     "rhino_hil.datalog",
+    "rhino_hil.runner",
+    "rhino_hil.scenarios",
     "rhino_hil.pendant.cli",
     "rhino_hil.linkcli",
     "rhino_hil.analysis.cli",

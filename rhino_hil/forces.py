@@ -150,6 +150,11 @@ class ForceSensor:
         self.grip_detect_g = float(grip_detect_g)
         self.grip_settle_cycles = int(grip_settle_cycles)
         self.offsets_g = np.zeros(n)
+        """Tare offsets per channel in grams (read-only; set by a tare)."""
+        self._offsets = [0.0] * n
+        self._cpg = self.counts_per_gram.tolist()
+        self._sat = self.saturation_counts.tolist()
+        self._order = tuple(self._idx[name] for name in ("Lz", "Lx", "Ly", "Rz", "Rx", "Ry"))
         self.tare_count = 0
         """Completed tares."""
         self.gripped = False
@@ -186,6 +191,7 @@ class ForceSensor:
     def clear_tare(self) -> None:
         """Forget the offsets (and any tare in progress)."""
         self.offsets_g = np.zeros(len(self.cell_names))
+        self._offsets = [0.0] * len(self.cell_names)
         self._tare_remaining = 0
 
     # ---------------------------------------------------------------- cycle
@@ -202,10 +208,10 @@ class ForceSensor:
         ForceReading
             Forces of this cycle (a tare completing this cycle applies from this reading on).
         """
-        raw_arr = np.asarray(raw, dtype=float)
-        g = raw_arr / self.counts_per_gram
-        idx = self._idx
-        squeeze = 0.5 * abs(float(g[idx["Ly"]] - g[idx["Ry"]]))
+        rl = raw.tolist() if isinstance(raw, np.ndarray) else list(raw)
+        g = [float(v) / c for v, c in zip(rl, self._cpg, strict=True)]
+        lz, lx, ly, rz, rx, ry = self._order
+        squeeze = 0.5 * abs(g[ly] - g[ry])
         if self.auto_tare:
             threshold = 0.5 * self.grip_detect_g if self.gripped else self.grip_detect_g
             if (squeeze > threshold) != self.gripped:
@@ -217,18 +223,13 @@ class ForceSensor:
             else:
                 self._grip_counter = 0
         if self._tare_remaining > 0:
-            self._tare_sum += g
+            self._tare_sum += np.array(g)
             self._tare_remaining -= 1
             if self._tare_remaining == 0:
                 self.offsets_g = self._tare_sum / self._tare_n
+                self._offsets = self.offsets_g.tolist()
                 self.tare_count += 1
-        tared = g - self.offsets_g
-        tool = np.array(
-            [
-                tared[idx["Lx"]] + tared[idx["Rx"]],
-                tared[idx["Ly"]] + tared[idx["Ry"]],
-                tared[idx["Lz"]] + tared[idx["Rz"]],
-            ]
-        )
-        sat = tuple(int(i) for i in np.flatnonzero(np.abs(raw_arr) >= self.saturation_counts))
-        return ForceReading(cell_g=g, tared_g=tared, tool_g=tool, squeeze_g=squeeze, saturated=sat)
+        tared = [v - o for v, o in zip(g, self._offsets, strict=True)]
+        tool = np.array([tared[lx] + tared[rx], tared[ly] + tared[ry], tared[lz] + tared[rz]])
+        sat = tuple(i for i, (v, lim) in enumerate(zip(rl, self._sat, strict=True)) if abs(v) >= lim)
+        return ForceReading(cell_g=np.array(g), tared_g=np.array(tared), tool_g=tool, squeeze_g=squeeze, saturated=sat)

@@ -10,9 +10,10 @@ the diagonal workspace gain matrix ``P`` of Fig. 4-2 (§4.5: small ``P`` in a di
 high environmental stiffness raises curve A of Fig. 4-10, large ``P`` elsewhere sharpens
 tracking) and mapped to joint space through the Jacobian, ``e_theta = J(theta)^-1 P e_x``: eq. 3-1,
 the first-order replacement for ``T^-1(x_d) - theta``, computed by solving ``J e_theta = P e_x``
-(:func:`rhino_hil.kinematics.solve_jacobian`); no inverse kinematics is ever evaluated.  Each
-joint then has the tracking regulator ``k(s) = (k s + P_i)/s`` (eq. 4-6, §4.4 defaults
-``40 (s + 1)/s`` V/rad), discretised with anti-windup (:mod:`rhino_hil.regulator`); its
+in closed form (:func:`rhino_hil.kinematics.resolve_task_error`); no inverse kinematics is ever
+evaluated.  Each joint then has the tracking regulator ``k(s) = (k s + P)/s`` (eq. 4-6, where this
+``P`` is the integral gain, not the workspace matrix; §4.4 defaults ``40 (s + 1)/s`` V/rad),
+discretised with anti-windup (:mod:`rhino_hil.regulator`); its
 closed loop ``H(s)`` should be near ``lambda(s) I`` with one dominant pole (§3.5) so that the
 coordinate transformation does not destabilise the loop (eqs. 3-14, 3-37).  The wrist, wrist
 rotation and gripper are held by the same PI on their joint targets.  A *joint* mode runs
@@ -102,7 +103,8 @@ class ImpedanceController:
         self.e_theta_rad = np.zeros(n)
         self.volts = np.zeros(n)
         self.cond = 1.0
-        """cond(J) of the last task-mode step (:func:`rhino_hil.kinematics.task_condition`)."""
+        """cond(J) at the last step's pose in the active frame (:func:`rhino_hil.kinematics.task_condition`);
+        the supervisor's limit applies in task mode only."""
 
     # --------------------------------------------------------------- properties
 
@@ -345,6 +347,7 @@ class ImpedanceController:
             self.x = kin.forward(th, self._frame, self.geometry)
             self.x_d = self.x
             self.e_x = np.zeros(3)
+            self.cond = kin.task_condition(th, self._frame, self.geometry)
         self.e_theta_rad = np.array(e)
         self.volts = self.regulator.step(e)
         return self.volts

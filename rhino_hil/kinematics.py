@@ -270,8 +270,9 @@ def solve_jacobian(
 ) -> np.ndarray:
     """Solve ``J(theta) dtheta = e_task`` for the arm joints (eq. 3-1), without forming ``J^-1``.
 
-    The Cartesian error is first rotated into ``(e_r, e_t, e_z)`` (``J_cart = R_z(psi) diag-block``),
-    then Cramer's rule on the 2x2 block of eq. 2-9; the waist takes ``e_psi`` (or ``e_t / r``).
+    ``J_cart`` is ``R_z(psi)`` times the cylindrical Jacobian with its psi row scaled by ``r``, so a
+    Cartesian error is first rotated into ``(e_r, e_t, e_z)``; then Cramer's rule on the 2x2 arm
+    block of eq. 2-9 gives the elbow and shoulder, and the waist takes ``e_psi`` (or ``e_t / r``).
 
     Returns
     -------

@@ -43,6 +43,7 @@ from .state import CycleHandler, LoopEvent
 
 __all__ = [
     "DEFAULT_HANDLER",
+    "RT_PRIORITY",
     "LoopClient",
     "LoopConfig",
     "SnapshotSlot",

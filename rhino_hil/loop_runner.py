@@ -45,6 +45,8 @@ _DEVICE_MESSAGES: dict[str, type[Enable | Disable | Stop | Clear]] = {
 _ENABLED = int(DeviceState.ENABLED)
 _LOCKSTEP_BIT = 0x0080  # Status.LOCKSTEP
 _SEVERITY = {0: "info", 1: "warning", 2: "fault"}
+FULL_GC_EVERY = 300
+"""Housekeeping rounds (at SNAPSHOT_HZ) between full collections; the others collect generation 0."""
 LOCKSTEP_LINK_TIMEOUT_S = 0.25
 """Link-loss timeout for a lockstep device (SPEC 5.5).  Its device time stands still until the host
 answers, so the SPEC 6.4 wall-clock 20 ms would only measure how long the OS left either process
@@ -80,6 +82,7 @@ class _Runner:
         self.realtime = (False, "not requested")
         self.next_attempt = 0.0
         self.attempts = 0
+        self.house_count = 0
 
     # ------------------------------------------------------------------ events and replies
     def emit(self, level: str, source: str, text: str, **data: Any) -> None:
@@ -106,8 +109,12 @@ class _Runner:
     def connect(self) -> None:
         cfg = self.cfg
         self.session = Session(open_transport(cfg.url))
+        # The start-up heap is frozen (never scanned again) and automatic collection is
+        # off: a collection triggered by an allocation would land in the middle of a cycle.
+        # housekeeping() collects instead, right after an answer has been written.
         gc.collect()
-        gc.freeze()  # the start-up heap is never scanned again: shorter collections in the loop
+        gc.freeze()
+        gc.disable()
         sample = self.handshake(first=True)
         if self.device_or_raise().lockstep:
             # A lockstep device waits for us: there is no deadline to meet, and a real-time
@@ -184,6 +191,7 @@ class _Runner:
         self.forward("disable", {"reason": "link_lost"})
         self.next_attempt = now
         self.attempts = 0
+        self.housekeeping(now)  # clients see the new link state at once, not up to a frame later
 
     def try_reconnect(self) -> None:
         s = self.session
@@ -215,6 +223,7 @@ class _Runner:
             self.pending_stop = False
             self.send_device(None, "stop")
         self.run_cycle(sample)
+        self.housekeeping(time.monotonic())
 
     # ------------------------------------------------------------------ the cycle
     def run_cycle(self, sample: TelemetrySample) -> None:
@@ -384,6 +393,8 @@ class _Runner:
 
     # ------------------------------------------------------------------ UI rate
     def housekeeping(self, now: float) -> None:
+        self.house_count += 1
+        gc.collect(2 if self.house_count % FULL_GC_EVERY == 0 else 0)
         try:
             events = self.handler.drain_events()
             snap = dict(self.handler.snapshot())

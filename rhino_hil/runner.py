@@ -103,17 +103,17 @@ class Progress:
         self.tty = bool(stream is not None and stream.isatty())
         self._last = ""
 
-    def show(self, text: str, *, final: bool = False) -> None:
-        """Show ``text``; on a non-terminal only changed lines are written."""
+    def show(self, text: str, *, key: str = "", final: bool = False) -> None:
+        """Show ``text``; on a non-terminal a line is written only when ``key`` changes (or at the end)."""
         if self.stream is None:
             return
         if self.tty:
             self.stream.write("\r\x1b[2K" + text + ("\n" if final else ""))
             self.stream.flush()
-        elif text != self._last or final:
+        elif key != self._last or final:
             self.stream.write(text + "\n")
             self.stream.flush()
-        self._last = text
+        self._last = key
 
 
 def _wait_device_time(client: Any, t_s: float, timeout_wall_s: float) -> dict[str, Any]:
@@ -187,7 +187,8 @@ def execute_program(
             where = pb.get("waypoint") or "-"
             progress.show(
                 f"t={t:7.2f} s  {state:8s} waypoint {pb.get('index', '-')}/{n_wp} {where}  "
-                f"force {snap.get('force_magnitude_g', 0.0):6.1f} g"
+                f"force {snap.get('force_magnitude_g', 0.0):6.1f} g",
+                key=f"{state} {pb.get('index')}",
             )
         if trip:
             summary.trip = summary.trip or trip

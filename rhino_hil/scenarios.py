@@ -30,9 +30,10 @@ Metrics (over the cycles of segments marked ``contact`` in the program):
 ``supervisor_tripped``, ``trip``
     Whether (and why) the safety supervisor stopped the robot.
 ``oscillating``, ``oscillation_amplitude_g``, ``oscillation_frequency_hz``
-    From the force with its 0.25 s moving average removed: oscillating when the residual's RMS
-    exceeds :data:`OSCILLATION_RMS_G` and 10 % of the mean force; amplitude is sqrt(2) times
-    that RMS, frequency the residual's spectral peak.
+    From the force with its 0.25 s moving average removed, in the worst 0.2 s window: oscillating
+    when that window's RMS exceeds :data:`OSCILLATION_RMS_G` and 10 % of the mean force (a burst
+    that the supervisor cuts short counts); amplitude is sqrt(2) times the RMS, frequency the
+    window's autocorrelation peak.
 ``peak_force_g``
     Largest pen force of the whole run (impacts included).
 """
@@ -57,7 +58,7 @@ import numpy as np
 from . import thesis_defaults as td
 from .datalog import LogData, read_log
 from .errors import LinkError
-from .runner import Progress, RunSummary, execute_program, program_with_impedance
+from .runner import TARE_WAIT_S, Progress, RunSummary, execute_program, program_with_impedance
 from .state import G_TO_N
 
 __all__ = [
@@ -78,9 +79,9 @@ CONTACT_THRESHOLD_G = 5.0
 FORCE_BAND_G = (30.0, 150.0)
 """Pen-force band the writing programs design for, inside the 10-200 g target with margins."""
 
-DESCENT_MM_S = 10.0
-"""Speed through the band where the surface may be: an impact at 10 mm/s peaks near 100 g on the
-table scene (measured); 40 mm/s trips the 450 g supervisor limit."""
+DESCENT_MM_S = 15.0
+"""Speed through the band where the surface may be: an impact at 10 mm/s peaked at 97 g on the
+table scene (measured, seed 1); at 40 mm/s it tripped the 450 g supervisor limit."""
 
 CLEARANCE_M = 0.005
 """Safe height above the highest possible surface."""
@@ -102,6 +103,7 @@ class Scenario:
     build: Callable[[dict[str, Any], dict[str, Any]], dict[str, Any]]
     normal_axis: str = "tool_z_g"
     normal_sign: float = 1.0
+    lateral_dims: tuple[int, int] = (0, 1)
     repetitions: int = 1
     max_device_s: float = 60.0
 
@@ -136,16 +138,18 @@ def _letter_program(
     x0, y0 = letter[0]
     wps: list[dict[str, Any]] = [
         {"name": "above", **pose(x0, y0, z_safe), "speed_mm_s": 40.0, "impedance": False, "preset": "stiff",
-         "dwell_s": 0.2},
-        {"name": "touch", **pose(x0, y0, z_write), "speed_mm_s": DESCENT_MM_S, "accel_mm_s2": 50.0,
+         "dwell_s": 0.1},
+        {"name": "band", **pose(x0, y0, z_low), "speed_mm_s": DESCENT_MM_S, "accel_mm_s2": 50.0,
+         "impedance": True, "preset": "writing", "stiffness": stiffness, "p_gain": p_gain},
+        {"name": "touch", **pose(x0, y0, z_write), "speed_mm_s": 40.0, "accel_mm_s2": 100.0,
          "impedance": True, "preset": "writing", "stiffness": stiffness, "p_gain": p_gain, "dwell_s": 0.4},
     ]
     for i, (x, y) in enumerate(letter[1:], start=1):
         wps.append({"name": f"stroke{i}", **pose(x, y, z_write), "speed_mm_s": STROKE_MM_S,
                     "accel_mm_s2": STROKE_ACCEL_MM_S2, "impedance": True, "preset": "writing",
-                    "stiffness": stiffness, "p_gain": p_gain, "dwell_s": 0.05, "contact": True})
+                    "stiffness": stiffness, "p_gain": p_gain, "dwell_s": 0.1, "contact": True})
     xl, yl = letter[-1]
-    wps.append({"name": "lift", **pose(xl, yl, z_safe), "speed_mm_s": 30.0, "impedance": True,
+    wps.append({"name": "lift", **pose(xl, yl, z_safe), "speed_mm_s": 60.0, "impedance": True,
                 "preset": "writing", "stiffness": stiffness, "p_gain": p_gain})
     return {
         "version": 1, "name": name, "frame": "cylindrical", "waypoints": wps,
@@ -154,18 +158,19 @@ def _letter_program(
     }
 
 
-_LETTER_Z = [(15.0, -15.0), (15.0, 15.0), (-15.0, -15.0), (-15.0, 15.0)]
-"""A "Z" 30 mm tall (x is radial, away from the robot; y tangential), written in one stroke."""
-_LETTER_W = [(15.0, -24.0), (-15.0, -12.0), (5.0, 0.0), (-15.0, 12.0), (15.0, 24.0)]
-"""A "W" 30 mm tall and 48 mm wide, in one stroke."""
+_LETTER_Z = [(10.0, -10.0), (10.0, 10.0), (-10.0, -10.0), (-10.0, 10.0)]
+"""A "Z" 20 mm tall (x is radial, away from the robot; y tangential), written without lifting the pen."""
+_LETTER_W = [(10.0, -16.0), (-10.0, -8.0), (4.0, 0.0), (-10.0, 8.0), (10.0, 16.0)]
+"""A "W" 20 mm tall and 32 mm wide, written without lifting the pen."""
 
 
 def _writing_uncertain(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
     h = float(nominal["table_height_m"])
     unc = float(nominal["height_uncertainty_m"])
     pad = float(nominal.get("pad_thickness_m", 0.0))
-    r_lo, r_hi = nominal.get("writing_radius_m", [0.18, 0.30])
-    r0 = 0.5 * (float(r_lo) + float(r_hi))
+    _, r_hi = nominal.get("writing_radius_m", [0.18, 0.30])
+    # Near the outer end of the writing range: at r < 0.24 m and table height the elbow nears its stop.
+    r0 = float(r_hi) - 0.03
     return _letter_program("writing-uncertain", r0, 0.0, h - unc, h + unc + pad, _LETTER_Z, options)
 
 
@@ -181,28 +186,37 @@ def _writing_frame(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str
 
 
 def _stiff_surface(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+    """Press radially on the wall with the writing compliance, K_r = 20 N/m, and workspace gain P_r.
+
+    Measured on the virtual Rhino (seed 1, wall 1e5 N/m): the contact is steady for P_r up to 8.5
+    and breaks into a saturating oscillation at P_r = 10, the default here; ``p_gain = 1``
+    (thesis §4.5: "P small" in the stiff direction) presses steadily.
+    """
     wall = float(nominal["wall_x_m"])
-    k_r = float(options.get("stiffness", 200.0))
-    force_g = float(options.get("force_g", 150.0))
+    k_r = float(options.get("stiffness", td.PRESETS["writing"]["cylindrical"][1].stiffness))
+    force_g = float(options.get("force_g", 100.0))
     depth = force_g * G_TO_N / k_r
-    writing = td.PRESETS["writing"]["cylindrical"]
-    stiff = [k_r, writing[0].stiffness, writing[2].stiffness]
-    p_gain = [float(options.get("p_gain", 1.0)), 2.0, 2.0]
+    lateral = td.PRESETS["writing"]["cylindrical"][0]
+    stiff = [k_r, lateral.stiffness, lateral.stiffness * td.WRITING_RADIUS_M**2]
+    p_gain = [float(options.get("p_gain", 10.0)), lateral.p_gain, lateral.p_gain]
     z = 0.10
+
+    def wp(name: str, r: float, speed: float, **extra: Any) -> dict[str, Any]:
+        return {"name": name, "r_m": r, "z_m": z, "psi_rad": 0.0, "speed_mm_s": speed, "impedance": True,
+                "stiffness": stiff, "p_gain": p_gain, **extra}
+
     return {
         "version": 1, "name": "stiff-surface", "frame": "cylindrical",
-        "description": f"press on the wall at x = {wall} m with K_r = {k_r:g} N/m towards {force_g:g} g",
+        "description": f"press on the wall at x = {wall} m with K_r = {k_r:g} N/m and P_r = {p_gain[0]:g} "
+        f"towards {force_g:g} g",
         "waypoints": [
-            {"name": "clear", "r_m": wall - 0.04, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 30.0,
+            {"name": "clear", "r_m": wall - 0.03, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 30.0,
              "impedance": False, "preset": "stiff"},
-            {"name": "near", "r_m": wall - 0.004, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 20.0,
-             "impedance": True, "stiffness": stiff, "p_gain": p_gain, "dwell_s": 0.3},
-            {"name": "press", "r_m": wall + depth, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 2.0,
-             "accel_mm_s2": 20.0, "impedance": True, "stiffness": stiff, "p_gain": p_gain, "dwell_s": 0.5},
-            {"name": "hold", "r_m": wall + depth, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 2.0,
-             "impedance": True, "stiffness": stiff, "p_gain": p_gain, "dwell_s": 2.0, "contact": True},
-            {"name": "back", "r_m": wall - 0.04, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 20.0,
-             "impedance": True, "stiffness": stiff, "p_gain": p_gain},
+            wp("near", wall - 0.002, 20.0, dwell_s=0.2),
+            wp("touch", wall + 0.001, 2.0, accel_mm_s2=20.0),
+            wp("press", wall + depth, 20.0, accel_mm_s2=100.0, contact=True),
+            wp("hold", wall + depth, 20.0, dwell_s=1.5, contact=True),
+            wp("back", wall - 0.03, 30.0),
         ],
     }
 
@@ -216,7 +230,7 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario("writing-frame", "frame", "write a W on a sheet in a space frame that heaves and tilts",
                  _writing_frame),
         Scenario("stiff-surface", "wall", "press on a stiff wall: does the contact oscillate (thesis Fig. 4-9)?",
-                 _stiff_surface, normal_axis="tool_x_g", normal_sign=-1.0),
+                 _stiff_surface, normal_axis="tool_x_g", normal_sign=-1.0, lateral_dims=(1, 2)),
     )
 }
 """The scenarios by name."""
@@ -225,24 +239,56 @@ SCENARIOS: dict[str, Scenario] = {
 # -- metrics ------------------------------------------------------------------------------------
 
 
+def _cartesian(r: np.ndarray, z: np.ndarray, psi: np.ndarray) -> np.ndarray:
+    return np.column_stack([r * np.cos(psi), r * np.sin(psi), z])
+
+
 def _stroke_polyline(program: dict[str, Any], samples: int = 200) -> np.ndarray:
-    """Horizontal (x, y) points along the program's contact segments (straight in its task frame)."""
+    """Cartesian points along the program's contact segments (straight lines in its cylindrical frame)."""
     wps = program["waypoints"]
     pts: list[np.ndarray] = []
     for prev, wp in itertools.pairwise(wps):
         if not wp.get("contact"):
             continue
-        a = np.array([prev["r_m"], prev["psi_rad"]])
-        b = np.array([wp["r_m"], wp["psi_rad"]])
-        s = np.linspace(0.0, 1.0, samples)[:, None]
-        rp = a + s * (b - a)
-        pts.append(np.column_stack([rp[:, 0] * np.cos(rp[:, 1]), rp[:, 0] * np.sin(rp[:, 1])]))
-    return np.vstack(pts) if pts else np.zeros((0, 2))
+        a = np.array([prev["r_m"], prev["z_m"], prev["psi_rad"]])
+        b = np.array([wp["r_m"], wp["z_m"], wp["psi_rad"]])
+        p = a + np.linspace(0.0, 1.0, samples)[:, None] * (b - a)
+        pts.append(_cartesian(p[:, 0], p[:, 1], p[:, 2]))
+    return np.vstack(pts) if pts else np.zeros((0, 3))
 
 
-def _xy(log: LogData, prefix: str, mask: np.ndarray) -> np.ndarray:
-    r, psi = log[f"{prefix}0"][mask], log[f"{prefix}2"][mask]
-    return np.column_stack([r * np.cos(psi), r * np.sin(psi)])
+def _pose(log: LogData, prefix: str, mask: np.ndarray) -> np.ndarray:
+    return _cartesian(log[f"{prefix}0"][mask], log[f"{prefix}1"][mask], log[f"{prefix}2"][mask])
+
+
+def _oscillation(f: np.ndarray, period_s: float) -> tuple[float, float]:
+    """Worst 0.2 s window RMS (g) of the force minus its 0.25 s moving average, and that window's peak frequency."""
+    n_avg = max(3, round(0.25 / period_s))
+    if len(f) < 2 * n_avg:
+        return 0.0, math.nan
+    padded = np.pad(f, (n_avg // 2, n_avg - 1 - n_avg // 2), mode="edge")
+    resid = f - np.convolve(padded, np.ones(n_avg) / n_avg, mode="valid")
+    n_win = max(16, round(0.2 / period_s))
+    if len(resid) < n_win:
+        return float(np.sqrt(np.mean(resid**2))), math.nan
+    windows = np.lib.stride_tricks.sliding_window_view(resid, n_win)[::-1][:: max(1, n_win // 20)]
+    rms = np.sqrt(np.mean(windows**2, axis=1))
+    worst = windows[int(np.argmax(rms))]
+    return float(rms.max()), _dominant_frequency_hz(worst, period_s)
+
+
+def _dominant_frequency_hz(x: np.ndarray, period_s: float) -> float:
+    """Frequency of the first autocorrelation peak after its first zero crossing (nan if none)."""
+    x = x - np.mean(x)
+    ac = np.correlate(x, x, mode="full")[len(x) - 1 :]
+    if ac[0] <= 0.0:
+        return math.nan
+    neg = np.flatnonzero(ac < 0.0)
+    if not len(neg):
+        return math.nan
+    start = int(neg[0])
+    lag = start + int(np.argmax(ac[start : len(x) // 2])) if start < len(x) // 2 else 0
+    return 1.0 / (lag * period_s) if lag > 0 and ac[lag] > 0.0 else math.nan
 
 
 def _nan_to_none(value: float) -> float | None:
@@ -251,13 +297,27 @@ def _nan_to_none(value: float) -> float | None:
 
 def compute_metrics(
     log: LogData, program: dict[str, Any], *, normal_axis: str = "tool_z_g", normal_sign: float = 1.0,
-    t_range: tuple[float, float] = (-math.inf, math.inf),
+    lateral_dims: tuple[int, int] = (0, 1), t_range: tuple[float, float] = (-math.inf, math.inf),
 ) -> dict[str, Any]:
-    """Metrics of one run (see the module docstring) from its CSV log, within device times ``t_range``."""
+    """Metrics of one run (see the module docstring) from its CSV log, within device times ``t_range``.
+
+    Parameters
+    ----------
+    log
+        The run's CSV log (a cylindrical-frame run of :class:`~rhino_hil.app.ImpedanceApp`).
+    program
+        The program dict that ran (its ``contact`` segments select the cycles and give the strokes).
+    normal_axis, normal_sign
+        Log column and sign giving the pen force along the surface normal (positive = pressing).
+    lateral_dims
+        Cartesian axes (0 x, 1 y, 2 z) spanning the surface: the lateral errors are measured there.
+    t_range
+        Device-time window.
+    """
     t = log["t_s"]
     in_time = (t >= t_range[0]) & (t <= t_range[1])
     running = in_time & (log["motion"] == 3)
-    contact = running & (log["contact_expected"] > 0) & (log["tripped"] == 0)
+    contact = running & (log["contact_expected"] > 0)
     force = normal_sign * log[normal_axis]
     out: dict[str, Any] = {"contact_cycles": int(contact.sum())}
     if running.any():
@@ -270,26 +330,19 @@ def compute_metrics(
                    oscillation_amplitude_g=None, oscillation_frequency_hz=None)
         return out
     f = force[contact]
-    pen = _xy(log, "x", contact)
-    ref = _xy(log, "r", contact)
+    dims = list(lateral_dims)
+    pen = _pose(log, "x", contact)[:, dims]
+    ref = _pose(log, "r", contact)[:, dims]
     tracking = np.linalg.norm(pen - ref, axis=1)
-    poly = _stroke_polyline(program)
-    if len(poly):
-        d = np.sqrt(((pen[:, None, :] - poly[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
-    else:
-        d = tracking
+    poly = _stroke_polyline(program)[:, dims]
+    d = np.sqrt(((pen[:, None, :] - poly[None, :, :]) ** 2).sum(axis=2)).min(axis=1) if len(poly) else tracking
     period = float(np.median(np.diff(t))) if len(t) > 1 else td.LOOP_PERIOD_S
-    n_win = max(3, round(0.25 / period))
-    resid = f - np.convolve(f, np.ones(n_win) / n_win, mode="same")
-    core = resid[n_win:-n_win] if len(resid) > 3 * n_win else resid
-    osc_rms = float(np.sqrt(np.mean(core**2))) if len(core) else 0.0
-    freq = math.nan
-    if len(core) >= 16:
-        spec = np.abs(np.fft.rfft(core * np.hanning(len(core))))
-        freqs = np.fft.rfftfreq(len(core), period)
-        band = freqs > 1.0
-        if band.any():
-            freq = float(freqs[band][np.argmax(spec[band])])
+    osc_rms, freq = 0.0, math.nan
+    idx = np.flatnonzero(contact)
+    for part in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):  # contiguous stretches of contact
+        rms, hz = _oscillation(force[part], period)
+        if rms > osc_rms:
+            osc_rms, freq = rms, hz
     mean_f = float(np.mean(f))
     oscillating = osc_rms > max(OSCILLATION_RMS_G, 0.1 * abs(mean_f))
     out.update(
@@ -381,7 +434,7 @@ def run_scenario(
         scene_arg = sc.scene
         pad_at = math.nan
         if sc.repetitions > 1 and "pad_at_s" in nominal:
-            pad_at = 1.0 + _estimate_duration_s(program) + 1.0
+            pad_at = TARE_WAIT_S + _estimate_duration_s(program) + 1.0
             scene_arg = _pad_scene(scene_text, pad_at, tmp)
         log = log_path or os.path.join(tmp, f"{name}.csv")
         url = f"spawn:?scene={scene_arg}&lockstep=1&seed={int(seed)}"
@@ -402,7 +455,8 @@ def run_scenario(
         "description": program.get("description", ""),
     }
     trip = next((r.trip for r in runs if r.trip), "")
-    metrics = compute_metrics(data, program, normal_axis=sc.normal_axis, normal_sign=sc.normal_sign)
+    metrics = compute_metrics(data, program, normal_axis=sc.normal_axis, normal_sign=sc.normal_sign,
+                              lateral_dims=sc.lateral_dims)
     result.update(metrics)
     result.update(supervisor_tripped=bool(trip), trip=trip, finished=all(r.finished for r in runs),
                   repetitions=len(runs), device_time_s=float(data["t_s"][-1]) if len(data) else 0.0)
@@ -410,7 +464,7 @@ def run_scenario(
         reps = []
         for r in runs:
             m = compute_metrics(data, program, normal_axis=sc.normal_axis, normal_sign=sc.normal_sign,
-                                t_range=(r.t_start_s, r.t_end_s))
+                                lateral_dims=sc.lateral_dims, t_range=(r.t_start_s, r.t_end_s))
             m.update(t_start_s=r.t_start_s, t_end_s=r.t_end_s)
             reps.append(m)
         result["runs"] = reps

@@ -16,6 +16,7 @@ from the controller, ``stop`` from a user).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, NoReturn
@@ -99,6 +100,9 @@ class Supervisor:
         self._lower = np.array(self.limits.joint_lower_rad, dtype=float)
         self._upper = np.array(self.limits.joint_upper_rad, dtype=float)
         self._cell_limit = np.array(self.limits.cell_limit_g, dtype=float)
+        self._lo, self._hi = self._lower.tolist(), self._upper.tolist()
+        self._cell_lim = self._cell_limit.tolist()
+        self._vl = self._vlim.tolist()
         self._trip: SafetyTrip | None = None
         self.trip_count = 0
         """Trips since construction."""
@@ -162,33 +166,27 @@ class Supervisor:
             cond(J) in task mode (:attr:`ImpedanceController.cond`); ``None`` in joint mode.
         """
         self._raise_if_tripped()
-        theta = np.asarray(theta_rad, dtype=float)
-        n = min(len(theta), len(self._lower))
+        th = theta_rad.tolist() if isinstance(theta_rad, np.ndarray) else [float(v) for v in theta_rad]
         margin = self.limits.joint_trip_margin_rad
-        below = theta[:n] < self._lower[:n] - margin
-        above = theta[:n] > self._upper[:n] + margin
-        if np.any(below | above):
-            j = int(np.flatnonzero(below | above)[0])
-            self.trip(
-                "joint_limit",
-                f"joint {td.JOINT_NAMES[j] if j < len(td.JOINT_NAMES) else j} at {theta[j]:.3f} rad, soft limits "
-                f"[{self._lower[j]:.3f}, {self._upper[j]:.3f}] +- {margin:.3f} rad",
-            )
-        if cell_g is not None:
-            cells = np.abs(np.asarray(cell_g, dtype=float))
-            over = cells > self._cell_limit[: len(cells)]
-            if np.any(over):
-                c = int(np.flatnonzero(over)[0])
-                name = td.CELL_NAMES[c] if c < len(td.CELL_NAMES) else str(c)
-                self.trip("cell_force", f"load cell {name} reads {cells[c]:.0f} g, limit {self._cell_limit[c]:.0f} g")
-        if tool_g is not None:
-            tool = np.abs(np.asarray(tool_g, dtype=float))
-            if np.any(tool > self.limits.tool_force_limit_g):
-                a = int(np.argmax(tool))
+        for j, (q, lo, hi) in enumerate(zip(th, self._lo, self._hi, strict=False)):
+            if q < lo - margin or q > hi + margin:
+                name = td.JOINT_NAMES[j] if j < len(td.JOINT_NAMES) else str(j)
                 self.trip(
-                    "tool_force",
-                    f"tool force {'xyz'[a]}_g {tool[a]:.0f} g, limit {self.limits.tool_force_limit_g:.0f} g",
+                    "joint_limit",
+                    f"joint {name} at {q:.3f} rad, soft limits [{lo:.3f}, {hi:.3f}] +- {margin:.3f} rad",
                 )
+        if cell_g is not None:
+            cells = cell_g.tolist() if isinstance(cell_g, np.ndarray) else [float(v) for v in cell_g]
+            for c, (g, lim) in enumerate(zip(cells, self._cell_lim, strict=False)):
+                if abs(g) > lim:
+                    name = td.CELL_NAMES[c] if c < len(td.CELL_NAMES) else str(c)
+                    self.trip("cell_force", f"load cell {name} reads {abs(g):.0f} g, limit {lim:.0f} g")
+        if tool_g is not None:
+            tool_lim = self.limits.tool_force_limit_g
+            tool = tool_g.tolist() if isinstance(tool_g, np.ndarray) else [float(v) for v in tool_g]
+            for a, g in enumerate(tool):
+                if abs(g) > tool_lim:
+                    self.trip("tool_force", f"tool force {'xyz'[a]}_g {abs(g):.0f} g, limit {tool_lim:.0f} g")
         if cond is not None and not cond <= self.limits.cond_limit:
             self.trip("cond_limit", f"cond(J) = {cond:.1f} exceeds {self.limits.cond_limit:.1f} (near a singularity)")
 
@@ -204,15 +202,24 @@ class Supervisor:
             The voltages to send, in volts (a new array).
         """
         self._raise_if_tripped()
-        v = np.array(volts, dtype=float)
-        if not np.all(np.isfinite(v)):
-            self.trip("nonfinite_command", f"controller produced {v.tolist()}")
-        theta = np.asarray(theta_rad, dtype=float)
-        n = min(len(theta), len(v), len(self._lower))
-        hold = np.zeros(len(v), dtype=bool)
-        hold[:n] = ((theta[:n] >= self._upper[:n]) & (v[:n] > 0.0)) | ((theta[:n] <= self._lower[:n]) & (v[:n] < 0.0))
-        v[hold] = 0.0
-        lim = self._vlim[: len(v)]
-        self.clamped = np.abs(v) > lim
-        self.held = hold
-        return np.clip(v, -lim, lim)
+        v = volts.tolist() if isinstance(volts, np.ndarray) else [float(x) for x in volts]
+        th = theta_rad.tolist() if isinstance(theta_rad, np.ndarray) else [float(x) for x in theta_rad]
+        if not all(math.isfinite(x) for x in v):
+            self.trip("nonfinite_command", f"controller produced {v}")
+        n = len(v)
+        held = [False] * n
+        clamped = [False] * n
+        for j in range(min(n, len(th), len(self._lo))):
+            q, x = th[j], v[j]
+            if (q >= self._hi[j] and x > 0.0) or (q <= self._lo[j] and x < 0.0):
+                v[j] = 0.0
+                held[j] = True
+        for j in range(n):
+            lim = self._vl[j]
+            if v[j] > lim:
+                v[j], clamped[j] = lim, True
+            elif v[j] < -lim:
+                v[j], clamped[j] = -lim, True
+        self.clamped = np.array(clamped, dtype=bool)
+        self.held = np.array(held, dtype=bool)
+        return np.array(v)

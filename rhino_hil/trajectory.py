@@ -193,7 +193,8 @@ class Playback:
     override
         Initial speed override as a fraction (1.0 = 100 %).
     stop_after_each
-        Step-through mode: hold at the end of every segment until :meth:`step_next`.
+        Step-through mode: hold at the end of every segment until :meth:`step_next` (consecutive
+        segments with the same ``index``, such as an approach and its waypoint, count as one).
     """
 
     def __init__(self, segments: Sequence[Segment], override: float = 1.0, *, stop_after_each: bool = False) -> None:
@@ -286,7 +287,7 @@ class Playback:
                     self.t_in_segment_s = self.segment.duration_s
                     self.done = True
                     break
-                if self.stop_after_each:
+                if self.stop_after_each and self.segments[self.index + 1].index != self.segment.index:
                     self.t_in_segment_s = self.segment.duration_s
                     self.held = True
                     break

@@ -61,7 +61,7 @@ SPAWN_START_TIMEOUT_S = 15.0
 
 _SPAWN_VALUE_KEYS = ("scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link")
 _SPAWN_FLAG_KEYS = ("lockstep",)
-_TRUE = ("1", "true", "yes", "on", "")
+_TRUE = ("1", "true", "yes", "on", "")  # a flag given without a value (``?lockstep``) is on
 
 
 class Transport(abc.ABC):
@@ -86,10 +86,7 @@ class Transport(abc.ABC):
     def reopen(self) -> str:
         """Re-establish the line after a loss; return what was done, in words.
 
-        Raises
-        ------
-        TransportError
-            The device is not back (yet).
+        Raises ``TransportError`` while the device is not back.
         """
 
     @abc.abstractmethod
@@ -112,14 +109,8 @@ class Transport(abc.ABC):
     def __enter__(self) -> Transport:
         return self
 
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
+    def __exit__(self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None) -> None:
         self.close()
-
-    def __del__(self) -> None:
-        with contextlib.suppress(Exception):
-            self.close()
 
 
 class SerialTransport(Transport):
@@ -192,11 +183,10 @@ class SerialTransport(Transport):
         except OSError as exc:
             self._drop()
             raise TransportError(f"read from {self.port} failed: {exc}") from exc
-        if not data:
-            # A raw tty (VMIN = VTIME = 0) also reads 0 bytes when merely empty: only a hangup is EOF.
-            if ready[0][1] & (select.POLLHUP | select.POLLERR | select.POLLNVAL):
-                self._drop()
-                raise TransportError(f"{self.port} hung up (EOF): the device went away")
+        # A raw tty (VMIN = VTIME = 0) also reads 0 bytes when merely empty: only a hangup is EOF.
+        if not data and ready[0][1] & (select.POLLHUP | select.POLLERR | select.POLLNVAL):
+            self._drop()
+            raise TransportError(f"{self.port} hung up (EOF): the device went away")
         return data
 
     def write(self, data: bytes) -> None:
@@ -237,13 +227,8 @@ class SerialTransport(Transport):
         self._drop()
 
     def describe(self) -> dict[str, Any]:
-        return {
-            "kind": "serial",
-            "url": self.url,
-            "port": self.port,
-            "baud": self.baud,
-            "low_latency": self.low_latency,
-        }
+        info = {"kind": "serial", "url": self.url, "port": self.port, "baud": self.baud}
+        return {**info, "low_latency": self.low_latency}
 
 
 def _set_pdeathsig() -> None:  # pragma: no cover - runs in the child between fork and exec
@@ -434,9 +419,8 @@ class SimTransport(Transport):
     def __init__(self, options: dict[str, str], *, url: str = "sim:", model: Any = None) -> None:
         self.url = url
         self._options = dict(options)
-        unknown = set(options) - {"scene", "seed", "lockstep", "rate"}
-        if unknown:
-            raise TransportError(f"sim: unknown option(s) {sorted(unknown)} (known: scene, seed, lockstep, rate)")
+        if set(options) - {"scene", "seed", "lockstep", "rate"}:
+            raise TransportError(f"sim: unknown option(s) in {sorted(options)} (known: scene, seed, lockstep, rate)")
         self._model: Any = model
         self._t0 = time.monotonic()
         self._pending = b""
@@ -454,9 +438,8 @@ class SimTransport(Transport):
             seed = int(opts.get("seed", "0"))
             rate = int(opts["rate"]) if "rate" in opts else None
             plant = Plant(load_scene(opts.get("scene", "free")), seed)
-            self._model = DeviceModel(
-                plant, lockstep=opts.get("lockstep", "0").lower() in _TRUE, rate_hz=rate, seed=seed
-            )
+            lockstep = opts.get("lockstep", "0").lower() in _TRUE
+            self._model = DeviceModel(plant, lockstep=lockstep, rate_hz=rate, seed=seed)
         except (ValueError, OSError) as exc:
             raise TransportError(f"sim: cannot build the device from {opts}: {exc}") from exc
         self._t0 = time.monotonic()
@@ -606,9 +589,8 @@ def open_transport(url: str) -> Transport:
     path, options = _split_query(rest)
     if not path or "://" in path:
         raise TransportError(f"not a transport URL: {url!r} (port path, serial://PATH, spawn:, sim: or spy:URL)")
-    unknown = set(options) - {"baud", "low_latency"}
-    if unknown:
-        raise TransportError(f"{url}: unknown serial option(s) {sorted(unknown)} (known: baud, low_latency)")
+    if set(options) - {"baud", "low_latency"}:
+        raise TransportError(f"{url}: unknown serial option(s) {sorted(options)} (known: baud, low_latency)")
     try:
         baud = int(options.get("baud", DEFAULT_BAUD))
     except ValueError as exc:

@@ -10,8 +10,9 @@ TELEMETRY with one SET_VOLTAGES, as fast as it can:
 
 To tell the board logic's cost from the physics', the same in-process loop is
 also run on a :class:`FrozenPlant` (no physics at all), and ``Plant.step`` plus
-the sensor reads are timed alone.  Every figure is the median of ``--repeats``
-blocks measured in this run; the machine is shared, so compare ratios.
+the sensor reads are timed alone, in CPU time of this process (which a busy
+machine disturbs less than wall time).  Every figure is the median of
+``--repeats`` blocks measured in this run; ``*_best`` are the fastest block.
 """
 
 from __future__ import annotations
@@ -26,14 +27,22 @@ import subprocess
 import sys
 import time
 import tty
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from protocol import CellInfo, Decoder, Enable, Encoder, Hello, MotorInfo, SetVoltages, Telemetry
 
 from .model import DeviceModel, PlantLike
 from .server import ServerError
 
-__all__ = ["FrozenPlant", "main", "measure_host_codec", "measure_in_process", "measure_plant_step", "measure_pty", "run"]
+__all__ = [
+    "FrozenPlant",
+    "main",
+    "measure_host_codec",
+    "measure_in_process",
+    "measure_plant_step",
+    "measure_pty",
+    "run",
+]
 
 RATE_HZ = 1000
 TARGET_RTF_IN_PROCESS = 20.0
@@ -71,6 +80,10 @@ class FrozenPlant:
         """No limit is ever active."""
         return 0
 
+    def cell_saturated_bits(self) -> int:
+        """No channel ever clips."""
+        return 0
+
     def motor_table(self) -> Sequence[MotorInfo]:
         """INFO motors of the plant it was made from."""
         return self._motors
@@ -87,7 +100,9 @@ def _make_plant(scene: str, seed: int) -> PlantLike:
     return Plant(load_scene(scene), seed)
 
 
-def measure_in_process(plant: PlantLike, periods: int, repeats: int) -> list[float]:
+def measure_in_process(
+    plant: PlantLike, periods: int, repeats: int, clock: Callable[[], float] = time.perf_counter
+) -> list[float]:
     """Wall seconds per simulated period, one value per repeat, host and model in this process.
 
     Parameters
@@ -105,17 +120,19 @@ def measure_in_process(plant: PlantLike, periods: int, repeats: int) -> list[flo
     seq = [m.telemetry_seq for m in dec.feed(model.take_output()) if isinstance(m, Telemetry)][-1]
     out: list[float] = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(periods):
             model.receive(enc.encode(SetVoltages(seq, _VOLTS_MV)), 0)
             for msg in dec.feed(model.take_output()):
                 if isinstance(msg, Telemetry):
                     seq = msg.telemetry_seq
-        out.append((time.perf_counter() - t0) / periods)
+        out.append((clock() - t0) / periods)
     return out
 
 
-def measure_host_codec(plant: PlantLike, periods: int, repeats: int) -> list[float]:
+def measure_host_codec(
+    plant: PlantLike, periods: int, repeats: int, clock: Callable[[], float] = time.perf_counter
+) -> list[float]:
     """Wall seconds per period spent by the bench's host alone: encode SET_VOLTAGES, decode TELEMETRY.
 
     The TELEMETRY frames are recorded from a lockstep run first, so only the host side is timed.
@@ -132,28 +149,30 @@ def measure_host_codec(plant: PlantLike, periods: int, repeats: int) -> list[flo
     for _ in range(repeats):
         henc, dec = Encoder(), Decoder(accept="host")
         seq = 1
-        t0 = time.perf_counter()
+        t0 = clock()
         for data in frames:
             henc.encode(SetVoltages(seq, _VOLTS_MV))
             for msg in dec.feed(data):
                 if isinstance(msg, Telemetry):
                     seq = msg.telemetry_seq
-        out.append((time.perf_counter() - t0) / periods)
+        out.append((clock() - t0) / periods)
     return out
 
 
-def measure_plant_step(plant: PlantLike, periods: int, repeats: int) -> list[float]:
+def measure_plant_step(
+    plant: PlantLike, periods: int, repeats: int, clock: Callable[[], float] = time.perf_counter
+) -> list[float]:
     """Wall seconds per ``step(1 ms)`` plus one read of every sensor, one value per repeat."""
     volts = tuple(v * 1e-3 for v in _VOLTS_MV)
     out: list[float] = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(periods):
             plant.step(volts, 1.0 / RATE_HZ)
             plant.encoder_counts()
             plant.cell_raw()
             plant.limit_bits()
-        out.append((time.perf_counter() - t0) / periods)
+        out.append((clock() - t0) / periods)
     return out
 
 
@@ -223,25 +242,35 @@ def measure_pty(scene: str, seed: int, periods: int, repeats: int) -> list[float
 def run(scene: str = "free", seed: int = 1, periods: int = 2000, repeats: int = 5) -> dict[str, object]:
     """Run every measurement and return the results (what ``--json`` prints)."""
     plant = _make_plant(scene, seed)
-    frozen = FrozenPlant(plant)
-    s_frozen = statistics.median(measure_in_process(frozen, periods, repeats))
-    s_host = statistics.median(measure_host_codec(FrozenPlant(plant), periods, repeats))
-    s_step = statistics.median(measure_plant_step(_make_plant(scene, seed), periods, repeats))
-    s_proc = statistics.median(measure_in_process(plant, periods, repeats))
-    s_pty = statistics.median(measure_pty(scene, seed, periods, repeats))
+    med = statistics.median
+    cpu = time.process_time
+    w_proc = measure_in_process(plant, periods, repeats)
+    w_pty = measure_pty(scene, seed, periods, repeats)
+    s_proc, s_pty = med(w_proc), med(w_pty)
+    # The breakdown is in CPU time of this process, which a busy shared machine disturbs less than wall time.
+    c_proc = med(measure_in_process(_make_plant(scene, seed), periods, repeats, cpu))
+    c_frozen = med(measure_in_process(FrozenPlant(plant), periods, repeats, cpu))
+    c_host = med(measure_host_codec(FrozenPlant(plant), periods, repeats, cpu))
+    c_step = med(measure_plant_step(_make_plant(scene, seed), periods, repeats, cpu))
     period_s = 1.0 / RATE_HZ
     return {
         "rtf_in_process": period_s / s_proc,
         "rtf_pty": period_s / s_pty,
-        "rtf_in_process_frozen_plant": period_s / s_frozen,
-        "period_wall_us": {
+        "rtf_in_process_best": period_s / min(w_proc),
+        "rtf_pty_best": period_s / min(w_pty),
+        "rtf_in_process_cpu": period_s / c_proc,
+        "rtf_in_process_frozen_plant_cpu": period_s / c_frozen,
+        "wall_us_per_period": {
             "in_process": s_proc * 1e6,
             "pty": s_pty * 1e6,
-            "board_and_host_codec_frozen_plant": s_frozen * 1e6,
-            "host_codec_only": s_host * 1e6,
-            "board_only": (s_frozen - s_host) * 1e6,
-            "plant_step_and_sensors": s_step * 1e6,
-            "pty_transport_overhead": (s_pty - s_proc) * 1e6,
+            "pty_minus_in_process": (s_pty - s_proc) * 1e6,
+        },
+        "cpu_us_per_period": {
+            "in_process": c_proc * 1e6,
+            "physics_plant_step_and_sensors": c_step * 1e6,
+            "board_model": (c_frozen - c_host) * 1e6,
+            "bench_host_codec": c_host * 1e6,
+            "board_and_host_frozen_plant": c_frozen * 1e6,
         },
         "targets": {"rtf_in_process": TARGET_RTF_IN_PROCESS, "rtf_pty": TARGET_RTF_PTY},
         "targets_met": period_s / s_proc >= TARGET_RTF_IN_PROCESS and period_s / s_pty >= TARGET_RTF_PTY,
@@ -269,11 +298,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.json:
         print(json.dumps(res, indent=2))
     else:
-        wall = res["period_wall_us"]
-        assert isinstance(wall, dict)
         print(f"rtf_in_process {res['rtf_in_process']:8.1f}x  (target >= {TARGET_RTF_IN_PROCESS:g})")
         print(f"rtf_pty        {res['rtf_pty']:8.1f}x  (target >= {TARGET_RTF_PTY:g})")
-        print(f"rtf_in_process_frozen_plant {res['rtf_in_process_frozen_plant']:.1f}x")
-        for k, v in wall.items():
-            print(f"  {k:36s} {v:8.1f} us/period")
+        for group in ("wall_us_per_period", "cpu_us_per_period"):
+            table = res[group]
+            assert isinstance(table, dict)
+            print(group)
+            for k, v in table.items():
+                print(f"  {k:34s} {v:8.1f}")
     return 0

@@ -11,20 +11,89 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import TextIO
 
 from protocol.errors import RhinoHilError
 
 from .faults import parse_faults
+from .model import RecordRow
 from .violations import VIOLATIONS, check_violation, help_text
 
-__all__ = ["build_parser", "main"]
+__all__ = ["RecordFileError", "RecordWriter", "build_parser", "main"]
+
+
+class RecordFileError(RhinoHilError):
+    """The ``--record`` file cannot be written."""
+
 
 _FAULT_HELP = (
     "fault injection, KEY=VALUE[,KEY=VALUE...]: corrupt=P (per-byte bit-flip probability), "
     "drop=P (per-frame loss probability), latency_ms=X, jitter_ms=X, "
     "disconnect_after_s=T (the pty goes away every T s and comes back at the same --link), down_s=X"
 )
+
+
+class RecordWriter:
+    """CSV of what the board drove each period (``--record FILE``), written in blocks.
+
+    Columns: ``device_time_us, state, fault, applied_mv_<motor>...`` and then
+    the ``extra`` columns (one row per period tick, device time unwrapped).
+
+    Parameters
+    ----------
+    path
+        File to (over)write.
+    motor_names
+        Names for the ``applied_mv_`` columns, in frame order.
+    extra_names
+        Names of further columns, filled by ``extra()`` at each row.
+    extra
+        Called once per row (at the tick, so it sees the plant of that instant).
+    block_rows
+        Rows buffered between writes.
+    """
+
+    def __init__(
+        self,
+        path: str,
+        motor_names: Sequence[str],
+        extra_names: Sequence[str] = (),
+        extra: Callable[[], Sequence[float]] | None = None,
+        block_rows: int = 1000,
+    ) -> None:
+        try:
+            self._fh: TextIO | None = open(path, "w", encoding="ascii", newline="")  # noqa: SIM115
+        except OSError as exc:
+            raise RecordFileError(f"cannot write record file {path}: {exc}") from exc
+        self._rows: list[str] = []
+        self._block = block_rows
+        self._extra = extra if extra_names else None
+        cols = ["device_time_us", "state", "fault", *(f"applied_mv_{n}" for n in motor_names), *extra_names]
+        self._fh.write(",".join(cols) + "\n")
+
+    def __call__(self, row: RecordRow) -> None:
+        """Append one row (the model's ``record_sink``)."""
+        line = f"{row.device_time_us},{row.state},{row.fault},{','.join(map(str, row.applied_mv))}"
+        if self._extra is not None:
+            line += "," + ",".join(f"{x:.6g}" for x in self._extra())
+        self._rows.append(line + "\n")
+        if len(self._rows) >= self._block:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write buffered rows to the file."""
+        if self._fh is not None and self._rows:
+            self._fh.write("".join(self._rows))
+            self._rows.clear()
+            self._fh.flush()
+
+    def close(self) -> None:
+        """Flush and close; idempotent."""
+        if self._fh is not None:
+            self.flush()
+            self._fh.close()
+            self._fh = None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,7 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--violate", metavar="NAME", choices=tuple(VIOLATIONS),
                         help="break one SPEC rule on purpose: " + ", ".join(VIOLATIONS))
     parser.add_argument("--record", metavar="FILE",
-                        help="CSV of what the board drove each period: device_time_us, state, fault, applied_mv...")
+                        help="CSV, one row per period: device_time_us, state, fault, applied_mv_<motor>..., "
+                        "then the true tool force tool_f_r_n, tool_f_z_n, tool_tau_psi_nm")
     return parser
 
 
@@ -66,14 +136,17 @@ def serve(args: argparse.Namespace) -> int:
     from .model import DeviceModel
     from .physics import Plant
     from .scene import load_scene
-    from .server import PtyServer, RecordWriter
+    from .server import PtyServer
 
     # Until the server installs its own handlers, SIGTERM ends start-up like SIGINT (exit code 0).
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     faults = parse_faults(args.faults)
     violation = check_violation(args.violate)
     plant = Plant(load_scene(args.scene), args.seed)
-    recorder = RecordWriter(args.record, [mt.name for mt in plant.motor_table()]) if args.record else None
+    recorder = None
+    if args.record:  # the true contact force (task frame, DESIGN section 1) rides along for the scene checks
+        names = [mt.name for mt in plant.motor_table()]
+        recorder = RecordWriter(args.record, names, ("tool_f_r_n", "tool_f_z_n", "tool_tau_psi_nm"), plant.tool_force_n)
     try:
         model = DeviceModel(
             plant,

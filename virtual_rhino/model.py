@@ -79,22 +79,15 @@ RESEND_AFTER_US = 200_000
 _MAX_CATCH_UP_US = 10_000_000
 """A real-time caller more than this late (process suspended) skips ticks instead of replaying them."""
 
-_NAK_FOR_REJECT = {
-    "version": NakCode.BAD_VERSION,
-    "unknown": NakCode.UNKNOWN_TYPE,
-    "direction": NakCode.UNKNOWN_TYPE,
-    "length": NakCode.BAD_LENGTH,
-}
+_NAK_FOR_REJECT = {"version": NakCode.BAD_VERSION, "unknown": NakCode.UNKNOWN_TYPE,
+                   "direction": NakCode.UNKNOWN_TYPE, "length": NakCode.BAD_LENGTH}  # fmt: skip
 _SV = int(MsgType.SET_VOLTAGES)
 _ENABLED, _STOPPED = DeviceState.ENABLED, DeviceState.STOPPED
 # Status bits as plain ints: IntFlag arithmetic costs microseconds in the 1 kHz path.
-_ST_ENABLED = int(Status.ENABLED)
-_ST_STOP_LATCHED = int(Status.STOP_LATCHED)
-_ST_FAULT_LATCHED = int(Status.FAULT_LATCHED)
-_ST_CMD_LATE = int(Status.CMD_LATE)
-_ST_CLAMPED = int(Status.CLAMPED)
-_ST_LIMIT_ACTIVE = int(Status.LIMIT_ACTIVE)
-_ST_CELL_SATURATED = int(Status.CELL_SATURATED)
+_ST_ENABLED, _ST_STOP_LATCHED, _ST_FAULT_LATCHED, _ST_CMD_LATE, _ST_CLAMPED, _ST_LIMIT_ACTIVE, _ST_CELL_SATURATED = (
+    int(Status[n])
+    for n in ("ENABLED", "STOP_LATCHED", "FAULT_LATCHED", "CMD_LATE", "CLAMPED", "LIMIT_ACTIVE", "CELL_SATURATED")
+)
 _TLM_HEAD = struct.Struct("<BBHIIIIHHHBBBB")
 
 
@@ -112,6 +105,9 @@ class PlantLike(Protocol):
 
     def cell_raw(self) -> tuple[int, ...]:
         """Raw i16 load-cell ADC counts per channel."""
+
+    def cell_saturated_bits(self) -> int:
+        """Bit ``i`` set where channel ``i`` clipped in the latest :meth:`cell_raw` (not in DESIGN §2 yet)."""
 
     def limit_bits(self) -> int:
         """Bit ``2i`` = motor ``i`` at its lower travel limit, bit ``2i+1`` at its upper."""
@@ -195,11 +191,6 @@ class DeviceModel:
             cells=cells,
         )
         self._status_base = int(Status.LOCKSTEP) if lockstep else 0
-        # The physics knows where its ADC clipped; fall back to the 110 % level of INFO's range.
-        self._plant_sat_bits: Callable[[], int] | None = getattr(plant, "cell_saturated_bits", None)
-        self._cell_sat = tuple(
-            min(32767, int(1.1 * c.range_g * c.counts_per_gram_milli / 1000.0)) for c in cells
-        )
         self._tlm = struct.Struct(_TLM_HEAD.format + f"{self.n_motors}i{self.n_motors}h{self.n_cells}h")
         self._dec = Decoder(accept="device")
         self._enc = Encoder()
@@ -214,8 +205,10 @@ class DeviceModel:
         self._booted = False
         self._t0_us = 0
         self._dev_us = 0  # lockstep device time
-        self._rate_hz = rate
-        self._period_us = self._period_for(rate)
+        self.rate_hz = rate
+        """Configured telemetry rate, Hz."""
+        self.period_us = self._period_for(rate)
+        """Telemetry period in device microseconds (``1e6 / rate_hz`` unless ``--violate rate``)."""
         self._watchdog_us = int(watchdog_ms) * 1000
         self._next_tick_us = 0
         self._last_tick_us = 0
@@ -241,21 +234,6 @@ class DeviceModel:
 
     # ------------------------------------------------------------------ public
     @property
-    def period_us(self) -> int:
-        """Current telemetry period in microseconds (device time)."""
-        return self._period_us
-
-    @property
-    def rate_hz(self) -> int:
-        """Configured telemetry rate."""
-        return self._rate_hz
-
-    @property
-    def telemetry_seq(self) -> int:
-        """``telemetry_seq`` of the latest TELEMETRY sent (0 before the first)."""
-        return self._tlm_seq
-
-    @property
     def applied_mv(self) -> tuple[int, ...]:
         """Voltages driven now, in millivolts (after clamp and the limit rule)."""
         return self._eff_mv
@@ -269,12 +247,6 @@ class DeviceModel:
     def decoder(self) -> Decoder:
         """The receiver (reject counts by reason)."""
         return self._dec
-
-    def device_time_us(self, now_us: int) -> int:
-        """Device time in microseconds (not wrapped) at the caller's ``now_us``."""
-        if self.lockstep:
-            return self._dev_us
-        return now_us - self._t0_us if self._booted else 0
 
     def receive(self, data: bytes, now_us: int) -> None:
         """Consume bytes from the host at the caller's time ``now_us`` (microseconds)."""
@@ -348,7 +320,7 @@ class DeviceModel:
     def _boot(self, now_us: int) -> None:
         self._booted = True
         self._t0_us = now_us
-        self._next_tick_us = self._period_us
+        self._next_tick_us = self.period_us
         self.state = DeviceState.DISABLED  # self-test is instantaneous
         self._event(EventCode.BOOT, Severity.INFO, 0)
 
@@ -361,12 +333,12 @@ class DeviceModel:
     def _run_ticks(self, now_us: int) -> None:
         dev = now_us - self._t0_us
         if dev - self._next_tick_us > _MAX_CATCH_UP_US:
-            behind = (dev - self._next_tick_us) // self._period_us
-            self._next_tick_us += behind * self._period_us
-            self._plant_us = self._next_tick_us - self._period_us
+            behind = (dev - self._next_tick_us) // self.period_us
+            self._next_tick_us += behind * self.period_us
+            self._plant_us = self._next_tick_us - self.period_us
         while self._next_tick_us <= dev:
             t = self._next_tick_us
-            self._next_tick_us = t + self._period_us
+            self._next_tick_us = t + self.period_us
             self._tick(t)
             if self._next_tick_us > dev and self._streaming(now_us):
                 self._send_telemetry(t, now_us)
@@ -398,13 +370,13 @@ class DeviceModel:
             self.fault = Fault.WATCHDOG
             self._zero_outputs()
             self._event(EventCode.WATCHDOG_TRIPPED, Severity.FAULT, 0, value=t_us - self._last_feed_us, t_us=t_us)
-        row = RecordRow(t_us, int(self.state), int(self.fault), self._eff_mv)
+        row = _new_row(RecordRow, (t_us, int(self.state), int(self.fault), self._eff_mv))
         self.record.append(row)
         if self._record_sink is not None:
             self._record_sink(row)
 
     def _lockstep_step(self, now_us: int) -> None:
-        t = self._dev_us + self._period_us
+        t = self._dev_us + self.period_us
         self._dev_us = t
         self._tick(t)
         self._send_telemetry(t, now_us)
@@ -452,7 +424,7 @@ class DeviceModel:
         if self._limits:
             status |= _ST_LIMIT_ACTIVE
         cells = plant.cell_raw()
-        sat = self._saturated(cells)
+        sat = plant.cell_saturated_bits()
         if sat:
             status |= _ST_CELL_SATURATED
             if sat != self._sat_mask:
@@ -463,40 +435,16 @@ class DeviceModel:
         self._sat_mask = sat
         hseq = self._enc.seq
         self._enc.seq = (hseq + 1) & 0xFFFF
-        raw_frame = self._tlm.pack(
-            PROTOCOL_MAJOR,
-            0x90,
-            hseq,
-            t_us & 0xFFFFFFFF,
-            seq & 0xFFFFFFFF,
-            self._applied_seq & 0xFFFFFFFF,
-            self._turnaround_us,
-            status,
-            (sum(self._dec.rejected.values()) + self._own_rejects) & 0xFFFF,
-            self._limits,
-            state,
-            self.fault,
-            self.n_motors,
-            self.n_cells,
-            *plant.encoder_counts(),
-            *self._eff_mv,
-            *cells,
-        )
+        rx_errors = (sum(self._dec.rejected.values()) + self._own_rejects) & 0xFFFF
+        raw_frame = self._tlm.pack(  # header and payload in one struct call (SPEC 3.1, 4.10)
+            PROTOCOL_MAJOR, 0x90, hseq, t_us & 0xFFFFFFFF, seq & 0xFFFFFFFF, self._applied_seq & 0xFFFFFFFF,
+            self._turnaround_us, status, rx_errors, self._limits, state, self.fault, self.n_motors, self.n_cells,
+            *plant.encoder_counts(), *self._eff_mv, *cells,
+        )  # fmt: skip
         self._last_tlm_raw = raw_frame
         self._sent_at[seq & 255] = (seq, t_us if self.lockstep else now_us - self._t0_us)
         self._last_tlm_wall_us = now_us
         self._out.append(_frame(raw_frame))
-
-    def _saturated(self, cells: tuple[int, ...]) -> int:
-        """Bit i set where cell channel i reads at its clipping level."""
-        bits_of = self._plant_sat_bits
-        if bits_of is not None:
-            return bits_of()
-        sat = 0
-        for i, (raw, lim) in enumerate(zip(cells, self._cell_sat, strict=True)):
-            if raw >= lim or raw <= -lim:
-                sat |= 1 << i
-        return sat
 
     def _resend_telemetry(self, now_us: int) -> None:
         """Send the latest TELEMETRY again under the next header sequence number."""
@@ -518,9 +466,7 @@ class DeviceModel:
             self._own_rejects += 1
         self._send(m.Nak(mtype, seq, int(code)))
 
-    def _event(
-        self, code: EventCode, severity: Severity, arg: int, value: int = 0, t_us: int | None = None
-    ) -> None:
+    def _event(self, code: EventCode, severity: Severity, arg: int, value: int = 0, t_us: int | None = None) -> None:
         t = self._last_tick_us if t_us is None else t_us
         self._send(m.Event(int(code), int(severity), int(self.state), arg, t & 0xFFFFFFFF, value & 0xFFFFFFFF))
 
@@ -550,8 +496,11 @@ class DeviceModel:
         if (ts < self._applied_seq or ts > self._tlm_seq) and self.violation != "stale":
             self._nak(_SV, seq, NakCode.STALE)
             return
-        dev = self._now_dev(now_us)
-        self._integrate_to(dev)
+        if self.lockstep:
+            dev = self._dev_us  # the plant is already integrated up to here
+        else:
+            dev = now_us - self._t0_us
+            self._integrate_to(dev)
         limit = VOLTAGE_LIMIT_MV
         if self.violation == "clamp":
             self._clamped = False
@@ -572,6 +521,7 @@ class DeviceModel:
     def _on_command(self, seq: int, msg: m.Message, now_us: int) -> None:
         t = msg.TYPE
         state = self.state
+        dev = self._now_dev(now_us)
         if t == MsgType.HELLO:
             assert isinstance(msg, m.Hello)
             if msg.proto_major != PROTOCOL_MAJOR and self.violation != "version":
@@ -581,7 +531,7 @@ class DeviceModel:
             self._hello_seen = True
             self._send(self.info)
             if again:
-                self._event(EventCode.LINK_RESET, Severity.INFO, 0, t_us=self._now_dev(now_us))
+                self._event(EventCode.LINK_RESET, Severity.INFO, 0, t_us=dev)
             if self.lockstep:
                 if self._tlm_seq:
                     self._resend_telemetry(now_us)
@@ -590,13 +540,13 @@ class DeviceModel:
                     self._send_telemetry(self._dev_us, now_us)
         elif t == MsgType.PING:
             assert isinstance(msg, m.Ping)
-            self._send(m.Pong(msg.token, self._now_dev(now_us) & 0xFFFFFFFF))
+            self._send(m.Pong(msg.token, dev & 0xFFFFFFFF))
         elif t == MsgType.STOP:
-            self._integrate_to(self._now_dev(now_us))
+            self._integrate_to(dev)
             self.state = DeviceState.STOPPED
             self._zero_outputs()
             self._ack(t, seq)
-            self._event(EventCode.STOP_LATCHED, Severity.WARNING, int(state), t_us=self._now_dev(now_us))
+            self._event(EventCode.STOP_LATCHED, Severity.WARNING, int(state), t_us=dev)
         elif t == MsgType.ENABLE:
             if state == DeviceState.DISABLED or (state == DeviceState.STOPPED and self.violation == "stop-latch"):
                 self._cmd_mv = (0,) * self.n_motors
@@ -604,7 +554,7 @@ class DeviceModel:
                 self._applied_seq = 0
                 self._turnaround_us = 0
                 self._prev_tlm_enabled = False
-                self._last_feed_us = self._now_dev(now_us)
+                self._last_feed_us = dev
                 self._update_outputs()
                 self._ack(t, seq)
                 self._set_state(DeviceState.ENABLED, now_us)
@@ -615,7 +565,7 @@ class DeviceModel:
         elif t == MsgType.DISABLE:
             self._ack(t, seq)
             if state == DeviceState.ENABLED:
-                self._integrate_to(self._now_dev(now_us))
+                self._integrate_to(dev)
                 self._zero_outputs()
                 self._set_state(DeviceState.DISABLED, now_us)
         elif t == MsgType.CLEAR:
@@ -623,26 +573,25 @@ class DeviceModel:
             if state in (DeviceState.STOPPED, DeviceState.FAULTED):
                 self.state = DeviceState.DISABLED
                 self.fault = Fault.NONE
-                self._event(EventCode.CLEARED, Severity.INFO, int(state), t_us=self._now_dev(now_us))
+                self._event(EventCode.CLEARED, Severity.INFO, int(state), t_us=dev)
         elif t == MsgType.CONFIGURE:
             assert isinstance(msg, m.Configure)
-            self._configure(seq, msg)
+            rate, wd = msg.telemetry_rate_hz, msg.watchdog_ms
+            if state != DeviceState.DISABLED:
+                self._nak(t, seq, NakCode.BAD_STATE)
+            elif rate not in RATES_HZ or not max(5.0, 2000.0 / rate) <= wd <= 2000:
+                self._nak(t, seq, NakCode.BAD_VALUE)
+            else:
+                self.rate_hz = rate
+                self.period_us = self._period_for(rate)
+                self._watchdog_us = wd * 1000
+                # The next TELEMETRY is the first at the new rate: one new period after the last tick.
+                self._next_tick_us = self._last_tick_us + self.period_us
+                self._ack(t, seq)
 
-    def _configure(self, seq: int, msg: m.Configure) -> None:
-        t = int(MsgType.CONFIGURE)
-        if self.state != DeviceState.DISABLED:
-            self._nak(t, seq, NakCode.BAD_STATE)
-            return
-        rate, wd = msg.telemetry_rate_hz, msg.watchdog_ms
-        if rate not in RATES_HZ or not max(5.0, 2000.0 / rate) <= wd <= 2000:
-            self._nak(t, seq, NakCode.BAD_VALUE)
-            return
-        self._rate_hz = rate
-        self._period_us = self._period_for(rate)
-        self._watchdog_us = wd * 1000
-        # The next TELEMETRY is the first at the new rate: one new period after the last tick.
-        self._next_tick_us = self._last_tick_us + self._period_us
-        self._ack(t, seq)
+
+_new_row = tuple.__new__
+"""Builds a :class:`RecordRow` from a tuple at a third of the cost of its constructor (1 kHz path)."""
 
 
 def _firmware_version() -> tuple[int, int, int]:

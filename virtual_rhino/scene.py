@@ -15,7 +15,8 @@ Schema (version 1; all lengths in metres, angles in radians unless the key says 
     height_uncertainty_m = 0.0254
 
     [arm]                             # optional
-    initial_rad = [2.5, 0.35, 0, 0, 0, 0]   # motor order elbow shoulder waist wrist wristrot gripper
+    initial_rad = [2.5, 0.35, 0, 0, 0, 0]   # motor order elbow shoulder waist wrist wristrot gripper;
+                                      # within the end stops; the gripper's must be 0 (homed there)
     gravity_m_s2 = 9.80665
 
     [tool]                            # optional: the object held in the gripper
@@ -72,7 +73,7 @@ from typing import Any
 
 from protocol.errors import FileFormatError
 
-from .physics.constants import GRAVITY_M_S2, N_MOTORS, NOMINAL_POSE_RAD
+from .physics.constants import GRAVITY_M_S2, GRIPPER, MOTORS, N_MOTORS, NOMINAL_POSE_RAD
 
 __all__ = [
     "BUILTIN_SCENES",
@@ -86,6 +87,7 @@ __all__ = [
     "ToolSpec",
     "load_scene",
     "loads_scene",
+    "scene_from_dict",
 ]
 
 FORMAT_VERSION = 1
@@ -225,7 +227,7 @@ class _Checker:
         probe = fld
         line = self.lines.get(probe, 0)
         while not line and ("." in probe or "[" in probe):
-            probe = probe.rsplit(".", 1)[0] if "." in probe else probe.rsplit("[", 1)[0]
+            probe = probe.rsplit("[", 1)[0] if probe.endswith("]") else probe.rsplit(".", 1)[0]
             line = self.lines.get(probe, 0)
         return FileFormatError(self.source, line, fld, problem)
 
@@ -422,6 +424,15 @@ def scene_from_dict(data: Any, source: str = "<scene>", lines: dict[str, int] | 
     if "arm" in d:
         ad = chk.table(d["arm"], "arm", ("initial_rad", "gravity_m_s2"))
         init = chk.vector(ad, "arm", "initial_rad", N_MOTORS, -10.0, 10.0) if "initial_rad" in ad else arm.initial_rad
+        for i, (angle, motor) in enumerate(zip(init, MOTORS, strict=True)):
+            if i == GRIPPER:
+                if angle != 0.0:
+                    raise chk.error(f"arm.initial_rad[{i}]", "the gripper is homed where it powers up: use 0")
+            elif not motor.lower_rad <= angle <= motor.upper_rad:
+                raise chk.error(
+                    f"arm.initial_rad[{i}]",
+                    f"{motor.name} {angle!r} rad is beyond its end stops [{motor.lower_rad}, {motor.upper_rad}]",
+                )
         arm = ArmSpec(initial_rad=init, gravity_m_s2=chk.number(ad, "arm", "gravity_m_s2", 0.0, 30.0, GRAVITY_M_S2))
     tool = ToolSpec()
     if "tool" in d:

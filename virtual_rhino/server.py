@@ -24,20 +24,17 @@ import signal
 import sys
 import time
 import tty
-from collections.abc import Sequence
 from types import FrameType, TracebackType
 from typing import TextIO
 
 from protocol.errors import RhinoHilError
 
 from .faults import DelayLine, FaultConfig, FaultInjector
-from .model import DeviceModel, RecordRow
+from .model import DeviceModel
 
-__all__ = ["LinkPathError", "PtyServer", "RecordWriter", "ServerError"]
+__all__ = ["LinkPathError", "PtyServer", "ServerError"]
 
 _READ_SIZE = 65536
-_MAX_PENDING_OUT = 4096
-"""Bytes kept when the pty will not take more (nobody reading): the rest is lost, as on a UART."""
 
 
 class ServerError(RhinoHilError):
@@ -46,53 +43,6 @@ class ServerError(RhinoHilError):
 
 class LinkPathError(ServerError):
     """``--link PATH`` exists and is not a symlink this program may replace."""
-
-
-class RecordWriter:
-    """CSV of what the board drove each period (``--record FILE``), written in blocks.
-
-    Columns: ``device_time_us, state, fault, applied_mv_<motor>...`` (one row
-    per period tick, device time unwrapped).
-
-    Parameters
-    ----------
-    path
-        File to (over)write.
-    motor_names
-        Names for the ``applied_mv_`` columns, in frame order.
-    block_rows
-        Rows buffered between writes.
-    """
-
-    def __init__(self, path: str, motor_names: Sequence[str], block_rows: int = 1000) -> None:
-        try:
-            self._fh: TextIO | None = open(path, "w", encoding="ascii", newline="")  # noqa: SIM115
-        except OSError as exc:
-            raise ServerError(f"cannot write record file {path}: {exc}") from exc
-        self._rows: list[str] = []
-        self._block = block_rows
-        cols = ["device_time_us", "state", "fault", *(f"applied_mv_{n}" for n in motor_names)]
-        self._fh.write(",".join(cols) + "\n")
-
-    def __call__(self, row: RecordRow) -> None:
-        """Append one row (the model's ``record_sink``)."""
-        self._rows.append(f"{row.device_time_us},{row.state},{row.fault},{','.join(map(str, row.applied_mv))}\n")
-        if len(self._rows) >= self._block:
-            self.flush()
-
-    def flush(self) -> None:
-        """Write buffered rows to the file."""
-        if self._fh is not None and self._rows:
-            self._fh.write("".join(self._rows))
-            self._rows.clear()
-            self._fh.flush()
-
-    def close(self) -> None:
-        """Flush and close; idempotent."""
-        if self._fh is not None:
-            self.flush()
-            self._fh.close()
-            self._fh = None
 
 
 def _now_us() -> int:
@@ -140,8 +90,6 @@ class PtyServer:
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
         self._sel.register(self._wake_r, selectors.EVENT_READ)
-        self._pending = b""
-        self._want_write = False
         self._rx_line = DelayLine()
         self._tx_line = DelayLine()
         self._stop = False
@@ -179,10 +127,11 @@ class PtyServer:
                 self._close_pty()
                 raise
         self._sel.register(master, selectors.EVENT_READ)
-        self._want_write = False
         self._write(b"\x00")  # SPEC 2.4: end whatever partial frame a reader may hold
-        self._out.write(f"PTY {path}\n")
-        self._out.flush()
+        # A parent that stopped reading stdout must not kill the device; --link still finds it.
+        with contextlib.suppress(OSError, ValueError):
+            self._out.write(f"PTY {path}\n")
+            self._out.flush()
         return path
 
     def request_stop(self, signum: int | None = None, frame: FrameType | None = None) -> None:
@@ -214,7 +163,6 @@ class PtyServer:
             os.close(self._master)
             os.close(self._slave)
             self._master = self._slave = -1
-        self._pending = b""
         self._rx_line.clear()
         self._tx_line.clear()
 
@@ -272,8 +220,6 @@ class PtyServer:
                     continue
                 if mask & selectors.EVENT_READ:
                     self._read()
-                if mask & selectors.EVENT_WRITE:
-                    self._flush()
             if self._master < 0:
                 model.advance(_now_us())
                 model.take_output()  # the link is down: output goes nowhere
@@ -324,33 +270,18 @@ class PtyServer:
                 self._write(out)
 
     def _write(self, data: bytes) -> None:
-        if self._pending:
-            data = self._pending + data
-            self._pending = b""
+        """Write to the pty; what it will not take is lost, as on a UART nobody listens to.
+
+        Keeping it instead would hand a host that reopens the port (and flushed
+        the pty) stale frames from before its HELLO.
+        """
         try:
             n = os.write(self._master, data)
         except BlockingIOError:
             n = 0
         except OSError as exc:
-            if exc.errno == errno.EIO:
-                n = 0
-            else:
+            if exc.errno != errno.EIO:
                 raise ServerError(f"writing the pty failed: {exc}") from exc
-        rest = data[n:]
-        if len(rest) > _MAX_PENDING_OUT:
-            self.bytes_lost += len(rest) - _MAX_PENDING_OUT
-            rest = rest[:_MAX_PENDING_OUT]
-        self._pending = rest
-        self._set_want_write(bool(rest))
-
-    def _flush(self) -> None:
-        if self._pending:
-            self._write(b"")
-        else:
-            self._set_want_write(False)
-
-    def _set_want_write(self, want: bool) -> None:
-        if want != self._want_write and self._master >= 0:
-            events = selectors.EVENT_READ | (selectors.EVENT_WRITE if want else 0)
-            self._sel.modify(self._master, events)
-            self._want_write = want
+            n = 0
+        if n < len(data):
+            self.bytes_lost += len(data) - n

@@ -79,7 +79,7 @@ def _cmd_thesis(args: argparse.Namespace) -> int:
 
 
 def _h_system(spec: str, n: int, latency_s: float) -> Any:
-    """``pi`` (the Rhino's continuous PI loop), ``sampled`` (its discrete loop) or ``tau:T1,T2,..`` (one-pole channels)."""
+    """``H``: ``pi`` (the Rhino's continuous PI loop), ``sampled`` (its discrete loop) or ``tau:T1,..`` (one-pole)."""
     import control
     import numpy as np
 
@@ -135,14 +135,17 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     w = frequency_grid_rad_s(args.omega_min, args.omega_max, args.n_omega)
     if args.h == "sampled":
         w = w[w < math.pi / 1e-3]
-    res = robustness_test(*mats, m_e, _h_system(args.h, n, args.latency_ms * 1e-3), jac, w, p)
+    m, b, k, k_e = mats
+    res = robustness_test(m, b, k, k_e, m_e, _h_system(args.h, n, args.latency_ms * 1e-3), jac, w, p)
     out = res.as_dict()
     if args.json:
         json.dump(_finite(out), sys.stdout, indent=1, default=_json_default)
         print()
     else:
-        print(f"nominal loop (H = I) stable: {res.nominal_stable}; cond(J) per configuration: "
-              + ", ".join(f"{c:.4g}" for c in res.cond_j))
+        print(
+            f"nominal loop (H = I) stable: {res.nominal_stable}; cond(J) per configuration: "
+            + ", ".join(f"{c:.4g}" for c in res.cond_j)
+        )
         print(f"curve A min {np.min(res.curve_a):.4g}, curve B peak {np.max(res.curve_b):.4g}")
         for name, v in res.verdicts.items():
             print(f"  {name:8s} {v.text}")
@@ -170,8 +173,8 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         extra["theta_rad"] = contact_theta()  # the wall experiment's pose, radial axis
         axis = 0
     spec = MapSpec(
-        np.logspace(*np.log10(args.k_range), args.n),
-        np.logspace(*np.log10(args.k_env_range), args.n),
+        np.logspace(math.log10(args.k_range[0]), math.log10(args.k_range[1]), args.n),
+        np.logspace(math.log10(args.k_env_range[0]), math.log10(args.k_env_range[1]), args.n),
         axis=axis,
         env_damping_n_s_m=args.env_damping,
         loop=SampledLoop(latency_s=latency_s),
@@ -213,20 +216,31 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         json.dump(_finite(out), sys.stdout, indent=1, default=_json_default)
         print()
         return 0
-    print(f"axis {out['axis']}, configuration theta = {np.round(spec.theta_rad, 4).tolist()} rad, "
-          f"cond(J) = {smap.cond_j:.4g} (best diagonal scaling {smap.scaled_cond_j:.4g})")
-    print(f"loop period {spec.loop.period_s * 1e3:g} ms, latency {latency_s * 1e3:.4g} ms, "
-          f"environment damping {spec.env_damping_n_s_m:g} N s/m")
+    print(
+        f"axis {out['axis']}, configuration theta = {np.round(spec.theta_rad, 4).tolist()} rad, "
+        f"cond(J) = {smap.cond_j:.4g} (best diagonal scaling {smap.scaled_cond_j:.4g})"
+    )
+    print(
+        f"loop period {spec.loop.period_s * 1e3:g} ms, latency {latency_s * 1e3:.4g} ms, "
+        f"environment damping {spec.env_damping_n_s_m:g} N s/m"
+    )
     print("largest k_E/k each region allows (slope of its wedge):")
     for k, v in slopes.items():
         if k != "peak_sensitivity":
             print(f"  {k:15s} {v:10.4g}")
     print(f"peak |1 - h| (continuous tracking loop) = {slopes['peak_sensitivity']:.4g}")
+    base = slopes["cond"]
+    if base > 0 and math.isfinite(base):
+        gains = ", ".join(
+            f"{k} x{slopes[k] / base:.3g}" for k in ("scaled", "refined", "direct_sampled", "exact_sampled")
+        )
+        print(f"§5.2, less conservative? allowed k_E/k relative to eq. 3-16: {gains}")
     cons = out["conservativeness"]
     print(f"stable cells (exact sampled) {cons['stable_cells']} of {cons['cells']}; share each test proves:")
     for k in ("cond", "scaled", "refined", "direct", "direct_sampled"):
         c = cons[k]
-        print(f"  {k:15s} {c['fraction_of_stable_proven']:.3f}  (proven but unstable: {c['proven_but_unstable_cells']})")
+        share, bad = c["fraction_of_stable_proven"], c["proven_but_unstable_cells"]
+        print(f"  {k:15s} {share:.3f}  (proven but unstable: {bad})")
     if smap.simulated:
         sim = smap.simulated
         agree = sim.get("agreement_with_exact")
@@ -244,7 +258,9 @@ def _path(text: str) -> Any:
 
 def register(subparsers: Any) -> None:
     """Add ``analyze`` with ``thesis``, ``robustness`` and ``stability``."""
-    parser = subparsers.add_parser("analyze", help="chapter 3/4 analysis: thesis claims, robustness test, stability map")
+    parser = subparsers.add_parser(
+        "analyze", help="chapter 3/4 analysis: thesis claims, robustness test, stability map"
+    )
     sub = parser.add_subparsers(dest="analysis", metavar="ANALYSIS", required=True)
 
     p = sub.add_parser("thesis", help="recompute every quantitative claim of the thesis")
@@ -281,7 +297,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--env-damping", type=float, default=0.0, help="environment damping [N s/m]")
     p.add_argument("--simulate", type=int, default=0, metavar="N", help="N x N lockstep simulations (wall scene)")
     p.add_argument("--sim-duration", type=float, default=1.5, help="seconds of device time per simulation")
-    p.add_argument("--sim-k-range", type=_floats, default=[20.0, 2000.0], help="desired stiffness range simulated [N/m]")
+    p.add_argument("--sim-k-range", type=_floats, default=[10.0, 300.0], help="desired stiffness range simulated [N/m]")
     p.add_argument("--sim-k-env-range", type=_floats, default=[1e3, 1e6], help="wall stiffness range simulated [N/m]")
     p.add_argument("--cache", default=None, help="directory caching simulation results")
     p.add_argument("--seed", type=int, default=1)

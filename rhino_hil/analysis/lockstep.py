@@ -33,9 +33,18 @@ from ..device import DeviceDescription
 from ..errors import SafetyTrip
 from ..state import G_TO_N, LoopEvent, RobotState
 
-__all__ = ["ContactProbe", "contact_theta", "wall_scene_text", "simulate_cell", "simulate_grid", "measure_latency", "PROBE_VERSION"]
+__all__ = [
+    "PROBE_VERSION",
+    "ContactProbe",
+    "contact_theta",
+    "measure_latency",
+    "simulate_cell",
+    "simulate_grid",
+    "simulate_model_plant",
+    "wall_scene_text",
+]
 
-PROBE_VERSION = 3
+PROBE_VERSION = 4
 """Bump when the probe's procedure changes: cached results of older versions are ignored."""
 
 WALL_X_M = 0.30
@@ -48,8 +57,10 @@ CONTACT_DETECT_N = 0.2
 """Radial force that ends the approach."""
 LOAD_S = 0.3
 """Time to raise the push from contact to ``CONTACT_FORCE_N`` (cosine ramp of the reference)."""
-KICK_FRACTION = 0.25
-"""At the start of the hold the push steps up by this fraction of the contact force."""
+KICK_V = 3.0
+"""At the start of the hold the reference steps by what makes the proportional term jump by this
+many volts: well above the 0.8 V friction deadband of the arm motors, so that stiction does not
+hide a linear instability, and (for k <= 300 N/m) inside the 500 g range of the x cells."""
 SATURATION_TRIP = 5.0
 """Trip when the saturation count, decaying by 1 % per cycle, exceeds this (a few saturated cycles
 in a row, or an oscillation hitting the range again and again; one impact spike does not)."""
@@ -62,8 +73,8 @@ HF_WINDOW = 51
 PI's slow drift and friction hunting (below 20 Hz) out of the instability measure."""
 TOOL_Z_M = 0.10
 """Height of the tool during the experiment (the wall's nominal point)."""
-CONTACT_FORCE_N = 2.0
-"""Static push on the wall: inside the x cells' 500 g range with margin for oscillation."""
+CONTACT_FORCE_N = 1.5
+"""Static push on the wall: inside the x cells' 500 g range with margin for the kick and oscillation."""
 TARE_S = 0.15
 SETTLE_FRACTION = 0.2
 FORCE_RESOLUTION_N = 2.0 * G_TO_N / td.CELL_COUNTS_PER_G[1]
@@ -150,8 +161,11 @@ class ContactProbe:
             if s >= 1.0 and self.phase == "load":
                 self.phase = "hold"
                 self._t_hold = t
-                # a step kick excites the loop above the motors' friction deadband
-                self._r_target += KICK_FRACTION * self.contact_force_n / self.k
+                # a step kick of KICK_V on the joints excites the loop above the motors' friction deadband
+                jac = kin.jacobian(theta, "cylindrical")
+                per_m = float(np.linalg.norm(np.linalg.solve(jac, np.array([1.0, 0.0, 0.0]))))
+                p_r = float(self.ctrl.gains[0].p_gain)
+                self._r_target += KICK_V / (td.PI_KP_V_PER_RAD * p_r * per_m)
                 self._r_load = self._r_target
             if self.phase == "hold":
                 self.f.append(float(f[0]))
@@ -273,7 +287,8 @@ def simulate_cell(
         url = f"{transport}:?scene={path}&seed={seed}&lockstep=1"
         wall0 = time.monotonic()
         args = {"k_task_n_m": k_task_n_m, "hold_s": duration_s}
-        with LoopClient(url, handler="rhino_hil.analysis.lockstep:ContactProbe", handler_args=args, realtime=False) as lc:
+        handler = "rhino_hil.analysis.lockstep:ContactProbe"
+        with LoopClient(url, handler=handler, handler_args=args, realtime=False) as lc:
             lc.enable()
             while True:
                 snap = lc.snapshot() or {}
@@ -298,8 +313,9 @@ def _cache_dir(cache_dir: str | None) -> Path:
     return Path(base) / "rhino-hil" / "lockstep-map"
 
 
-SIM_K_RANGE_N_M = (20.0, 2000.0)
-"""Default desired-stiffness range of the simulated grid: the static push stays 1-100 mm of reference offset."""
+SIM_K_RANGE_N_M = (10.0, 300.0)
+"""Default desired-stiffness range of the simulated grid: above ~300 N/m a kick that clears the motors'
+friction deadband would saturate the load cells (force step ~ k * 9 mm)."""
 SIM_K_ENV_RANGE_N_M = (1.0e3, 1.0e6)
 """Default wall-stiffness range: penetration at most 2 mm, and the exact boundary (k_E/k ~ 200) inside."""
 
@@ -348,8 +364,69 @@ def simulate_grid(
         "scene": "wall (file per cell)",
         "cells": cells,
         "agreement_with_exact": float(np.mean(sim == exact)),
+        "sim_stable_exact_unstable": int(np.sum(sim & ~exact)),
+        "sim_unstable_exact_stable": int(np.sum(~sim & exact)),
         "stable_share": float(np.mean(sim)),
         "exact_stable_share": float(np.mean(exact)),
+    }
+
+
+def simulate_model_plant(
+    k_task_n_m: float, k_env_n_m: float, seconds: float = 3.0, loop: Any = None, push_n: float = CONTACT_FORCE_N
+) -> dict[str, Any]:
+    """The real controller (:class:`~rhino_hil.impedance.ImpedanceController`, writing preset) against
+    the thesis's plant: each joint ``g(s)`` discretised exactly (ZOH), a frictionless wall spring
+    on the radial axis, exact angles and forces, no latency.
+
+    This separates the implementation from the model: on this plant the controller must show the
+    decay (or growth) rate of the dominant eigenvalue of :mod:`rhino_hil.analysis.sampled`.
+
+    Returns
+    -------
+    dict
+        ``growth_rate_per_s`` (slope of the log of the oscillation rms over 0.2 s windows, after
+        the first 0.4 s), ``max_abs_v`` (largest command), ``saturated`` (reached the voltage limit),
+        ``contact_fraction_late`` (share of the second half spent touching the wall: an unstable
+        loop grows until the tool bounces off the one-sided wall, the chatter the thesis saw).
+    """
+    from ..impedance import ImpedanceController
+    from .sampled import SampledLoop, zoh_delay
+
+    lp = loop if loop is not None else SampledLoop()
+    phi, g0, _, _ = zoh_delay(lp.plant_gain_rad_per_vs, lp.motor_tau_s, lp.period_s, 0.0)
+    th = np.zeros(td.N_JOINTS)
+    th[:3] = contact_theta()
+    om = np.zeros(td.N_JOINTS)
+    ctrl = ImpedanceController(frame="cylindrical", preset="writing", mode="joint", period_s=lp.period_s)
+    ctrl.reset(th)
+    ctrl.set_mode("task")
+    ctrl.set_axis_gains("r", stiffness=k_task_n_m)
+    ref = kin.forward(th, "cylindrical")
+    ref[0] = WALL_X_M + push_n / k_task_n_m
+    ctrl.set_reference(ref)
+    n = round(seconds / lp.period_s)
+    r = np.empty(n)
+    vmax = 0.0
+    for i in range(n):
+        x = kin.forward(th, "cylindrical")
+        f = np.array([-k_env_n_m * (x[0] - WALL_X_M) if x[0] > WALL_X_M else 0.0, 0.0, 0.0])
+        u = ctrl.step(th, f)
+        vmax = max(vmax, float(np.max(np.abs(u))))
+        th, om = phi[0, 0] * th + phi[0, 1] * om + g0[0] * u, phi[1, 0] * th + phi[1, 1] * om + g0[1] * u
+        r[i] = x[0]
+    hf = r[HF_WINDOW - 1 :] - np.convolve(r, np.ones(HF_WINDOW) / HF_WINDOW, mode="valid")
+    win = round(0.2 / lp.period_s)
+    rms = np.sqrt(np.mean(hf[: hf.size // win * win].reshape(-1, win) ** 2, axis=1))
+    t_mid = (np.arange(rms.size) + 0.5) * win * lp.period_s
+    use = t_mid > 0.4
+    slope = float(np.polyfit(t_mid[use], np.log(rms[use]), 1)[0]) if np.sum(use) >= 3 else math.nan
+    limit = float(np.min(ctrl.regulator.voltage_limit_v))
+    late = r[n // 2 :]
+    return {
+        "growth_rate_per_s": slope,
+        "max_abs_v": vmax,
+        "saturated": vmax >= limit - 1e-9,
+        "contact_fraction_late": float(np.mean(late > WALL_X_M)),
     }
 
 

@@ -14,16 +14,16 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import control  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import control
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .. import thesis_defaults as td  # noqa: E402
-from .robustness import curve_a, curve_b, frequency_grid_rad_s, refined_bound  # noqa: E402
-from .stability import StabilityMap  # noqa: E402
-from .thesis import NEAR_ORIGIN_COND_PRINTED, closed_loop_poles, motor_tf, pi_tf, sigma_closed_form_printed  # noqa: E402
+from .. import thesis_defaults as td
+from .robustness import curve_a, curve_b, frequency_grid_rad_s, refined_bound
+from .stability import StabilityMap
+from .thesis import NEAR_ORIGIN_COND_PRINTED, closed_loop_poles, motor_tf, pi_tf, sigma_closed_form_printed
 
-__all__ = ["ILLUSTRATIVE", "write_all", "fig_root_locus", "fig_bode", "fig_3_8", "fig_3_9", "fig_3_11", "fig_4_9"]
+__all__ = ["ILLUSTRATIVE", "fig_3_8", "fig_3_9", "fig_3_11", "fig_4_9", "fig_bode", "fig_root_locus", "write_all"]
 
 ILLUSTRATIVE: dict[str, float] = {
     "m_kg": 1.0,
@@ -133,7 +133,7 @@ def fig_3_9(out: Path, k_e_n_m: float, cond_values: dict[str, float], name: str,
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     ax.loglog(w, a, "k", label="A: sigma_min[I + (MF)^-1]")
     ax.loglog(w, b, "b", label="B: sigma_max[H - I]")
-    for (lab, c), ls in zip(cond_values.items(), ("--", ":")):
+    for (lab, c), ls in zip(cond_values.items(), ("--", ":"), strict=False):
         ax.loglog(w, c * b, "r" + ls, label=f"C: cond(J) B, cond = {c:.3g} ({lab})")
         ax.loglog(w, refined_bound(hw, c)[0], "g" + ls, label=f"eq. 3-27, cond = {c:.3g}")
     ax.set_title(f"{title}  (k_e = {k_e_n_m:g} N/m, tau = {p['tau_s']:g}, 2 tau)", fontsize=9)
@@ -157,7 +157,8 @@ def fig_3_11(out: Path) -> Path:
         cond_printed = smax / np.clip(smin, 1e-300, None)
     mask = r > 2.0
     fig, axes = plt.subplots(1, 2, figsize=(10, 5))
-    for ax, data, lab in ((axes[0], cond_true, "from eq. 2-9 (correct)"), (axes[1], cond_printed, "eqs. 3-20/3-21 as printed")):
+    panels = ((axes[0], cond_true, "from eq. 2-9 (correct)"), (axes[1], cond_printed, "eqs. 3-20/3-21 as printed"))
+    for ax, data, lab in panels:
         cs = ax.contour(xx, yy, np.ma.masked_where(mask, data), levels=levels, colors="b")
         ax.clabel(cs, fmt="%g", fontsize=8)
         ax.add_patch(plt.Circle((0, 0), 2.0, fill=False, color="k"))
@@ -172,6 +173,7 @@ def fig_4_9(out: Path, smap: StabilityMap) -> Path:
     """Fig. 4-9: regions over (k_z, k_Ez), side by side: test, exact sampled, lockstep simulation."""
     spec = smap.spec
     kz, ke = spec.k_task_n_m, spec.k_env_n_m
+    name_ax = ("r", "z", "psi")[spec.axis]
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.8), sharey=True)
     ax = axes[0]
     for name, col in (("cond", "C3"), ("scaled", "C1"), ("direct", "C2"), ("direct_sampled", "C0")):
@@ -181,9 +183,11 @@ def fig_4_9(out: Path, smap: StabilityMap) -> Path:
         ax.plot([], [], color=col, label=f"proven safe below: {name}")
     ax.set_title(f"singular value test (cond J = {smap.cond_j:.3g}, scaled {smap.scaled_cond_j:.3g})", fontsize=9)
     ax.legend(fontsize=7, loc="upper left")
-    axes[1].contourf(kz, ke, smap.regions["exact_sampled"].T.astype(float), levels=[-0.5, 0.5, 1.5], colors=["#f4c7c3", "#c8e6c9"])
+    exact = smap.regions["exact_sampled"].T.astype(float)
+    axes[1].contourf(kz, ke, exact, levels=[-0.5, 0.5, 1.5], colors=["#f4c7c3", "#c8e6c9"])
     axes[1].set_title(
-        f"exact sampled-data loop (T = {spec.loop.period_s * 1e3:g} ms, latency {spec.loop.latency_s * 1e3:.3g} ms)", fontsize=9
+        f"exact sampled-data loop (T = {spec.loop.period_s * 1e3:g} ms, latency {spec.loop.latency_s * 1e3:.3g} ms)",
+        fontsize=9,
     )
     sim = smap.simulated
     ax = axes[2]
@@ -202,9 +206,9 @@ def fig_4_9(out: Path, smap: StabilityMap) -> Path:
     for a_ in axes:
         a_.set_xscale("log")
         a_.set_yscale("log")
-        a_.set_xlabel("k_z desired stiffness [N/m]")
+        a_.set_xlabel(f"k_{name_ax} desired stiffness [N/m]")
         a_.grid(alpha=0.3, which="both")
-    axes[0].set_ylabel("k_Ez environment stiffness [N/m]")
+    axes[0].set_ylabel(f"k_E{name_ax} environment stiffness [N/m]")
     fig.suptitle("Fig. 4-9: regions of stability", fontsize=11)
     return _save(fig, out, "fig_4_9_regions.png")
 
@@ -223,9 +227,9 @@ def fig_4_10(out: Path, smap: StabilityMap) -> Path:
     ax.loglog(wd, bd, "b:", label="B: |h - 1| (sampled h, latency incl.)")
     ax.loglog(w, smap.cond_j * b, "r--", label=f"C: cond(J) B, cond = {smap.cond_j:.3g}")
     p = spec.p_task[spec.axis]
-    for ratio in (0.3, 1, 3, 10):
+    for i, ratio in enumerate((0.3, 1, 3, 10)):
         ax.axhline(1 + 1 / (p * ratio), color="k", lw=0.8, ls="-.")
-        ax.text(w[0] * 1.2, (1 + 1 / (p * ratio)) * 1.04, f"A: k_Ez/k_z = {ratio:g}", fontsize=7)
+        ax.text(w[0] * 1.2 * 8.0**i, (1 + 1 / (p * ratio)) * 1.04, f"A: k_E/k = {ratio:g}", fontsize=7)
     ax.set_xlabel("frequency [rad/s]")
     ax.set_title("Fig. 4-10: singular value robustness test (M(s) = K^-1, F = K_E)", fontsize=9)
     ax.grid(alpha=0.3, which="both")

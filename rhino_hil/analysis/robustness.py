@@ -31,19 +31,19 @@ from numpy.typing import ArrayLike, NDArray
 from protocol.errors import RhinoHilError
 
 __all__ = [
-    "AnalysisError",
     "TESTS",
+    "AnalysisError",
     "RobustnessResult",
     "Verdict",
-    "frequency_grid_rad_s",
-    "response",
+    "cond",
     "curve_a",
     "curve_b",
-    "cond",
-    "min_scaled_cond",
     "direct_norm",
-    "refined_bound",
+    "frequency_grid_rad_s",
+    "min_scaled_cond",
     "nominal_poles",
+    "refined_bound",
+    "response",
     "robustness_test",
 ]
 
@@ -86,7 +86,8 @@ def response(h: HLike, omega_rad_s: ArrayLike) -> ComplexArray:
         arg = np.exp(1j * w * float(dt)) if dt not in (0, None) and dt is not True else 1j * w
         if dt is True:
             raise AnalysisError("discrete system without a sample time: give dt")
-        out = np.asarray(h(arg, squeeze=False), dtype=complex)  # (n_out, n_in, n_w)
+        system: Any = h
+        out = np.asarray(system(arg, squeeze=False), dtype=complex)  # (n_out, n_in, n_w)
         if out.shape[0] != out.shape[1]:
             raise AnalysisError(f"H must be square, got {out.shape[0]}x{out.shape[1]}")
         return np.ascontiguousarray(np.moveaxis(out, -1, 0))

@@ -38,7 +38,7 @@ from scipy.linalg import expm
 from .. import thesis_defaults as td
 from .robustness import AnalysisError
 
-__all__ = ["SampledLoop", "zoh_delay", "coupling_matrices"]
+__all__ = ["SampledLoop", "coupling_matrices", "zoh_delay"]
 
 FloatArray = NDArray[np.float64]
 
@@ -59,7 +59,7 @@ def zoh_delay(
         raise AnalysisError(f"bad loop timing: T={period_s} s, latency={latency_s} s, tau={tau_s} s")
     a = np.array([[0.0, 1.0], [0.0, -1.0 / tau_s]])
     b = np.array([0.0, a_gain_rad_per_vs / tau_s])
-    m = int(math.floor(latency_s / period_s + 1e-12))
+    m = math.floor(latency_s / period_s + 1e-12)
     eps = latency_s - m * period_s
     if eps < 1e-15:
         eps = 0.0
@@ -203,7 +203,7 @@ class SampledLoop:
                 big[..., i * ns : (i + 1) * ns, j * ns] += col * nmat[..., i, j, None]
                 if nb is not None:
                     big[..., i * ns : (i + 1) * ns, j * ns + 1] += col * nb[..., i, j, None]
-        return big
+        return np.asarray(big, dtype=float)
 
     def mimo_radius(self, coupling: ArrayLike, damping_coupling: ArrayLike | None = None) -> FloatArray:
         """Spectral radius of the full loop for each coupling matrix (batched)."""
@@ -249,7 +249,7 @@ class SampledLoop:
         comp[:, 0, :] = -np.stack([c2, c1, c0], -1)
         comp[:, 1, 0] = 1.0
         comp[:, 2, 1] = 1.0
-        return np.linalg.eigvals(comp).reshape(*shape, 3)
+        return np.asarray(np.linalg.eigvals(comp).reshape(*shape, 3), dtype=complex)
 
     def tracking_response(self, omega_rad_s: ArrayLike) -> NDArray[np.complex128]:
         """Discrete tracking closed loop ``h(e^{j w T}) = q / (1 + q)`` per joint (latency and ZOH included).
@@ -266,7 +266,7 @@ class SampledLoop:
         bvec = -a1[:, 0]
         eye = np.eye(a0.shape[0])
         x = np.linalg.solve(z[:, None, None] * eye - acl, np.broadcast_to(bvec, (w.size, bvec.size))[..., None])
-        return x[:, 0, 0]
+        return np.asarray(x[:, 0, 0], dtype=complex)
 
     def backdrive_radius(
         self,
@@ -310,7 +310,7 @@ class SampledLoop:
         kj = j.T @ ke @ j  # joint-space stiffness of the environment
         bjm = j.T @ be @ j
         n = 3
-        m = int(math.floor(self.latency_s / self.period_s + 1e-12))
+        m = math.floor(self.latency_s / self.period_s + 1e-12)
         eps = self.latency_s - m * self.period_s
         eps = 0.0 if eps < 1e-15 else eps
         # continuous plant, state (theta, omega), input u, batched over the grid

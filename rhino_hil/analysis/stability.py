@@ -40,7 +40,7 @@ from .robustness import (
 from .robustness import cond as cond_of
 from .sampled import SampledLoop, coupling_matrices
 
-__all__ = ["MapSpec", "StabilityMap", "stability_map", "boundary_slopes", "default_theta", "REGIONS"]
+__all__ = ["REGIONS", "MapSpec", "StabilityMap", "boundary_slopes", "default_theta", "stability_map"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -25,23 +25,23 @@ from .. import thesis_defaults as td
 from .robustness import direct_norm
 
 __all__ = [
+    "BANDWIDTH_LIMIT_PRINTED_RAD_S",
+    "BOUND_3_37_COND_COEF_PRINTED",
+    "BOUND_3_37_LAMBDA_PRINTED",
+    "D_MAX_PRINTED",
+    "NEAR_ORIGIN_COND_PRINTED",
+    "NEAR_ORIGIN_R_PRINTED",
     "TABLE_3_1_ALPHA_DEG",
     "TABLE_3_1_COND_PRINTED",
     "TABLE_3_1_SIGMA_MIN_PRINTED",
-    "NEAR_ORIGIN_R_PRINTED",
-    "NEAR_ORIGIN_COND_PRINTED",
-    "D_MAX_PRINTED",
-    "BOUND_3_37_LAMBDA_PRINTED",
-    "BOUND_3_37_COND_COEF_PRINTED",
-    "BANDWIDTH_LIMIT_PRINTED_RAD_S",
+    "closed_loop_poles",
+    "format_report",
     "motor_tf",
     "pi_tf",
-    "closed_loop_poles",
-    "table_3_1",
-    "sigma_closed_form_printed",
     "sigma_closed_form_correct",
+    "sigma_closed_form_printed",
+    "table_3_1",
     "thesis_report",
-    "format_report",
 ]
 
 # ----------------------------------------------------------------------- thesis says
@@ -157,7 +157,9 @@ def table_3_1() -> list[dict[str, Any]]:
                 "cond_computed": cond_c,
                 "sigma_max_correct_form": float(cmax[i]),
                 "sigma_min_correct_form": float(cmin[i]),
-                "thesis_matches_printed_forms": None if printed is None else _agree(cond_p, printed, 1 if printed > 10 else 2),
+                "thesis_matches_printed_forms": (
+                    None if printed is None else _agree(cond_p, printed, 1 if printed > 10 else 2)
+                ),
                 "thesis_matches_jacobian": None if printed is None else bool(abs(cond_c - printed) < 0.01 * printed),
             }
         )
@@ -188,7 +190,8 @@ def _chapter4() -> dict[str, Any]:
         "poles_p_k2": _pairs(poles_p),
         "poles_p_k2_thesis": [[p, 0.0] for p in td.THESIS_P_ONLY_POLES_AS_PRINTED],
         "poles_p_k2_agree": all(
-            _agree(float(c.real), p, 1) for c, p in zip(sorted(poles_p.real), sorted(td.THESIS_P_ONLY_POLES_AS_PRINTED))
+            _agree(float(c.real), p, 1)
+            for c, p in zip(sorted(poles_p.real), sorted(td.THESIS_P_ONLY_POLES_AS_PRINTED), strict=True)
         ),
         "bandwidth": {
             "thesis_rad_s": BANDWIDTH_LIMIT_PRINTED_RAD_S,
@@ -209,6 +212,7 @@ def _chapter4() -> dict[str, Any]:
             for c, p in zip(
                 sorted(poles_pi, key=lambda v: (v.real, v.imag)),
                 sorted(td.THESIS_PI_POLES_AS_PRINTED, key=lambda v: (v.real, v.imag)),
+                strict=True,
             )
         ),
         "phase_margin_deg": float(pm),
@@ -286,7 +290,7 @@ def _chapter2_3() -> dict[str, Any]:
         jac = np.stack([kin.planar_jacobian(p1, p1 - alpha_c) for p1 in np.linspace(-math.pi, math.pi, 73)])
         hd = np.zeros((w_coarse.size, 2, 2), complex)
         hd[:, 0, 0], hd[:, 1, 1] = h1[::10] - 1.0, h2[::10] - 1.0
-        exact = float(np.max(direct_norm(hd + np.eye(2), jac)))
+        exact = float(np.max(direct_norm(np.asarray(hd + np.eye(2), dtype=complex), jac)))
         bound[f"{c:.4g}"] = {
             "printed_bound": BOUND_3_37_LAMBDA_PRINTED + BOUND_3_37_COND_COEF_PRINTED * c,
             "sup_of_eq_3_36_right_side": float(np.max(total)),
@@ -304,14 +308,33 @@ def _chapter2_3() -> dict[str, Any]:
             "so the exact norm lies well below it."
         ),
     }
+    # eq. 3-7 and eq. 3-2: the scalar curve A and the sign of B s
+    m, b, k, ke, me = 1.0, 20.0, 100.0, 300.0, 0.1
+    s1 = 1j * np.logspace(-1, 3, 400)
+    direct = np.abs(1.0 + (m * s1**2 + b * s1 + k) / (ke + me * s1**2))
+    derived = np.abs(((m + me) * s1**2 + b * s1 + k + ke) / (me * s1**2 + ke))
+    as_copied = np.abs(((m + me) * s1 + b * s1**2 + k + ke) / (me * s1**2 + ke))
+    minus_b = np.roots([m + me, -b, k + ke])
+    eq_3_7 = {
+        "max_rel_err_derived": float(np.max(np.abs(derived - direct) / direct)),
+        "max_rel_err_as_copied": float(np.max(np.abs(as_copied - direct) / direct)),
+        "poles_with_eq_3_2_minus_b": _pairs(minus_b),
+        "note": (
+            "Eq. 3-7 should read ((m + m_e) s^2 + b s + k + k_e) / (m_e s^2 + k_e) (checked against sigma_min[1 + "
+            "P^-1] directly); the text copy has s and s^2 swapped. Eq. 3-2 prints M s^2 - B s + K, which with "
+            "B > 0 puts the model's poles in the right half plane; eq. 3-9 and eq. 4-1 have + B s."
+        ),
+    }
     return {
+        "eq_3_7": eq_3_7,
         "det_j": {
             "printed": "d sin(phi1 - phi2)",
             "computed": "d^2 sin(phi1 - phi2)",
             "max_err_d2_form": float(np.max(np.abs(det_num - det_d2))),
             "max_err_printed_form_at_d_m": float(np.max(np.abs(det_num - det_d1))),
             "note": (
-                "A 2x2 determinant scales with d^2; the printed intermediate '-d[sin phi1 cos phi1 - cos phi2 sin phi1]' "
+                "A 2x2 determinant scales with d^2; the printed intermediate "
+                "'-d[sin phi1 cos phi1 - cos phi2 sin phi1]' "
                 "should read d^2 [sin phi1 cos phi2 - cos phi1 sin phi2]. Identical for d = 1."
             ),
             "singular_alpha_deg": zeros_deg,
@@ -322,7 +345,8 @@ def _chapter2_3() -> dict[str, Any]:
         "table_3_1": table_3_1(),
         "table_3_1_note": (
             "J^T J of eq. 3-19 is [[1, c], [c, 1]], c = cos(alpha), with eigenvalues 1 +- c, so sigma = sqrt(1 +- |c|) "
-            "and cond = |cot(alpha/2)| (<= 90 deg). Eqs. 3-20/3-21 print sqrt((2 +- sqrt(3 + c^2))/2): the discriminant "
+            "and cond = |cot(alpha/2)| (<= 90 deg). Eqs. 3-20/3-21 print sqrt((2 +- sqrt(3 + c^2))/2): "
+            "the discriminant "
             "of l^2 - 2 l + (1 - c^2) is 4 - 4(1 - c^2) = 4 c^2, and the thesis dropped the factor 4 of 4ac, getting "
             "3 + c^2. Table 3-1 follows the misprinted forms (its values match them), so it overstates cond(J) about "
             "2x near the singularities and gives 3.73 at 90 deg, where J has orthonormal columns and cond = 1."
@@ -362,9 +386,10 @@ def format_report(rep: dict[str, Any]) -> str:
         f"{bw['max_slowest_pole_decay_rad_s']:>12.4g} rad/s {_mark(_agree(bw['max_slowest_pole_decay_rad_s'], 5.0, 1))}"
     )
     lines.append(
-        f"PI poles, zero -1, k=4 (Fig. 4-6)    {', '.join(fz(p) for p in rep['poles_pi_k4_thesis'][:2]):>16}  "
-        f"{', '.join(fz(p) for p in rep['poles_pi_k4'][:2]):>18} {_mark(rep['poles_pi_k4_agree'])}"
+        f"PI poles, zero -1, k=4 (Fig. 4-6)    {', '.join(fz(p) for p in sorted(rep['poles_pi_k4_thesis'])):>16}  "
+        f"{_mark(rep['poles_pi_k4_agree'])}"
     )
+    lines.append(f"    computed: {', '.join(fz(p) for p in sorted(rep['poles_pi_k4']))}")
     lines.append(
         f"phase margin (Fig. 4-7)              {rep['phase_margin_thesis_deg']:>15.3g} deg "
         f"{rep['phase_margin_deg']:>13.4g} deg {_mark(rep['phase_margin_agree'])}"
@@ -373,13 +398,18 @@ def format_report(rep: dict[str, Any]) -> str:
     lines.append(
         f"det J (eq. 2-10)                     {dj['printed']:>16}  {dj['computed']:>18} {_mark(False)}  (same for d=1)"
     )
-    lines.append(f"singular set (eq. 2-10)              {'r = 0 or 2d':>16}  {'r = %.3g, %.3g' % tuple(dj['singular_radii']):>18} {_mark(True)}")
+    radii = "r = {:.3g}, {:.3g}".format(*dj["singular_radii"])
+    lines.append(f"singular set (eq. 2-10)              {'r = 0 or 2d':>16}  {radii:>18} {_mark(True)}")
     nr = rep["near_origin"]
     lines.append(
-        f"cond(J) at r = 0.17 (§3.4)           {nr['cond_thesis']:>16.3g}  {nr['cond_computed']:>18.4g} {_mark(nr['agree'])}"
+        f"cond(J) at r = 0.17 (§3.4)           {nr['cond_thesis']:>16.3g}  {nr['cond_computed']:>18.4g}"
+        f" {_mark(nr['agree'])}"
     )
     e35 = rep["eq_3_35"]
-    lines.append(f"|d| (eq. 3-35)                       {e35['d_max_thesis']:>16.4f}  {e35['d_max']:>18.4f} {_mark(e35['agree'])}")
+    lines.append(
+        f"|d| (eq. 3-35)                       {e35['d_max_thesis']:>16.4f}  {e35['d_max']:>18.4f}"
+        f" {_mark(e35['agree'])}"
+    )
     e37 = rep["eq_3_37"]
     lines.append(
         f"|lambda - 1| bound (eq. 3-37)        {e37['lambda_bound_thesis']:>16.4f}  {e37['sup_lambda_minus_1']:>18.4f} "
@@ -390,12 +420,15 @@ def format_report(rep: dict[str, Any]) -> str:
         f"{e37['cond_coefficient_computed']:>18.4f} {_mark(_agree(e37['cond_coefficient_computed'], 1 / 6, 3))}"
     )
     lines.append("")
-    lines.append("Table 3-1  alpha  cond thesis  cond eq.3-20/21  cond J (SVD)  sigma_min thesis  sigma_min J  sigma_max J")
+    lines.append(
+        "Table 3-1  alpha  cond thesis  cond eq.3-20/21  cond J (SVD)  sigma_min thesis  sigma_min J  sigma_max J"
+    )
     for row in rep["table_3_1"]:
         ct = "-" if row["cond_thesis"] is None else f"{row['cond_thesis']:.4g}"
         st = "-" if row["sigma_min_thesis"] is None else f"{row['sigma_min_thesis']:.4f}"
         lines.append(
-            f"          {row['alpha_deg']:5.0f}  {ct:>11}  {row['cond_eq_3_20_21']:>15.4g}  {row['cond_computed']:>12.4g}"
+            f"          {row['alpha_deg']:5.0f}  {ct:>11}  {row['cond_eq_3_20_21']:>15.4g}"
+            f"  {row['cond_computed']:>12.4g}"
             f"  {st:>16}  {row['sigma_min_computed']:>11.4f}  {row['sigma_max_computed']:>11.4f}"
         )
     lines.append("")
@@ -405,5 +438,6 @@ def format_report(rep: dict[str, Any]) -> str:
     lines.append(rep["det_j"]["note"])
     lines.append(rep["bandwidth"]["note"])
     lines.append(rep["eq_3_4_sign"]["note"])
+    lines.append(rep["eq_3_7"]["note"])
     lines.append(rep["eq_3_37"]["note"])
     return "\n".join(lines)

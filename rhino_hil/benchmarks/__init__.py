@@ -19,6 +19,7 @@ BENCH_MODULES: tuple[str, ...] = (
     "rhino_hil.benchmarks.codec",
     "rhino_hil.benchmarks.analysis",
     "rhino_hil.benchmarks.loop",
+    "rhino_hil.benchmarks.pendant",
 )
 
 

@@ -42,6 +42,10 @@ def _per_cell_test_s(spec: Any, cells: int) -> float:
     h = _tracking_h(spec.loop, w)
     jac = spec.jacobian
     rng = np.random.default_rng(0)
+
+    def h_of_s(s: Any) -> Any:
+        return h
+
     t0 = time.perf_counter()
     for _ in range(cells):
         kz = float(rng.choice(spec.k_task_n_m))
@@ -49,7 +53,7 @@ def _per_cell_test_s(spec: Any, cells: int) -> float:
         k = np.diag([spec.other_k[0], kz, spec.other_k[2]])
         k_e = np.diag([0.0, ke, 0.0])
         z = np.zeros((3, 3))
-        robustness_test(z, z, k, k_e, z, lambda s, h=h: h, jac, w, np.diag(spec.p_task))
+        robustness_test(z, z, k, k_e, z, h_of_s, jac, w, np.diag(spec.p_task))
     return (time.perf_counter() - t0) / cells
 
 
@@ -99,8 +103,8 @@ def run_analysis_benchmark(n: int = 100, repeats: int = 5, baseline_cells: int =
         "exact_s": med(exact_s),
         "baseline_per_cell_test_s": med(base_test),
         "baseline_per_cell_python_control_exact_s": med(base_exact),
-        "speedup_test": med(b / t for b, t in zip(base_test, test_s)),
-        "speedup_exact": med(b / t for b, t in zip(base_exact, exact_s)),
+        "speedup_test": med(b / t for b, t in zip(base_test, test_s, strict=True)),
+        "speedup_exact": med(b / t for b, t in zip(base_exact, exact_s, strict=True)),
         "target_s": TARGET_S,
         "test_meets_target": med(test_s) < TARGET_S,
         "exact_meets_target": med(exact_s) < TARGET_S,
@@ -115,11 +119,16 @@ def _cmd(args: argparse.Namespace) -> int:
         print()
         return 0
     print(f"stability map {res['grid'][0]} x {res['grid'][1]}, median of {res['repeats']} rounds")
-    print(f"  singular value tests  {res['test_s']:.3f} s  (per-cell loop {res['baseline_per_cell_test_s']:.2f} s, "
-          f"x{res['speedup_test']:.0f})  target < {TARGET_S:g} s: {'met' if res['test_meets_target'] else 'MISSED'}")
-    print(f"  exact sampled loop    {res['exact_s']:.3f} s  (python-control per cell "
-          f"{res['baseline_per_cell_python_control_exact_s']:.2f} s, x{res['speedup_exact']:.0f})  target < {TARGET_S:g} s: "
-          f"{'met' if res['exact_meets_target'] else 'MISSED'}")
+    print(
+        f"  singular value tests  {res['test_s']:.3f} s  (per-cell loop {res['baseline_per_cell_test_s']:.2f} s, "
+        f"x{res['speedup_test']:.0f})  target < {TARGET_S:g} s: {'met' if res['test_meets_target'] else 'MISSED'}"
+    )
+    print(
+        f"  exact sampled loop    {res['exact_s']:.3f} s  (python-control per cell "
+        f"{res['baseline_per_cell_python_control_exact_s']:.2f} s, x{res['speedup_exact']:.0f})"
+        f"  target < {TARGET_S:g} s: "
+        f"{'met' if res['exact_meets_target'] else 'MISSED'}"
+    )
     return 0
 
 

@@ -15,7 +15,10 @@ Five rates, all measured in the same run on the same TELEMETRY stream (6 motors,
 ``pymavlink_decode_fps``
     pymavlink's MAVLink 2 parser (``MAVLink.parse_buffer``) on a stream of
     HIGHRES_IMU messages (63-byte payload, 75 bytes on the wire), the nearest
-    common MAVLink message in size.
+    common MAVLink message in size, as installed (its CRC in Rust, via fastcrc).
+``pymavlink_python_crc_decode_fps``
+    The same with pymavlink's pure-Python CRC fallback: context only, the
+    targets use ``pymavlink_decode_fps``.
 
 The three decoders get the same stream in the same ``--read-size`` chunks (a
 partial frame at the end of a chunk is carried over).  Each rate is the median
@@ -192,12 +195,23 @@ def run_codec_benchmark(n_frames: int = 2000, repeats: int = 15, read_size: int 
             count += len(receiver.parse_buffer(chunk) or [])
         return count
 
+    def run_pymavlink_python_crc() -> int:
+        # pymavlink computes its CRC with the Rust package fastcrc when installed (it is a
+        # dependency); this variant forces its own pure-Python CRC, for context only.
+        fast_crc = mavlink2.x25crc
+        mavlink2.x25crc = getattr(mavlink2, "_x25crc_slow", fast_crc)
+        try:
+            return run_pymavlink()
+        finally:
+            mavlink2.x25crc = fast_crc
+
     runs: dict[str, Callable[[], int]] = {
         "encode_fps": run_encode,
         "decode_fps": run_decode,
         "floor_encode_fps": run_floor_encode,
         "floor_decode_fps": run_floor_decode,
         "pymavlink_decode_fps": run_pymavlink,
+        "pymavlink_python_crc_decode_fps": run_pymavlink_python_crc,
     }
     samples: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(repeats):
@@ -217,6 +231,7 @@ def run_codec_benchmark(n_frames: int = 2000, repeats: int = 15, read_size: int 
     result["decode_vs_pymavlink"] = ratio("decode_fps", "pymavlink_decode_fps")
     result["floor_decode_vs_decode"] = ratio("floor_decode_fps", "decode_fps")
     result["floor_encode_vs_encode"] = ratio("floor_encode_fps", "encode_fps")
+    result["decode_vs_pymavlink_python_crc"] = ratio("decode_fps", "pymavlink_python_crc_decode_fps")
     result["meets_targets"] = bool(
         result["decode_vs_pymavlink"] >= TARGET_VS_PYMAVLINK and result["floor_decode_vs_decode"] <= TARGET_VS_FLOOR
     )
@@ -251,10 +266,12 @@ def format_table(result: dict[str, Any]) -> str:
     ]
     for name in ("encode_fps", "floor_encode_fps", "decode_fps", "floor_decode_fps", "pymavlink_decode_fps"):
         lines.append(f"{name:<24}{result[name]:>12,}")
+    lines.append(f"{'pymavlink, Python CRC':<24}{result['pymavlink_python_crc_decode_fps']:>12,}  (context only)")
     lines += [
         f"decode / pymavlink      {result['decode_vs_pymavlink']:>11.2f}x  (target >= {TARGET_VS_PYMAVLINK:g}x)",
         f"floor / decode          {result['floor_decode_vs_decode']:>11.2f}x  (target <= {TARGET_VS_FLOOR:g}x)",
         f"floor / encode          {result['floor_encode_vs_encode']:>11.2f}x",
+        f"decode / pymavlink (Python CRC) {result['decode_vs_pymavlink_python_crc']:>5.2f}x  (context only)",
         f"targets met: {'yes' if result['meets_targets'] else 'NO'}",
     ]
     return "\n".join(lines)

@@ -17,7 +17,8 @@ not arrived by the time the next TELEMETRY is sent.  In one run:
 
 Both peers of the baseline get the same scheduling as their counterparts (the
 echo peer asks for real-time like the loop; the echo device stays SCHED_OTHER like
-``virtual-rhino``).  Every target is a ratio to the baseline of the same run.
+``virtual-rhino``, or both devices get SCHED_FIFO with ``--device-rt``, standing in
+for a microcontroller).  Every target is a ratio to the baseline of the same run.
 """
 
 from __future__ import annotations
@@ -53,8 +54,12 @@ _PACKET_LEN = 8  # echo frame: the sequence number in 8 hex digits (no 0x00 insi
 
 
 # --------------------------------------------------------------------------- baseline processes
-def _echo_device(conn: Any, rate_hz: int, duration_s: float) -> None:
+def _echo_device(conn: Any, rate_hz: int, duration_s: float, device_rt: bool) -> None:
     """The baseline 'device': owns a raw pty, writes a frame per period, times the echoes."""
+    if device_rt:
+        from rhino_hil.loop import request_realtime
+
+        request_realtime(True)
     master, slave = os.openpty()
     tty.setraw(master)
     tty.setraw(slave)
@@ -130,11 +135,11 @@ def _echo_peer(conn: Any, path: str, realtime: bool) -> None:
         port.close()
 
 
-def _run_baseline(rate_hz: int, seconds: float, realtime: bool) -> dict[str, Any]:
+def _run_baseline(rate_hz: int, seconds: float, realtime: bool, device_rt: bool) -> dict[str, Any]:
     ctx = multiprocessing.get_context("spawn")
     dev_conn, dev_child = ctx.Pipe()
     peer_conn, peer_child = ctx.Pipe()
-    device = ctx.Process(target=_echo_device, args=(dev_child, rate_hz, seconds), daemon=True)
+    device = ctx.Process(target=_echo_device, args=(dev_child, rate_hz, seconds, device_rt), daemon=True)
     device.start()
     path = dev_conn.recv()
     peer = ctx.Process(target=_echo_peer, args=(peer_child, path, realtime), daemon=True)
@@ -163,13 +168,16 @@ def _run_baseline(rate_hz: int, seconds: float, realtime: bool) -> dict[str, Any
 
 
 # --------------------------------------------------------------------------- the loop
-def _run_loop(rate_hz: int, seconds: float, realtime: bool, load: _UiLoad | None) -> dict[str, Any]:
-    from rhino_hil.loop import LoopClient
+def _run_loop(rate_hz: int, seconds: float, realtime: bool, device_rt: bool, load: _UiLoad | None) -> dict[str, Any]:
+    from rhino_hil.loop import RT_PRIORITY, LoopClient
 
     with LoopClient(
         f"spawn:?scene=free&rate={rate_hz}", handler="rhino_hil.handlers:HoldHandler", rate_hz=rate_hz,
         realtime=realtime,
     ) as client:
+        if device_rt:
+            pid = client.stats()["transport"]["pid"]
+            os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
         client.enable()
         time.sleep(0.3)
         client.stats(reset=True)
@@ -231,8 +239,9 @@ class _UiLoad:
             if client is not None:
                 client.snapshot()
                 client.events()
-            busy_until = start + self.fraction * UI_FRAME_S
-            while time.monotonic() < busy_until:
+            # Burn CPU time, not wall time: on a contended machine the thread is itself preempted.
+            busy_until = time.thread_time() + self.fraction * UI_FRAME_S
+            while time.thread_time() < busy_until:
                 rows = [f"{i:4d} {i * 0.37 + frame:10.4f} {'#' * (i % 32)}" for i in range(120)]
                 cells = {f"w{i}": (i, str(i), [i] * 4) for i in range(60)}
                 _ = "\n".join(rows) + str(len(cells))
@@ -250,7 +259,12 @@ def _ratio(value: float, base: float) -> float:
 
 
 def run_benchmark(
-    rate_hz: int = 1000, seconds: float = 10.0, rounds: int = 1, load_fraction: float = 0.3, realtime: bool = True
+    rate_hz: int = 1000,
+    seconds: float = 10.0,
+    rounds: int = 1,
+    load_fraction: float = 0.3,
+    realtime: bool = True,
+    device_rt: bool = False,
 ) -> dict[str, Any]:
     """Run the four phases ``rounds`` times (``seconds`` each) and return medians, ratios and verdicts.
 
@@ -266,18 +280,21 @@ def run_benchmark(
         Share of one core the UI-like load burns.
     realtime
         Ask for SCHED_FIFO in the loop and in the echo peer.
+    device_rt
+        Also give both device stand-ins (echo device, ``virtual-rhino``) SCHED_FIFO,
+        like a microcontroller that no other task can delay.
     """
     phases: dict[str, list[dict[str, Any]]] = {"baseline": [], "loop": [], "baseline_loaded": [], "loop_loaded": []}
     load = _UiLoad(load_fraction)
     for _ in range(rounds):
-        phases["baseline"].append(_run_baseline(rate_hz, seconds, realtime))
-        phases["loop"].append(_run_loop(rate_hz, seconds, realtime, None))
+        phases["baseline"].append(_run_baseline(rate_hz, seconds, realtime, device_rt))
+        phases["loop"].append(_run_loop(rate_hz, seconds, realtime, device_rt, None))
         load.start()
         try:
-            phases["baseline_loaded"].append(_run_baseline(rate_hz, seconds, realtime))
+            phases["baseline_loaded"].append(_run_baseline(rate_hz, seconds, realtime, device_rt))
         finally:
             load.stop()
-        phases["loop_loaded"].append(_run_loop(rate_hz, seconds, realtime, load))
+        phases["loop_loaded"].append(_run_loop(rate_hz, seconds, realtime, device_rt, load))
 
     def med(phase: str, key: str) -> float:
         return float(statistics.median(float(r[key]) for r in phases[phase]))
@@ -300,6 +317,7 @@ def run_benchmark(
         "baseline_loaded_rtt_p99_us": med("baseline_loaded", "rtt_p99_us"),
         "realtime_granted": bool(phases["loop"][0]["realtime_granted"]),
         "realtime": phases["loop"][0]["realtime"],
+        "device_realtime": device_rt,
         "ui_load_core_fraction": load.cpu_s / load.wall_s if load.wall_s else 0.0,
         "requested_rate_hz": rate_hz,
         "seconds_per_phase": seconds,
@@ -329,7 +347,8 @@ def run_benchmark(
 
 def _print_table(r: dict[str, Any]) -> None:
     print(f"loop benchmark: {r['requested_rate_hz']} Hz, {r['seconds_per_phase']:g} s x {r['rounds']} per phase; "
-          f"real-time: {r['realtime']}; load average {r['load_average_1min']:.2f} on {r['cpu_count']} cores")
+          f"real-time: {r['realtime']}; devices real-time: {r['device_realtime']}; "
+          f"load average {r['load_average_1min']:.2f} on {r['cpu_count']} cores")
     print(f"{'phase':<18}{'rate Hz':>10}{'late %':>9}{'RTT p50 us':>12}{'RTT p99 us':>12}")
     rows = [
         ("baseline echo", r["baseline_rate_hz"], r["baseline_late_fraction"], r["baseline_rtt_p50_us"],
@@ -352,7 +371,7 @@ def _print_table(r: dict[str, Any]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``rhino-hil bench loop``."""
-    result = run_benchmark(args.rate, args.seconds, args.rounds, args.load, not args.no_realtime)
+    result = run_benchmark(args.rate, args.seconds, args.rounds, args.load, not args.no_realtime, args.device_rt)
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         print()
@@ -369,5 +388,6 @@ def register(subparsers: Any) -> None:
     p.add_argument("--rounds", type=int, default=1, metavar="N", help="repeat the four phases, report medians")
     p.add_argument("--load", type=float, default=0.3, metavar="F", help="UI load as a share of a core (default 0.3)")
     p.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO")
+    p.add_argument("--device-rt", action="store_true", help="give both device stand-ins SCHED_FIFO too")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run)

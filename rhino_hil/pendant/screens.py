@@ -87,6 +87,18 @@ def _parse_float(text: str) -> float | None:
 # --- jog -----------------------------------------------------------------------------
 
 
+def _step_text(size: Any) -> str | None:
+    """A host step size (``{"linear_m": 0.001, "angular_rad": 0.005}``) as ``1 mm / 0.29 deg``."""
+    if not isinstance(size, dict):
+        return None if size is None else str(size)
+    parts = []
+    if isinstance(size.get("linear_m"), int | float):
+        parts.append(f"{size['linear_m'] * 1e3:g} mm")
+    if isinstance(size.get("angular_rad"), int | float):
+        parts.append(f"{math.degrees(size['angular_rad']):.2g} deg")
+    return " / ".join(parts) or None
+
+
 class JogPane(Vertical):
     """Jog settings and one minus/plus button pair per axis of the active space."""
 
@@ -120,7 +132,7 @@ class JogPane(Vertical):
         jog = view.jog_state
         cap = jog.get("manual_speed_cap_mm_s", jog.get("speed_cap_mm_s"))
         step_sizes = jog.get("steps", {})
-        size = step_sizes.get(step.value) if isinstance(step_sizes, dict) else None
+        size = _step_text(step_sizes.get(step.value) if isinstance(step_sizes, dict) else None)
         text = Text()
         text.append("space ", style="dim")
         text.append(f"{space.value:<12}", style="bold")

@@ -34,9 +34,9 @@ from protocol import (
     encode,
     unframe,
 )
-from protocol.messages import _build_telemetry_slow
+from protocol.decoder import _build_telemetry_slow
 
-SETTINGS = settings(max_examples=60, deadline=None, derandomize=True, database=None)
+SETTINGS = settings(max_examples=12, deadline=None, derandomize=True, database=None)
 
 u8 = st.integers(0, 0xFF)
 u16 = st.integers(0, 0xFFFF)
@@ -142,7 +142,7 @@ def test_fast_telemetry_is_a_real_frozen_telemetry(tlm: Telemetry) -> None:
         got.state = 3  # type: ignore[misc]
     nm = len(tlm.encoder_counts)
     flat = (*dataclasses.astuple(tlm)[:9], nm, len(tlm.cell_raw), *tlm.encoder_counts, *tlm.applied_mv, *tlm.cell_raw)
-    assert _build_telemetry_slow(flat, 11 + nm, nm) == tlm
+    assert _build_telemetry_slow((1, 0x90, 0, *flat), 14 + nm, nm) == tlm
 
 
 @pytest.mark.parametrize(

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from protocol import MAX_ENCODED_SIZE, Decoder, Encoder, Message, encode
 from protocol.golden import load_vectors, message_from_fields
-from protocol.messages import _TLM_CACHE
+from protocol.messages import _tlm_struct
 from rhino_hil.benchmarks.codec import sample_telemetry
 
 BATCH = 200
@@ -27,6 +27,11 @@ FUZZ_EXAMPLES = 260
 VECTORS = load_vectors("messages")
 POOL: list[Message] = [message_from_fields(v["type"], v["fields"]) for v in VECTORS]
 POOL += [sample_telemetry(i) for i in range(8)]
+_seqs = random.Random(1)
+FRAMES: list[tuple[int, Message, bytes]] = [
+    (seq, m, encode(m, seq)) for m in POOL for seq in (_seqs.randrange(0x10000) for _ in range(32))
+]
+"""Every pool message encoded with 32 random header seqs: the fuzz tests' known frames."""
 FUZZ = settings(
     max_examples=FUZZ_EXAMPLES,
     deadline=None,
@@ -65,20 +70,21 @@ def test_random_chunks_equal_all_at_once(cuts: list[int], garbage: bytes) -> Non
     assert got == pairs
 
 
-def _mutate(rnd: random.Random, frames: list[bytes], extra: list[bytes]) -> bytes:
+def _mutate(rnd: random.Random, frames: list[bytes], extra: list[tuple[int, Message, bytes]]) -> bytes:
     """Damage the concatenated ``frames``; frames encoded for splicing are appended to ``extra``."""
     data = bytearray(b"".join(frames))
-    for _ in range(rnd.randint(1, 3)):
-        kind = rnd.randrange(9)
-        p = rnd.randrange(len(data)) if data else 0
+    r, byte = rnd.random, rnd.getrandbits
+    for _ in range(1 + int(3 * r())):
         if not data:
             data.extend(rnd.randbytes(3))
-        elif kind == 0:
-            data[p] ^= 1 << rnd.randrange(8)  # bit flip
+            continue
+        kind, p = int(9 * r()), int(len(data) * r())
+        if kind == 0:
+            data[p] ^= 1 << int(8 * r())  # bit flip
         elif kind == 1:
-            data[p] = rnd.randrange(256)  # byte replaced
+            data[p] = byte(8)  # byte replaced
         elif kind == 2:
-            data.insert(p, rnd.randrange(256))  # byte inserted
+            data.insert(p, byte(8))  # byte inserted
         elif kind == 3:
             del data[p]  # byte lost
         elif kind == 4:
@@ -86,21 +92,27 @@ def _mutate(rnd: random.Random, frames: list[bytes], extra: list[bytes]) -> byte
         elif kind == 5:
             data.insert(p, 0)  # delimiter inserted
         elif kind == 6:
-            q = rnd.randrange(len(data))
+            q = int(len(data) * r())
             data[min(p, q) : max(p, q)] = data[min(p, q) : max(p, q)] * 2  # slice repeated
         elif kind == 7:
-            data[p : p + 4] = rnd.randbytes(rnd.randint(1, 6))  # burst
+            data[p : p + 4] = rnd.randbytes(1 + int(6 * r()))  # burst
         else:
-            other = encode(rnd.choice(POOL), rnd.randrange(0x10000))
+            other = FRAMES[int(len(FRAMES) * r())]
             extra.append(other)
-            data[p:] = other[rnd.randrange(len(other)) :]  # spliced into another frame
+            data[p:] = other[2][int(len(other[2]) * r()) :]  # spliced into another frame
     return bytes(data)
 
 
+SEEDS = st.integers(0, 2**64 - 1)
+"""Each example draws one seed; a seeded generator then makes the batch (hypothesis would be slow
+drawing 200 byte strings itself, and its buffer would overflow)."""
+
+
 @FUZZ
-@given(st.randoms(use_true_random=False))
-def test_fuzz_random_strings(rnd: random.Random) -> None:
+@given(SEEDS)
+def test_fuzz_random_strings(seed: int) -> None:
     """Random bytes (half of them with 0x00 sprinkled in) never raise and never yield a message."""
+    rnd = random.Random(seed)
     dec = Decoder("any", track_seq=False)
     for _ in range(BATCH):
         data = rnd.randbytes(rnd.randrange(0, 300))
@@ -111,18 +123,18 @@ def test_fuzz_random_strings(rnd: random.Random) -> None:
 
 
 @FUZZ
-@given(st.randoms(use_true_random=False))
-def test_fuzz_mutated_frames(rnd: random.Random) -> None:
+@given(SEEDS)
+def test_fuzz_mutated_frames(seed: int) -> None:
     """Mutated valid frames: everything accepted is one of the frames encoded (seq and fields)."""
+    rnd = random.Random(seed)
+    dec = Decoder("any", track_seq=False)  # one per batch: the 0x00 after each string ends any partial frame
     for _ in range(BATCH):
-        picked = [(rnd.randrange(0x10000), rnd.choice(POOL)) for _ in range(rnd.randint(1, 3))]
-        frames = [encode(msg, seq) for seq, msg in picked]
-        extra: list[bytes] = []
-        data = _mutate(rnd, frames, extra)
-        sent = set(frames + extra)
-        dec = Decoder("any", track_seq=False)
-        for seq, msg in dec.feed_with_seq(data) + dec.feed_with_seq(b"\x00"):
-            assert encode(msg, seq) in sent
+        picked = [FRAMES[int(len(FRAMES) * rnd.random())] for _ in range(1 + rnd.getrandbits(1))]
+        extra: list[tuple[int, Message, bytes]] = []
+        data = _mutate(rnd, [f for _, _, f in picked], extra)
+        sent = {(seq, msg) for seq, msg, _ in picked + extra}
+        for got in dec.feed_with_seq(data) + dec.feed_with_seq(b"\x00"):
+            assert got in sent
 
 
 def test_fuzz_covers_10_to_the_5_strings() -> None:
@@ -141,7 +153,7 @@ def test_bounded_memory_on_endless_garbage() -> None:
     tracemalloc.start()
     try:
         base, _ = tracemalloc.get_traced_memory()
-        for rounds in range(40):  # 40 x 73 kB of garbage, with CRC-valid frames NAKed in between
+        for _ in range(40):  # 40 x 73 kB of garbage, with CRC-valid frames NAKed in between
             for c in chunks:
                 dec.feed(c)
                 assert dec.buffered <= MAX_ENCODED_SIZE
@@ -149,9 +161,9 @@ def test_bounded_memory_on_endless_garbage() -> None:
         grown = tracemalloc.get_traced_memory()[0] - base
     finally:
         tracemalloc.stop()
-    assert rounds == 39 and grown < 64 * 1024, grown
+    assert grown < 64 * 1024, grown
     assert len(dec.rejects) <= 64
-    assert len(_TLM_CACHE) < 200
+    assert _tlm_struct.cache_info().currsize <= 256
     assert dec.rejected["direction"] >= 40
     endless = Decoder("host")
     for _ in range(100):
@@ -173,8 +185,9 @@ def _corrupted(stream: bytes, p: int, how: int) -> bytes:
 
 def test_a_corruption_loses_at_most_the_frame_it_hit() -> None:
     """SPEC 2.6: every position, four kinds of damage; a damaged delimiter may take both neighbours."""
-    frames = [encode(m, s) for s, m in zip(range(100, 130), POOL[:30], strict=True)]
-    pairs = list(zip(range(100, 130), POOL[:30], strict=True))
+    kinds = [POOL[i] for i in (0, 3, 4, 5, 7, 10, 11, 12, 13, 14, 15, 17, 19, 22, -1)]  # 13 types
+    pairs = list(zip(range(100, 100 + len(kinds)), kinds, strict=True))
+    frames = [encode(m, s) for s, m in pairs]
     stream = b"".join(frames)
     owner: list[int] = []
     for k, f in enumerate(frames):

@@ -48,6 +48,10 @@ class DoublePlant:
     def cell_raw(self) -> tuple[int, ...]:
         return self.cells
 
+    def cell_saturated_bits(self) -> int:
+        """Clipping at 110 % of range, as the real load cells do (22000 counts on every channel here)."""
+        return sum(1 << i for i, c in enumerate(self.cells) if abs(c) >= 22000)
+
     def limit_bits(self) -> int:
         return self.limits
 
@@ -77,7 +81,7 @@ class Host:
     def send_bytes(self, data: bytes, dt_us: int = 0) -> list[Message]:
         self.now_us += dt_us
         self.model.receive(data, self.now_us)
-        return self._collect()
+        return self.collect()
 
     def wait(self, dt_us: int) -> list[Message]:
         """Let ``dt_us`` of caller time pass, calling advance at every deadline on the way."""
@@ -90,9 +94,9 @@ class Host:
             self.model.advance(self.now_us)
         self.now_us = end
         self.model.advance(end)
-        return self._collect()
+        return self.collect()
 
-    def _collect(self) -> list[Message]:
+    def collect(self) -> list[Message]:
         out = self.model.take_output()
         self.raw += out
         msgs = self.dec.feed(out)

@@ -36,8 +36,8 @@ Matching eq. 4-4 with ``k = K_u / B = 0.1`` and ``J_tot / B = 0.10 s``:
 
 Coulomb friction ``f_c`` enters before the free integrator, exactly where thesis Fig. 4-3
 puts its frictional disturbance ``d_f``; its size is stated as an equivalent deadband
-voltage ``f_c / K_u``.  Run ``python -m virtual_rhino.physics.constants`` to print the
-derived table (the numbers quoted in comments below were printed by it).
+voltage ``f_c / K_u``.  :func:`describe_motors` prints the derived table (the numbers quoted
+in the comment above :data:`MOTORS` were printed by it).
 """
 
 from __future__ import annotations
@@ -66,6 +66,7 @@ __all__ = [
     "ArmMass",
     "MotorConstants",
     "derive_motor",
+    "describe_motors",
 ]
 
 # --- joint numbering (thesis §4.2; DESIGN §1 motor order) ---------------------------
@@ -140,7 +141,9 @@ NOMINAL_POSE_RAD: tuple[float, float, float] = (2.5, 0.35, 0.0)
 
 The writing pose above the table: tool at r = 0.215 m, z = 0.160 m.  Only the waist's link
 inertia depends on the pose (the absolute angles of Fig. 2-2 make D11 and D22 constant);
-the shoulder-elbow coupling D12 = A3 cos(phi1 - phi2) is 1.5 % of the diagonal here.
+the shoulder-elbow coupling D12 = A3 cos(phi1 - phi2) is 1.5 % of the diagonal here.  Over the
+workspace the waist's time constant ranges from 0.0975 s (arm upright) to 0.1095 s (arm
+horizontal at full reach): the reflected rotor dominates, as the thesis found (§4.4).
 """
 
 
@@ -299,12 +302,24 @@ LIMIT_SWITCH_MARGIN_RAD = 0.05
 _D_ELBOW, _D_SHOULDER, _D_WAIST = _link_inertias(ARM_MASS)
 
 # Armature resistance 8 ohm (assumed: a small 12 V PM motor, 1.5 A stall) for every joint.
-# Viscous friction b (assumed) is 2-3 % of the back-EMF damping, deadbands 0.8 V (arm
-# joints: 524:1 spur trains are stiff to back-drive) and 0.5 V (wrist, gripper).
-# Printed by `python -m virtual_rhino.physics.constants` (gain and tau exact by construction):
-#   elbow    N=524 Kt=0.01863 V s/rad K_u=1.220 N m/V B=12.20 N m s J_tot=1.220 kg m^2 Jm=4.29e-06 fc=0.976 N m
-#   shoulder N=524 Kt=0.01863 K_u=1.220 B=12.20 J_tot=1.220 Jm=4.17e-06 fc=0.976 N m
-#   waist    N=262 Kt=0.03726 K_u=1.220 B=12.20 J_tot=1.220 Jm=1.73e-05 fc=0.976 N m
+# Viscous friction b = 0.3 N m s/rad at the joint (assumed; 2.5 % of the back-EMF damping).
+# Deadbands 0.8 V on the arm joints (524:1 and 262:1 spur trains are stiff to back-drive) and
+# 0.5 V on wrist, wrist rotate and gripper (assumed).  Printed by describe_motors(); k and tau
+# are exact by construction, the rest follows:
+#   joint     N    Kt [V s/rad]  K_u [N m/V]  B [N m s]  J_tot [kg m^2]  Jm [kg m^2]  D_nom    f_c [N m]
+#   elbow     524  0.01861       1.219        12.19      1.219           4.33e-06     0.0296   0.975
+#   shoulder  524  0.01861       1.219        12.19      1.219           4.26e-06     0.0505   0.975
+#   waist     262  0.03723       1.219        12.19      1.219           1.70e-05     0.0500   0.975
+#   wrist     524  0.01861       1.219        12.19      1.219           4.44e-06     0.0002   0.610
+#   wristrot  384  0.02540       1.219        12.19      1.219           8.27e-06     0.0001   0.610
+#   gripper   524  0.01861       1.219        12.19      1.219           4.44e-06     0.0000   0.610
+# Check against a real motor: no-load speed at 12 V is 12 / Kt = 645 rad/s = 6200 rpm at the
+# shaft, stall torque Kt * 12 / R = 28 mN m, rotor inertia ~4e-6 kg m^2: a typical 30 mm
+# 12 V can motor.  The reflected rotor (N^2 Jm ~ 1.17 kg m^2) is 20-40x the link inertia,
+# which is why the thesis found "any coupling between joints insignificant" (§4.4).
+# Gravity against friction: shoulder torque is b1 g sin(phi1) = 2.36 sin(phi1) N m, so with the
+# motors off (0 V: the H-bridge shorts the winding, back-EMF braking) the arm holds below
+# phi1 = 24 deg and sinks slowly (at (G - f_c) / B, ~0.1 rad/s) when stretched further out.
 MOTORS: tuple[MotorConstants, ...] = (
     derive_motor("elbow", 524, 500.4, 8.0, 0.3, 0.8, _D_ELBOW, -0.30, 3.05),
     derive_motor("shoulder", 524, 500.4, 8.0, 0.3, 0.8, _D_SHOULDER, -0.60, 1.90),
@@ -348,7 +363,8 @@ GRIP_OFFSET_PER_N = 0.02
 GRAMS_PER_N = 1000.0 / GRAVITY_M_S2
 
 
-def _table() -> str:
+def describe_motors() -> str:
+    """The derived motor constants of every joint, one line each (for docs and reports)."""
     rows = []
     for m in MOTORS:
         rows.append(
@@ -358,7 +374,3 @@ def _table() -> str:
             f"k={m.gain_rad_per_v_s:.4f} tau={m.tau_s:.4f} s"
         )
     return "\n".join(rows)
-
-
-if __name__ == "__main__":
-    print(_table())

@@ -56,12 +56,14 @@ class Surface:
     """
 
     __slots__ = (
+        "behind",
         "c0",
         "damping",
         "depth",
         "e1",
         "e2",
         "friction",
+        "gated",
         "half",
         "motion",
         "n0",
@@ -90,6 +92,8 @@ class Surface:
         self.steps = tuple((s.at_s, s.rise_m, max(s.ramp_s, 1e-9)) for s in spec.steps)
         self.motion = spec.motion
         self.static = not self.steps and (self.motion is None)
+        self.gated = self.half is not None or self.depth is not None
+        self.behind = False
         # in-plane axes for bounded sheets: e1 horizontal where possible
         ref = (0.0, 0.0, 1.0) if abs(n[2]) < 0.9 else (1.0, 0.0, 0.0)
         e2 = (n[1] * ref[2] - n[2] * ref[1], n[2] * ref[0] - n[0] * ref[2], n[0] * ref[1] - n[1] * ref[0])
@@ -142,17 +146,35 @@ class Surface:
         if self.static:
             nx, ny, nz = self.n0
             dist = nx * px + ny * py + nz * pz - self.c0
-            if self.half is not None and not self._inside(
-                px - self.q0[0], py - self.q0[1], pz - self.q0[2], self.e1, self.e2
+            if self.gated and not self._gate(
+                dist, self._inside(px - self.q0[0], py - self.q0[1], pz - self.q0[2], self.e1, self.e2)
             ):
-                return None
-            if self.depth is not None and dist < -self.depth:
                 return None
             return nx, ny, nz, dist, 0.0, 0.0, 0.0
         return self._probe_moving(px, py, pz, t_s)
 
+    def _gate(self, dist: float, inside: bool) -> bool:
+        """Whether a bounded or thin sheet can touch the tool: not from behind it.
+
+        A tool that went past a thin sheet (deeper than ``depth_m``) or round its edge to the
+        far side is *behind* it until it is back in front (``dist > 0``); a sheet touches only
+        from the front.  The plant probes every substep, so the state follows the tool.
+        """
+        if self.behind:
+            if dist <= 0.0:
+                return False
+            self.behind = False
+        if not inside:
+            self.behind = dist < 0.0
+            return False
+        if self.depth is not None and dist < -self.depth:
+            self.behind = True
+            return False
+        return True
+
     def _inside(self, rx: float, ry: float, rz: float, e1: tuple[float, ...], e2: tuple[float, ...]) -> bool:
-        assert self.half is not None
+        if self.half is None:
+            return True
         u = rx * e1[0] + ry * e1[1] + rz * e1[2]
         w = rx * e2[0] + ry * e2[1] + rz * e2[2]
         return abs(u) <= self.half[0] and abs(w) <= self.half[1]
@@ -184,9 +206,7 @@ class Surface:
                 vz += rate * (a[0] * ry - a[1] * rx)
         rise, rise_rate = self.rise_m(t_s)
         dist = n[0] * rx + n[1] * ry + n[2] * rz - rise
-        if self.half is not None and not self._inside(rx, ry, rz, e1, e2):
-            return None
-        if self.depth is not None and dist < -self.depth:
+        if self.gated and not self._gate(dist, self._inside(rx, ry, rz, e1, e2)):
             return None
         return n[0], n[1], n[2], dist, vx + rise_rate * n[0], vy + rise_rate * n[1], vz + rise_rate * n[2]
 

@@ -119,22 +119,38 @@ class LoadCells:
             self._i = 0
         i = self._i
         self._i = i + 6
-        grams = self.grams(fz_n, fx_n, fy_n, grip_n, weight_g)
+        n = self._noise
+        # the DESIGN §1 scales (CELL_COUNTS_PER_G) written out for speed; a test checks them
+        g0, g1, g2, g3, g4, g5 = self.grams(fz_n, fx_n, fy_n, grip_n, weight_g)
+        a, b = self._nl[0], self._nl[2]  # z and x share a range; y has its own
         values = [
-            (g * (1.0 - nl * abs(g)) + n) * c
-            for g, nl, n, c in zip(grams, self._nl, self._noise[i : i + 6], CELL_COUNTS_PER_G, strict=True)
+            (g0 * (1.0 - a * abs(g0)) + n[i]) * 40.0,
+            (g1 * (1.0 - a * abs(g1)) + n[i + 1]) * 40.0,
+            (g2 * (1.0 - b * abs(g2)) + n[i + 2]) * 10.0,
+            (g3 * (1.0 - a * abs(g3)) + n[i + 3]) * 40.0,
+            (g4 * (1.0 - a * abs(g4)) + n[i + 4]) * 40.0,
+            (g5 * (1.0 - b * abs(g5)) + n[i + 5]) * 10.0,
         ]
         fl = math.floor
-        if max(values) < self._lim_min and min(values) > -self._lim_min:  # the common case: nothing clips
-            self.saturated_bits = 0
-            return tuple([fl(x + 0.5) for x in values])
+        lim = self._lim_min
+        v0, v1, v2, v3, v4, v5 = values
+        if (
+            -lim < v0 < lim
+            and -lim < v1 < lim
+            and -lim < v2 < lim
+            and -lim < v3 < lim
+            and -lim < v4 < lim
+            and (-lim < v5 < lim)
+        ):
+            self.saturated_bits = 0  # the common case: nothing clips
+            return fl(v0 + 0.5), fl(v1 + 0.5), fl(v2 + 0.5), fl(v3 + 0.5), fl(v4 + 0.5), fl(v5 + 0.5)
         bits = 0
-        for ch, lim in enumerate(self._limit):
-            if values[ch] >= lim:
-                values[ch] = lim
+        for ch, limit in enumerate(self._limit):
+            if values[ch] >= limit:
+                values[ch] = limit
                 bits |= 1 << ch
-            elif values[ch] <= -lim:
-                values[ch] = -lim
+            elif values[ch] <= -limit:
+                values[ch] = -limit
                 bits |= 1 << ch
         self.saturated_bits = bits
         return tuple([fl(x + 0.5) for x in values])

@@ -8,10 +8,11 @@ methods read it (DESIGN §2).  One substep of length ``h`` (at most :data:`MAX_S
    at the start of the step and the motor damping ``B`` (back-EMF + viscous, the largest and
    stiffest linear term) treated by the trapezoidal rule: ``(M + h/2 B) dv = h (K_u u - B v - C - G)``.
    The trapezoidal rule is A-stable and adds no numerical damping; its pole
-   ``(1 - h/2tau)/(1 + h/2tau)`` matches ``exp(-h/tau)`` to 1e-5 relative at h = 1 ms.
+   ``(1 - h/2tau)/(1 + h/2tau)`` matches ``exp(-h/tau)`` to 1e-7 at h = 1 ms (the time constant to 1e-5).
 2. **Normal contact** at the tool point, for each surface: spring-damper ``f = k delta + c delta'``
    (``f >= 0``), again trapezoidal and solved implicitly along the normal through the
-   effective mobility ``W = J_n (M + h/2 B)^-1 J_n^T``, so stiffness up to 1e7 N/m is stable.
+   effective mobility ``W = J_n (M + h/2 B)^-1 J_n^T``: stable at any stiffness, and a
+   surface stiffer than about 2e5 N/m gets substeps so that ``omega h <= 0.2`` (accuracy).
    For the stiffest surface in the scenes (1e5 N/m) the contact mode has ``omega h <= 0.13``
    and the trapezoidal frequency error is ``(omega h)^2 / 12 < 0.15 %`` with zero amplitude
    error: an oscillation seen in closed loop is physical.  The force enters as joint
@@ -21,6 +22,16 @@ methods read it (DESIGN §2).  One substep of length ``h`` (at most :data:`MAX_S
    otherwise ``mu f_n h`` against it (slip).  No regularisation, no chatter.
 4. **Joint Coulomb friction** (thesis Fig. 4-3), the same set-valued law per joint.
 5. **Positions** by the trapezoidal rule; inelastic hard end stops.
+
+Simplifications, stated: armature inductance is neglected (L/R ~ 1 ms against tau = 0.1 s);
+static and sliding friction are equal; the wrist holds the tool vertical whatever the wrist
+motor does (DESIGN §1), so wrist, wrist rotate and gripper are geared motors only (wrist rotate
+turns the load cells' frame, the gripper squeezes the held object); the tool is rigid; contact
+and friction impulses are resolved in one sequential pass per substep (joint friction uses each
+joint's own inertia, the shoulder-elbow coupling D12 being 1.5 % of it); only absolute end
+stops exist (the forearm could be driven through the upper arm: no real program does that).
+Zero volts is the H-bridge shorting the winding (sign-magnitude drive at zero duty): back-EMF
+braking, through which gravity slowly back-drives a stretched arm.
 
 Everything in the loop is plain ``float`` and :mod:`math`; numpy appears only in the noise
 generator's block refills.  The only randomness is seeded: the same seed and the same calls
@@ -140,11 +151,13 @@ class Plant:
             lo, hi = scene.crank.radius_range_m
             self.crank = Crank(scene.crank, rng.uniform(lo, hi))
         self._h_max = min(self.max_substep_s, self._stable_substep_s())
+        self._dt_cached, self._n_h = math.nan, (1, 0.0)
         self._res = tuple(mc.counts_per_rad for mc in MOTORS)
         self._switch_lo = tuple(self.stops_rad(i)[0] + LIMIT_SWITCH_MARGIN_RAD for i in range(N_MOTORS))
         self._switch_hi = tuple(self.stops_rad(i)[1] - LIMIT_SWITCH_MARGIN_RAD for i in range(N_MOTORS))
         self.cells = LoadCells(rng.getrandbits(63))
         self._grip_n = 0.0
+        self._grip_q = math.nan
         self._gripping = False
         self._update_grip(0.0)
         self._force = (0.0, 0.0, 0.0)
@@ -160,14 +173,26 @@ class Plant:
             Six drive voltages in motor order (ndarray or sequence), V; clipped at +-12 V.
         dt_s
             Time to advance, s (> 0); split into equal substeps of at most ``max_substep_s``.
+
+        Raises
+        ------
+        ValueError
+            If ``volts`` is not six numbers, or one is NaN (+-inf clips like any overvoltage).
         """
         if dt_s <= 0.0:
             return
         u = volts.tolist() if hasattr(volts, "tolist") else list(volts)
+        if len(u) != N_MOTORS:
+            raise ValueError(f"step needs {N_MOTORS} voltages, got {u!r}")
         lim = VOLTAGE_LIMIT_V
-        u = [lim if x > lim else (-lim if x < -lim else float(x)) for x in u]
-        n = max(1, math.ceil(dt_s / self._h_max - 1e-9))
-        h = dt_s / n
+        u = [lim if x > lim else (-lim if x < -lim else x) for x in u]  # +-inf clip; NaN passes both tests
+        total = sum(u)
+        if total != total:
+            raise ValueError(f"step needs finite voltages, got {u!r}")
+        if dt_s != self._dt_cached:
+            n = max(1, math.ceil(dt_s / self._h_max - 1e-9))
+            self._dt_cached, self._n_h = dt_s, (n, dt_s / n)
+        n, h = self._n_h
         t0 = self.time_s
         for i in range(n):
             self._t = t0 + i * h
@@ -291,10 +316,13 @@ class Plant:
         # the simple geared joints; the gripper feels the squeeze of its object
         self.wrist.step(u[WRIST], 0.0, h)
         self.wristrot.step(u[WRISTROT], 0.0, h)
-        grip_tau = -self._grip_n * JAW_LEAD_M_PER_RAD if self._width > 0.0 else 0.0
-        self.gripper.step(u[GRIPPER], grip_tau, h)
+        g = self.gripper
         if self._width > 0.0:
-            self._update_grip(h)
+            g.step(u[GRIPPER], -self._grip_n * JAW_LEAD_M_PER_RAD, h)
+            if g.v != 0.0 or g.q != self._grip_q:
+                self._update_grip(h)
+        else:
+            g.step(u[GRIPPER], 0.0, h)
 
     def _stable_substep_s(self) -> float:
         """Substep that keeps the stiffest contact mode at ``omega h <= OMEGA_H_MAX``.
@@ -315,6 +343,7 @@ class Plant:
         if self._width <= 0.0:
             return
         g = self.gripper
+        self._grip_q = g.q
         squeeze = self._width - (self._gap0 - JAW_LEAD_M_PER_RAD * g.q)
         force = GRIP_STIFFNESS_N_M * squeeze + GRIP_DAMPING_N_S_M * JAW_LEAD_M_PER_RAD * g.v if squeeze > 0.0 else 0.0
         force = max(force, 0.0)

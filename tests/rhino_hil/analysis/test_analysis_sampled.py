@@ -39,13 +39,14 @@ def test_tracking_response_matches_python_control() -> None:
 
 
 def test_fractional_latency_is_continuous_in_the_delay() -> None:
-    phi, g0, g1, m = zoh_delay(0.1, 0.1, T, 0.4 * T)
+    _, g0, g1, m = zoh_delay(0.1, 0.1, T, 0.4 * T)
     _, g_full, _, _ = zoh_delay(0.1, 0.1, T, 0.0)
     assert m == 0 and g0 + g1 == pytest.approx(g_full, rel=1e-12)  # the whole input still acts in one period
-    below = SampledLoop(latency_s=T * (1 - 1e-9)).critical_gain()
-    at = SampledLoop(latency_s=T).critical_gain()
-    assert below == pytest.approx(at, rel=1e-4)
-    crit = [SampledLoop(latency_s=f * T).critical_gain() for f in (0.0, 0.3, 1.0, 2.0)]
+    mu = np.array([50.0, 150.0, 300.0])
+    below = SampledLoop(latency_s=T * (1 - 1e-9)).scalar_radius(mu)
+    at = SampledLoop(latency_s=T).scalar_radius(mu)
+    assert below == pytest.approx(at, rel=1e-6)
+    crit = [SampledLoop(latency_s=f * T).critical_gain() for f in (0.0, 0.3, 1.0)]
     assert crit == sorted(crit, reverse=True)  # more latency, less gain margin
 
 
@@ -84,3 +85,17 @@ def test_continuous_poles_match_python_control() -> None:
         theirs = np.sort_complex(control.poles(control.feedback(mu * g * c, 1)))
         ours = np.sort_complex(loop.continuous_poles(np.array([mu]))[0])
         assert ours == pytest.approx(theirs, rel=1e-8)
+
+
+def test_backdrive_model_reduces_to_the_thesis_model_for_stiff_motors() -> None:
+    jac = kin.jacobian([2.6, 1.0, 0.0, 0, 0, 0])
+    k = np.diag([200.0, 20.0, 180.0])[None].repeat(3, axis=0)
+    ke = np.zeros((3, 3, 3))
+    ke[:, 0, 0] = [1e3, 6e4, 1e6]
+    p = np.diag([2.0, 1.0, 2.0])
+    thesis = SampledLoop(latency_s=0.3e-3)
+    n_theta, _ = coupling_matrices(jac, k, ke, p)
+    stiff = SampledLoop(latency_s=0.3e-3, joint_damping_nms_per_rad=1e9).backdrive_radius(jac, k, ke, p)
+    assert stiff == pytest.approx(thesis.mimo_radius(n_theta), rel=1e-9)
+    real = SampledLoop(latency_s=0.3e-3, joint_damping_nms_per_rad=12.19).backdrive_radius(jac, k, ke, p)
+    assert real == pytest.approx(thesis.mimo_radius(n_theta), abs=5e-3)  # J^T f matters little

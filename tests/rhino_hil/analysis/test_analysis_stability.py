@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -52,7 +53,7 @@ def test_grid_boundaries_follow_the_closed_form_slopes(small_map: tuple) -> None
     assert slopes["cond"] < slopes["scaled"] < slopes["direct"] < slopes["exact_sampled"]
 
 
-def test_wall_scene_file_loads_with_the_set_stiffness(tmp_path) -> None:  # noqa: ANN001
+def test_wall_scene_file_loads_with_the_set_stiffness(tmp_path: Path) -> None:
     from virtual_rhino.scene import load_scene
 
     path = tmp_path / "wall_map.toml"
@@ -82,12 +83,34 @@ def test_commands_print_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["analyze", "robustness", "--json", "--k-env", "1000"]) == 0
     rob = json.loads(capsys.readouterr().out)
     assert rob["verdicts"]["direct"]["proven_safe"] is False
-    assert main(["analyze", "robustness", "--planar", "--alpha", "30,10", "--h", "tau:0.02,0.01", "--k", "100",
-                 "--b", "20", "--m", "1", "--k-env", "100", "--m-env", "0.1"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                "robustness",
+                "--planar",
+                "--alpha",
+                "30,10",
+                "--h",
+                "tau:0.02,0.01",
+                "--k",
+                "100",
+                "--b",
+                "20",
+                "--m",
+                "1",
+                "--k-env",
+                "100",
+                "--m-env",
+                "0.1",
+            ]
+        )
+        == 0
+    )
     assert "refined" in capsys.readouterr().out
 
 
-def test_some_figures_are_written(tmp_path, small_map: tuple) -> None:  # noqa: ANN001
+def test_some_figures_are_written(tmp_path: Path, small_map: tuple) -> None:
     from rhino_hil.analysis import plots
 
     _, smap = small_map
@@ -97,7 +120,7 @@ def test_some_figures_are_written(tmp_path, small_map: tuple) -> None:  # noqa: 
 
 
 @pytest.mark.bench
-def test_lockstep_grid_agrees_with_the_exact_analysis(tmp_path) -> None:  # noqa: ANN001
+def test_lockstep_grid_agrees_with_the_exact_analysis(tmp_path: Path) -> None:
     spec = MapSpec(np.logspace(1, 3, 4), np.logspace(3, 6, 4), axis=0, theta_rad=lockstep.contact_theta())
     sim = lockstep.simulate_grid(spec, 3, cache_dir=str(tmp_path), duration_s=1.0)
     print(json.dumps({k: v for k, v in sim.items() if k != "cells"}))

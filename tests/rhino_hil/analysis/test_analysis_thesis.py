@@ -126,3 +126,9 @@ def test_report_is_json_with_the_issue_keys(report: dict) -> None:
     row = data["table_3_1"][1]
     assert set(row) >= {"alpha_deg", "cond_thesis", "cond_computed", "sigma_min_computed", "sigma_max_computed"}
     assert "XX" in th.format_report(report) and "ok" in th.format_report(report)
+
+
+def test_eq_3_7_derived_form_and_eq_3_2_sign(report: dict) -> None:
+    e = report["eq_3_7"]
+    assert e["max_rel_err_derived"] < 1e-12 < 0.01 < e["max_rel_err_as_copied"]
+    assert min(p[0] for p in e["poles_with_eq_3_2_minus_b"]) > 0  # -B s: unstable reference model

@@ -23,19 +23,25 @@ class IdealPlant:
         aug[1, 1] = -1.0 / tau
         aug[1, 2] = g / tau
         e = scipy.linalg.expm(aug * period_s)
-        self._ad = e[:2, :2]
-        self._bd = e[:2, 2]
-        self.theta = np.array(theta0, dtype=float)
-        self.omega = np.zeros_like(self.theta)
+        self._c = (float(e[0, 0]), float(e[0, 1]), float(e[1, 0]), float(e[1, 1]), float(e[0, 2]), float(e[1, 2]))
+        self._theta = [float(v) for v in theta0]
+        self._omega = [0.0] * len(self._theta)
         self.disturbance_v = disturbance_v
 
+    @property
+    def theta(self) -> np.ndarray:
+        """Joint angles in radians."""
+        return np.array(self._theta)
+
     def step(self, volts: np.ndarray) -> np.ndarray:
-        """Apply ``volts`` for one period; return the new joint angles."""
-        u = np.asarray(volts, dtype=float) + self.disturbance_v
-        th, w = self.theta, self.omega
-        self.theta = self._ad[0, 0] * th + self._ad[0, 1] * w + self._bd[0] * u
-        self.omega = self._ad[1, 0] * th + self._ad[1, 1] * w + self._bd[1] * u
-        return self.theta.copy()
+        """Apply ``volts`` for one period (plain floats: the tests run many thousands); return the angles."""
+        a00, a01, a10, a11, b0, b1 = self._c
+        d = self.disturbance_v
+        th, w = self._theta, self._omega
+        for j, u in enumerate(np.asarray(volts, dtype=float).tolist()):
+            u += d
+            th[j], w[j] = a00 * th[j] + a01 * w[j] + b0 * u, a10 * th[j] + a11 * w[j] + b1 * u
+        return np.array(th)
 
 
 @pytest.fixture

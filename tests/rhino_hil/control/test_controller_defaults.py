@@ -56,3 +56,15 @@ def test_geometry_and_period() -> None:
     assert td.LOOP_PERIOD_S == 1e-3
     assert len(td.JOINT_SOFT_LOWER_RAD) == len(td.JOINT_SOFT_UPPER_RAD) == td.N_JOINTS
     assert all(lo < hi for lo, hi in zip(td.JOINT_SOFT_LOWER_RAD, td.JOINT_SOFT_UPPER_RAD, strict=True))
+
+
+def test_printed_phase_margin_agrees_with_the_recomputed_one() -> None:
+    # L(jw) = k (jw + z) / ((jw)^2 (tau jw + 1)); find the crossover on a fine grid, then the margin.
+    w = np.logspace(-1, 2, 200001)
+    s = 1j * w
+    k, z, tau = td.NORMALISED_PI_K, td.NORMALISED_PI_ZERO_RAD_S, td.MOTOR_TIME_CONSTANT_S
+    loop = k * (s + z) / (s**2 * (tau * s + 1))
+    i = int(np.argmin(np.abs(np.abs(loop) - 1.0)))
+    margin_deg = 180.0 + math.degrees(np.angle(loop[i]))
+    assert w[i] == pytest.approx(3.85, abs=0.02)
+    assert margin_deg == pytest.approx(td.THESIS_PHASE_MARGIN_DEG_AS_PRINTED, abs=0.5)  # 54.3 deg

@@ -31,7 +31,7 @@ def _run(
     for k in range(cycles):
         if hook is not None:
             hook(k)
-        theta = plant.theta.copy()  # type: ignore[attr-defined]
+        theta = plant.theta  # type: ignore[attr-defined]
         f = np.zeros(3) if force is None else force(theta)
         volts[k] = ctl.step(theta, f)
         plant.step(volts[k])  # type: ignore[attr-defined]

@@ -173,9 +173,9 @@ def test_soft_limits_trip_before_the_virtual_robots_limit_switches() -> None:
         assert td.JOINT_SOFT_LOWER_RAD[j] - td.JOINT_LIMIT_TRIP_MARGIN_RAD > switch_lo, motor.name
         assert td.JOINT_SOFT_UPPER_RAD[j] + td.JOINT_LIMIT_TRIP_MARGIN_RAD < switch_hi, motor.name
         assert motor.name == td.JOINT_NAMES[j]
-    assert constants.LINK_M == pytest.approx(td.LINK_LENGTH_M)
-    assert constants.SHOULDER_HEIGHT_M == pytest.approx(td.SHOULDER_HEIGHT_M)
-    assert constants.TOOL_LENGTH_M == pytest.approx(td.TOOL_OFFSET_M)
+    assert math.isclose(constants.LINK_M, td.LINK_LENGTH_M)
+    assert math.isclose(constants.SHOULDER_HEIGHT_M, td.SHOULDER_HEIGHT_M)
+    assert math.isclose(constants.TOOL_LENGTH_M, td.TOOL_OFFSET_M)
 
 
 @pytest.mark.bench

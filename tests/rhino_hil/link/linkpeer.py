@@ -8,10 +8,12 @@ the slave path exactly like a USB port.  :func:`make_info` and
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 import tty
@@ -26,6 +28,8 @@ from protocol import (
     Message,
     MotorInfo,
     MsgType,
+    Ping,
+    Pong,
     Telemetry,
 )
 
@@ -48,7 +52,7 @@ def make_info(proto_major: int = 1, lockstep: bool = False) -> Info:
         voltage_limit_mv=12_000,
         watchdog_default_ms=50,
         rates_hz=(100, 250, 500, 1000),
-        motors=tuple(MotorInfo(n, c) for n, c in zip(MOTORS, COUNTS_PER_RAD_MILLI)),
+        motors=tuple(MotorInfo(n, c) for n, c in zip(MOTORS, COUNTS_PER_RAD_MILLI, strict=True)),
         cells=tuple(CellInfo(n, 40_000 if n[1] != "y" else 10_000, 500 if n[1] != "y" else 2000) for n in CELLS),
     )
 
@@ -83,13 +87,15 @@ def make_telemetry(
 
 
 def answer_info(info: Info | None = None, garbage: bytes = b"") -> Responder:
-    """A responder: INFO (after ``garbage``) for HELLO, ACK for every other command."""
+    """A responder: INFO (after ``garbage``) for HELLO, PONG for PING, ACK for every other command."""
     reply = info or make_info()
 
     def respond(peer: PtyPeer, seq: int, msg: Message) -> None:
         if msg.TYPE == MsgType.HELLO:
             peer.send_raw(garbage)
             peer.send(reply)
+        elif isinstance(msg, Ping):
+            peer.send(Pong(msg.token, 1234))
         elif msg.TYPE != MsgType.SET_VOLTAGES:
             peer.send(Ack(int(msg.TYPE), seq))
 
@@ -146,7 +152,7 @@ class PtyPeer:
     def of_type(self, mtype: MsgType) -> list[Message]:
         """The messages of one type received so far."""
         with self._lock:
-            return [m for _, m in self.received if m.TYPE == mtype]
+            return [m for _, m in self.received if mtype == m.TYPE]
 
     def wait_for(self, mtype: MsgType, count: int = 1, timeout_s: float = 2.0) -> list[Message]:
         """Wait until ``count`` messages of ``mtype`` have arrived; return them."""
@@ -163,10 +169,8 @@ class PtyPeer:
         self._stop = True
         self._thread.join(1.0)
         for fd in (self.master, self.slave):
-            try:
+            with contextlib.suppress(OSError):
                 os.close(fd)
-            except OSError:
-                pass
 
 
 class DeviceProcess:
@@ -174,24 +178,29 @@ class DeviceProcess:
 
     def __init__(self, link: str, *extra: str) -> None:
         self.link = link
+        self.stderr = tempfile.TemporaryFile()  # noqa: SIM115 - closed in close(), read on a failed start
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "virtual_rhino", "--link", link, *extra],
             stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL,
+            stderr=self.stderr,
             stdin=subprocess.DEVNULL,
             env=dict(os.environ, PYTHONUNBUFFERED="1"),
         )
         assert self.proc.stdout is not None
         line = self.proc.stdout.readline().decode()
-        assert line.startswith("PTY "), f"virtual-rhino printed {line!r}"
+        if not line.startswith("PTY "):
+            self.stderr.seek(0)
+            raise AssertionError(f"virtual-rhino printed {line!r}; stderr: {self.stderr.read().decode()[-1500:]}")
         deadline = time.monotonic() + 5.0
         while not os.path.exists(link) and time.monotonic() < deadline:
             time.sleep(0.005)
 
     def kill(self) -> None:
-        """SIGKILL, like pulling the USB cable."""
+        """SIGKILL and remove the link, like pulling the USB cable (udev removes the node)."""
         self.proc.kill()
         self.proc.wait(5.0)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.link)
 
     def close(self) -> None:
         """Stop the device if still running."""
@@ -204,3 +213,4 @@ class DeviceProcess:
                 self.proc.wait(5.0)
         if self.proc.stdout is not None:
             self.proc.stdout.close()
+        self.stderr.close()

@@ -53,6 +53,14 @@ def loop_view(client: LoopClient) -> dict[str, Any]:
     return snap["loop"] if snap else {}
 
 
+def view_after(client: LoopClient, t_s: float) -> dict[str, Any]:
+    """The first snapshot taken after ``t_s`` with the link up."""
+    view: dict[str, Any] = wait_until(
+        lambda: (v := loop_view(client)).get("taken_s", 0.0) > t_s and v.get("link") == "up" and v, what="a new view"
+    )
+    return view
+
+
 def stream(c: LoopClient, cycles: int = 50, attempts: int = 4) -> None:
     """Enable and wait for ``cycles`` enabled cycles.
 
@@ -112,25 +120,22 @@ def _device_pid(c: LoopClient) -> int:
     return pid
 
 
-def test_killed_device_is_reported_within_20_ms_and_restarted() -> None:
-    with LoopClient("spawn:?scene=free", "rhino_hil.handlers:ZeroHandler", 500) as c:
+def test_killed_then_frozen_device_link_loss_restart_and_watchdog() -> None:
+    with LoopClient("spawn:?scene=free", "rhino_hil.handlers:ConstantHandler", 500, {"volts": 0.3}) as c:
         log = EventLog(c)
         stream(c)
+        # 1. Killed mid-stream: the pty hangs up; reported at once, the process is restarted.
         old_pid = _device_pid(c)
         t_kill = time.monotonic()
         os.kill(old_pid, signal.SIGKILL)
         lost = log.wait("link_lost", after_s=t_kill)
         assert lost.data["t_detect_s"] - t_kill <= LINK_LOSS_BOUND_S + SCHEDULING_SLACK_S
         restarted = log.wait("device_restarted", after_s=t_kill, timeout_s=20.0)
-        log.wait("reconnected", after_s=restarted.t_s)
+        back = log.wait("reconnected", after_s=restarted.t_s)
         assert _device_pid(c) != old_pid
-        view = wait_until(lambda: loop_view(c).get("link") == "up" and loop_view(c), what="link up")
-        assert view["device_state"] == "DISABLED"  # a fresh device, and never enabled behind the user's back
-
-
-def test_frozen_device_times_out_stops_commanding_and_reconnects() -> None:
-    with LoopClient("spawn:?scene=free", "rhino_hil.handlers:ConstantHandler", 500, {"volts": 0.3}) as c:
-        log = EventLog(c)
+        # A fresh device, and never enabled behind the user's back:
+        assert view_after(c, back.t_s)["device_state"] == "DISABLED"
+        # 2. Frozen mid-stream: the line stays open, only the 20 ms timeout can tell.
         stream(c)
         pid = _device_pid(c)
         t_stop = time.monotonic()
@@ -158,29 +163,30 @@ def test_frozen_device_times_out_stops_commanding_and_reconnects() -> None:
 def test_serial_path_reconnects_and_a_killed_host_leaves_the_device_zeroed(tmp_path: Any) -> None:
     link = os.path.join(str(tmp_path), "rhino")
     dev = DeviceProcess(link)
+    c = LoopClient(link, "rhino_hil.handlers:ConstantHandler", 500, {"volts": 1.0})
     try:
-        c = LoopClient(link, "rhino_hil.handlers:ConstantHandler", 500, {"volts": 1.0})
+        log = EventLog(c)
+        stream(c)
+        # The board is unplugged: its path disappears until it comes back.
+        t_kill = time.monotonic()
+        dev.kill()
+        log.wait("link_lost", after_s=t_kill)
+        frozen = c.stats()["commands"]
+        time.sleep(0.15)
+        assert c.stats()["commands"] == frozen and c.stats()["link"] == "lost"
+        dev = DeviceProcess(link)
+        back = log.wait("reconnected", after_s=t_kill, timeout_s=10.0)
+        assert view_after(c, back.t_s)["device_state"] == "DISABLED"
+        # The host dies mid-stream: the device's watchdog zeroes the outputs.
         stream(c)
         wait_until(lambda: loop_view(c).get("applied_v") == [1.0] * 6, what="1 V applied")
-        os.kill(c.pid or 0, signal.SIGKILL)  # the host dies mid-stream
+        os.kill(c.pid or 0, signal.SIGKILL)
         time.sleep(0.2)  # several watchdog periods (50 ms)
         with Session(open_transport(link)) as s:
             s.handshake()
             sample = wait_until(lambda: s.read_telemetry(0.2), what="telemetry")
             tlm = sample.telemetry
         assert (tlm.state, tlm.fault, tlm.applied_mv) == (int(DeviceState.FAULTED), int(Fault.WATCHDOG), (0,) * 6)
-        c.close()
-        with LoopClient(link, "rhino_hil.handlers:ZeroHandler", 500) as c2:
-            log = EventLog(c2)
-            t_kill = time.monotonic()
-            dev.kill()
-            log.wait("link_lost", after_s=t_kill)
-            frozen = c2.stats()["commands"]
-            time.sleep(0.15)
-            assert c2.stats()["commands"] == frozen and c2.stats()["link"] == "lost"
-            dev = DeviceProcess(link)
-            log.wait("reconnected", after_s=t_kill, timeout_s=10.0)
-            view = wait_until(lambda: loop_view(c2).get("link") == "up" and loop_view(c2), what="link up")
-            assert view["device_state"] == "DISABLED"
     finally:
+        c.close()
         dev.close()

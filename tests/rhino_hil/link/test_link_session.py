@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import signal
 
 import numpy as np
 import pytest
@@ -10,9 +12,9 @@ from cobs import cobs
 from linkpeer import PtyPeer, answer_info, make_info, make_telemetry
 
 from protocol import Hello, Message, MsgType, Nak, NakCode, SetVoltages, encode, frame
-from rhino_hil.errors import HandshakeError, NakError, VersionMismatchError
+from rhino_hil.errors import HandshakeError, NakError, TransportError, VersionMismatchError
 from rhino_hil.session import Session, link_timeout_s
-from rhino_hil.transport import open_transport
+from rhino_hil.transport import SpawnTransport, open_transport
 
 
 def _session(peer: PtyPeer) -> Session:
@@ -166,9 +168,12 @@ def test_a_refused_command_raises_nak_error(peer: PtyPeer) -> None:
     assert link_timeout_s(1000) == 0.020 and link_timeout_s(100) == pytest.approx(0.05)
 
 
-def test_handshake_configure_enable_against_the_pty_device() -> None:
-    with Session(open_transport("spawn:?scene=free&seed=3&lockstep=1")) as s:
-        proc = s.transport.process  # type: ignore[attr-defined]
+def test_handshake_configure_enable_against_the_pty_device_and_restart() -> None:
+    t = open_transport("spawn:?scene=free&seed=3&lockstep=1")
+    assert isinstance(t, SpawnTransport) and t.pty_path.startswith("/dev/")
+    with Session(t) as s:
+        first = t.process
+        assert first is not None and first.poll() is None
         dev = s.handshake()
         assert dev.lockstep and dev.kind.name == "VIRTUAL" and dev.n_motors == 6
         assert s.ping().rtt_s < 1.0
@@ -180,10 +185,18 @@ def test_handshake_configure_enable_against_the_pty_device() -> None:
             assert sample is not None
             applied.append(sample.telemetry.applied_mv[0])
             s.send_voltages(sample.telemetry.telemetry_seq, [0.25] * 6)
-        s.disable()
         assert applied[-1] == 250 and s.stats.late == 0
-        assert [sample.telemetry.device_time_us for sample in [s.read_telemetry(1.0)] if sample]
-    assert proc.poll() is not None  # closing the session stopped the device process
+        # The device process dies: the transport notices and reopen() starts a new one.
+        os.kill(first.pid, signal.SIGKILL)
+        first.wait(5.0)
+        with pytest.raises(TransportError):
+            for _ in range(5):
+                s.read_telemetry(0.2)
+        assert not t.is_open
+        assert t.reopen().startswith("restarted virtual-rhino") and t.starts == 2
+        assert s.handshake().lockstep
+        second = t.process
+    assert second is not None and second.poll() is not None  # closing the session stopped the device
     s.close()  # idempotent
 
 

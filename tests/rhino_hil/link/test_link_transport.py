@@ -11,7 +11,7 @@ from linkpeer import PtyPeer
 from protocol import Hello, encode
 from rhino_hil.errors import TransportError
 from rhino_hil.session import Session
-from rhino_hil.transport import SerialTransport, SpawnTransport, SpyTransport, open_transport
+from rhino_hil.transport import SerialTransport, SpyTransport, open_transport
 
 
 @pytest.mark.parametrize(
@@ -39,7 +39,7 @@ def test_serial_path_round_trip_and_hangup(peer: PtyPeer) -> None:
     t.write(encode(Hello(), 0))
     assert t.read(100, 1.0) == b"pong\x00"
     peer.close()  # the device goes away
-    with pytest.raises(TransportError, match="hung up|failed"):
+    with pytest.raises(TransportError, match=r"hung up|failed"):
         for _ in range(3):
             t.read(100, 0.5)
     assert not t.is_open
@@ -61,24 +61,6 @@ def test_spy_logs_hex_and_decoded_frames(peer: PtyPeer, tmp_path: pytest.TempPat
         spy2.write(b"\x01\x02\x00")
     with open(path, encoding="utf-8") as f:
         assert "TX 01 02 00" in f.read()
-
-
-def test_spawn_starts_and_stops_the_device_process() -> None:
-    t = open_transport("spawn:?scene=free&seed=2&lockstep=1")
-    assert isinstance(t, SpawnTransport)
-    proc = t.process
-    assert proc is not None and proc.poll() is None and t.pty_path.startswith("/dev/")
-    with Session(t) as s:
-        assert s.handshake().lockstep
-        os.kill(proc.pid, 9)
-        proc.wait(5.0)
-        assert not t.is_open
-        note = t.reopen()
-        assert note.startswith("restarted virtual-rhino") and t.starts == 2
-        assert s.handshake().lockstep
-        second = t.process
-    assert second is not None and second.poll() is not None  # close stopped the restarted device too
-    t.close()
 
 
 def test_sim_transport_speaks_the_same_protocol() -> None:

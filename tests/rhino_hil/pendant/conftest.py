@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import functools
+import os
 import time
 from collections.abc import Callable, Coroutine, Iterator
 from typing import Any
@@ -27,13 +28,17 @@ def loop_client() -> Iterator[LoopClient]:
 
 async def until(pilot: Pilot[Any], cond: Callable[[], bool], timeout_s: float = 15.0, what: str = "") -> None:
     """Let the app run until ``cond()`` holds (generous wall-clock bound, no timing assert)."""
-    deadline = time.monotonic() + timeout_s
+    start = time.monotonic()
+    deadline = start + timeout_s
     while not cond():
         if time.monotonic() > deadline:
             app: Any = pilot.app
-            recent = "\n".join(f"  {r.name} {dict(r.args)} ok={r.ok} {r.error}" for r in getattr(app, "results", [])[-8:])
+            results = getattr(app, "results", [])[-8:]
+            recent = "\n".join(f"  {r.name} {dict(r.args)} ok={r.ok} {r.error}" for r in results)
             raise AssertionError(f"timed out waiting for {what or cond}; last commands:\n{recent}")
-        await pilot.pause(0.05)
+        await asyncio.sleep(0.05)  # the app runs meanwhile (pilot.pause also waits for every widget)
+    if os.environ.get("PENDANT_TEST_TIMING"):
+        print(f"  {time.monotonic() - start:6.2f} s  {what}")
 
 
 def host(client: LoopClient) -> dict[str, Any]:

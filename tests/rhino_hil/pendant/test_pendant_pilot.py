@@ -6,6 +6,7 @@ snapshot) and on the device (the state its TELEMETRY reports, ``snap['loop']``).
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -36,7 +37,7 @@ async def settled(pilot: Pilot[Any], client: LoopClient, axis: str, quiet_s: flo
     """Wait until the pose coordinate ``axis`` has not changed for ``quiet_s``; return it."""
     value = host(client)["pose"][axis]
     for _ in range(100):
-        await pilot.pause(quiet_s)
+        await asyncio.sleep(quiet_s)
         now = host(client)["pose"][axis]
         if now == value:
             return float(now)
@@ -75,7 +76,7 @@ async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> 
         await until(pilot, lambda: device_state(client) == "stopped", what="device STOPPED")
         await until(pilot, lambda: "STOPPED" in app._status.plain, what="STOPPED on the status bar")
         await pilot.press("f2")  # enable is refused while latched
-        await pilot.pause(0.3)
+        await asyncio.sleep(0.3)
         assert device_state(client) == "stopped"
 
         await pilot.press("f4")  # reset asks first
@@ -83,7 +84,7 @@ async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> 
         await pilot.press("space")  # the stop key still works inside the dialog
         await pilot.press("n")  # keep stopped
         await until(pilot, lambda: not isinstance(app.screen, ConfirmResetScreen), what="dialog closed")
-        await pilot.pause(0.2)
+        await asyncio.sleep(0.2)
         assert device_state(client) == "stopped"
         await pilot.press("f4")
         await until(pilot, lambda: isinstance(app.screen, ConfirmResetScreen), what="confirm dialog")

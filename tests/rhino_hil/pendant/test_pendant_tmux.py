@@ -83,6 +83,23 @@ def side_value(screen: str, label: str) -> float:
     return float(m.group(1))
 
 
+def enable(pane: Pane, attempts: int = 3) -> None:
+    """F2 until the status bar says ENABLED.
+
+    The loop treats 20 ms without telemetry as a lost link (SPEC 6.4) and never re-enables
+    after reconnecting; on this shared 2-core machine that happens now and then, so a user
+    (and this test) presses F2 again.  The log line shows it when it does.
+    """
+    for _ in range(attempts):
+        pane.keys("F2")
+        try:
+            pane.wait_for(lambda s: " ENABLED " in s, 5.0, "ENABLED")
+            return
+        except AssertionError:
+            continue
+    raise AssertionError(f"could not enable in {attempts} attempts:\n{pane.screen()}")
+
+
 def device_processes(root_pid: int) -> list[psutil.Process]:
     """Virtual Rhino processes below the pane's shell."""
     try:
@@ -97,15 +114,21 @@ def test_rhino_hil_in_tmux_jog_stop_quit(pane: Pane) -> None:
     assert "STOP" in screen and "IMPEDANCE" in screen and "loop" in screen
     devices = device_processes(pane.pid)
     assert devices, "the pendant did not spawn a virtual Rhino"
-    pane.keys("F2")  # enable
-    pane.wait_for(lambda s: "ENABLED" in s, 10.0, "ENABLED")
-    pane.keys("m")  # step mode: one fixed increment per press
-    pane.wait_for(lambda s: "step" in s and "mode step" in s, 5.0, "step mode")
+    enable(pane)
     r0 = side_value(pane.screen(), "r")
-    for _ in range(3):
-        pane.keys("q")  # radius +
-        time.sleep(0.3)
-    pane.wait_for(lambda s: side_value(s, "r") > r0 + 1.0, 15.0, "the radius to grow after jogging")
+    for _ in range(15):  # hold "q" (radius +) the way a terminal autorepeats it: presses ~40 ms apart
+        pane.keys("q")
+        time.sleep(0.04)
+    pane.wait_for(lambda s: side_value(s, "r") > r0 + 2.0, 15.0, "the radius to grow while q is held")
+    assert " ENABLED " in pane.screen()
+    # released: the jog stops after the release timeout.  A jog still running would move the
+    # tool 20 mm/s x override; what is left after that is the position loop settling (~1 mm).
+    pane.wait_for(lambda s: "jogging —" in s, 5.0, "the pendant to release the jog")
+    time.sleep(1.0)
+    r1 = side_value(pane.screen(), "r")
+    time.sleep(1.0)
+    r2 = side_value(pane.screen(), "r")
+    assert abs(r2 - r1) < 3.0, f"the jog kept going after the key was released: {r1} -> {r2} mm in 1 s"
     pane.keys("Space")  # STOP (priority key)
     pane.wait_for(lambda s: "STOPPED" in s, 5.0, "STOPPED")
     time.sleep(0.3)

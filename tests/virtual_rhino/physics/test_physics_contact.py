@@ -12,8 +12,8 @@ import pytest
 from plantkit import ik, run, scene_from_text, servo
 
 from virtual_rhino.physics import Plant
-from virtual_rhino.physics.constants import ELBOW, SHOULDER, WAIST
-from virtual_rhino.scene import load_scene
+from virtual_rhino.physics.constants import ELBOW, MOTORS, SHOULDER, WAIST
+from virtual_rhino.scene import Scene, load_scene
 
 
 def _press(plant: Plant, r_m: float, z_m: float, psi: float = 0.0) -> Callable[[Plant], np.ndarray]:
@@ -190,3 +190,52 @@ def test_very_stiff_wall_gets_substeps_and_stays_accurate(tmp_path: Path) -> Non
     peak = np.abs(fine).max()
     assert peak > 20.0
     assert np.abs(coarse - fine).max() < 0.1 * peak
+
+
+def _pi_servo_against_wall(scene: Scene, max_substep_s: float, seconds: float) -> np.ndarray:
+    """The thesis compensator k(s) = 40 (s + 1)/s V/rad (DESIGN §1) per joint at 1 kHz, target behind the wall."""
+    plant = Plant(scene, seed=0, max_substep_s=max_substep_s)
+    phi1, phi2 = ik(0.24, 0.10)  # 1 cm behind the wall at x = 0.23
+    integral = {ELBOW: 0.0, SHOULDER: 0.0}
+    trace = []
+    for _ in range(round(seconds * 1e3)):
+        counts = plant.encoder_counts()
+        volts = np.zeros(6)
+        for joint, target in ((ELBOW, phi2), (SHOULDER, phi1)):
+            error = target - counts[joint] / MOTORS[joint].counts_per_rad
+            integral[joint] += error * 1e-3
+            volts[joint] = 40.0 * (error + integral[joint])
+        plant.step(volts, 1e-3)
+        trace.append(plant.tool_force_xyz_n()[0])
+    return np.array(trace)
+
+
+def test_closed_loop_on_a_stiff_wall_matches_a_finer_integration(tmp_path: Path) -> None:
+    """A 1 kHz PI servo pressing a 1e5 N/m wall: the same force history with 20x finer integration.
+
+    The force keeps changing (integral wind-up against the wall, stick-slip of the pen on it,
+    encoder quantisation), so the comparison is of a live trajectory, not of a rest state.
+    """
+    scene = scene_from_text(tmp_path, _WALL_TEXT.format(k=1.0e5, x=0.23))
+    coarse = _pi_servo_against_wall(scene, 1e-3, 1.5)
+    fine = _pi_servo_against_wall(scene, 5e-5, 1.5)
+    late = slice(700, None)
+    assert fine[late].std() > 0.5
+    assert coarse[late].mean() == pytest.approx(fine[late].mean(), rel=0.02)
+    assert coarse[late].std() == pytest.approx(fine[late].std(), rel=0.05)
+
+
+def test_a_sheet_does_not_touch_a_tool_that_came_round_behind_it(tmp_path: Path) -> None:
+    """The frame's sheet is bounded: a pen brought under it round the edge is not shot up through it."""
+    plant = Plant("frame", seed=0)
+    sheet = plant.surfaces[0]
+    phi1, phi2 = ik(0.40, 0.055)  # beyond the sheet's far edge (x 0.15..0.35), 5 mm below its plane
+    run(plant, servo({ELBOW: phi2, SHOULDER: phi1}), 1.5)
+    assert sheet.behind
+    phi1, phi2 = ik(0.25, 0.055)  # slide in under the sheet
+    run(plant, servo({ELBOW: phi2, SHOULDER: phi1}), 1.5)
+    assert plant.tool_point_m()[0] == pytest.approx(0.25, abs=0.005)
+    assert plant.tool_force_xyz_n() == (0.0, 0.0, 0.0)
+    phi1, phi2 = ik(0.25, 0.045)  # and down, still under it: free
+    run(plant, servo({ELBOW: phi2, SHOULDER: phi1}), 1.0)
+    assert plant.tool_force_xyz_n() == (0.0, 0.0, 0.0)

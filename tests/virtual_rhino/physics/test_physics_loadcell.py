@@ -132,3 +132,16 @@ def test_nonlinearity_is_one_percent_at_full_scale() -> None:
         expect = per_cell_g * (1 - 0.01 * per_cell_g / CELL_RANGE_G[Z])
         assert reading == pytest.approx(expect, abs=0.5 / CELL_COUNTS_PER_G[Z])
     assert math.isclose(cells.raw(2 * 500.0 / GRAMS_PER_N, 0, 0, 0, 0)[Z] / 40.0, 495.0, abs_tol=0.02)
+
+
+def test_every_channel_uses_its_design_scale() -> None:
+    """Each channel alone at half its range reads range/2 x (1 - 0.5 %) x counts_per_g."""
+    cells = LoadCells(seed=0, noise_g=0.0)
+    for ch in range(6):
+        bias = [0.0] * 6
+        bias[ch] = CELL_RANGE_G[ch] / 2  # drive one channel through its bias
+        cells.bias_g = tuple(bias)
+        raw = cells.raw(0.0, 0.0, 0.0, 0.0, 0.0)
+        expect = [0] * 6
+        expect[ch] = round(CELL_RANGE_G[ch] / 2 * (1 - 0.005) * CELL_COUNTS_PER_G[ch])
+        assert raw == tuple(expect)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from plantkit import NO_TOOL_ZERO_G, run, scene_from_text
@@ -112,3 +114,23 @@ def test_hard_stop_and_limit_switch(zero_g: Scene) -> None:
     run(plant, np.array([0, 0, -12.0, 0, 0, 0]), 0.2)
     assert plant.joint_angles_rad()[WAIST] < upper - LIMIT_SWITCH_MARGIN_RAD
     assert plant.limit_bits() == 0
+
+
+def test_step_rejects_nan_and_wrong_length() -> None:
+    plant = Plant("free", seed=0)
+    with pytest.raises(ValueError, match="6 voltages"):
+        plant.step(np.zeros(5), 1e-3)
+    with pytest.raises(ValueError, match="finite"):
+        plant.step(np.array([0.0, math.nan, 0.0, 0.0, 0.0, 0.0]), 1e-3)
+    assert plant.time_s == 0.0
+
+
+def test_derived_constants_reproduce_eq_4_4_and_the_field_notes() -> None:
+    from virtual_rhino.physics.constants import describe_motors
+
+    for m in MOTORS:
+        assert m.gain_rad_per_v_s == pytest.approx(PLANT_GAIN_RAD_PER_V_S, rel=1e-12)
+        assert m.tau_s == pytest.approx(TAU_MECH_S, rel=1e-12)
+        assert m.rotor_inertia_kg_m2 > 0 and m.kt_nm_per_a > 0
+    assert [m.gear_ratio for m in MOTORS[:5]] == [524, 524, 262, 524, 384]  # field notes: total reductions
+    assert describe_motors().count("\n") == len(MOTORS) - 1

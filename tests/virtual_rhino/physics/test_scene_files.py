@@ -56,6 +56,8 @@ stiffness_n_m = 2.0e4
         ('version = 1\nname = "x"\ncolour = "red"\n', 3, "colour", "unknown field"),
         ('version = 1\nname = "x"\n[arm]\ngravity_m_s2 = "down"\n', 4, "arm.gravity_m_s2", "number"),
         ('version = 1\nname = "x"\n[arm]\ninitial_rad = [0, 1]\n', 4, "arm.initial_rad", "list of 6"),
+        ('version = 1\nname = "x"\n[arm]\ninitial_rad = [3.3, 0, 0, 0, 0, 0]\n', 4, "arm.initial_rad[0]", "end stops"),
+        ('version = 1\nname = "x"\n[arm]\ninitial_rad = [2, 0, 0, 0, 0, 0.5]\n', 4, "arm.initial_rad[5]", "homed"),
         ('version = 1\nname = "x"\n[tool]\npreload_n = 5.0\n', 4, "tool.preload_n", "width_m"),
         (
             GOOD_PLANE + '\n[[plane]]\nname = "b"\npoint_m = [0, 0, 0]\nnormal = [0, 0, 1]\nstiffness_n_m = -5.0\n',

@@ -32,6 +32,8 @@ from protocol import (
     SetVoltages,
     Telemetry,
 )
+from virtual_rhino.cli import build_parser
+from virtual_rhino.cli import main as cli_main
 from virtual_rhino.model import DeviceModel
 from virtual_rhino.server import LinkPathError, PtyServer
 
@@ -140,12 +142,8 @@ def test_process_announces_serves_raw_records_and_exits_on_sigterm(spawn: type[P
     assert lines[0].startswith("device_time_us,state,fault,applied_mv_elbow,applied_mv_shoulder")
     assert len(lines) == 1 + 51  # header, the first TELEMETRY's row, one row per period
     assert lines[-1].split(",")[:4] == [str(t.device_time_us), "2", "0", "-3000"]
-
-
-def test_help_lists_the_violations() -> None:
-    out = subprocess.run([sys.executable, "-m", "virtual_rhino", "--help"], capture_output=True, text=True, check=True)
-    for name in ("watchdog", "clamp", "crc", "rate", "stop-latch"):
-        assert re.search(rf"^\s+{name}\s+breaks SPEC", out.stdout, re.M), name
+    assert lines[0].endswith("applied_mv_gripper,tool_f_r_n,tool_f_z_n,tool_tau_psi_nm")
+    assert all(len(row.split(",")) == 3 + 6 + 3 for row in lines[1:])
 
 
 def test_link_refuses_a_regular_file(spawn: type[Proc], tmp_path: Path) -> None:
@@ -205,24 +203,6 @@ def test_host_close_and_reopen_recovers(spawn: type[Proc]) -> None:
     assert p.stop(signal.SIGINT) == 0
 
 
-def test_lockstep_bytes_reproducible_over_the_pty(spawn: type[Proc]) -> None:
-    def run() -> bytes:
-        p = spawn("--lockstep", "--scene", "table", "--seed", "11")
-        h = RawHost(p.path)
-        h.send(Hello(), Enable(), lead_zero=True)
-        t = _last(Telemetry, h.read_until(Telemetry))
-        for i in range(300):
-            h.send(SetVoltages(t.telemetry_seq, (i * 37 % 9000 - 4500, -1200, 600, 0, 0, 0)))
-            t = _last(Telemetry, h.read_until(Telemetry))
-        h.close()
-        assert p.stop() == 0
-        return bytes(h.raw)
-
-    first, second = run(), run()
-    assert len(first) > 300 * 60
-    assert first == second
-
-
 def test_real_time_pacing_generous_bounds(spawn: type[Proc]) -> None:
     p = spawn("--rate", "500")
     h = RawHost(p.path)
@@ -243,27 +223,31 @@ def test_real_time_pacing_generous_bounds(spawn: type[Proc]) -> None:
     assert p.stop() == 0
 
 
-def test_disconnect_fault_brings_a_new_pty_back_at_the_link(spawn: type[Proc], tmp_path: Path) -> None:
+def test_lockstep_bytes_reproducible_over_the_pty(spawn: type[Proc]) -> None:
+    procs = [spawn("--lockstep", "--scene", "table", "--seed", "11") for _ in range(2)]  # start both at once
+    streams = []
+    for p in procs:
+        h = RawHost(p.path)
+        h.send(Hello(), Enable(), lead_zero=True)
+        t = _last(Telemetry, h.read_until(Telemetry))
+        for i in range(300):
+            h.send(SetVoltages(t.telemetry_seq, (i * 37 % 9000 - 4500, -1200, 600, 0, 0, 0)))
+            t = _last(Telemetry, h.read_until(Telemetry))
+        h.close()
+        assert p.stop() == 0
+        streams.append(bytes(h.raw))
+    assert len(streams[0]) > 300 * 60
+    assert streams[0] == streams[1]
+
+
+def test_wall_clock_faults_disconnect_and_latency(spawn: type[Proc], tmp_path: Path) -> None:
     link = tmp_path / "rhino"
-    p = spawn("--lockstep", "--link", str(link), "--faults", "disconnect_after_s=0.4,down_s=0.1")
-    first = p.path
-    second = p.readline(10.0)
+    faults = "disconnect_after_s=1.0,down_s=0.1,latency_ms=30,jitter_ms=10"  # 1 s: room for the checks below
+    p = spawn("--lockstep", "--link", str(link), "--faults", faults)
+    second = p.readline(10.0)  # the pty went away and a new one came back (the kernel may reuse its number)
     assert PTY_LINE.match(second), second
-    path2 = second[4:]
-    assert os.readlink(link) == path2
+    assert os.readlink(link) == second[4:]
     h = RawHost(str(link))
-    h.send(Hello(), lead_zero=True)
-    assert h.read_until(Telemetry)
-    h.close()
-    assert first
-    assert p.stop() == 0
-
-
-
-
-def test_latency_fault_delays_both_directions(spawn: type[Proc]) -> None:
-    p = spawn("--lockstep", "--faults", "latency_ms=30,jitter_ms=10")
-    h = RawHost(p.path)
     h.send(Hello(), lead_zero=True)
     h.read_until(Telemetry)
     t0 = time.monotonic()
@@ -272,3 +256,23 @@ def test_latency_fault_delays_both_directions(spawn: type[Proc]) -> None:
     assert time.monotonic() - t0 >= 0.060  # 30 ms each way at least; no upper bound on a shared machine
     h.close()
     assert p.stop() == 0
+    assert not os.path.lexists(link)
+
+
+def test_help_lists_the_violations() -> None:
+    text = build_parser().format_help()
+    for name in ("watchdog", "clamp", "crc", "rate", "stop-latch"):
+        assert re.search(rf"^\s+{name}\s+breaks SPEC", text, re.M), name
+
+
+def test_bad_scene_and_bad_faults_exit_1_with_a_message(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(signal, "signal", lambda *a: None)  # keep pytest's own handlers
+    bad = tmp_path / "bad.toml"
+    bad.write_text('version = 1\nname = "x"\n[[plane]]\nstiffness_n_m = "soft"\n')
+    assert cli_main(["--scene", str(bad)]) == 1
+    err = capsys.readouterr()
+    assert err.out == "" and err.err.startswith("virtual-rhino: error: ") and str(bad) in err.err
+    assert cli_main(["--faults", "drop=2"]) == 1
+    assert "drop" in capsys.readouterr().err

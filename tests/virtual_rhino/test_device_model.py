@@ -363,6 +363,20 @@ def test_stop_latches_zeroes_at_once_and_only_clear_leaves() -> None:
     assert of(Ack, h.send(Enable())) and h.model.state == E
 
 
+def test_real_time_deadlines_are_absolute_and_late_wakeups_coalesce() -> None:
+    h = rt_host()
+    h.send(Enable())
+    sent: list[Telemetry] = []
+    for late_us in (1_700, 900, 3_450, 1_010, 5_999, 1_941):  # irregular, late caller wake-ups (sum 15 ms)
+        h.now_us += late_us
+        h.model.advance(h.now_us)
+        sent += of(Telemetry, h.collect())
+    assert all(t.device_time_us % 1000 == 0 for t in sent)  # on the absolute 1 ms grid: no drift
+    assert len(sent) == 6 and [t.telemetry_seq for t in sent] == list(range(1, 7))
+    assert [r.device_time_us for r in h.model.record] == list(range(1000, 15_001, 1000))  # physics every period
+    assert sum(dt for _, dt in h.model.plant.steps) == pytest.approx(0.015)  # type: ignore[attr-defined]
+
+
 # ---------------------------------------------------------------- streaming, re-send, reconnect
 def test_streaming_pauses_after_1s_of_silence_and_resumes() -> None:
     h = rt_host()

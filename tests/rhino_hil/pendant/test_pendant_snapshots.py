@@ -1,0 +1,169 @@
+"""Screenshots of the pendant's main screens (pytest-textual-snapshot), deterministic by construction.
+
+The pendant renders snapshots recorded from the lockstep virtual Rhino with seed 1
+(``record_snapshots.py``), replayed by :class:`ReplayClient`: each poll sees the
+same state with the telemetry sequence advanced by 40 cycles per 40 ms of a
+simulated clock, so the status bar shows a steady 1000 Hz and a fixed heartbeat.
+The terminal is 160 x 50.  ``test_recorded_keys_match_a_live_snapshot`` keeps the
+recordings honest when the impedance app's snapshot changes.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from collections.abc import Awaitable, Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from conftest import until
+from textual.pilot import Pilot
+
+from protocol import DeviceKind
+from rhino_hil.device import DeviceDescription
+from rhino_hil.loop import LoopClient
+from rhino_hil.pendant.app import PendantApp
+from rhino_hil.pendant.screens import ConfirmResetScreen
+from rhino_hil.state import LoopEvent
+
+DATA = Path(__file__).resolve().parents[2] / "data" / "pendant"
+SIZE = (160, 50)
+CYCLES_PER_POLL = 40
+POLL_S = 0.04
+
+
+def load(name: str) -> dict[str, Any]:
+    data: dict[str, Any] = json.loads((DATA / name).read_text())
+    return data
+
+
+def description(d: dict[str, Any], kind: int) -> DeviceDescription:
+    """A DeviceDescription from ``DeviceDescription.to_dict()``."""
+    return DeviceDescription(
+        kind=DeviceKind(kind),
+        lockstep=bool(d["lockstep"]),
+        firmware=tuple(int(x) for x in d["firmware"].split(".")),  # type: ignore[arg-type]
+        serial=d["serial"],
+        proto_version=tuple(int(x) for x in d["protocol"].split(".")),  # type: ignore[arg-type]
+        joint_names=tuple(j["name"] for j in d["joints"]),
+        counts_per_rad=np.array([j["counts_per_rad"] for j in d["joints"]]),
+        cell_names=tuple(c["name"] for c in d["cells"]),
+        counts_per_gram=np.array([c["counts_per_gram"] for c in d["cells"]]),
+        cell_range_g=np.array([c["range_g"] for c in d["cells"]]),
+        rates_hz=tuple(d["rates_hz"]),
+        voltage_limit_mv=d["voltage_limit_mv"],
+        watchdog_default_ms=d["watchdog_default_ms"],
+    )
+
+
+class ReplayClient:
+    """Plays one recorded snapshot back as if the loop kept running; records the commands sent."""
+
+    def __init__(self, recording: dict[str, Any]) -> None:
+        self.recording = recording
+        self.device = description(recording["device"], recording["device_kind"])
+        self.base = recording["snapshot"]
+        self.polls = 0
+        self.sent: list[tuple[str, dict[str, Any]]] = []
+        self._events = [LoopEvent(**e) for e in recording["events"]]
+
+    def now_s(self) -> float:
+        """The simulated clock: a few ms after the loop took the latest snapshot."""
+        return float(self.base["loop"]["taken_s"]) + self.polls * POLL_S + 0.004
+
+    def snapshot(self) -> dict[str, Any]:
+        self.polls += 1
+        snap = copy.deepcopy(self.base)
+        snap["telemetry_seq"] += CYCLES_PER_POLL * self.polls
+        snap["loop"]["telemetry_seq"] = snap["telemetry_seq"]
+        snap["loop"]["taken_s"] = float(self.base["loop"]["taken_s"]) + self.polls * POLL_S
+        return snap
+
+    def events(self) -> list[LoopEvent]:
+        out, self._events = self._events, []
+        return out
+
+    def command(self, name: str, **args: Any) -> Any:
+        self.sent.append((name, args))
+        return self.recording["program"] if name == "program_get" else None
+
+    def _call(self, kind: str, name: str, args: dict[str, Any]) -> Any:
+        return self.command(name, **args)
+
+    def enable(self) -> None:
+        self.sent.append(("enable", {}))
+
+    def disable(self) -> None:
+        self.sent.append(("disable", {}))
+
+    def stop(self) -> None:
+        self.sent.append(("stop", {}))
+
+    def clear(self) -> None:
+        self.sent.append(("clear", {}))
+
+    def stats(self) -> dict[str, Any]:
+        return {}
+
+    def close(self) -> None:
+        pass
+
+
+def make_app(recording: str) -> tuple[PendantApp, ReplayClient]:
+    rec = load(recording)
+    client = ReplayClient(rec)
+    app = PendantApp(rec["url"], client=client, clock=client.now_s)  # type: ignore[arg-type]
+    return app, client
+
+
+def settle_then(
+    *keys: str, extra: Callable[[PendantApp], bool] | None = None
+) -> Callable[[Pilot[Any]], Awaitable[None]]:
+    """run_before: wait until the program table and a few polls have arrived, press ``keys``."""
+
+    async def run_before(pilot: Pilot[Any]) -> None:
+        app: Any = pilot.app
+        await until(pilot, lambda: app.polls >= 8 and app._program.program is not None, what="replay settled")
+        for key in keys:
+            await pilot.press(key)
+        if extra is not None:
+            await until(pilot, lambda: extra(app), what="screen ready")
+        await until(pilot, lambda: app.polls >= 16, what="more polls")
+        await pilot.pause()
+
+    return run_before
+
+
+@pytest.mark.parametrize(
+    ("screen", "keys", "extra"),
+    [
+        ("jog", ("m", "n"), None),
+        ("compliance", ("2",), lambda app: "not checked" not in app._compliance.robust_text),
+        ("program", ("3",), None),
+        ("monitor", ("4",), None),
+        ("device", ("5",), None),
+    ],
+)
+def test_main_screens(snap_compare: Any, screen: str, keys: tuple[str, ...], extra: Any) -> None:
+    app, _ = make_app("enabled.json")
+    assert snap_compare(app, terminal_size=SIZE, run_before=settle_then(*keys, extra=extra))
+
+
+def test_reset_confirmation_after_stop(snap_compare: Any) -> None:
+    app, client = make_app("stopped.json")
+    ready = settle_then("f4", extra=lambda a: isinstance(a.screen, ConfirmResetScreen))
+    assert snap_compare(app, terminal_size=SIZE, run_before=ready)
+    assert ("clear", {}) not in client.sent  # the dialog alone clears nothing
+
+
+def test_recorded_keys_match_a_live_snapshot(loop_client: LoopClient) -> None:
+    deadline = time.monotonic() + 10.0
+    while (live := loop_client.snapshot()) is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert live is not None, "no snapshot from the live loop within 10 s"
+    recorded = load("enabled.json")["snapshot"]
+    assert set(live) == set(recorded), "re-run record_snapshots.py: the snapshot's keys changed"
+    assert set(live["loop"]) == set(recorded["loop"])
