@@ -85,10 +85,8 @@ class Status(enum.IntFlag):
     ENABLED = 0x0001
     STOP_LATCHED = 0x0002
     FAULT_LATCHED = 0x0004
-    CMD_LATE = 0x0008
-    """No SET_VOLTAGES answered the previous TELEMETRY; the last command was reused."""
-    CLAMPED = 0x0010
-    """The applied command had at least one value clamped to the voltage limit."""
+    CMD_LATE = 0x0008  # no SET_VOLTAGES answered the previous TELEMETRY; the last command was reused
+    CLAMPED = 0x0010  # the applied command had at least one value clamped to the voltage limit
     LIMIT_ACTIVE = 0x0020
     CELL_SATURATED = 0x0040
     LOCKSTEP = 0x0080
@@ -274,35 +272,24 @@ class Info:
             off += 1 + 2 * n_rates
             n_motors = payload[off]
             off += 1
-            motors = []
-            for _ in range(n_motors):
-                name, cpr = _INFO_MOTOR.unpack_from(payload, off)
-                motors.append(MotorInfo(_ascii(name), cpr))
-                off += _INFO_MOTOR.size
+            motors = [
+                MotorInfo(_ascii(name), cpr)
+                for name, cpr in (_INFO_MOTOR.unpack_from(payload, off + 12 * i) for i in range(n_motors))
+            ]
+            off += _INFO_MOTOR.size * n_motors
             n_cells = payload[off]
             off += 1
-            cells = []
-            for _ in range(n_cells):
-                name, cpg, rng = _INFO_CELL.unpack_from(payload, off)
-                cells.append(CellInfo(_ascii(name), cpg, rng))
-                off += _INFO_CELL.size
+            cells = [
+                CellInfo(_ascii(name), cpg, rng)
+                for name, cpg, rng in (_INFO_CELL.unpack_from(payload, off + 12 * i) for i in range(n_cells))
+            ]
+            off += _INFO_CELL.size * n_cells
         except (struct.error, IndexError) as exc:
             raise PayloadError("length", f"INFO payload truncated: {exc}") from exc
         if off != len(payload):
             raise PayloadError("length", f"INFO payload has {len(payload) - off} trailing bytes")
-        return cls(
-            proto_major=f[0],
-            proto_minor=f[1],
-            device_kind=f[2],
-            flags=f[3],
-            firmware=(f[4], f[5], f[6]),
-            serial=_ascii(f[8]),
-            voltage_limit_mv=f[9],
-            watchdog_default_ms=f[10],
-            rates_hz=tuple(rates),
-            motors=tuple(motors),
-            cells=tuple(cells),
-        )
+        fw, serial = (f[4], f[5], f[6]), _ascii(f[8])
+        return cls(f[0], f[1], f[2], f[3], fw, serial, f[9], f[10], tuple(rates), tuple(motors), tuple(cells))
 
 
 # --- 4.3 CONFIGURE -------------------------------------------------------------
@@ -372,8 +359,7 @@ class Clear(_Empty):
 
 # --- 4.6 SET_VOLTAGES ----------------------------------------------------------
 SET_VOLTAGES_MAX_MOTORS = (MAX_PAYLOAD_SIZE - 4) // 2
-"""122: the most voltages a SET_VOLTAGES frame can carry; a device NAKs any count
-other than its own motor count (SPEC 4.6)."""
+"""122 voltages fill a frame; a device NAKs any count but its own motor count (SPEC 4.6)."""
 
 
 @functools.lru_cache(maxsize=256)
@@ -445,12 +431,8 @@ def _tlm_struct(n_motors: int, n_cells: int) -> struct.Struct:
 
 @dataclass(frozen=True, slots=True)
 class Telemetry:
-    """The device's periodic state report; the loop's clock (SPEC 4.10).
-
-    Times are in microseconds (``device_time_us``, ``turnaround_us``), voltages in
-    millivolts (``applied_mv``), encoder and load-cell values in raw counts; INFO
-    gives their scales.
-    """
+    """The device's periodic state report, the loop's clock (SPEC 4.10): times in us, volts in
+    mV, encoders and load cells in raw counts (INFO gives their scales)."""
 
     TYPE: ClassVar[MsgType] = MsgType.TELEMETRY
     device_time_us: int

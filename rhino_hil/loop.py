@@ -113,7 +113,8 @@ class SnapshotSlot:
     Layout: ``count u64, len0 u32, len1 u32, slot0, slot1``.  The writer fills the
     slot the readers are not using and then publishes ``count + 1`` (the slot is
     ``count & 1``); a reader that sees the count move by two or more while
-    copying retries.
+    copying retries.  Correct on x86's ordered stores (TSO); a weakly ordered CPU
+    would need barriers between the payload and the count.
     """
 
     _HEAD = 16
@@ -311,7 +312,14 @@ class LoopClient:
         return result
 
     def snapshot(self) -> dict[str, Any] | None:
-        """The latest snapshot (handler's dict plus a ``loop`` entry), or None; never blocks."""
+        """The latest snapshot, or None before the first; never blocks.
+
+        It is the handler's ``snapshot()`` dict plus a ``loop`` entry: ``taken_s``
+        (loop's monotonic clock), ``link`` (``up``/``lost``), ``heartbeat_age_s``,
+        ``cycles``, ``tripped``, ``realtime``, ``late``, ``missed`` and, from the
+        latest TELEMETRY, ``t_s telemetry_seq device_state fault status limits
+        joint_rad cell_g applied_v``.
+        """
         got = self._slot.read()
         if got is None:
             return self._snap

@@ -53,6 +53,10 @@ answers, so the SPEC 6.4 wall-clock 20 ms would only measure how long the OS lef
 unscheduled; just above the device's 200 ms re-send of TELEMETRY is the meaningful bound."""
 
 
+def _state_name(state: int) -> str:
+    return DeviceState(state).name if state in DeviceState._value2member_map_ else f"state {state}"
+
+
 class _Runner:
     """The body of the loop process (one thread, no blocking calls on the cycle path)."""
 
@@ -154,8 +158,8 @@ class _Runner:
             self.timeout_s = self.link_timeout(min(device.rates_hz))
             fault = Fault(sample.telemetry.fault).name if sample.telemetry.fault in Fault._value2member_map_ else ""
             self.emit(
-                "warning", "device", f"device is {DeviceState(state).name} {fault}: clear it to continue",
-                kind="device_latched", state=DeviceState(state).name, fault=fault,
+                "warning", "device", f"device is {_state_name(state)} {fault}: clear it to continue",
+                kind="device_latched", state=_state_name(state), fault=fault,
             )
         newer = s.read_telemetry(0.0, latest=True)
         return newer if newer is not None else sample
@@ -216,7 +220,7 @@ class _Runner:
         self.reconnects += 1
         tlm = sample.telemetry
         self.emit(
-            "info", "link", f"link restored ({DeviceState(tlm.state).name}); enable again to move",
+            "info", "link", f"link restored ({_state_name(tlm.state)}); enable again to move",
             kind="reconnected", state=int(tlm.state), fault=int(tlm.fault), note=note,
         )
         if self.pending_stop:
@@ -243,7 +247,12 @@ class _Runner:
         s = self.session
         assert s is not None
         if tlm.state == _ENABLED or tlm.status & _LOCKSTEP_BIT:  # answer in ENABLED, and always in lockstep
-            s.send_voltages(tlm.telemetry_seq, volts)
+            try:
+                s.send_voltages(tlm.telemetry_seq, volts)
+            except (ValueError, TypeError) as exc:  # wrong length or type from the handler: a handler bug
+                self.handler_errors += 1
+                s.send_voltages(tlm.telemetry_seq, self.zeros)
+                trip = trip or ("handler_error", f"bad voltages from the handler: {exc}")
         t1 = time.monotonic()
         self.step_us.add((t1 - t0) * 1e6)
         if t1 - sample.received_s > self.period_s:
@@ -425,8 +434,8 @@ class _Runner:
         if sample is not None and self.device is not None:
             tlm = sample.telemetry
             view.update(
-                t_s=sample.t_s, telemetry_seq=tlm.telemetry_seq, device_state=DeviceState(tlm.state).name
-                if tlm.state <= 4 else str(tlm.state), fault=tlm.fault, status=tlm.status, limits=tlm.limits,
+                t_s=sample.t_s, telemetry_seq=tlm.telemetry_seq, device_state=_state_name(tlm.state),
+                fault=tlm.fault, status=tlm.status, limits=tlm.limits,
                 joint_rad=(np.asarray(tlm.encoder_counts) / self.device.counts_per_rad).tolist(),
                 cell_g=(np.asarray(tlm.cell_raw) / self.device.counts_per_gram).tolist(),
                 applied_v=[v * 1e-3 for v in tlm.applied_mv],
@@ -479,12 +488,22 @@ def run_loop(cfg: LoopConfig, conn: Any, events: Any, raw_slot: Any) -> None:
         runner.connect()
         device = runner.device
         conn.send(("ready", device, runner.realtime))
+        info = runner.session.transport.describe() if runner.session is not None else {}
+        low_latency = f"; low-latency mode: {info['low_latency']}" if "low_latency" in info else ""
+        runner.emit("info", "link", f"connected to {cfg.url}; scheduling: {runner.realtime[1]}{low_latency}",
+                    kind="connected", transport=info, realtime_granted=runner.realtime[0])
     except BaseException as exc:
         with contextlib.suppress(OSError):
             conn.send(("failed", error_tuple(exc)))
         if runner is not None:
             runner.shutdown()
         return
+    loop = runner
+
+    def on_term(signum: int, frame: Any) -> None:  # e.g. multiprocessing's exit handler: stop in order
+        loop.quit = True
+
+    signal.signal(signal.SIGTERM, on_term)
     try:
         runner.main()
     finally:

@@ -188,9 +188,11 @@ def _writing_frame(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str
 def _stiff_surface(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
     """Press radially on the wall with the writing compliance, K_r = 20 N/m, and workspace gain P_r.
 
-    Measured on the virtual Rhino (seed 1, wall 1e5 N/m): the contact is steady for P_r up to 8.5
-    and breaks into a saturating oscillation at P_r = 10, the default here; ``p_gain = 1``
-    (thesis §4.5: "P small" in the stiff direction) presses steadily.
+    Measured on the virtual Rhino (seed 1, wall 1e5 N/m, in-process lockstep): the contact is
+    steady for P_r = 1 to 8.5; at P_r = 10 it broke into a growing 71 Hz oscillation after 2 s
+    of pressing, and at 15 and 20 (the default here) at the first touch, until the supervisor's
+    force limit tripped.  ``p_gain = 1`` (thesis §4.5: "P small" in the stiff direction) presses
+    steadily.
     """
     wall = float(nominal["wall_x_m"])
     k_r = float(options.get("stiffness", td.PRESETS["writing"]["cylindrical"][1].stiffness))
@@ -198,7 +200,7 @@ def _stiff_surface(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str
     depth = force_g * G_TO_N / k_r
     lateral = td.PRESETS["writing"]["cylindrical"][0]
     stiff = [k_r, lateral.stiffness, lateral.stiffness * td.WRITING_RADIUS_M**2]
-    p_gain = [float(options.get("p_gain", 10.0)), lateral.p_gain, lateral.p_gain]
+    p_gain = [float(options.get("p_gain", 20.0)), lateral.p_gain, lateral.p_gain]
     z = 0.10
 
     def wp(name: str, r: float, speed: float, **extra: Any) -> dict[str, Any]:
@@ -213,7 +215,7 @@ def _stiff_surface(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str
             {"name": "clear", "r_m": wall - 0.03, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 30.0,
              "impedance": False, "preset": "stiff"},
             wp("near", wall - 0.002, 20.0, dwell_s=0.2),
-            wp("touch", wall + 0.001, 2.0, accel_mm_s2=20.0),
+            wp("touch", wall + 0.001, 2.0, accel_mm_s2=20.0, contact=True),
             wp("press", wall + depth, 20.0, accel_mm_s2=100.0, contact=True),
             wp("hold", wall + depth, 20.0, dwell_s=1.5, contact=True),
             wp("back", wall - 0.03, 30.0),
@@ -262,23 +264,27 @@ def _pose(log: LogData, prefix: str, mask: np.ndarray) -> np.ndarray:
 
 
 def _oscillation(f: np.ndarray, period_s: float) -> tuple[float, float]:
-    """Worst 0.2 s window RMS (g) of the force minus its 0.25 s moving average, and that window's peak frequency."""
+    """Worst 0.2 s window RMS (g) of the force minus its 0.25 s moving average, and that window's frequency (Hz)."""
     n_avg = max(3, round(0.25 / period_s))
-    if len(f) < 2 * n_avg:
+    n_win = max(16, round(0.2 / period_s))
+    if len(f) < 16:
         return 0.0, math.nan
+    if len(f) < 2 * n_avg:  # a short stretch (cut short by a trip): its mean is the baseline
+        resid = f - np.mean(f)
+        return float(np.sqrt(np.mean(resid**2))), _dominant_frequency_hz(resid, period_s)
     padded = np.pad(f, (n_avg // 2, n_avg - 1 - n_avg // 2), mode="edge")
     resid = f - np.convolve(padded, np.ones(n_avg) / n_avg, mode="valid")
-    n_win = max(16, round(0.2 / period_s))
-    if len(resid) < n_win:
-        return float(np.sqrt(np.mean(resid**2))), math.nan
-    windows = np.lib.stride_tricks.sliding_window_view(resid, n_win)[::-1][:: max(1, n_win // 20)]
+    starts = np.arange(len(resid) - n_win, -1, -max(1, n_win // 20))  # from the end: a trip cuts it short
+    windows = np.lib.stride_tricks.sliding_window_view(resid, n_win)[starts]
     rms = np.sqrt(np.mean(windows**2, axis=1))
-    worst = windows[int(np.argmax(rms))]
-    return float(rms.max()), _dominant_frequency_hz(worst, period_s)
+    k = int(starts[int(np.argmax(rms))])
+    raw = f[k : k + n_win]
+    detrended = raw - np.polyval(np.polyfit(np.arange(n_win), raw, 1), np.arange(n_win))
+    return float(rms.max()), _dominant_frequency_hz(detrended, period_s)
 
 
 def _dominant_frequency_hz(x: np.ndarray, period_s: float) -> float:
-    """Frequency of the first autocorrelation peak after its first zero crossing (nan if none)."""
+    """Frequency of the first positive autocorrelation peak after its first zero crossing (nan if none)."""
     x = x - np.mean(x)
     ac = np.correlate(x, x, mode="full")[len(x) - 1 :]
     if ac[0] <= 0.0:
@@ -286,9 +292,12 @@ def _dominant_frequency_hz(x: np.ndarray, period_s: float) -> float:
     neg = np.flatnonzero(ac < 0.0)
     if not len(neg):
         return math.nan
-    start = int(neg[0])
-    lag = start + int(np.argmax(ac[start : len(x) // 2])) if start < len(x) // 2 else 0
-    return 1.0 / (lag * period_s) if lag > 0 and ac[lag] > 0.0 else math.nan
+    half = len(x) // 2
+    seg = ac[int(neg[0]) : half + 1]
+    peaks = np.flatnonzero((seg[1:-1] > 0.0) & (seg[1:-1] >= seg[:-2]) & (seg[1:-1] >= seg[2:])) + 1
+    if not len(peaks):
+        return math.nan
+    return 1.0 / ((int(neg[0]) + int(peaks[0])) * period_s)
 
 
 def _nan_to_none(value: float) -> float | None:

@@ -428,7 +428,6 @@ class SimTransport(Transport):
             self._open()
 
     def _open(self) -> None:
-        # The device package is needed by this transport only.
         from virtual_rhino.model import DeviceModel
         from virtual_rhino.physics import Plant
         from virtual_rhino.scene import load_scene

@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(
         prog="virtual-rhino",
-        description="A virtual Rhino XR-1 with its interface board, serving protocol/SPEC.md on a pty. "
+        description="A virtual Rhino XR-1 with its interface board, serving protocol/SPEC.md on a pty.\n"
         "Prints 'PTY /dev/pts/N' as its first line. Run 'virtual-rhino bench --json' for the benchmark.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="violations (--violate NAME; each breaks exactly one SPEC rule):\n" + help_text(),
@@ -158,10 +158,18 @@ def serve(args: argparse.Namespace) -> int:
             violation=violation,
             record_sink=recorder,
         )
+        mode = "lockstep" if args.lockstep else f"real time at {args.rate} Hz"
+        print(f"virtual-rhino: scene {args.scene}, seed {args.seed}, {mode}", file=sys.stderr)
         with PtyServer(model, link=args.link, faults=faults, fault_seed=args.seed) as server:
             server.install_signal_handlers()
             server.open()
-            return server.serve()
+            code = server.serve()
+            print(
+                f"virtual-rhino: stopped after {model.telemetry_seq} TELEMETRY, rx_errors {model.rx_errors}, "
+                f"{server.bytes_lost} output bytes nobody read",
+                file=sys.stderr,
+            )
+            return code
     finally:
         if recorder is not None:
             recorder.close()

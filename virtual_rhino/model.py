@@ -18,8 +18,7 @@ Two clocks:
   the latest TELEMETRY after 200 ms of silence, pause after 1 s), so equal host
   bytes give equal device bytes.
 
-The physics is a :class:`PlantLike` (``virtual_rhino.physics.Plant``), stepped
-with the applied voltages held constant between commands and ticks.
+The physics (a :class:`PlantLike`) is stepped with the applied voltages held between commands and ticks.
 """
 
 from __future__ import annotations
@@ -57,6 +56,7 @@ from .violations import RATE_VIOLATION_FACTOR, CrcBlindFilter, check_violation
 
 __all__ = [
     "DEFAULT_WATCHDOG_MS",
+    "IDLE_BATCH_US",
     "RATES_HZ",
     "RESEND_AFTER_US",
     "SILENCE_PAUSE_US",
@@ -76,6 +76,8 @@ SILENCE_PAUSE_US = 1_000_000
 """Streaming stops after this long without a valid frame (SPEC 5.2)."""
 RESEND_AFTER_US = 200_000
 """A lockstep device re-sends the latest TELEMETRY after this much wall-clock silence (SPEC 5.5)."""
+IDLE_BATCH_US = 50_000
+"""Real time, not streaming and not ENABLED: ticks (physics, events into the void) run in batches this long."""
 _MAX_CATCH_UP_US = 10_000_000
 """A real-time caller more than this late (process suspended) skips ticks instead of replaying them."""
 
@@ -95,10 +97,7 @@ class PlantLike(Protocol):
     """What the model needs of the physics (DESIGN.md section 2, ``virtual_rhino.physics.Plant``)."""
 
     def step(self, volts: Sequence[float], dt_s: float) -> None:
-        """Advance the physics by ``dt_s`` seconds with motor voltages ``volts`` (V) held.
-
-        The model passes a tuple of floats (DESIGN says ndarray; the Plant takes either).
-        """
+        """Advance ``dt_s`` seconds with ``volts`` (V, a tuple; DESIGN says ndarray, the Plant takes both) held."""
 
     def encoder_counts(self) -> tuple[int, ...]:
         """Integer encoder counts per motor."""
@@ -202,37 +201,30 @@ class DeviceModel:
 
         self.state = DeviceState.POWER_UP
         self.fault = Fault.NONE
-        self._booted = False
-        self._t0_us = 0
-        self._dev_us = 0  # lockstep device time
+        self._booted = self._hello_seen = self._prev_tlm_enabled = self._clamped = False
+        self._t0_us = self._dev_us = 0  # boot time on the caller's clock; lockstep device time
         self.rate_hz = rate
         """Configured telemetry rate, Hz."""
         self.period_us = self._period_for(rate)
         """Telemetry period in device microseconds (``1e6 / rate_hz`` unless ``--violate rate``)."""
         self._watchdog_us = int(watchdog_ms) * 1000
-        self._next_tick_us = 0
-        self._last_tick_us = 0
-        self._plant_us = 0
-        self._hello_seen = False
-        self._last_rx_us = 0
-        self._last_tlm_wall_us = 0
-        self._tlm_seq = 0
+        self._next_tick_us = self._last_tick_us = self._plant_us = 0  # device time
+        self._last_rx_us = self._last_tlm_wall_us = 0  # caller time
+        self._tlm_seq = self._applied_seq = self._turnaround_us = self._last_feed_us = 0
+        self._own_rejects = self._limits = self._sat_mask = 0
+        self._bad_state_nak_seq = -1
         self._last_tlm_raw = b""
-        self._sent_at = [(-1, 0)] * 256
-        self._prev_tlm_enabled = False
+        self._sent_at = [(-1, 0)] * 256  # (telemetry_seq, device time sent) by seq mod 256
         self._cmd_mv: tuple[int, ...] = (0,) * self.n_motors
         self._eff_mv: tuple[int, ...] = self._cmd_mv
         self._volts: tuple[float, ...] = (0.0,) * self.n_motors
-        self._clamped = False
-        self._applied_seq = 0
-        self._turnaround_us = 0
-        self._last_feed_us = 0
-        self._bad_state_nak_seq = -1
-        self._own_rejects = 0
-        self._limits = 0
-        self._sat_mask = 0
 
     # ------------------------------------------------------------------ public
+    @property
+    def telemetry_seq(self) -> int:
+        """``telemetry_seq`` of the latest TELEMETRY sent (0 before the first)."""
+        return self._tlm_seq
+
     @property
     def applied_mv(self) -> tuple[int, ...]:
         """Voltages driven now, in millivolts (after clamp and the limit rule)."""
@@ -260,8 +252,7 @@ class DeviceModel:
             data = self._crc_blind.feed(data)
         if not data:
             return
-        dec = self._dec
-        msgs = dec.feed_with_seq(data)
+        msgs = (dec := self._dec).feed_with_seq(data)
         if msgs:
             self._last_rx_us = now_us
             for seq, msg in msgs:
@@ -294,7 +285,10 @@ class DeviceModel:
         if not self._booted:
             return 0
         if not self.lockstep:
-            return self._t0_us + self._next_tick_us
+            due = self._t0_us + self._next_tick_us
+            if self.state == DeviceState.ENABLED or (self._hello_seen and due < self._last_rx_us + SILENCE_PAUSE_US):
+                return due
+            return due + IDLE_BATCH_US  # nothing is observable: tick in batches, receive() catches up first
         if not self._tlm_seq or not self._hello_seen:
             return None
         due = max(self._last_rx_us, self._last_tlm_wall_us) + RESEND_AFTER_US

@@ -62,7 +62,7 @@ VIOLATIONS: dict[str, Violation] = {
                   "the watchdog never trips: the last command stays applied when the host goes silent"),
         Violation("clamp", "4.6", "SET_VOLTAGES beyond the voltage limit is applied unclamped, without CLAMPED"),
         Violation("crc", "2.4", "frames with a bad CRC are accepted and acted on instead of dropped and counted"),
-        Violation("rate", "4.3", "telemetry runs at 0.9 x the configured rate"),
+        Violation("rate", "5.2", "telemetry runs at 0.9 x the configured rate"),
         Violation("stop-latch", "4.7", "ENABLE leaves STOPPED without CLEAR (the stop does not latch)"),
         Violation("stale", "4.6", "SET_VOLTAGES answering a wrong telemetry_seq is applied instead of NAK STALE"),
         Violation("version", "4.1", "HELLO with proto_major != 1 is answered with INFO instead of NAK BAD_VERSION"),

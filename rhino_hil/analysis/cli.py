@@ -194,6 +194,13 @@ def _cmd_stability(args: argparse.Namespace) -> int:
             k_range_n_m=tuple(args.sim_k_range),
             k_env_range_n_m=tuple(args.sim_k_env_range),
         )
+    model_plant = None
+    if args.model_plant:
+        from .lockstep import model_plant_grid
+
+        model_plant = model_plant_grid(
+            args.model_plant, k_range_n_m=tuple(args.sim_k_range), k_env_range_n_m=tuple(args.sim_k_env_range)
+        )
     out: dict[str, Any] = {
         "axis": "rz"[spec.axis] if spec.axis < 2 else "psi",
         "theta_rad": spec.theta_rad.tolist(),
@@ -207,6 +214,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         "conservativeness": smap.conservativeness(),
         "timings_s": smap.timings_s,
         "simulated": smap.simulated,
+        "model_plant": model_plant,
     }
     if args.plots:
         from .plots import fig_4_9, fig_4_10
@@ -245,6 +253,11 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         sim = smap.simulated
         agree = sim.get("agreement_with_exact")
         print(f"lockstep simulation: {len(sim['cells'])} cells, agreement with the exact analysis {agree}")
+    if model_plant:
+        print(
+            f"controller on the thesis plant: {len(model_plant['cells'])} cells, agreement with the exact analysis "
+            f"{model_plant['agreement_with_exact']:.3g}"
+        )
     for p in out.get("plots", []):
         print(f"wrote {p}")
     return 0
@@ -300,6 +313,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--sim-k-range", type=_floats, default=[10.0, 300.0], help="desired stiffness range simulated [N/m]")
     p.add_argument("--sim-k-env-range", type=_floats, default=[1e3, 1e6], help="wall stiffness range simulated [N/m]")
     p.add_argument("--cache", default=None, help="directory caching simulation results")
+    p.add_argument(
+        "--model-plant", type=int, default=0, metavar="N", help="N x N runs of the controller on the thesis plant"
+    )
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--plots", metavar="DIR")
     p.add_argument("--json", action="store_true")

@@ -38,6 +38,7 @@ __all__ = [
     "ContactProbe",
     "contact_theta",
     "measure_latency",
+    "model_plant_grid",
     "simulate_cell",
     "simulate_grid",
     "simulate_model_plant",
@@ -427,6 +428,38 @@ def simulate_model_plant(
         "max_abs_v": vmax,
         "saturated": vmax >= limit - 1e-9,
         "contact_fraction_late": float(np.mean(late > WALL_X_M)),
+    }
+
+
+def model_plant_grid(
+    n: int,
+    seconds: float = 2.0,
+    k_range_n_m: tuple[float, float] = SIM_K_RANGE_N_M,
+    k_env_range_n_m: tuple[float, float] = SIM_K_ENV_RANGE_N_M,
+) -> dict[str, Any]:
+    """:func:`simulate_model_plant` on an ``n x n`` grid, compared with the exact analysis (radial axis).
+
+    A cell is stable if the tool stays on the wall through the second half and the oscillation
+    decays (growth rate < 0).  Agreement with :mod:`.sampled` says the implementation is the model.
+    """
+    from .stability import MapSpec, stability_map
+
+    ks = np.logspace(np.log10(k_range_n_m[0]), np.log10(k_range_n_m[1]), n)
+    kes = np.logspace(np.log10(k_env_range_n_m[0]), np.log10(k_env_range_n_m[1]), n)
+    cells = []
+    for k in ks:
+        for ke in kes:
+            res = simulate_model_plant(float(k), float(ke), seconds)
+            res.update(k_task_n_m=float(k), k_env_n_m=float(ke))
+            res["stable"] = bool(res["contact_fraction_late"] == 1.0 and res["growth_rate_per_s"] < 0.0)
+            cells.append(res)
+    exact = stability_map(MapSpec(ks, kes, axis=0, theta_rad=contact_theta())).regions["exact_sampled"]
+    sim = np.array([c["stable"] for c in cells]).reshape(n, n)
+    return {
+        "cells": cells,
+        "agreement_with_exact": float(np.mean(sim == exact)),
+        "sim_stable_exact_unstable": int(np.sum(sim & ~exact)),
+        "sim_unstable_exact_stable": int(np.sum(~sim & exact)),
     }
 
 

@@ -20,6 +20,7 @@ BENCH_MODULES: tuple[str, ...] = (
     "rhino_hil.benchmarks.analysis",
     "rhino_hil.benchmarks.loop",
     "rhino_hil.benchmarks.pendant",
+    "rhino_hil.benchmarks.soak",
 )
 
 

@@ -122,7 +122,7 @@ def _pymavlink_stream(n_frames: int) -> tuple[bytes, Any]:
     return b"".join(frames), mavlink2
 
 
-def run_codec_benchmark(n_frames: int = 2000, repeats: int = 15, read_size: int = READ_SIZE) -> dict[str, Any]:
+def run_codec_benchmark(n_frames: int = 500, repeats: int = 41, read_size: int = READ_SIZE) -> dict[str, Any]:
     """Measure the five rates and their ratios; see the module docstring.
 
     Parameters
@@ -297,7 +297,7 @@ def register(subparsers: Any) -> None:
     """
     parser = subparsers.add_parser("codec", help="protocol encode/decode rate vs struct floor and pymavlink")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--frames", type=int, default=2000, help="TELEMETRY frames per measurement")
-    parser.add_argument("--repeats", type=int, default=15, help="rounds; rates are medians")
+    parser.add_argument("--frames", type=int, default=500, help="TELEMETRY frames per measurement")
+    parser.add_argument("--repeats", type=int, default=41, help="rounds; rates are medians")
     parser.add_argument("--read-size", type=int, default=READ_SIZE, help="bytes per decoder call")
     parser.set_defaults(func=_main)

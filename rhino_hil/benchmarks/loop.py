@@ -24,6 +24,7 @@ for a microcontroller).  Every target is a ratio to the baseline of the same run
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import multiprocessing
@@ -37,6 +38,8 @@ import tty
 from typing import Any
 
 import numpy as np
+
+from protocol.errors import RhinoHilError
 
 __all__ = ["TARGETS", "register", "run_benchmark"]
 
@@ -183,7 +186,16 @@ def _run_loop(rate_hz: int, seconds: float, realtime: bool, device_rt: bool, loa
         client.stats(reset=True)
         if load is not None:
             load.start(client)
-        time.sleep(seconds)
+        end = time.monotonic() + seconds
+        re_enabled = 0
+        while time.monotonic() < end:
+            time.sleep(0.05)
+            # A link loss (the machine starving a process for > 20 ms) leaves the device disabled,
+            # as it must; the benchmark, not the loop, enables it again to keep measuring.
+            if any(e.data.get("kind") == "reconnected" for e in client.events()):
+                with contextlib.suppress(RhinoHilError):
+                    client.enable()
+                    re_enabled += 1
         st = client.stats()
         if load is not None:
             load.stop()
@@ -205,6 +217,7 @@ def _run_loop(rate_hz: int, seconds: float, realtime: bool, device_rt: bool, loa
         "skipped": st["skipped"],
         "host_late": st["host_late"],
         "link_losses": st["link_losses"],
+        "re_enabled_after_link_loss": re_enabled,
         "rejected_total": st["rejected_total"],
         "realtime": realtime_text,
         "realtime_granted": granted,
@@ -301,6 +314,8 @@ def run_benchmark(
 
     out: dict[str, Any] = {
         "rate_hz": med("loop", "rate_hz"),
+        "device_telemetry_rate_hz": med("loop", "device_telemetry_rate_hz"),
+        "link_losses": sum(int(r["link_losses"]) for p in ("loop", "loop_loaded") for r in phases[p]),
         "late_fraction": med("loop", "late_fraction"),
         "rtt_p50_us": med("loop", "rtt_p50_us"),
         "rtt_p99_us": med("loop", "rtt_p99_us"),
@@ -360,6 +375,8 @@ def _print_table(r: dict[str, Any]) -> None:
     ]
     for name, rate, late, p50, p99 in rows:
         print(f"{name:<18}{rate:>10.1f}{late * 100:>9.2f}{p50:>12.0f}{p99:>12.0f}")
+    print(f"device telemetry rate in the loop phase {r['device_telemetry_rate_hz']:.1f} Hz (the loop answers only "
+          f"the newest of frames that arrive together); link losses {r['link_losses']}")
     ratios, met = r["ratios"], r["targets_met"]
     print("targets (ratio to the baseline of this run):")
     print(f"  rate        {ratios['rate']:.4f} of requested (within 1 %)  {'ok' if met['rate'] else 'MISSED'}")

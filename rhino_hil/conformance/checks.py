@@ -261,15 +261,27 @@ def _header_version(ctx: Context) -> str:
     return _expect_nak(reply if isinstance(reply, Nak) else None, NakCode.BAD_VERSION, "PING with header version 2")
 
 
-@check("header.device_seq", "3.2", "The device numbers its frames +1 each, without gaps on a clean link")
+@check("header.device_seq", "3.2", "The device numbers its frames +1 each; a gap is only ever a lost frame")
 def _device_seq(ctx: Context) -> str:
     ctx.to_disabled()
     seen = ctx.link.collect(0.2)
-    seqs = [r.seq for r in seen]
-    _expect(len(seqs) >= 10, f"only {len(seqs)} frames in 200 ms")
-    bad = [(a, b) for a, b in itertools.pairwise(seqs) if (b - a) & 0xFFFF != 1]
-    _expect(not bad, f"{len(bad)} non-consecutive steps among {len(seqs)} frames, first {bad[:3]}")
-    return f"{len(seqs)} frames, header seq strictly +1 (mod 2^16)"
+    tl = [r for r in seen if isinstance(r.msg, Telemetry)]
+    _expect(len(tl) >= 10, f"only {len(tl)} telemetries in 200 ms")
+    # In an idle DISABLED window the device sends telemetry only (and perhaps an EVENT), so between two
+    # telemetries the header sequence must advance exactly as far as telemetry_seq does, plus any other
+    # frame seen in between. A host that fell behind loses whole frames: both numbers jump together.
+    bad = []
+    lost = 0
+    for (i, a), (j, b) in itertools.pairwise((k, r) for k, r in enumerate(seen) if isinstance(r.msg, Telemetry)):
+        assert isinstance(a.msg, Telemetry) and isinstance(b.msg, Telemetry)
+        header_step = (b.seq - a.seq) & 0xFFFF
+        tlm_step = b.msg.telemetry_seq - a.msg.telemetry_seq
+        others = j - i - 1
+        if header_step != tlm_step + others:
+            bad.append((a.seq, b.seq, tlm_step))
+        lost += tlm_step - 1
+    _expect(not bad, f"header seq and telemetry_seq disagree at {bad[:3]} (header from, to, telemetry step)")
+    return f"{len(seen)} frames, header seq +1 per frame (mod 2^16); {lost} frames lost to the host's reading"
 
 
 @check("header.duplicate_dropped", "3.2", "A frame repeating the previous sequence number is dropped")

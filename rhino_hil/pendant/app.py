@@ -10,6 +10,7 @@ scene happen in thread workers that report back with ``post_message``.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -164,7 +165,8 @@ class PendantApp(App[int]):
         self.step_size = StepSize.SMALL
         self.override_pct = 25
         self._override_synced = False
-        self.reconnecting = client is None
+        self.reconnecting = False
+        """True while a scene change restarts the device (shown on the status bar)."""
         self.polls = 0
         self.results: list[CommandResult] = []
         self._robust_key: tuple[Any, ...] | None = None
@@ -683,7 +685,8 @@ class PendantApp(App[int]):
         style = "bold green" if message.safe else "bold red" if message.safe is False else "yellow"
         from rich.text import Text
 
-        self._compliance.show_robustness(Text(f"robustness: {message.text}", style=style))
+        with contextlib.suppress(NoMatches):  # a late result while the app tears its widgets down
+            self._compliance.show_robustness(Text(f"robustness: {message.text}", style=style))
 
     # --- log ------------------------------------------------------------------------------------
     def log_note(self, text: str, level: str = "info") -> None:

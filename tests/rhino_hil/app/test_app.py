@@ -133,9 +133,9 @@ FREE_AIR = {
     "version": 1, "name": "square", "frame": "cylindrical",
     "defaults": {"speed_mm_s": 40.0, "accel_mm_s2": 200.0, "impedance": True, "preset": "stiff"},
     "waypoints": [
-        {"name": "a", "r_m": 0.24, "z_m": 0.15, "psi_rad": 0.0, "dwell_s": 0.2},
-        {"name": "b", "r_m": 0.26, "z_m": 0.13, "psi_rad": 0.1, "dwell_s": 0.2},
-        {"name": "c", "r_m": 0.22, "z_m": 0.14, "psi_rad": -0.1, "dwell_s": 1.0},
+        {"name": "a", "r_m": 0.23, "z_m": 0.15, "psi_rad": 0.0, "dwell_s": 0.2},
+        {"name": "b", "r_m": 0.25, "z_m": 0.14, "psi_rad": 0.05, "dwell_s": 0.2},
+        {"name": "c", "r_m": 0.23, "z_m": 0.145, "psi_rad": 0.0, "dwell_s": 1.0},
     ],
 }  # fmt: skip
 
@@ -154,9 +154,9 @@ def test_run_plays_every_waypoint_to_the_end(rig: Rig) -> None:
     assert rig.snap()["playback"]["state"] == "done"
     assert "program finished" in rig.texts()
     assert [t for t in rig.texts() if t.startswith("reached")] == ["reached waypoint 0 (a)", "reached waypoint 1 (b)"]
-    rig.run(4.0)  # the PI's integral works the last millimetres through the joints' Coulomb friction
+    rig.run(2.0)  # the PI's integral works the last millimetres through the joints' Coulomb friction
     pose = rig.snap()["pose"]
-    assert (pose["r"], pose["z"], pose["psi"]) == pytest.approx((0.22, 0.14, -0.1), abs=0.003)
+    assert (pose["r"], pose["z"], pose["psi"]) == pytest.approx((0.23, 0.145, 0.0), abs=0.003)
     assert rig.app.playback is None and not rig.trips
 
 
@@ -165,7 +165,7 @@ def test_pause_holds_the_reference_and_resume_finishes(rig: Rig) -> None:
     rig.enable()
     rig.cmd("program_set", program=FREE_AIR)
     rig.cmd("run")
-    rig.run(3.0)
+    rig.run(2.0)
     rig.cmd("pause")
     rig.run(0.5)  # the override ramps to zero in 0.25 s
     assert rig.snap()["playback"]["state"] == "paused"

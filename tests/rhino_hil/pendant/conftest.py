@@ -56,3 +56,15 @@ def run_async(fn: Callable[..., Coroutine[Any, Any, None]]) -> Callable[..., Non
         asyncio.run(fn(*args, **kwargs))
 
     return wrapper
+
+
+async def keys(pilot: Pilot[Any], *names: str, gap_s: float = 0.03) -> None:
+    """Press keys the way the terminal driver delivers them, without Pilot's wait for an idle CPU.
+
+    ``pilot.press`` waits up to 1 s per key for the process to look idle, which a pendant
+    polling at 25 Hz on a loaded machine never does; the keys still go through the same
+    bindings (``App.simulate_key`` posts the same ``Key`` event the driver does).
+    """
+    for name in names:
+        pilot.app.simulate_key(name)
+        await asyncio.sleep(gap_s)

@@ -7,18 +7,21 @@ snapshot) and on the device (the state its TELEMETRY reports, ``snap['loop']``).
 from __future__ import annotations
 
 import asyncio
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import psutil
 import pytest
-from conftest import LOCKSTEP_URL, host, run_async, until
+from conftest import LOCKSTEP_URL, host, keys, run_async, until
 from textual.pilot import Pilot
-from textual.widgets import Checkbox, DataTable, Input
+from textual.widgets import Button, Checkbox, DataTable, Input, Select
 
 from rhino_hil.loop import LoopClient
 from rhino_hil.pendant.app import PendantApp
-from rhino_hil.pendant.screens import ConfirmResetScreen
+from rhino_hil.pendant.bridge import spawn_params
+from rhino_hil.pendant.screens import ConfirmResetScreen, WaypointEditScreen
 from rhino_hil.program import load_program
 
 SIZE = (160, 50)
@@ -54,41 +57,41 @@ async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> 
     app = PendantApp(LOCKSTEP_URL, client=client)
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: app.link.state == "connected", what="connected")
-        await pilot.press("f2")
+        await keys(pilot, "f2")
         await until(pilot, lambda: device_state(client) == "enabled" and host(client)["state"] == "enabled",
                     what="enabled on host and device")
-        await pilot.press("m")  # step mode
-        assert app.jog_mode.value == "step"
+        await keys(pilot, "m")  # step mode
+        await until(pilot, lambda: app.jog_mode.value == "step", what="step mode")
         r0 = host(client)["pose"]["r"]
-        await pilot.press("q")  # radius + one small increment (1 mm)
+        await keys(pilot, "q")  # radius + one small increment (1 mm)
         await until(pilot, lambda: host(client)["pose"]["r"] - r0 > 0.0004, what="r + 1 mm")
         dr = await settled(pilot, client, "r") - r0
         # the tool-point resolution is one encoder count, 0.2286 m / 500.4 = 0.46 mm
         assert 0.0004 < dr < 0.0016, f"small step moved r by {dr * 1e3:.2f} mm"
         z0 = host(client)["pose"]["z"]
-        await pilot.press("n", "s")  # medium increment (5 mm), height -
+        await keys(pilot, "n", "s")  # medium increment (5 mm), height -
         await until(pilot, lambda: z0 - host(client)["pose"]["z"] > 0.003, what="z - 5 mm")
         dz = await settled(pilot, client, "z") - z0
         assert -0.0065 < dz < -0.0035, f"medium step moved z by {dz * 1e3:.2f} mm"
         assert host(client)["jog"]["step"] == "medium"
 
-        await pilot.press("space")  # STOP: priority binding, whatever has focus
+        await pilot.press("space")  # STOP through Pilot: priority binding, whatever has focus
         await until(pilot, lambda: device_state(client) == "stopped", what="device STOPPED")
         await until(pilot, lambda: "STOPPED" in app._status.plain, what="STOPPED on the status bar")
-        await pilot.press("f2")  # enable is refused while latched
+        await keys(pilot, "f2")  # enable is refused while latched
         await asyncio.sleep(0.3)
         assert device_state(client) == "stopped"
 
-        await pilot.press("f4")  # reset asks first
+        await keys(pilot, "f4")  # reset asks first
         await until(pilot, lambda: isinstance(app.screen, ConfirmResetScreen), what="confirm dialog")
-        await pilot.press("space")  # the stop key still works inside the dialog
-        await pilot.press("n")  # keep stopped
+        await keys(pilot, "space")  # the stop key still works inside the dialog
+        await keys(pilot, "n")  # keep stopped
         await until(pilot, lambda: not isinstance(app.screen, ConfirmResetScreen), what="dialog closed")
         await asyncio.sleep(0.2)
         assert device_state(client) == "stopped"
-        await pilot.press("f4")
+        await keys(pilot, "f4")
         await until(pilot, lambda: isinstance(app.screen, ConfirmResetScreen), what="confirm dialog")
-        await pilot.press("y")
+        await keys(pilot, "y")
         await until(pilot, lambda: device_state(client) == "disabled", what="cleared to DISABLED")
         await until(pilot, lambda: "DISABLED" in app._status.plain, what="DISABLED on the status bar")
 
@@ -98,9 +101,9 @@ async def test_presets_gains_compliant_axes_and_robustness_line(client: LoopClie
     app = PendantApp(LOCKSTEP_URL, client=client)
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: app.link.state == "connected", what="connected")
-        await pilot.press("2")
-        assert app.active_tab == "compliance"
-        await pilot.click("#preset-writing")
+        await keys(pilot, "2")
+        await until(pilot, lambda: app.active_tab == "compliance", what="compliance tab")
+        app.query_one("#preset-writing", Button).press()
         await until(pilot, lambda: host(client)["preset"] == "writing", what="writing preset on the host")
         assert host(client)["gains"]["z"]["stiffness"] == pytest.approx(20.0)
         assert host(client)["compliant_axes"] == ["r", "z", "psi"]
@@ -110,16 +113,16 @@ async def test_presets_gains_compliant_axes_and_robustness_line(client: LoopClie
         box = app._compliance.query_one("#gain-1-stiffness", Input)
         await until(pilot, lambda: box.value == "20", what="z stiffness shown")
         box.value = "35"
-        await pilot.click("#gains-apply")
+        app.query_one("#gains-apply", Button).press()
         await until(pilot, lambda: host(client)["gains"]["z"]["stiffness"] == pytest.approx(35.0), what="K_z = 35")
         assert host(client)["preset"] == ""
         check = app._compliance.query_one("#gain-0-compliant", Checkbox)
         await until(pilot, lambda: check.value, what="r shown compliant")
         check.value = False  # untick r: only z and psi stay compliant
         await until(pilot, lambda: host(client)["compliant_axes"] == ["z", "psi"], what="r made rigid")
-        await pilot.click("#preset-stiff")
+        app.query_one("#preset-stiff", Button).press()
         await until(pilot, lambda: host(client)["preset"] == "stiff", what="stiff preset")
-        await pilot.press("f5")
+        await keys(pilot, "f5")
         impedance = host(client)["impedance"]
         await until(pilot, lambda: host(client)["impedance"] != impedance or not impedance, what="impedance toggled")
 
@@ -130,42 +133,94 @@ async def test_teach_reorder_save_load_goto(client: LoopClient, tmp_path: Path) 
     app = PendantApp(LOCKSTEP_URL, client=client)
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: app.link.state == "connected", what="connected")
-        await pilot.press("f2")
+        await keys(pilot, "f2")
         await until(pilot, lambda: device_state(client) == "enabled", what="enabled")
-        await pilot.press("m", "n", "n")  # step mode, large increments (20 mm)
-        await pilot.press("3")
+        await keys(pilot, "m", "n", "n")  # step mode, large increments (20 mm)
+        await keys(pilot, "3")
         app._program.query_one("#wp-name", Input).value = "home"
-        await pilot.press("f7")
+        await keys(pilot, "f7")
         table = app._program.query_one("#wp-table", DataTable)
         await until(pilot, lambda: table.row_count == 1, what="one waypoint")
         pose_home = host(client)["pose"]
-        await pilot.press("1", "q")  # jog radius +20 mm
+        await keys(pilot, "1", "q")  # jog radius +20 mm
         await until(pilot, lambda: host(client)["pose"]["r"] > pose_home["r"] + 0.015, what="moved out")
-        await pilot.press("3")
+        await keys(pilot, "3")
         app._program.query_one("#wp-name", Input).value = "out"
-        await pilot.press("f7")
+        await keys(pilot, "f7")
         await until(pilot, lambda: table.row_count == 2, what="two waypoints")
         names = [wp["name"] for wp in client.command("program_get")["waypoints"]]
         assert names == ["home", "out"]
 
         table.move_cursor(row=1)
-        await pilot.click("#wp-up")
+        app.query_one("#wp-up", Button).press()
         await until(pilot, lambda: [w["name"] for w in client.command("program_get")["waypoints"]] == ["out", "home"],
                     what="reordered on the host")
         path = tmp_path / "taught.toml"
         app._program.query_one("#prog-path", Input).value = str(path)
-        await pilot.click("#prog-save")
+        app.query_one("#prog-save", Button).press()
         await until(pilot, path.exists, what="program saved")
         assert [wp.name for wp in load_program(path).waypoints] == ["out", "home"]
 
         table.move_cursor(row=0)
-        await pilot.click("#wp-delete")
+        app.query_one("#wp-delete", Button).press()
         await until(pilot, lambda: table.row_count == 1, what="deleted")
-        await pilot.click("#prog-load")
+        app.query_one("#prog-load", Button).press()
         await until(pilot, lambda: table.row_count == 2, what="loaded back")
 
         table.move_cursor(row=1)  # "home"
-        await pilot.click("#wp-goto")
+        app.query_one("#wp-goto", Button).press()
         home_r = load_program(path).waypoints[1].pose[0]
         await until(pilot, lambda: abs(host(client)["pose"]["r"] - home_r) < 1e-3, timeout_s=30, what="went home")
         assert host(client)["loop"]["device_state"].lower() == "enabled"
+
+        # edit: the dialog changes the segment speed of "out"
+        table.move_cursor(row=0)
+        app.query_one("#wp-edit", Button).press()
+        await until(pilot, lambda: isinstance(app.screen, WaypointEditScreen) and bool(app.screen.query("#ed-ok")),
+                    what="edit dialog")
+        app.screen.query_one("#ed-speed", Input).value = "35"
+        app.screen.query_one("#ed-ok", Button).press()
+        await until(pilot, lambda: client.command("program_get")["waypoints"][0]["speed_mm_s"] == 35.0,
+                    what="edited speed on the host")
+
+        # run, pause, abort
+        app.query_one("#pb-run", Button).press()
+        await until(pilot, lambda: host(client)["playback"]["state"] in ("running", "done"), what="running")
+        app.query_one("#pb-pause", Button).press()
+        await until(pilot, lambda: host(client)["playback"]["state"] in ("pausing", "paused", "done"), what="paused")
+        app.query_one("#pb-abort", Button).press()
+        await until(pilot, lambda: host(client)["playback"]["state"] in ("aborted", "idle", "done"), what="aborted")
+        await until(pilot, lambda: "playback" in app._program.query_one("#pb-status").plain, what="playback line")
+
+
+def _tree(pid: int) -> list[psutil.Process]:
+    proc = psutil.Process(pid)
+    return [proc, *proc.children(recursive=True)]
+
+
+def _gone(procs: list[psutil.Process]) -> bool:
+    return not any(p.is_running() and p.status() != psutil.STATUS_ZOMBIE for p in procs)
+
+
+@run_async
+async def test_scene_picker_restarts_the_spawned_device_and_quit_stops_it() -> None:
+    app = PendantApp(LOCKSTEP_URL, LoopClient)  # the pendant opens (and owns) its client
+    async with app.run_test(size=SIZE) as pilot:
+        await until(pilot, lambda: app.client is not None and app.link.state == "connected", timeout_s=40,
+                    what="first device")
+        assert app.is_virtual and app.scene == "table"
+        first = _tree(app.client.pid)  # type: ignore[union-attr]
+        assert len(first) >= 2, "expected the loop process and the virtual Rhino below it"
+        await keys(pilot, "5")
+        app.query_one("#scene-select", Select).value = "pad"
+        app.query_one("#scene-restart", Button).press()
+        await until(pilot, lambda: app.scene == "pad" and app.client is not None and app.link.state == "connected",
+                    timeout_s=40, what="restarted on the pad scene")
+        await until(pilot, lambda: _gone(first), what="the first device and loop gone")
+        assert spawn_params(app.url) == {"scene": "pad", "seed": "1", "lockstep": "1"}
+        second = _tree(app.client.pid)  # type: ignore[union-attr]
+        await app.action_quit()
+    deadline = time.monotonic() + 15.0
+    while not _gone(second) and time.monotonic() < deadline:
+        await asyncio.sleep(0.05)
+    assert _gone(second), "quitting the pendant left its loop or device running"

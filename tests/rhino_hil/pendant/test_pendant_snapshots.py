@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import keys as press
 from conftest import until
 from textual.pilot import Pilot
 
@@ -126,13 +127,13 @@ def settle_then(
 
     async def run_before(pilot: Pilot[Any]) -> None:
         app: Any = pilot.app
-        await until(pilot, lambda: app.polls >= 8 and app._program.program is not None, what="replay settled")
-        for key in keys:
-            await pilot.press(key)
+        await until(pilot, lambda: app.polls >= 4 and app._program.program is not None, what="replay settled")
+        await press(pilot, *keys)
         if extra is not None:
             await until(pilot, lambda: extra(app), what="screen ready")
-        await until(pilot, lambda: app.polls >= 16, what="more polls")
-        await pilot.pause()
+        polls = app.polls
+        await until(pilot, lambda: app.polls >= polls + 3, what="more polls")
+        await pilot.pause(0.05)
 
     return run_before
 

@@ -36,10 +36,17 @@ class Pane:
             ["tmux", "new-session", "-d", "-s", self.name, "-x", str(width), "-y", str(height), command],
             check=True,
         )
+        # another tmux client of the same server can shrink new windows to its own size: pin ours
+        subprocess.run(["tmux", "set-option", "-t", self.name, "window-size", "manual"], capture_output=True)
+        subprocess.run(["tmux", "resize-window", "-t", self.name, "-x", str(width), "-y", str(height)],
+                       capture_output=True)
         out = subprocess.run(
-            ["tmux", "display-message", "-p", "-t", self.name, "#{pane_pid}"], capture_output=True, text=True
+            ["tmux", "display-message", "-p", "-t", self.name, "#{pane_pid} #{window_width}x#{window_height}"],
+            capture_output=True, text=True,
         )
-        self.pid = int(out.stdout.strip())
+        pid, size = out.stdout.split()
+        self.pid = int(pid)
+        self.size = size
 
     def screen(self) -> str:
         out = subprocess.run(["tmux", "capture-pane", "-p", "-t", self.name], capture_output=True, text=True)
@@ -110,6 +117,7 @@ def device_processes(root_pid: int) -> list[psutil.Process]:
 
 
 def test_rhino_hil_in_tmux_jog_stop_quit(pane: Pane) -> None:
+    assert pane.size == "160x50", f"tmux gave a {pane.size} window"
     screen = pane.wait_for(lambda s: "CONNECTED" in s and "DISABLED" in s, 40.0, "the pendant to connect")
     assert "STOP" in screen and "IMPEDANCE" in screen and "loop" in screen
     devices = device_processes(pane.pid)

@@ -1,0 +1,640 @@
+"""``rhino-hil bench soak``: the full 1 kHz loop for minutes on a faulty link, in figures (issue 9).
+
+:class:`~rhino_hil.loop.LoopClient` runs :class:`SoakHandler` in its own process
+against a spawned ``virtual-rhino`` in real-time mode that injects ``--faults``
+(``corrupt=P,drop=P,latency_ms=X,jitter_ms=X,disconnect_after_s=T``).  The handler
+drives a small zero-mean pattern (:data:`PATTERN_AMPLITUDE_MV` sinusoids at
+:data:`PATTERN_FREQ_HZ` on elbow, shoulder and waist, exact millivolts, far from
+every travel limit) and, inside the loop process, checks every TELEMETRY: the
+millivolts the device reports applied (``applied_mv`` for ``applied_seq``) must be
+what the handler sent for that sequence number (a bounded ring by seq), else the
+cycle counts in ``bad_commands_applied``.  It also counts watchdog trips
+(transitions into FAULTED with fault WATCHDOG), the longest run of CMD_LATE
+telemetries and the device's ``rx_errors``.
+
+The client side (:func:`run_soak`) enables the device, lets it warm up, samples the
+resident memory of the loop and the device processes, then supervises: a FAULTED or
+STOPPED device is cleared and enabled again, a DISABLED one (after a reconnection)
+enabled, and the run goes on.  :func:`run_benchmark` runs a fault-free baseline
+first, in the same session, and reports both with ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+from urllib.parse import urlencode
+
+import numpy as np
+
+from protocol import DeviceState, Fault, Status
+
+from ..device import DeviceDescription
+from ..handlers import _BaseHandler
+from ..state import RobotState
+
+__all__ = [
+    "PATTERN_AMPLITUDE_MV",
+    "PATTERN_FREQ_HZ",
+    "SOAK_TARGETS",
+    "SoakHandler",
+    "pattern_table_mv",
+    "register",
+    "run_benchmark",
+    "run_soak",
+]
+
+PATTERN_FREQ_HZ = 0.5
+"""Frequency of the drive pattern in Hz."""
+PATTERN_AMPLITUDE_MV = 1500
+"""Pattern amplitude in mV: above the arm joints' 0.8 V deadband, so the joints really move."""
+PATTERN_MOTORS = ("elbow", "shoulder", "waist")
+"""Motors driven, 120 degrees apart in phase; the others get only the hold term."""
+HOLD_GAIN_V_PER_RAD = 20.0
+"""Proportional hold of the pose at the first ENABLE (as :class:`~rhino_hil.handlers.HoldHandler`).  The
+pattern alone breaks the joints' static friction and gravity then sinks the free scene's stretched arm
+(elbow 2.5 rad, shoulder 0.35 rad) to its end stops within ~20 s; with the hold it oscillates by a few
+hundredths of a radian around that pose, whatever the faults do."""
+RING_SIZE = 4096
+"""Commands remembered by telemetry seq (a power of two): 4 s at 1 kHz, far more than any command's latency."""
+WARMUP_S = 5.0
+"""Streaming before the counters are zeroed and the first RSS sample, so start-up allocation is not growth."""
+SUPERVISE_PERIOD_S = 0.05
+"""How often the client looks at the snapshot and the events (the loop publishes at 30 Hz)."""
+RSS_SAMPLE_PERIOD_S = 10.0
+"""Interval of the intermediate memory samples."""
+PROGRESS_PERIOD_S = 30.0
+"""Interval of the progress lines on stderr."""
+SOAK_TARGETS: dict[str, float] = {"bad_commands_applied": 0, "watchdog_trips": 0, "rss_growth_mb_max": 5.0}
+"""Issue 9 targets for 10 minutes with ``corrupt=1e-3,drop=1e-3``."""
+MAX_BAD_EXAMPLES = 10
+"""Mismatches kept in full for the report."""
+
+_ENABLED = int(DeviceState.ENABLED)
+_FAULTED = int(DeviceState.FAULTED)
+_CMD_LATE = int(Status.CMD_LATE)
+_MB = 1024.0 * 1024.0
+
+
+def pattern_table_mv(rate_hz: int, device: DeviceDescription) -> np.ndarray:
+    """One period of the drive pattern in integer millivolts, shape ``(cycles, n_motors)``.
+
+    Parameters
+    ----------
+    rate_hz
+        Loop rate in Hz; the table has ``round(rate_hz / PATTERN_FREQ_HZ)`` rows.
+    device
+        Motor names and order (motors not in :data:`PATTERN_MOTORS` get 0 mV).
+    """
+    n_rows = max(1, round(rate_hz / PATTERN_FREQ_HZ))
+    table = np.zeros((n_rows, device.n_motors))
+    phase = 2.0 * np.pi * np.arange(n_rows) / n_rows
+    for j, name in enumerate(PATTERN_MOTORS):
+        if name in device.joint_names:
+            table[:, device.joint_index(name)] = np.rint(
+                PATTERN_AMPLITUDE_MV * np.sin(phase + 2.0 * np.pi * j / len(PATTERN_MOTORS))
+            )
+    return table
+
+
+class SoakHandler(_BaseHandler):
+    """Holds the first-enable pose plus :func:`pattern_table_mv` and verifies every applied command.
+
+    Each command is rounded to whole millivolts and clipped to the device's limit
+    here, so the device applies exactly the numbers remembered for its seq.
+    Counters (zeroed by the ``soak_reset`` command, read with ``soak_report``):
+
+    - ``verified``: ENABLED telemetries whose ``applied_mv`` equals what this handler
+      sent for their ``applied_seq``; ``bad_commands_applied``: those where it differs,
+      or where the device reports applying a seq this handler never answered;
+    - ``unchecked_zero`` (``applied_seq`` 0: nothing applied since ENABLE),
+      ``unchecked_limit`` (a travel limit is active: the device zeroes that motor),
+      ``unchecked_old`` (``applied_seq`` older than :data:`RING_SIZE`);
+    - ``watchdog_trips``: telemetries entering FAULTED with fault WATCHDOG;
+      ``other_faults``: entering FAULTED otherwise, ``stops``: entering STOPPED;
+    - ``max_consecutive_late``: the longest run of ENABLED telemetries carrying
+      CMD_LATE, in telemetry sequence numbers (a lost telemetry inside a run counts);
+    - ``device_rx_errors``: growth of the device's ``rx_errors`` (u16, unwrapped);
+      ``device_restarts``: telemetry seq went backwards (a new device process);
+    - ``max_abs_error_rad``: largest distance of a joint from the held pose (sampled).
+
+    Parameters
+    ----------
+    gain_v_per_rad
+        Proportional gain of the hold in volts per radian.
+    """
+
+    def __init__(self, gain_v_per_rad: float = HOLD_GAIN_V_PER_RAD) -> None:
+        super().__init__()
+        self.gain_v_per_rad = gain_v_per_rad
+        self._ring_seq = [-1] * RING_SIZE
+        self._ring_mv: list[tuple[int, ...]] = [()] * RING_SIZE
+        self._mask = RING_SIZE - 1
+        self._table_mv = np.zeros((1, 0))
+        self._target_rad: np.ndarray | None = None
+        self._mv = np.zeros(0)
+        self._limit_mv = 0.0
+        self._k = 0
+        self._prev_state = -1
+        self._last_tseq = -1
+        self._last_rx = -1
+        self._late_start = -1
+        self._reset_counters()
+
+    def _reset_counters(self) -> None:
+        self.verified = 0
+        self.bad_commands_applied = 0
+        self.bad_examples: list[dict[str, Any]] = []
+        self.unchecked_zero = self.unchecked_limit = self.unchecked_old = 0
+        self.watchdog_trips = self.other_faults = self.stops = 0
+        self.late_seen = 0
+        self.max_consecutive_late = 0
+        self.device_rx_errors = 0
+        self.device_restarts = 0
+        self.enabled_seen = 0
+        self.max_abs_error_rad = 0.0
+
+    def start(self, device: DeviceDescription, period_s: float) -> None:
+        """Build the pattern for this device and rate."""
+        super().start(device, period_s)
+        self._table_mv = pattern_table_mv(round(1.0 / period_s) if period_s > 0 else 1000, device)
+        self._mv = np.zeros(device.n_motors)
+        self._limit_mv = float(device.voltage_limit_mv)
+
+    def _volts(self, state: RobotState) -> np.ndarray:
+        seq = state.telemetry_seq
+        st = int(state.state)
+        if st != self._prev_state:
+            if st == _FAULTED:
+                if state.fault == Fault.WATCHDOG:
+                    self.watchdog_trips += 1
+                else:
+                    self.other_faults += 1
+            elif st == int(DeviceState.STOPPED):
+                self.stops += 1
+            self._prev_state = st
+        if seq > self._last_tseq >= 0:
+            self.device_rx_errors += (state.rx_errors - self._last_rx) & 0xFFFF
+        elif self._last_tseq >= 0:
+            self.device_restarts += 1  # a new device: its counters start again
+        self._last_tseq, self._last_rx = seq, state.rx_errors
+        out = self._out
+        if st != _ENABLED:
+            self._late_start = -1
+            out[:] = 0.0
+            return out  # the loop sends nothing outside ENABLED (real-time): remember nothing
+        self.enabled_seen += 1
+        self._check(state, seq)
+        if self._target_rad is None:
+            self._target_rad = state.joint_rad.copy()
+        k = self._k
+        self._k = k + 1 if k + 1 < len(self._table_mv) else 0
+        mv = self._mv
+        np.subtract(self._target_rad, state.joint_rad, out=mv)
+        if self.enabled_seen & 63 == 0:  # how far the pattern moves the arm
+            self.max_abs_error_rad = max(self.max_abs_error_rad, float(np.max(np.abs(mv))))
+        mv *= self.gain_v_per_rad * 1000.0
+        mv += self._table_mv[k]
+        np.rint(mv, out=mv)
+        np.clip(mv, -self._limit_mv, self._limit_mv, out=mv)
+        i = seq & self._mask
+        self._ring_seq[i] = seq
+        self._ring_mv[i] = tuple([int(x) for x in mv.tolist()])
+        np.multiply(mv, 1e-3, out=out)
+        return out
+
+    def _check(self, state: RobotState, seq: int) -> None:
+        if state.status & _CMD_LATE:
+            self.late_seen += 1
+            if self._late_start < 0:
+                self._late_start = seq
+            run = seq - self._late_start + 1
+            if run > self.max_consecutive_late:
+                self.max_consecutive_late = run
+        else:
+            self._late_start = -1
+        a = state.applied_seq
+        if a == 0:
+            self.unchecked_zero += 1
+            return
+        if state.limits:
+            self.unchecked_limit += 1
+            return
+        i = a & self._mask
+        got = tuple([round(v * 1000.0) for v in state.applied_v.tolist()])
+        if self._ring_seq[i] == a:
+            if got == self._ring_mv[i]:
+                self.verified += 1
+                return
+            self._bad(seq, a, got, self._ring_mv[i])
+        elif 0 <= seq - a < RING_SIZE:
+            self._bad(seq, a, got, None)  # applied a seq we never answered
+        else:
+            self.unchecked_old += 1
+
+    def _bad(self, seq: int, applied_seq: int, got: tuple[int, ...], sent: tuple[int, ...] | None) -> None:
+        self.bad_commands_applied += 1
+        if len(self.bad_examples) < MAX_BAD_EXAMPLES:
+            self.bad_examples.append(
+                {"telemetry_seq": seq, "applied_seq": applied_seq, "applied_mv": list(got),
+                 "sent_mv": list(sent) if sent is not None else None}
+            )
+
+    def report(self) -> dict[str, Any]:
+        """The counters as a JSON-ready dict (see the class docstring)."""
+        return {
+            "verified": self.verified,
+            "bad_commands_applied": self.bad_commands_applied,
+            "bad_examples": list(self.bad_examples),
+            "unchecked_zero": self.unchecked_zero,
+            "unchecked_limit": self.unchecked_limit,
+            "unchecked_old": self.unchecked_old,
+            "watchdog_trips": self.watchdog_trips,
+            "other_faults": self.other_faults,
+            "stops": self.stops,
+            "late_seen": self.late_seen,
+            "max_consecutive_late": self.max_consecutive_late,
+            "device_rx_errors": self.device_rx_errors,
+            "device_restarts": self.device_restarts,
+            "enabled_seen": self.enabled_seen,
+            "handler_cycles": self.cycles,
+            "max_abs_error_rad": self.max_abs_error_rad,
+        }
+
+    def command(self, name: str, args: dict[str, Any]) -> Any:
+        """``soak_reset`` zeroes the counters, ``soak_report`` returns them; else the base commands."""
+        if name == "soak_reset":
+            self._reset_counters()
+            self.cycles = 0
+            return self.report()
+        if name == "soak_report":
+            return self.report()
+        return super().command(name, args)
+
+    def snapshot(self) -> dict[str, Any]:
+        """The base snapshot plus the main counters."""
+        out = super().snapshot()
+        out.update(
+            verified=self.verified, bad_commands_applied=self.bad_commands_applied,
+            watchdog_trips=self.watchdog_trips, max_consecutive_late=self.max_consecutive_late,
+        )
+        return out
+
+
+# --------------------------------------------------------------------------- the client side
+def _rss_mb(pid: int | None) -> float:
+    """Resident set size of process ``pid`` in MiB (NaN if it is gone)."""
+    import psutil
+
+    if pid is None:
+        return math.nan
+    try:
+        return float(psutil.Process(pid).memory_info().rss) / _MB
+    except psutil.Error:
+        return math.nan
+
+
+def _cpu_s(pid: int | None) -> float:
+    """User plus system CPU time of process ``pid`` in seconds (NaN if it is gone)."""
+    import psutil
+
+    if pid is None:
+        return math.nan
+    try:
+        t = psutil.Process(pid).cpu_times()
+        return float(t.user + t.system)
+    except psutil.Error:
+        return math.nan
+
+
+class _Supervisor:
+    """Keeps the device ENABLED from the client side and counts what it had to do and what it heard."""
+
+    def __init__(self, client: Any) -> None:
+        self.client = client
+        self.events: dict[str, int] = {}
+        self.device_events: dict[str, int] = {}
+        self.recoveries: dict[str, int] = {}
+        self.recovery_errors: list[str] = []
+        self._acted_s = 0.0
+
+    def reset(self) -> None:
+        self.events.clear()
+        self.device_events.clear()
+        self.recoveries.clear()
+        self.recovery_errors.clear()
+
+    def tick(self) -> None:
+        from ..errors import RhinoHilError
+
+        c = self.client
+        for ev in c.events():
+            kind = str(ev.data.get("kind", ev.source))
+            self.events[kind] = self.events.get(kind, 0) + 1
+            if kind == "device_event":
+                code = str(ev.data.get("code"))
+                self.device_events[code] = self.device_events.get(code, 0) + 1
+        snap = c.snapshot()
+        view = snap.get("loop", {}) if snap else {}
+        if view.get("link") != "up" or view.get("taken_s", 0.0) <= self._acted_s:
+            return  # the loop reconnects on its own; wait for a view newer than our last action
+        state = view.get("device_state")
+        if state not in ("FAULTED", "STOPPED", "DISABLED"):
+            return
+        key = f"{state}:{Fault(view['fault']).name}" if state == "FAULTED" and view.get("fault") in (1, 2, 3) else state
+        self.recoveries[key] = self.recoveries.get(key, 0) + 1
+        try:
+            if state != "DISABLED":
+                c.clear()
+            c.enable()
+        except RhinoHilError as exc:  # e.g. the ACK was lost on the faulty link; look again next time
+            if len(self.recovery_errors) < MAX_BAD_EXAMPLES:
+                self.recovery_errors.append(f"{type(exc).__name__}: {exc}")
+        self._acted_s = time.monotonic()
+
+    def run_for(self, seconds: float, on_tick: Callable[[float], None] | None = None) -> float:
+        """Supervise for ``seconds`` s; ``on_tick(elapsed_s)`` after each look; returns the elapsed time."""
+        t0 = time.monotonic()
+        while True:
+            elapsed = time.monotonic() - t0
+            if elapsed >= seconds:
+                return elapsed
+            self.tick()
+            if on_tick is not None:
+                on_tick(elapsed)
+            time.sleep(min(SUPERVISE_PERIOD_S, max(0.0, seconds - (time.monotonic() - t0))))
+
+
+def run_soak(
+    seconds: float,
+    faults: str = "",
+    *,
+    seed: int = 1,
+    rate_hz: int = 1000,
+    warmup_s: float = WARMUP_S,
+    realtime: bool = True,
+    device_rt: bool = False,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Run the loop for ``seconds`` s of measurement against a device injecting ``faults``.
+
+    Parameters
+    ----------
+    seconds
+        Measured duration in seconds, after the warm-up.
+    faults
+        ``virtual-rhino --faults`` spec (empty: a perfect link).
+    seed
+        Seed of the device (plant noise and fault draws).
+    rate_hz
+        Loop and telemetry rate in Hz.
+    warmup_s
+        Streaming before the counters are zeroed and RSS is first sampled, in seconds.
+    realtime
+        Ask for SCHED_FIFO in the loop process.
+    device_rt
+        Also give the device process SCHED_FIFO (a stand-in for a microcontroller
+        that no other task delays).
+    progress
+        Print a line to stderr every :data:`PROGRESS_PERIOD_S`.
+
+    Returns
+    -------
+    dict
+        JSON-ready figures; see :func:`_print_table` for the main ones.
+    """
+    from ..loop import RT_PRIORITY, LoopClient
+
+    query = {"scene": "free", "seed": str(seed), "rate": str(rate_hz)}
+    if faults:
+        query["faults"] = faults
+    url = "spawn:?" + urlencode(query)
+    with LoopClient(url, handler="rhino_hil.benchmarks.soak:SoakHandler", rate_hz=rate_hz, realtime=realtime) as c:
+        device_pid = c.stats()["transport"]["pid"]
+        device_sched = "SCHED_OTHER"
+        if device_rt:
+            try:
+                os.sched_setscheduler(device_pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+                device_sched = f"SCHED_FIFO priority {RT_PRIORITY}"
+            except OSError as exc:
+                device_sched = f"SCHED_FIFO refused ({exc})"
+        sup = _Supervisor(c)
+        sup.run_for(warmup_s)
+        c.stats(reset=True)
+        c.command("soak_reset")
+        sup.reset()
+        pids = {"loop": c.pid, "device": c.stats()["transport"]["pid"]}
+        rss0 = {k: _rss_mb(p) for k, p in pids.items()}
+        cpu0 = {k: _cpu_s(p) for k, p in pids.items()}
+        samples: list[dict[str, float]] = [{"t_s": 0.0, "loop_mb": rss0["loop"], "device_mb": rss0["device"]}]
+        marks = {"rss": RSS_SAMPLE_PERIOD_S, "progress": PROGRESS_PERIOD_S}
+
+        def on_tick(elapsed: float) -> None:
+            if elapsed >= marks["rss"]:
+                marks["rss"] += RSS_SAMPLE_PERIOD_S
+                dev = c.stats()["transport"]["pid"]
+                samples.append({"t_s": elapsed, "loop_mb": _rss_mb(c.pid), "device_mb": _rss_mb(dev)})
+            if progress and elapsed >= marks["progress"]:
+                marks["progress"] += PROGRESS_PERIOD_S
+                rep = c.command("soak_report")
+                st = c.stats()
+                print(f"soak {elapsed:6.0f}/{seconds:.0f} s: cycles {st['cycles']}, rejected host "
+                      f"{st['rejected_total']} device {rep['device_rx_errors']}, bad {rep['bad_commands_applied']}, "
+                      f"watchdog trips {rep['watchdog_trips']}, link losses {st['link_losses']}, "
+                      f"loop RSS {samples[-1]['loop_mb']:.1f} MB", file=sys.stderr, flush=True)
+
+        elapsed = sup.run_for(seconds, on_tick)
+        sup.tick()
+        st = c.stats()
+        rep = c.command("soak_report")
+        pids["device"] = st["transport"]["pid"]
+        rss1 = {k: _rss_mb(p) for k, p in pids.items()}
+        cpu1 = {k: _cpu_s(p) for k, p in pids.items()}
+        samples.append({"t_s": elapsed, "loop_mb": rss1["loop"], "device_mb": rss1["device"]})
+        realtime_text = c.realtime
+        with contextlib.suppress(Exception):
+            c.disable()
+    rejected = {k: v for k, v in st["rejected"].items() if v}
+    loop_max = max(s["loop_mb"] for s in samples)
+    mid = next(s for s in samples if s["t_s"] >= elapsed / 2.0)  # a bounded buffer fills, then stays
+    out: dict[str, Any] = {
+        "faults": faults or "none",
+        "seconds": elapsed,
+        "seed": seed,
+        "requested_rate_hz": rate_hz,
+        "rate_hz": st["command_rate_hz"],
+        "telemetry_rate_hz": st["telemetry_rate_hz"],
+        "cycles": st["cycles"],
+        "enabled_cycles": st["enabled_cycles"],
+        "rejected_frames": {
+            "host": rejected, "host_total": st["rejected_total"], "device_rx_errors": rep["device_rx_errors"]
+        },
+        "host_lost_frames": st["lost_frames"],
+        "missed_telemetry": st["missed"],
+        "skipped_telemetry": st["skipped"],
+        "naks": st["naks"],
+        "bad_commands_applied": rep["bad_commands_applied"],
+        "verified_commands": rep["verified"],
+        "bad_examples": rep["bad_examples"],
+        "unchecked": {k: rep[f"unchecked_{k}"] for k in ("zero", "limit", "old")},
+        "watchdog_trips": rep["watchdog_trips"],
+        "watchdog_events": sup.device_events.get("WATCHDOG_TRIPPED", 0),
+        "other_faults": rep["other_faults"],
+        "stops": rep["stops"],
+        "max_consecutive_late": rep["max_consecutive_late"],
+        "late": st["late"],
+        "late_fraction": st["late_fraction"],
+        "host_late": st["host_late"],
+        "link_losses": st["link_losses"],
+        "reconnects": st["reconnects"],
+        "device_restarts": rep["device_restarts"],
+        "recoveries": dict(sup.recoveries),
+        "recovery_errors": list(sup.recovery_errors),
+        "loop_events": dict(sup.events),
+        "device_events": dict(sup.device_events),
+        "turnaround_us": st["turnaround_us"],
+        "step_us": st["step_us"],
+        "max_abs_error_rad": rep["max_abs_error_rad"],
+        "rss_start_mb": rss0["loop"],
+        "rss_end_mb": rss1["loop"],
+        "rss_growth_mb": rss1["loop"] - rss0["loop"],
+        "rss_max_mb": loop_max,
+        "rss_growth_second_half_mb": rss1["loop"] - mid["loop_mb"],
+        "device_rss_growth_second_half_mb": rss1["device"] - mid["device_mb"],
+        "device_rss_start_mb": rss0["device"],
+        "device_rss_end_mb": rss1["device"],
+        "device_rss_growth_mb": rss1["device"] - rss0["device"],
+        "rss_samples": samples,
+        "loop_cpu_fraction": (cpu1["loop"] - cpu0["loop"]) / elapsed if elapsed > 0 else math.nan,
+        "device_cpu_fraction": (cpu1["device"] - cpu0["device"]) / elapsed if elapsed > 0 else math.nan,
+        "realtime": realtime_text,
+        "device_realtime": device_sched,
+        "warmup_s": warmup_s,
+        "load_average_1min": os.getloadavg()[0],
+        "cpu_count": os.cpu_count(),
+    }
+    out["targets_met"] = {
+        "bad_commands_applied": out["bad_commands_applied"] <= SOAK_TARGETS["bad_commands_applied"],
+        "watchdog_trips": out["watchdog_trips"] <= SOAK_TARGETS["watchdog_trips"],
+        "rss_growth": out["rss_growth_mb"] < SOAK_TARGETS["rss_growth_mb_max"]
+        and out["device_rss_growth_mb"] < SOAK_TARGETS["rss_growth_mb_max"],
+    }
+    return out
+
+
+def _ratio(value: float, base: float) -> float:
+    if base > 0:
+        return value / base
+    return 1.0 if value == 0 else math.inf
+
+
+def run_benchmark(
+    minutes: float,
+    faults: str,
+    baseline_minutes: float = 1.0,
+    **options: Any,
+) -> dict[str, Any]:
+    """A fault-free baseline of ``baseline_minutes`` (0: none), then ``minutes`` with ``faults``.
+
+    ``options`` go to :func:`run_soak` for both runs.  Ratios compare the faulted run
+    with the baseline taken in the same session.
+    """
+    out: dict[str, Any] = {"targets": dict(SOAK_TARGETS)}
+    base = run_soak(baseline_minutes * 60.0, "", **options) if baseline_minutes > 0 else None
+    soak = run_soak(minutes * 60.0, faults, **options)
+    out["baseline"], out["soak"] = base, soak
+    if base is not None:
+        out["ratios"] = {
+            key: _ratio(float(soak[key]), float(base[key]))
+            for key in ("rate_hz", "late_fraction", "loop_cpu_fraction", "device_cpu_fraction")
+        }
+        out["ratios"]["turnaround_p99"] = _ratio(soak["turnaround_us"]["p99"], base["turnaround_us"]["p99"])
+    return out
+
+
+_ROWS: tuple[tuple[str, Callable[[dict[str, Any]], Any]], ...] = (
+    ("faults", lambda r: r["faults"]),
+    ("measured s", lambda r: f"{r['seconds']:.0f}"),
+    ("cycles", lambda r: r["cycles"]),
+    ("rate Hz", lambda r: f"{r['rate_hz']:.1f}"),
+    ("late fraction", lambda r: f"{r['late_fraction']:.4f}"),
+    ("max consecutive late", lambda r: r["max_consecutive_late"]),
+    ("rejected (host)", lambda r: r["rejected_frames"]["host_total"]),
+    ("  by reason", lambda r: " ".join(f"{k}={v}" for k, v in sorted(r["rejected_frames"]["host"].items())) or "-"),
+    ("rejected (device rx_errors)", lambda r: r["rejected_frames"]["device_rx_errors"]),
+    ("telemetry missed", lambda r: r["missed_telemetry"]),
+    ("verified commands", lambda r: r["verified_commands"]),
+    ("bad_commands_applied", lambda r: r["bad_commands_applied"]),
+    ("watchdog_trips", lambda r: r["watchdog_trips"]),
+    ("link losses / reconnects", lambda r: f"{r['link_losses']} / {r['reconnects']}"),
+    ("recoveries", lambda r: " ".join(f"{k}={v}" for k, v in sorted(r["recoveries"].items())) or "-"),
+    ("turnaround p50/p99 us", lambda r: f"{r['turnaround_us']['p50']:.0f} / {r['turnaround_us']['p99']:.0f}"),
+    ("loop RSS start/end MB", lambda r: f"{r['rss_start_mb']:.1f} / {r['rss_end_mb']:.1f}"),
+    ("loop RSS growth MB", lambda r: f"{r['rss_growth_mb']:+.2f}"),
+    ("device RSS start/end MB", lambda r: f"{r['device_rss_start_mb']:.1f} / {r['device_rss_end_mb']:.1f}"),
+    ("device RSS growth MB", lambda r: f"{r['device_rss_growth_mb']:+.2f}"),
+    ("RSS growth 2nd half loop/dev", lambda r: f"{r['rss_growth_second_half_mb']:+.2f} / "
+     f"{r['device_rss_growth_second_half_mb']:+.2f}"),
+    ("CPU loop / device", lambda r: f"{r['loop_cpu_fraction'] * 100:.0f} % / {r['device_cpu_fraction'] * 100:.0f} %"),
+    ("max |pose error| rad", lambda r: f"{r['max_abs_error_rad']:.3f}"),
+)
+
+
+def _print_table(result: dict[str, Any]) -> None:
+    runs = [(name, result[name]) for name in ("baseline", "soak") if result.get(name) is not None]
+    first = runs[0][1]
+    print(f"soak benchmark: {first['requested_rate_hz']} Hz, loop {first['realtime']}, device "
+          f"{first['device_realtime']}; load average {first['load_average_1min']:.2f} on {first['cpu_count']} cores")
+    print(f"{'':<30}" + "".join(f"{name:>26}" for name, _ in runs))
+    for label, get in _ROWS:
+        print(f"{label:<30}" + "".join(f"{get(r)!s:>26}" for _, r in runs))
+    soak = result["soak"]
+    met = soak["targets_met"]
+    print("targets (issue 9, for 10 minutes with corrupt=1e-3,drop=1e-3):")
+    growth = max(soak["rss_growth_mb"], soak["device_rss_growth_mb"])
+    for label, value, key in (("bad_commands_applied == 0", soak["bad_commands_applied"], "bad_commands_applied"),
+                              ("watchdog_trips == 0", soak["watchdog_trips"], "watchdog_trips"),
+                              ("RSS growth < 5 MB (each)", f"{growth:.2f}", "rss_growth")):
+        print(f"  {label:<28}{value!s:>8}  {'ok' if met[key] else 'MISSED'}")
+    for example in soak["bad_examples"][:3]:
+        print(f"  bad command: {example}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``rhino-hil bench soak``; exit code 1 when a target is missed."""
+    result = run_benchmark(
+        args.minutes, args.faults, args.baseline_minutes, seed=args.seed, rate_hz=args.rate, warmup_s=args.warmup,
+        realtime=not args.no_realtime, device_rt=args.device_rt, progress=not args.quiet,
+    )
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        print()
+    else:
+        _print_table(result)
+    return 0 if all(result["soak"]["targets_met"].values()) else 1
+
+
+def register(subparsers: Any) -> None:
+    """Add ``bench soak``."""
+    p = subparsers.add_parser("soak", help="the 1 kHz loop for minutes on a faulty link: rejects, bad commands, RSS")
+    p.add_argument("--minutes", type=float, default=10.0, metavar="N", help="measured duration (default 10)")
+    p.add_argument("--faults", default="corrupt=1e-3,drop=1e-3", metavar="SPEC",
+                   help="virtual-rhino --faults spec (default corrupt=1e-3,drop=1e-3; '' for none)")
+    p.add_argument("--baseline-minutes", type=float, default=1.0, metavar="M",
+                   help="fault-free baseline run first, in the same session (default 1; 0 skips it)")
+    p.add_argument("--rate", type=int, default=1000, metavar="HZ", help="loop rate (default 1000)")
+    p.add_argument("--seed", type=int, default=1, metavar="N", help="device seed (default 1)")
+    p.add_argument("--warmup", type=float, default=WARMUP_S, metavar="S",
+                   help=f"streaming before counters and RSS start (default {WARMUP_S:g} s)")
+    p.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO in the loop")
+    p.add_argument("--device-rt", action="store_true", help="give the virtual-rhino process SCHED_FIFO too")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=run)
