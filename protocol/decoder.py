@@ -28,9 +28,9 @@ queued in ``Decoder.rejects`` so that a device can answer them with NAK
 (SPEC 6.6 maps reasons to NAK codes).
 
 Speed: TELEMETRY, the loop's clock, takes an inlined path (one ``struct`` call
-for header and payload, and :class:`_TelemetryBuilder` instead of the frozen
-dataclass ``__init__``); ``rhino-hil bench codec`` measures it against a bare
-struct + CRC + COBS floor and against pymavlink.
+for the payload, wrapped by :meth:`Telemetry.from_flat` without copying);
+``rhino-hil bench codec`` measures it against a bare struct + CRC + COBS floor
+and against pymavlink.
 """
 
 from __future__ import annotations
@@ -81,60 +81,19 @@ _RESET_TYPES = frozenset((int(MsgType.HELLO), int(MsgType.INFO)))
 _HALF = 1 << 15
 _TELEMETRY = int(MsgType.TELEMETRY)
 _TLM_MIN_RAW = MIN_RAW_SIZE + TELEMETRY_FIXED_SIZE
-_TLM_UNPACK: dict[int, Callable[[bytes], tuple[int, ...]]] = {}
-"""``(n_motors << 8) | n_cells -> unpack_from`` of that TELEMETRY frame (header and payload)."""
+_TLM_UNPACK: dict[int, Callable[[bytes, int], tuple[int, ...]]] = {}
+"""``(n_motors << 8) | n_cells -> unpack_from`` of that TELEMETRY payload."""
 _HEADER_UNPACK = struct.Struct("<BBH").unpack_from
 _cobs_decode = cobs.decode
 _CobsError = cobs.DecodeError
 _crc_hqx = binascii.crc_hqx
 
 
-class _TelemetryBuilder:
-    """Builds a :class:`Telemetry` about twice as fast as its ``__init__``.
-
-    A frozen dataclass sets each field through ``object.__setattr__``.  This
-    class has the very same slots, so its plain ``__init__`` stores them directly
-    and then turns the instance into a real :class:`Telemetry` by ``__class__``
-    assignment (allowed because the two slot layouts are identical).  The result
-    is indistinguishable from ``Telemetry(...)``: same type, equality, hash and
-    immutability.  TELEMETRY is decoded at the loop rate, so this matters.
-    ``v`` is the unpacked frame (header fields first), ``m`` the index of ``applied_mv[0]``.
-    """
-
-    __slots__ = Telemetry.__slots__
-
-    def __init__(self, v: tuple[int, ...], m: int, nm: int) -> None:
-        self.device_time_us = v[3]
-        self.telemetry_seq = v[4]
-        self.applied_seq = v[5]
-        self.turnaround_us = v[6]
-        self.status = v[7]
-        self.rx_errors = v[8]
-        self.limits = v[9]
-        self.state = v[10]
-        self.fault = v[11]
-        self.encoder_counts = v[14:m]
-        self.applied_mv = v[m : m + nm]
-        self.cell_raw = v[m + nm :]
-        self.__class__ = Telemetry  # type: ignore[assignment]
+_from_flat = Telemetry.from_flat
 
 
-def _build_telemetry_slow(v: tuple[int, ...], m: int, nm: int) -> Telemetry:
-    return Telemetry(v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10], v[11], v[14:m], v[m : m + nm], v[m + nm :])
-
-
-def _pick_telemetry_builder() -> Callable[[tuple[int, ...], int, int], Telemetry]:
-    probe = tuple(range(20))
-    try:
-        fast: Telemetry = _TelemetryBuilder(probe, 16, 2)  # type: ignore[assignment]
-    except TypeError:  # an interpreter that refuses the __class__ assignment
-        return _build_telemetry_slow
-    if type(fast) is Telemetry and fast == _build_telemetry_slow(probe, 16, 2):
-        return _TelemetryBuilder  # type: ignore[return-value]
-    return _build_telemetry_slow
-
-
-_build_telemetry = _pick_telemetry_builder()
+def _tlm_unpack_none(raw: bytes, offset: int) -> tuple[int, ...]:  # pragma: no cover - replaced before use
+    raise AssertionError("TELEMETRY layout used before it was chosen")
 
 
 class Reject(NamedTuple):
@@ -262,6 +221,8 @@ class Decoder:
         residues = CRC_RESIDUES
         half = _HALF
         append = out.append
+        shape_n = shape_nm = shape_nc = -1
+        unpack = _tlm_unpack_none
         for body in parts:
             # Checks in the order of SPEC 2 and 3; the common case runs straight through.
             if not body:
@@ -284,23 +245,21 @@ class Decoder:
                 continue
             if raw[1] == tlm_type and raw[0] == PROTOCOL_MAJOR:
                 # Fast path for the loop's clock (the rules of Telemetry.unpack, inlined): one
-                # Struct call unpacks header and payload, _TelemetryBuilder makes the object.
-                if n < _TLM_MIN_RAW:
-                    self._reject("length", tlm_type, raw[2] | (raw[3] << 8))
-                    continue
-                nm = raw[28]
-                nc = raw[29]
-                if n != _TLM_MIN_RAW + 6 * nm + 2 * nc:
-                    self._reject("length", tlm_type, raw[2] | (raw[3] << 8))
-                    continue
-                key = (nm << 8) | nc
-                unpack = tlm_layouts.get(key)
-                if unpack is None:  # first frame of this shape; bounded by the frame size
-                    unpack = tlm_layouts[key] = struct.Struct(f"<BBH{_tlm_struct(nm, nc).format[1:]}").unpack_from
-                v = unpack(raw)
+                # Struct call unpacks the payload, Telemetry.from_flat wraps it without copying.
+                if n != shape_n or raw[28] != shape_nm or raw[29] != shape_nc:
+                    # Not the shape of the previous TELEMETRY: check the size against the counts.
+                    if n < _TLM_MIN_RAW or n != _TLM_MIN_RAW + 6 * raw[28] + 2 * raw[29]:
+                        self._reject("length", tlm_type, raw[2] | (raw[3] << 8))
+                        continue
+                    shape_n, shape_nm, shape_nc = n, raw[28], raw[29]
+                    key = (shape_nm << 8) | shape_nc
+                    layout = tlm_layouts.get(key)
+                    if layout is None:  # first frame of this shape; bounded by the frame size
+                        layout = tlm_layouts[key] = _tlm_struct(shape_nm, shape_nc).unpack_from
+                    unpack = layout
                 mtype = tlm_type
-                seq = v[2]
-                msg: Message = _build_telemetry(v, 14 + nm, nm)
+                seq = raw[2] | (raw[3] << 8)
+                msg: Message = _from_flat(unpack(raw, HEADER_SIZE))
             else:
                 version, mtype, seq = _HEADER_UNPACK(raw)
                 parse = parsers.get(mtype) if version == PROTOCOL_MAJOR else None

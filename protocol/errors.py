@@ -7,7 +7,7 @@ package and on nothing of each other.  Chain causes with ``raise ... from``.
 
 from __future__ import annotations
 
-__all__ = ["RhinoHilError", "ProtocolError", "FileFormatError"]
+__all__ = ["FileFormatError", "ProtocolError", "RhinoHilError"]
 
 
 class RhinoHilError(Exception):

@@ -58,6 +58,7 @@ from .messages import (
     Stop,
     Telemetry,
     encode,
+    message_fields,
 )
 
 __all__ = [
@@ -155,6 +156,8 @@ def message_cases() -> list[MessageCase]:
 def _jsonable(value: Any) -> Any:
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, Telemetry):
+        return {name: _jsonable(getattr(value, name)) for name in message_fields(value)}
     if isinstance(value, tuple | list):
         return [_jsonable(v) for v in value]
     if isinstance(value, int):  # IntEnum / IntFlag -> plain int
@@ -175,9 +178,7 @@ def message_to_fields(message: Message) -> dict[str, Any]:
     dict
         Field name -> value, in layout order; empty for ENABLE, DISABLE, STOP, CLEAR.
     """
-    if not dataclasses.is_dataclass(message):
-        return {}
-    return {f.name: _jsonable(getattr(message, f.name)) for f in dataclasses.fields(message)}
+    return {name: _jsonable(getattr(message, name)) for name in message_fields(message)}
 
 
 def message_from_fields(type_name: str, fields: dict[str, Any]) -> Message:

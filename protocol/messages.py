@@ -8,9 +8,11 @@ are below 0x80, device-to-host types are 0x80 and above (SPEC 4.0).
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import functools
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar, Self, TypeAlias
 
@@ -18,10 +20,42 @@ from .errors import ProtocolError
 from .framing import HEADER_SIZE, MAX_PAYLOAD_SIZE, frame
 
 __all__ = [
-    "DEVICE_TO_HOST", "HOST_TO_DEVICE", "MESSAGE_CLASSES", "PROTOCOL_MAJOR", "PROTOCOL_MINOR", "Ack", "CellInfo",
-    "Clear", "Configure", "DeviceKind", "DeviceState", "Disable", "Enable", "Encoder", "Event", "EventCode",
-    "Fault", "Hello", "Info", "InfoFlags", "Message", "MotorInfo", "MsgType", "Nak", "NakCode", "PayloadError",
-    "Ping", "Pong", "SetVoltages", "Severity", "Status", "Stop", "Telemetry", "encode",
+    "DEVICE_TO_HOST",
+    "HOST_TO_DEVICE",
+    "MESSAGE_CLASSES",
+    "PROTOCOL_MAJOR",
+    "PROTOCOL_MINOR",
+    "TELEMETRY_FIELDS",
+    "Ack",
+    "CellInfo",
+    "Clear",
+    "Configure",
+    "DeviceKind",
+    "DeviceState",
+    "Disable",
+    "Enable",
+    "Encoder",
+    "Event",
+    "EventCode",
+    "Fault",
+    "Hello",
+    "Info",
+    "InfoFlags",
+    "Message",
+    "MotorInfo",
+    "MsgType",
+    "Nak",
+    "NakCode",
+    "PayloadError",
+    "Ping",
+    "Pong",
+    "SetVoltages",
+    "Severity",
+    "Status",
+    "Stop",
+    "Telemetry",
+    "encode",
+    "message_fields",
 ]
 
 # --- 3.1 Header ----------------------------------------------------------------
@@ -429,45 +463,168 @@ def _tlm_struct(n_motors: int, n_cells: int) -> struct.Struct:
     return struct.Struct(f"<IIIIHHHBBBB{n_motors}i{n_motors}h{n_cells}h")
 
 
-@dataclass(frozen=True, slots=True)
+TELEMETRY_FIELDS = (
+    "device_time_us",
+    "telemetry_seq",
+    "applied_seq",
+    "turnaround_us",
+    "status",
+    "rx_errors",
+    "limits",
+    "state",
+    "fault",
+    "encoder_counts",
+    "applied_mv",
+    "cell_raw",
+)
+"""TELEMETRY's fields in layout order (SPEC 4.10); ``n_motors`` and ``n_cells`` are implied by the arrays."""
+
+
 class Telemetry:
     """The device's periodic state report, the loop's clock (SPEC 4.10): times in us, volts in
-    mV, encoders and load cells in raw counts (INFO gives their scales)."""
+    mV, encoders and load cells in raw counts (INFO gives their scales).
 
+    Construct it with the twelve fields of :data:`TELEMETRY_FIELDS`, like the other
+    messages; read them as attributes. It is immutable, compares and hashes by value.
+    Unlike the other messages it is not a dataclass: it keeps the payload as the one
+    flat tuple that ``struct`` unpacks (``n_motors`` and ``n_cells`` included, arrays
+    last) and its fields are read-only properties over that tuple. TELEMETRY is
+    decoded every cycle of the 1 kHz loop, and building this object costs three slot
+    stores where a frozen dataclass costs twelve ``object.__setattr__`` calls and three
+    slices (measured 7x slower to construct).
+    """
+
+    __slots__ = ("_m", "_nm", "_v")
+    __match_args__ = (
+        "device_time_us", "telemetry_seq", "applied_seq", "turnaround_us", "status", "rx_errors",
+        "limits", "state", "fault", "encoder_counts", "applied_mv", "cell_raw",
+    )  # fmt: skip
     TYPE: ClassVar[MsgType] = MsgType.TELEMETRY
-    device_time_us: int
-    telemetry_seq: int
-    applied_seq: int
-    turnaround_us: int
-    status: int
-    rx_errors: int
-    limits: int
-    state: int
-    fault: int
-    encoder_counts: tuple[int, ...]
-    applied_mv: tuple[int, ...]
-    cell_raw: tuple[int, ...]
+    FIELDS: ClassVar[tuple[str, ...]] = TELEMETRY_FIELDS
+
+    _v: tuple[int, ...]
+    _m: int
+    _nm: int
+
+    def __init__(
+        self,
+        device_time_us: int,
+        telemetry_seq: int,
+        applied_seq: int,
+        turnaround_us: int,
+        status: int,
+        rx_errors: int,
+        limits: int,
+        state: int,
+        fault: int,
+        encoder_counts: Sequence[int],
+        applied_mv: Sequence[int],
+        cell_raw: Sequence[int],
+    ) -> None:
+        enc, mv, cells = tuple(encoder_counts), tuple(applied_mv), tuple(cell_raw)
+        if len(mv) != len(enc):
+            raise PayloadError("value", "applied_mv and encoder_counts differ in length")
+        nm = len(enc)
+        flat = (device_time_us, telemetry_seq, applied_seq, turnaround_us, status, rx_errors, limits, state, fault)
+        self._v = (*flat, nm, len(cells), *enc, *mv, *cells)
+        self._nm = nm
+        self._m = 11 + nm
+
+    @classmethod
+    def from_flat(cls, values: tuple[int, ...]) -> Telemetry:
+        """Wrap the tuple that ``struct`` unpacked from a TELEMETRY payload (no copy, no checks).
+
+        ``values`` must follow the payload layout exactly: nine header fields,
+        ``n_motors``, ``n_cells``, then the three arrays (see ``_tlm_struct``).
+        """
+        self = _object_new(cls)
+        nm = values[9]
+        self._v = values
+        self._nm = nm
+        self._m = 11 + nm
+        return self
+
+    @property
+    def device_time_us(self) -> int:
+        """Device time of the period boundary this report describes, us (wraps at 2**32)."""
+        return self._v[0]
+
+    @property
+    def telemetry_seq(self) -> int:
+        """Sequence number of this TELEMETRY (+1 per report)."""
+        return self._v[1]
+
+    @property
+    def applied_seq(self) -> int:
+        """``telemetry_seq`` carried by the SET_VOLTAGES currently applied (0: none since enable)."""
+        return self._v[2]
+
+    @property
+    def turnaround_us(self) -> int:
+        """Device-measured turnaround of the applied command, us."""
+        return self._v[3]
+
+    @property
+    def status(self) -> int:
+        """Status bits (:class:`Status`)."""
+        return self._v[4]
+
+    @property
+    def rx_errors(self) -> int:
+        """Frames the device rejected, mod 2**16."""
+        return self._v[5]
+
+    @property
+    def limits(self) -> int:
+        """Limit switches: bit 2i lower, 2i+1 upper travel limit of motor i."""
+        return self._v[6]
+
+    @property
+    def state(self) -> int:
+        """Device state (:class:`DeviceState`)."""
+        return self._v[7]
+
+    @property
+    def fault(self) -> int:
+        """Latched fault code (:class:`Fault`)."""
+        return self._v[8]
+
+    @property
+    def encoder_counts(self) -> tuple[int, ...]:
+        """Encoder counts per motor."""
+        return self._v[11 : self._m]
+
+    @property
+    def applied_mv(self) -> tuple[int, ...]:
+        """Voltages applied per motor, mV."""
+        m = self._m
+        return self._v[m : m + self._nm]
+
+    @property
+    def cell_raw(self) -> tuple[int, ...]:
+        """Raw load-cell ADC counts per channel."""
+        return self._v[self._m + self._nm :]
+
+    def astuple(self) -> tuple[object, ...]:
+        """The twelve fields in layout order (arrays as tuples)."""
+        return (*self._v[:9], self.encoder_counts, self.applied_mv, self.cell_raw)
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is Telemetry and self._v == other._v
+
+    def __hash__(self) -> int:
+        return hash(self._v)
+
+    def __repr__(self) -> str:
+        inner = ", ".join(f"{n}={v!r}" for n, v in zip(TELEMETRY_FIELDS, self.astuple(), strict=True))
+        return f"Telemetry({inner})"
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (Telemetry, self.astuple())
 
     def pack(self) -> bytes:
-        nm, nc = len(self.encoder_counts), len(self.cell_raw)
-        if len(self.applied_mv) != nm:
-            raise PayloadError("value", "applied_mv and encoder_counts differ in length")
-        return _tlm_struct(nm, nc).pack(
-            self.device_time_us,
-            self.telemetry_seq,
-            self.applied_seq,
-            self.turnaround_us,
-            self.status,
-            self.rx_errors,
-            self.limits,
-            self.state,
-            self.fault,
-            nm,
-            nc,
-            *self.encoder_counts,
-            *self.applied_mv,
-            *self.cell_raw,
-        )
+        v = self._v
+        return _tlm_struct(v[9], v[10]).pack(*v)
 
     @classmethod
     def unpack(cls, payload: bytes) -> Telemetry:
@@ -477,9 +634,19 @@ class Telemetry:
         nm, nc = payload[24], payload[25]
         if size != telemetry_payload_size(nm, nc):
             raise PayloadError("length", f"TELEMETRY payload of {size} bytes for {nm} motors, {nc} cells")
-        v = _tlm_struct(nm, nc).unpack(payload)
-        m = 11 + nm
-        return cls(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[11:m], v[m : m + nm], v[m + nm :])
+        return cls.from_flat(_tlm_struct(nm, nc).unpack(payload))
+
+
+_object_new = object.__new__
+
+
+def message_fields(message: object) -> tuple[str, ...]:
+    """Field names of any catalogue message, in layout order (empty for the payload-less ones)."""
+    if isinstance(message, Telemetry):
+        return TELEMETRY_FIELDS
+    if dataclasses.is_dataclass(message):
+        return tuple(f.name for f in dataclasses.fields(message))
+    return ()
 
 
 # --- 4.11 ACK / 4.12 NAK -------------------------------------------------------

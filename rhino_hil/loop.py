@@ -218,6 +218,7 @@ class LoopClient:
     ) -> None:
         self._closed = False
         self._lock = threading.Lock()
+        self._evt_lock = threading.Lock()
         self._ids = itertools.count(1)
         self._snap_count = 0
         self._snap: dict[str, Any] | None = None
@@ -332,13 +333,14 @@ class LoopClient:
     def events(self) -> list[LoopEvent]:
         """Drain the events raised since the last call."""
         out: list[LoopEvent] = []
-        if self._closed:
-            return out
-        try:
-            while self._evt.poll():
-                out.append(self._evt.recv())
-        except (EOFError, OSError):
-            pass
+        with self._evt_lock:  # one reader at a time: concurrent recv() would interleave frames
+            if self._closed:
+                return out
+            try:
+                while self._evt.poll():
+                    out.append(self._evt.recv())
+            except (EOFError, OSError):
+                pass
         return out
 
     def close(self) -> None:
@@ -358,7 +360,8 @@ class LoopClient:
                 proc.kill()
                 proc.join(2.0)
         self._conn.close()
-        self._evt.close()
+        with self._evt_lock:
+            self._evt.close()
 
     def __enter__(self) -> LoopClient:
         return self

@@ -515,6 +515,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.stiffness is not None:
         options["stiffness"] = args.stiffness
     progress = Progress(None if args.quiet else sys.stderr)
+    if args.save_program:
+        from .program import program_from_dict, save_program
+
+        nominal, _ = _load_nominal(SCENARIOS[args.name].scene)
+        designed = program_with_impedance(SCENARIOS[args.name].build(nominal, options), args.impedance == "on")
+        save_program(program_from_dict(designed, args.name), args.save_program)
     result = run_scenario(args.name, impedance=args.impedance == "on", seed=args.seed, options=options,
                           log_path=args.log, progress=progress)
     if args.json:
@@ -542,5 +548,6 @@ def register(subparsers: Any) -> None:
     run.add_argument("--p-gain", type=float, help="workspace gain P on the compliant axis (thesis Fig. 4-2)")
     run.add_argument("--stiffness", type=float, help="stiff-surface: desired stiffness K_r in N/m")
     run.add_argument("--log", metavar="CSV", help="keep the per-cycle log here")
+    run.add_argument("--save-program", metavar="TOML", help="also write the designed program to this file")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     run.set_defaults(func=_cmd_run)

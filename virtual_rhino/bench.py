@@ -37,6 +37,7 @@ from .server import ServerError
 __all__ = [
     "FrozenPlant",
     "main",
+    "measure_board",
     "measure_host_codec",
     "measure_in_process",
     "measure_plant_step",
@@ -159,6 +160,32 @@ def measure_host_codec(
     return out
 
 
+def measure_board(
+    make_plant: Callable[[], PlantLike], periods: int, repeats: int, clock: Callable[[], float] = time.perf_counter
+) -> list[float]:
+    """Seconds per period spent in :class:`DeviceModel` alone (receive, tick, TELEMETRY out), host bytes pre-made.
+
+    In lockstep the device's answers are known in advance (SET_VOLTAGES ``k`` answers TELEMETRY ``k``),
+    so the host's frames are encoded before the clock starts and its replies are not decoded.
+    """
+    enc = Encoder()
+    start = b"\x00" + enc.encode(Hello()) + enc.encode(Enable())
+    frames = [enc.encode(SetVoltages(k + 1, _VOLTS_MV)) for k in range(periods)]
+    out: list[float] = []
+    for _ in range(repeats):
+        model = DeviceModel(make_plant(), lockstep=True, rate_hz=RATE_HZ)
+        model.receive(start, 0)
+        model.take_output()
+        t0 = clock()
+        for data in frames:
+            model.receive(data, 0)
+            model.take_output()
+        out.append((clock() - t0) / periods)
+        if model.telemetry_seq != periods + 1:
+            raise ServerError(f"board benchmark out of step: {model.telemetry_seq} TELEMETRY for {periods} periods")
+    return out
+
+
 def measure_plant_step(
     plant: PlantLike, periods: int, repeats: int, clock: Callable[[], float] = time.perf_counter
 ) -> list[float]:
@@ -197,7 +224,7 @@ def measure_pty(scene: str, seed: int, periods: int, repeats: int) -> list[float
         If the process does not start or stops answering.
     """
     cmd = [sys.executable, "-m", "virtual_rhino", "--lockstep", "--scene", scene, "--seed", str(seed)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     fd = -1
     try:
         assert proc.stdout is not None
@@ -252,6 +279,8 @@ def run(scene: str = "free", seed: int = 1, periods: int = 2000, repeats: int = 
     c_frozen = med(measure_in_process(FrozenPlant(plant), periods, repeats, cpu))
     c_host = med(measure_host_codec(FrozenPlant(plant), periods, repeats, cpu))
     c_step = med(measure_plant_step(_make_plant(scene, seed), periods, repeats, cpu))
+    c_board = med(measure_board(lambda: FrozenPlant(plant), periods, repeats, cpu))
+    c_board_plant = med(measure_board(lambda: _make_plant(scene, seed), periods, repeats, cpu))
     period_s = 1.0 / RATE_HZ
     return {
         "rtf_in_process": period_s / s_proc,
@@ -267,8 +296,10 @@ def run(scene: str = "free", seed: int = 1, periods: int = 2000, repeats: int = 
         },
         "cpu_us_per_period": {
             "in_process": c_proc * 1e6,
-            "physics_plant_step_and_sensors": c_step * 1e6,
-            "board_model": (c_frozen - c_host) * 1e6,
+            "physics_alone_plant_step_and_sensors": c_step * 1e6,
+            "physics_inside_the_board": (c_board_plant - c_board) * 1e6,
+            "board_model_frozen_plant": c_board * 1e6,
+            "board_model_with_physics": c_board_plant * 1e6,
             "bench_host_codec": c_host * 1e6,
             "board_and_host_frozen_plant": c_frozen * 1e6,
         },
@@ -305,5 +336,5 @@ def main(argv: Sequence[str] | None = None) -> int:
             assert isinstance(table, dict)
             print(group)
             for k, v in table.items():
-                print(f"  {k:34s} {v:8.1f}")
+                print(f"  {k:38s} {v:8.1f}")
     return 0

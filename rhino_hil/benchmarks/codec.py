@@ -11,7 +11,10 @@ Five rates, all measured in the same run on the same TELEMETRY stream (6 motors,
 ``floor_encode_fps`` / ``floor_decode_fps``
     The floor: the same bytes produced and parsed with bare ``struct`` pack/unpack,
     ``binascii.crc_hqx`` and ``cobs``, with no message objects and no checks
-    beyond the CRC.  No Python decoder of this format can be much faster.
+    beyond the CRC; the decode floor returns its unpacked tuples per read like a
+    decoder returns its messages (a loop that dropped them at once would let the
+    allocator recycle one tuple and measure less than decoding).  No Python
+    decoder of this format can be much faster.
 ``pymavlink_decode_fps``
     pymavlink's MAVLink 2 parser (``MAVLink.parse_buffer``) on a stream of
     HIGHRES_IMU messages (63-byte payload, 75 bytes on the wire), the nearest
@@ -23,8 +26,10 @@ Five rates, all measured in the same run on the same TELEMETRY stream (6 motors,
 The three decoders get the same stream in the same ``--read-size`` chunks (a
 partial frame at the end of a chunk is carried over).  Each rate is the median
 of ``--repeats`` rounds and each ratio the median of the per-round ratios; the
-rounds interleave the five measurements so that load changes on a shared
-machine hit all of them alike.
+rounds interleave the measurements so that load changes on a shared machine
+hit all of them alike.  Times are this process's CPU time
+(``time.process_time``), so time spent waiting for a core another process holds
+is not counted.
 """
 
 from __future__ import annotations
@@ -181,11 +186,12 @@ def run_codec_benchmark(n_frames: int = 500, repeats: int = 41, read_size: int =
         for chunk in chunks:
             parts = (tail + chunk).split(b"\x00")
             tail = parts.pop()
+            values = []  # handed to the caller per read, as every decoder's result is
             for body in parts:
                 raw = unstuff(body)
                 if crc(raw, 0xFFFF) == residues[raw[-1] ^ raw[-2]]:
-                    unpack_from(raw)
-                    count += 1
+                    values.append(unpack_from(raw))
+            count += len(values)
         return count
 
     def run_pymavlink() -> int:
@@ -216,9 +222,9 @@ def run_codec_benchmark(n_frames: int = 500, repeats: int = 41, read_size: int =
     samples: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(repeats):
         for name, fn in runs.items():
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             done = fn()
-            elapsed_s = time.perf_counter() - t0
+            elapsed_s = time.process_time() - t0
             if done != n_frames:
                 raise AssertionError(f"{name}: {done} of {n_frames} frames")
             samples[name].append(n_frames / elapsed_s)

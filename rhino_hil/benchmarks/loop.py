@@ -250,8 +250,7 @@ class _UiLoad:
         while not self._stop.is_set():
             start = time.monotonic()
             if client is not None:
-                client.snapshot()
-                client.events()
+                client.snapshot()  # events are the benchmark's own thread's to drain
             # Burn CPU time, not wall time: on a contended machine the thread is itself preempted.
             busy_until = time.thread_time() + self.fraction * UI_FRAME_S
             while time.thread_time() < busy_until:

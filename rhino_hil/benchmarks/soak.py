@@ -12,11 +12,10 @@ cycle counts in ``bad_commands_applied``.  It also counts watchdog trips
 (transitions into FAULTED with fault WATCHDOG), the longest run of CMD_LATE
 telemetries and the device's ``rx_errors``.
 
-The client side (:func:`run_soak`) enables the device, lets it warm up, samples the
-resident memory of the loop and the device processes, then supervises: a FAULTED or
-STOPPED device is cleared and enabled again, a DISABLED one (after a reconnection)
-enabled, and the run goes on.  :func:`run_benchmark` runs a fault-free baseline
-first, in the same session, and reports both with ratios.
+The client (:func:`run_soak`) enables, warms up, samples the resident memory of the loop
+and device processes, then supervises: a FAULTED or STOPPED device is cleared and
+enabled again, a DISABLED one (after a reconnection) enabled, and the run goes on.
+:func:`run_benchmark` runs a fault-free baseline first, in the same session.
 """
 
 from __future__ import annotations
@@ -41,14 +40,8 @@ from ..handlers import _BaseHandler
 from ..state import RobotState
 
 __all__ = [
-    "PATTERN_AMPLITUDE_MV",
-    "PATTERN_FREQ_HZ",
-    "SOAK_TARGETS",
-    "SoakHandler",
-    "pattern_table_mv",
-    "register",
-    "run_benchmark",
-    "run_soak",
+    "PATTERN_AMPLITUDE_MV", "PATTERN_FREQ_HZ", "SOAK_TARGETS", "SoakHandler", "pattern_table_mv", "register",
+    "run_benchmark", "run_soak",
 ]
 
 PATTERN_FREQ_HZ = 0.5
@@ -74,9 +67,16 @@ PROGRESS_PERIOD_S = 30.0
 """Interval of the progress lines on stderr."""
 SOAK_TARGETS: dict[str, float] = {"bad_commands_applied": 0, "watchdog_trips": 0, "rss_growth_mb_max": 5.0}
 """Issue 9 targets for 10 minutes with ``corrupt=1e-3,drop=1e-3``."""
+GAP_S = 0.020
+"""A pause this long without a valid TELEMETRY is a lost link (SPEC 6.4 at 1 kHz); gaps are attributed at it."""
 MAX_BAD_EXAMPLES = 10
 """Mismatches kept in full for the report."""
 
+_COUNTERS = (
+    "verified", "bad_commands_applied", "unchecked_zero", "unchecked_limit", "unchecked_old", "watchdog_trips",
+    "other_faults", "stops", "late_seen", "max_consecutive_late", "device_rx_errors", "device_restarts",
+    "enabled_seen", "device_gaps",
+)
 _ENABLED = int(DeviceState.ENABLED)
 _FAULTED = int(DeviceState.FAULTED)
 _CMD_LATE = int(Status.CMD_LATE)
@@ -123,7 +123,10 @@ class SoakHandler(_BaseHandler):
       CMD_LATE, in telemetry sequence numbers (a lost telemetry inside a run counts);
     - ``device_rx_errors``: growth of the device's ``rx_errors`` (u16, unwrapped);
       ``device_restarts``: telemetry seq went backwards (a new device process);
-    - ``max_abs_error_rad``: largest distance of a joint from the held pose (sampled).
+    - ``max_abs_error_rad``: largest distance of a joint from the held pose (sampled);
+    - ``device_gaps``: consecutive telemetries (seq n, n + 1) more than :data:`GAP_S`
+      apart in device time (the device process was not run: it then sends only the
+      latest tick's TELEMETRY); ``max_device_gap_ms`` the largest such interval.
 
     Parameters
     ----------
@@ -142,24 +145,17 @@ class SoakHandler(_BaseHandler):
         self._mv = np.zeros(0)
         self._limit_mv = 0.0
         self._k = 0
-        self._prev_state = -1
-        self._last_tseq = -1
-        self._last_rx = -1
-        self._late_start = -1
+        self._prev_state = self._last_tseq = self._last_rx = self._late_start = -1
+        self._last_t_s = 0.0
         self._reset_counters()
 
     def _reset_counters(self) -> None:
-        self.verified = 0
-        self.bad_commands_applied = 0
+        self.verified = self.bad_commands_applied = self.unchecked_zero = self.unchecked_limit = 0
+        self.unchecked_old = self.watchdog_trips = self.other_faults = self.stops = self.late_seen = 0
+        self.max_consecutive_late = self.device_rx_errors = self.device_restarts = self.enabled_seen = 0
+        self.device_gaps = 0
+        self.max_abs_error_rad = self.max_device_gap_ms = 0.0
         self.bad_examples: list[dict[str, Any]] = []
-        self.unchecked_zero = self.unchecked_limit = self.unchecked_old = 0
-        self.watchdog_trips = self.other_faults = self.stops = 0
-        self.late_seen = 0
-        self.max_consecutive_late = 0
-        self.device_rx_errors = 0
-        self.device_restarts = 0
-        self.enabled_seen = 0
-        self.max_abs_error_rad = 0.0
 
     def start(self, device: DeviceDescription, period_s: float) -> None:
         """Build the pattern for this device and rate."""
@@ -180,6 +176,10 @@ class SoakHandler(_BaseHandler):
             elif st == int(DeviceState.STOPPED):
                 self.stops += 1
             self._prev_state = st
+        if seq == self._last_tseq + 1 and (gap := state.t_s - self._last_t_s) > GAP_S:
+            self.device_gaps += 1
+            self.max_device_gap_ms = max(self.max_device_gap_ms, gap * 1e3)
+        self._last_t_s = state.t_s
         if seq > self._last_tseq >= 0:
             self.device_rx_errors += (state.rx_errors - self._last_rx) & 0xFFFF
         elif self._last_tseq >= 0:
@@ -234,8 +234,8 @@ class SoakHandler(_BaseHandler):
                 self.verified += 1
                 return
             self._bad(seq, a, got, self._ring_mv[i])
-        elif 0 <= seq - a < RING_SIZE:
-            self._bad(seq, a, got, None)  # applied a seq we never answered
+        elif seq - a < RING_SIZE:
+            self._bad(seq, a, got, None)  # applied a seq we never answered (or one from the future)
         else:
             self.unchecked_old += 1
 
@@ -249,24 +249,10 @@ class SoakHandler(_BaseHandler):
 
     def report(self) -> dict[str, Any]:
         """The counters as a JSON-ready dict (see the class docstring)."""
-        return {
-            "verified": self.verified,
-            "bad_commands_applied": self.bad_commands_applied,
-            "bad_examples": list(self.bad_examples),
-            "unchecked_zero": self.unchecked_zero,
-            "unchecked_limit": self.unchecked_limit,
-            "unchecked_old": self.unchecked_old,
-            "watchdog_trips": self.watchdog_trips,
-            "other_faults": self.other_faults,
-            "stops": self.stops,
-            "late_seen": self.late_seen,
-            "max_consecutive_late": self.max_consecutive_late,
-            "device_rx_errors": self.device_rx_errors,
-            "device_restarts": self.device_restarts,
-            "enabled_seen": self.enabled_seen,
-            "handler_cycles": self.cycles,
-            "max_abs_error_rad": self.max_abs_error_rad,
-        }
+        out: dict[str, Any] = {name: getattr(self, name) for name in _COUNTERS}
+        out.update(max_abs_error_rad=self.max_abs_error_rad, max_device_gap_ms=self.max_device_gap_ms,
+                   bad_examples=list(self.bad_examples), handler_cycles=self.cycles)
+        return out
 
     def command(self, name: str, args: dict[str, Any]) -> Any:
         """``soak_reset`` zeroes the counters, ``soak_report`` returns them; else the base commands."""
@@ -281,37 +267,32 @@ class SoakHandler(_BaseHandler):
     def snapshot(self) -> dict[str, Any]:
         """The base snapshot plus the main counters."""
         out = super().snapshot()
-        out.update(
-            verified=self.verified, bad_commands_applied=self.bad_commands_applied,
-            watchdog_trips=self.watchdog_trips, max_consecutive_late=self.max_consecutive_late,
-        )
+        out.update(verified=self.verified, bad_commands_applied=self.bad_commands_applied)
         return out
 
 
 # --------------------------------------------------------------------------- the client side
-def _rss_mb(pid: int | None) -> float:
-    """Resident set size of process ``pid`` in MiB (NaN if it is gone)."""
+_STATS_KEYS = (
+    "cycles", "enabled_cycles", "naks", "late", "late_fraction", "host_late", "link_losses", "reconnects",
+    "turnaround_us", "step_us",
+)
+_REPORT_KEYS = (
+    "bad_commands_applied", "bad_examples", "watchdog_trips", "other_faults", "stops", "max_consecutive_late",
+    "device_gaps", "max_device_gap_ms", "device_restarts", "max_abs_error_rad",
+)
+
+
+def _usage(pid: int | None) -> tuple[float, float]:
+    """Resident set size in MiB and user + system CPU time in s of process ``pid`` (NaN if it is gone)."""
     import psutil
 
-    if pid is None:
-        return math.nan
     try:
-        return float(psutil.Process(pid).memory_info().rss) / _MB
-    except psutil.Error:
-        return math.nan
-
-
-def _cpu_s(pid: int | None) -> float:
-    """User plus system CPU time of process ``pid`` in seconds (NaN if it is gone)."""
-    import psutil
-
-    if pid is None:
-        return math.nan
-    try:
-        t = psutil.Process(pid).cpu_times()
-        return float(t.user + t.system)
-    except psutil.Error:
-        return math.nan
+        proc = psutil.Process(pid)
+        with proc.oneshot():
+            t = proc.cpu_times()
+            return float(proc.memory_info().rss) / _MB, float(t.user + t.system)
+    except (psutil.Error, ValueError, TypeError):
+        return math.nan, math.nan
 
 
 class _Supervisor:
@@ -323,13 +304,8 @@ class _Supervisor:
         self.device_events: dict[str, int] = {}
         self.recoveries: dict[str, int] = {}
         self.recovery_errors: list[str] = []
+        self.link_loss_gaps_ms: list[float] = []
         self._acted_s = 0.0
-
-    def reset(self) -> None:
-        self.events.clear()
-        self.device_events.clear()
-        self.recoveries.clear()
-        self.recovery_errors.clear()
 
     def tick(self) -> None:
         from ..errors import RhinoHilError
@@ -341,6 +317,8 @@ class _Supervisor:
             if kind == "device_event":
                 code = str(ev.data.get("code"))
                 self.device_events[code] = self.device_events.get(code, 0) + 1
+            elif kind == "link_lost" and len(self.link_loss_gaps_ms) < 100:
+                self.link_loss_gaps_ms.append(round(float(ev.data.get("gap_s", math.nan)) * 1e3, 1))
         snap = c.snapshot()
         view = snap.get("loop", {}) if snap else {}
         if view.get("link") != "up" or view.get("taken_s", 0.0) <= self._acted_s:
@@ -373,15 +351,8 @@ class _Supervisor:
 
 
 def run_soak(
-    seconds: float,
-    faults: str = "",
-    *,
-    seed: int = 1,
-    rate_hz: int = 1000,
-    warmup_s: float = WARMUP_S,
-    realtime: bool = True,
-    device_rt: bool = False,
-    progress: bool = False,
+    seconds: float, faults: str = "", *, seed: int = 1, rate_hz: int = 1000, warmup_s: float = WARMUP_S,
+    realtime: bool = True, device_rt: bool = False, progress: bool = False,
 ) -> dict[str, Any]:
     """Run the loop for ``seconds`` s of measurement against a device injecting ``faults``.
 
@@ -429,10 +400,10 @@ def run_soak(
         sup.run_for(warmup_s)
         c.stats(reset=True)
         c.command("soak_reset")
-        sup.reset()
+        sup = _Supervisor(c)  # count from here
         pids = {"loop": c.pid, "device": c.stats()["transport"]["pid"]}
-        rss0 = {k: _rss_mb(p) for k, p in pids.items()}
-        cpu0 = {k: _cpu_s(p) for k, p in pids.items()}
+        use0 = {k: _usage(p) for k, p in pids.items()}
+        rss0 = {k: u[0] for k, u in use0.items()}
         samples: list[dict[str, float]] = [{"t_s": 0.0, "loop_mb": rss0["loop"], "device_mb": rss0["device"]}]
         marks = {"rss": RSS_SAMPLE_PERIOD_S, "progress": PROGRESS_PERIOD_S}
 
@@ -440,7 +411,7 @@ def run_soak(
             if elapsed >= marks["rss"]:
                 marks["rss"] += RSS_SAMPLE_PERIOD_S
                 dev = c.stats()["transport"]["pid"]
-                samples.append({"t_s": elapsed, "loop_mb": _rss_mb(c.pid), "device_mb": _rss_mb(dev)})
+                samples.append({"t_s": elapsed, "loop_mb": _usage(c.pid)[0], "device_mb": _usage(dev)[0]})
             if progress and elapsed >= marks["progress"]:
                 marks["progress"] += PROGRESS_PERIOD_S
                 rep = c.command("soak_report")
@@ -455,8 +426,8 @@ def run_soak(
         st = c.stats()
         rep = c.command("soak_report")
         pids["device"] = st["transport"]["pid"]
-        rss1 = {k: _rss_mb(p) for k, p in pids.items()}
-        cpu1 = {k: _cpu_s(p) for k, p in pids.items()}
+        use1 = {k: _usage(p) for k, p in pids.items()}
+        rss1 = {k: u[0] for k, u in use1.items()}
         samples.append({"t_s": elapsed, "loop_mb": rss1["loop"], "device_mb": rss1["device"]})
         realtime_text = c.realtime
         with contextlib.suppress(Exception):
@@ -471,37 +442,22 @@ def run_soak(
         "requested_rate_hz": rate_hz,
         "rate_hz": st["command_rate_hz"],
         "telemetry_rate_hz": st["telemetry_rate_hz"],
-        "cycles": st["cycles"],
-        "enabled_cycles": st["enabled_cycles"],
+        **{k: st[k] for k in _STATS_KEYS},
+        **{k: rep[k] for k in _REPORT_KEYS},
         "rejected_frames": {
             "host": rejected, "host_total": st["rejected_total"], "device_rx_errors": rep["device_rx_errors"]
         },
         "host_lost_frames": st["lost_frames"],
         "missed_telemetry": st["missed"],
         "skipped_telemetry": st["skipped"],
-        "naks": st["naks"],
-        "bad_commands_applied": rep["bad_commands_applied"],
         "verified_commands": rep["verified"],
-        "bad_examples": rep["bad_examples"],
         "unchecked": {k: rep[f"unchecked_{k}"] for k in ("zero", "limit", "old")},
-        "watchdog_trips": rep["watchdog_trips"],
         "watchdog_events": sup.device_events.get("WATCHDOG_TRIPPED", 0),
-        "other_faults": rep["other_faults"],
-        "stops": rep["stops"],
-        "max_consecutive_late": rep["max_consecutive_late"],
-        "late": st["late"],
-        "late_fraction": st["late_fraction"],
-        "host_late": st["host_late"],
-        "link_losses": st["link_losses"],
-        "reconnects": st["reconnects"],
-        "device_restarts": rep["device_restarts"],
+        "link_loss_gaps_ms": list(sup.link_loss_gaps_ms),
         "recoveries": dict(sup.recoveries),
         "recovery_errors": list(sup.recovery_errors),
         "loop_events": dict(sup.events),
         "device_events": dict(sup.device_events),
-        "turnaround_us": st["turnaround_us"],
-        "step_us": st["step_us"],
-        "max_abs_error_rad": rep["max_abs_error_rad"],
         "rss_start_mb": rss0["loop"],
         "rss_end_mb": rss1["loop"],
         "rss_growth_mb": rss1["loop"] - rss0["loop"],
@@ -512,8 +468,8 @@ def run_soak(
         "device_rss_end_mb": rss1["device"],
         "device_rss_growth_mb": rss1["device"] - rss0["device"],
         "rss_samples": samples,
-        "loop_cpu_fraction": (cpu1["loop"] - cpu0["loop"]) / elapsed if elapsed > 0 else math.nan,
-        "device_cpu_fraction": (cpu1["device"] - cpu0["device"]) / elapsed if elapsed > 0 else math.nan,
+        "loop_cpu_fraction": (use1["loop"][1] - use0["loop"][1]) / elapsed,
+        "device_cpu_fraction": (use1["device"][1] - use0["device"][1]) / elapsed,
         "realtime": realtime_text,
         "device_realtime": device_sched,
         "warmup_s": warmup_s,
@@ -535,12 +491,7 @@ def _ratio(value: float, base: float) -> float:
     return 1.0 if value == 0 else math.inf
 
 
-def run_benchmark(
-    minutes: float,
-    faults: str,
-    baseline_minutes: float = 1.0,
-    **options: Any,
-) -> dict[str, Any]:
+def run_benchmark(minutes: float, faults: str, baseline_minutes: float = 1.0, **options: Any) -> dict[str, Any]:
     """A fault-free baseline of ``baseline_minutes`` (0: none), then ``minutes`` with ``faults``.
 
     ``options`` go to :func:`run_soak` for both runs.  Ratios compare the faulted run
@@ -559,6 +510,14 @@ def run_benchmark(
     return out
 
 
+def _pairs(counts: dict[str, int]) -> str:
+    return " ".join(f"{k}={v}" for k, v in sorted(counts.items())) or "0"
+
+
+def _rss(r: dict[str, Any], who: str) -> str:
+    return f"{r[who + 'rss_start_mb']:.1f}/{r[who + 'rss_end_mb']:.1f}/{r[who + 'rss_growth_mb']:+.2f}"
+
+
 _ROWS: tuple[tuple[str, Callable[[dict[str, Any]], Any]], ...] = (
     ("faults", lambda r: r["faults"]),
     ("measured s", lambda r: f"{r['seconds']:.0f}"),
@@ -566,20 +525,19 @@ _ROWS: tuple[tuple[str, Callable[[dict[str, Any]], Any]], ...] = (
     ("rate Hz", lambda r: f"{r['rate_hz']:.1f}"),
     ("late fraction", lambda r: f"{r['late_fraction']:.4f}"),
     ("max consecutive late", lambda r: r["max_consecutive_late"]),
-    ("rejected (host)", lambda r: r["rejected_frames"]["host_total"]),
-    ("  by reason", lambda r: " ".join(f"{k}={v}" for k, v in sorted(r["rejected_frames"]["host"].items())) or "-"),
+    ("rejected (host) by reason", lambda r: _pairs(r["rejected_frames"]["host"])),
     ("rejected (device rx_errors)", lambda r: r["rejected_frames"]["device_rx_errors"]),
     ("telemetry missed", lambda r: r["missed_telemetry"]),
     ("verified commands", lambda r: r["verified_commands"]),
     ("bad_commands_applied", lambda r: r["bad_commands_applied"]),
     ("watchdog_trips", lambda r: r["watchdog_trips"]),
     ("link losses / reconnects", lambda r: f"{r['link_losses']} / {r['reconnects']}"),
-    ("recoveries", lambda r: " ".join(f"{k}={v}" for k, v in sorted(r["recoveries"].items())) or "-"),
+    ("device pauses > 20 ms / max ms", lambda r: f"{r['device_gaps']} / {r['max_device_gap_ms']:.0f}"),
+    ("host step p99 / max us", lambda r: f"{r['step_us']['p99']:.0f} / {r['step_us']['max']:.0f}"),
+    ("recoveries", lambda r: _pairs(r["recoveries"])),
     ("turnaround p50/p99 us", lambda r: f"{r['turnaround_us']['p50']:.0f} / {r['turnaround_us']['p99']:.0f}"),
-    ("loop RSS start/end MB", lambda r: f"{r['rss_start_mb']:.1f} / {r['rss_end_mb']:.1f}"),
-    ("loop RSS growth MB", lambda r: f"{r['rss_growth_mb']:+.2f}"),
-    ("device RSS start/end MB", lambda r: f"{r['device_rss_start_mb']:.1f} / {r['device_rss_end_mb']:.1f}"),
-    ("device RSS growth MB", lambda r: f"{r['device_rss_growth_mb']:+.2f}"),
+    ("loop RSS start/end/growth MB", lambda r: _rss(r, "")),
+    ("device RSS start/end/growth MB", lambda r: _rss(r, "device_")),
     ("RSS growth 2nd half loop/dev", lambda r: f"{r['rss_growth_second_half_mb']:+.2f} / "
      f"{r['device_rss_growth_second_half_mb']:+.2f}"),
     ("CPU loop / device", lambda r: f"{r['loop_cpu_fraction'] * 100:.0f} % / {r['device_cpu_fraction'] * 100:.0f} %"),

@@ -10,10 +10,8 @@ scene happen in thread workers that report back with ``post_message``.
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +39,7 @@ from .jog import (
     axis_for_key,
     next_override_percent,
 )
-from .robust import check_robustness
+from .program_pane import Note, ProgramPane
 from .screens import (
     CompliancePane,
     ConfirmResetScreen,
@@ -49,12 +47,10 @@ from .screens import (
     JogPane,
     JogRequest,
     MonitorPane,
-    ProgramPane,
     SendCommand,
-    WaypointEditScreen,
 )
 from .view import LinkMonitor, LinkStatus, SnapshotView
-from .widgets import EventLog, LiveStatic, StatusBar, TraceStrip
+from .widgets import EventLog, SidePose, StatusBar, TraceStrip
 
 __all__ = ["EVENTS_EVERY_POLLS", "POLL_HZ", "TABS", "PendantApp"]
 
@@ -169,7 +165,6 @@ class PendantApp(App[int]):
         """True while a scene change restarts the device (shown on the status bar)."""
         self.polls = 0
         self.results: list[CommandResult] = []
-        self._robust_key: tuple[Any, ...] | None = None
 
     # --- layout --------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -193,13 +188,13 @@ class PendantApp(App[int]):
                 yield Button("Reset F4", id="reset", variant="warning")
                 yield Button("Impedance F5", id="impedance", variant="primary")
                 yield Button("Frame F6", id="frame")
-                yield LiveStatic(id="side-pose", fixed_size=True)
+                yield SidePose(id="side-pose")
         yield EventLog(id="log", max_lines=500, wrap=False)
         yield Footer()
 
     def on_mount(self) -> None:
         self._status = self.query_one(StatusBar)
-        self._side_pose = self.query_one("#side-pose", LiveStatic)
+        self._side_pose = self.query_one(SidePose)
         self._tabs = self.query_one(TabbedContent)
         self._traces = self.query_one(TraceStrip)
         self._event_log = self.query_one(EventLog)
@@ -310,14 +305,7 @@ class PendantApp(App[int]):
                 self.monitor.mark_lost()
         if snap is not None:
             self.view = SnapshotView(snap)
-        loop = self.view.loop
-        self.link = self.monitor.update(
-            self.view.telemetry_seq if snap is not None else None,
-            now,
-            _opt_float(loop.get("taken_s")),
-            _opt_float(loop.get("heartbeat_age_s")),
-            None if not loop else str(loop.get("link", "up")),
-        )
+        self.link = self.monitor.update_from(self.view if snap is not None else None, now)
         if not self._override_synced and self.view.get("speed_override") is not None:
             self.override_pct = int(self.view.speed_override_percent)
             self._override_synced = True
@@ -352,8 +340,7 @@ class PendantApp(App[int]):
         """Render the status bar and the visible tab from the latest snapshot."""
         label = self._device_label()
         self._status.show(self.link, self.view, label, self.reconnecting, self.clock())
-        side = side_pose_text(self.view)
-        self._side_pose.set(side, side)
+        self._side_pose.show(self.view)
         active = self.active_tab
         view = self.view
         jog_pane, compliance, program, monitor = self._panes
@@ -363,7 +350,7 @@ class PendantApp(App[int]):
             jog_pane.show(self.jog_space, self.jog_mode, self.step_size, self.override_pct, view, text)
         elif active == "compliance":
             compliance.show(view)
-            self._maybe_check_robustness()
+            compliance.check_robustness(view)
         elif active == "program":
             program.show(view)
         elif active == "monitor":
@@ -560,6 +547,9 @@ class PendantApp(App[int]):
         else:
             self.action_speed(+1 if bid == "jog-faster" else -1)
 
+    def on_note(self, message: Note) -> None:
+        self.log_note(message.text, message.level)
+
     def on_send_command(self, message: SendCommand) -> None:
         if self.send(message.command, message.args) and message.note:
             self.log_note(message.note)
@@ -574,153 +564,12 @@ class PendantApp(App[int]):
         if self.send("teach", {"name": name}):
             self.log_note(f"teach {name!r}")
 
-    def _set_program(self, program: Any, note: str) -> None:
-        if self.send("program_set", {"program": program.to_dict()}):
-            self.log_note(note)
-
-    @on(Button.Pressed, "#wp-teach")
-    def _teach_button(self) -> None:
-        self.action_teach()
-
-    @on(Button.Pressed, "#wp-delete, #wp-up, #wp-down")
-    def _edit_rows(self, event: Button.Pressed) -> None:
-        pane = self._program
-        index = pane.selected_index()
-        if pane.program is None or index is None:
-            return
-        wps = list(pane.program.waypoints)
-        bid = event.button.id
-        if bid == "wp-delete":
-            removed = wps.pop(index)
-            self._set_program(replace(pane.program, waypoints=tuple(wps)), f"delete {removed.name!r}")
-            return
-        other = index - 1 if bid == "wp-up" else index + 1
-        if not 0 <= other < len(wps):
-            return
-        wps[index], wps[other] = wps[other], wps[index]
-        new = replace(pane.program, waypoints=tuple(wps))
-        pane.set_program(new, keep_row=other)
-        self._set_program(new, f"move {wps[other].name!r} to {other}")
-
-    @on(Button.Pressed, "#wp-edit")
-    def _edit_waypoint(self) -> None:
-        pane = self._program
-        index = pane.selected_index()
-        if pane.program is None or index is None:
-            return
-        program = pane.program
-
-        def done(wp: Any) -> None:
-            if wp is not None:
-                wps = list(program.waypoints)
-                wps[index] = wp
-                self._set_program(replace(program, waypoints=tuple(wps)), f"edit {wp.name!r}")
-
-        self.push_screen(WaypointEditScreen(program.waypoints[index], program.frame), done)
-
-    @on(Button.Pressed, "#wp-goto, #pb-run, #pb-pause, #pb-resume, #pb-step, #pb-abort")
-    def _playback(self, event: Button.Pressed) -> None:
-        bid = event.button.id or ""
-        if bid == "wp-goto":
-            index = self._program.selected_index()
-            if index is not None:
-                self.send("goto", {"index": index})
-                self.log_note(f"go to waypoint {index}")
-            return
-        name = {"pb-run": "run", "pb-pause": "pause", "pb-resume": "resume", "pb-step": "step_next"}.get(bid, "abort")
-        self.send(name)
-        self.log_note(f"program {name}")
-
-    @on(Button.Pressed, "#prog-save, #prog-load")
-    def _file(self, event: Button.Pressed) -> None:
-        from rhino_hil.program import load_program, save_program
-
-        pane = self._program
-        path = pane.path()
-        if not path:
-            self.log_note("type a program file path first", "warning")
-            return
-        try:
-            if event.button.id == "prog-save":
-                if pane.program is None:
-                    self.log_note("no program to save", "warning")
-                    return
-                save_program(pane.program, Path(path))
-                self.log_note(f"saved {len(pane.program)} waypoints to {path}")
-            else:
-                program = load_program(Path(path))
-                self._set_program(program, f"loaded {path} ({len(program)} waypoints)")
-        except (ProgramError, OSError) as exc:
-            self.log_note(str(exc), "fault")
-            self.notify(str(exc), title="program file", severity="error")
-
-    # --- robustness ---------------------------------------------------------------------------
-    @on(Button.Pressed, "#robust-check")
-    def _robust_button(self) -> None:
-        self._robust_key = None
-        self._maybe_check_robustness()
-
-    def _maybe_check_robustness(self) -> None:
-        pane = self._compliance
-        env = pane.environment_stiffness_n_m()
-        gains = self.view.gains
-        if env is None or not gains:
-            return
-        joints = tuple(round(q, 2) for q in self.view.joint_rad(3))
-        key = (repr(sorted(gains.items())), self.view.compliant_axes, self.view.frame, env, joints,
-               self.view.impedance_on)
-        if key == self._robust_key:
-            return
-        self._robust_key = key
-        self._run_robustness(gains, pane.axes(), self.view.compliant_axes, list(self.view.joint_rad(3)),
-                             self.view.frame, env, self.view.impedance_on)
-
-    @work(thread=True, exclusive=True, group="robustness")
-    def _run_robustness(self, gains: dict[str, dict[str, float]], axes: tuple[str, ...], compliant: tuple[str, ...],
-                        joints: list[float], frame: str, env: float, impedance_on: bool) -> None:
-        line = check_robustness(gains, axes, compliant, joints, frame, env, impedance_on=impedance_on)
-        self.post_message(RobustDone(line.text, line.proven_safe))
-
-    def on_robust_done(self, message: RobustDone) -> None:
-        style = "bold green" if message.safe else "bold red" if message.safe is False else "yellow"
-        from rich.text import Text
-
-        with contextlib.suppress(NoMatches):  # a late result while the app tears its widgets down
-            self._compliance.show_robustness(Text(f"robustness: {message.text}", style=style))
-
     # --- log ------------------------------------------------------------------------------------
     def log_note(self, text: str, level: str = "info") -> None:
         """Write a pendant line to the event log."""
         log: EventLog | None = getattr(self, "_event_log", None)  # None before mount
         if log is not None:
             log.add_note(text, level)
-
-
-class RobustDone(Message):
-    def __init__(self, text: str, safe: bool | None) -> None:
-        super().__init__()
-        self.text = text
-        self.safe = safe
-
-
-def _opt_float(value: Any) -> float | None:
-    return float(value) if isinstance(value, int | float) else None
-
-
-def side_pose_text(view: SnapshotView) -> str:
-    """The compact pose block under the safety buttons (mm and degrees)."""
-    import math
-
-    from .view import fmt_num
-
-    pose = view.pose
-    lines = [
-        f"r   {fmt_num(pose.get('r', math.nan) * 1e3, 1, 7)} mm",
-        f"z   {fmt_num(pose.get('z', math.nan) * 1e3, 1, 7)} mm",
-        f"psi {fmt_num(math.degrees(pose.get('psi', math.nan)), 2, 7)} deg",
-        f"|F| {fmt_num(view.force_magnitude_g, 0, 7)} g",
-    ]
-    return "\n".join(lines)
 
 
 def _default_factory(url: str) -> PendantClient:

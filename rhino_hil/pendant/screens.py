@@ -7,24 +7,25 @@ calls each pane's ``show(view)`` after every poll.
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Sequence
 from typing import Any
 
 from rich.text import Text
-from textual import on
+from textual import on, work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Grid, Horizontal, Vertical, VerticalScroll
+from textual.css.query import NoMatches
 from textual.message import Message
 from textual.screen import ModalScreen
-from textual.widgets import Button, Checkbox, DataTable, Input, Label, Select, Static
+from textual.widgets import Button, Checkbox, Input, Label, Select, Static
 
 from rhino_hil.device import DeviceDescription
-from rhino_hil.program import POSE_KEYS, Program, Waypoint
 
 from .jog import AXES, JogMode, JogSpace, StepSize
-from .view import SnapshotView, fmt_num
+from .robust import RobustnessLine, check_robustness
+from .view import SnapshotView
 from .widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout, TraceStrip
 
 __all__ = [
@@ -37,9 +38,7 @@ __all__ = [
     "JogPane",
     "JogRequest",
     "MonitorPane",
-    "ProgramPane",
     "SendCommand",
-    "WaypointEditScreen",
 ]
 
 GAIN_FIELDS: tuple[tuple[str, str], ...] = (
@@ -175,6 +174,7 @@ class CompliancePane(VerticalScroll):
         self._synced: dict[str, dict[str, float]] = {}
         self._frame = "cylindrical"
         self._key: object = None
+        self._robust_key: object = None
         self.robust_text = "robustness: not checked yet"
         """The verdict line as plain text."""
 
@@ -258,6 +258,45 @@ class CompliancePane(VerticalScroll):
         self.robust_text = text.plain if isinstance(text, Text) else text
         self.query_one("#robust-line", Static).update(text)
 
+    def check_robustness(self, view: SnapshotView, force: bool = False) -> None:
+        """Re-run the chapter-3 test in a worker thread when the settings, pose or K_E changed."""
+        env = self.environment_stiffness_n_m()
+        gains = view.gains
+        if env is None or not gains:
+            return
+        joints = view.joint_rad(3)
+        key = (repr(sorted(gains.items())), view.compliant_axes, view.frame, env,
+               tuple(round(q, 2) for q in joints), view.impedance_on)
+        if key == self._robust_key and not force:
+            return
+        self._robust_key = key
+        self._run_robustness(gains, self.axes(), view.compliant_axes, joints, view.frame, env, view.impedance_on)
+
+    @work(thread=True, exclusive=True, group="robustness")
+    def _run_robustness(
+        self, gains: dict[str, dict[str, float]], axes: tuple[str, ...], compliant: tuple[str, ...],
+        joints: list[float], frame: str, env: float, impedance_on: bool,
+    ) -> None:
+        line = check_robustness(gains, axes, compliant, joints, frame, env, impedance_on=impedance_on)
+        self.post_message(self.RobustnessDone(line))
+
+    class RobustnessDone(Message):
+        """Posted from the robustness worker with its verdict."""
+
+        def __init__(self, line: RobustnessLine) -> None:
+            super().__init__()
+            self.line = line
+
+    def on_compliance_pane_robustness_done(self, message: RobustnessDone) -> None:
+        safe = message.line.proven_safe
+        style = "bold green" if safe else "bold red" if safe is False else "yellow"
+        with contextlib.suppress(NoMatches):  # a late result while the app tears its widgets down
+            self.show_robustness(Text(f"robustness: {message.line.text}", style=style))
+
+    @on(Button.Pressed, "#robust-check")
+    def _robust_button(self) -> None:
+        self._robust_key = None  # the next redraw (at most one poll away) runs the test again
+
     @on(Button.Pressed, "#gains-apply")
     def _apply(self) -> None:
         for args in self.gains_from_fields():
@@ -273,152 +312,6 @@ class CompliancePane(VerticalScroll):
     def _compliant(self) -> None:
         axes = [a for i, a in enumerate(self.axes()) if self.query_one(f"#gain-{i}-compliant", Checkbox).value]
         self.post_message(SendCommand("compliant_axes", {"axes": axes}, note=f"compliant {axes}"))
-
-
-# --- program ---------------------------------------------------------------------------
-
-
-class ProgramPane(Vertical):
-    """The waypoint table with teach, edit, reorder, go-to, step-through, run, save and load."""
-
-    def __init__(self, id: str | None = None) -> None:
-        super().__init__(id=id)
-        self.program: Program | None = None
-
-    def compose(self) -> ComposeResult:
-        yield DataTable(id="wp-table", cursor_type="row", zebra_stripes=True)
-        with Horizontal(classes="button-row"):
-            yield Input(placeholder="waypoint name", id="wp-name", classes="short-input")
-            yield Button("Teach (F7)", id="wp-teach", variant="primary")
-            yield Button("Edit", id="wp-edit")
-            yield Button("Delete", id="wp-delete")
-            yield Button("Up", id="wp-up")
-            yield Button("Down", id="wp-down")
-            yield Button("Go to", id="wp-goto")
-        with Horizontal(classes="button-row"):
-            yield Button("Run", id="pb-run", variant="success")
-            yield Button("Pause", id="pb-pause")
-            yield Button("Resume", id="pb-resume")
-            yield Button("Step", id="pb-step")
-            yield Button("Stop program", id="pb-abort", variant="warning")
-        with Horizontal(classes="button-row"):
-            yield Input(placeholder="program.toml", id="prog-path")
-            yield Button("Save", id="prog-save")
-            yield Button("Load", id="prog-load")
-        yield LiveStatic(id="pb-status", fixed_size=True)
-
-    def on_mount(self) -> None:
-        table = self.query_one("#wp-table", DataTable)
-        table.add_columns("#", "name", "a", "b", "c", "speed mm/s", "impedance", "preset")
-
-    def selected_index(self) -> int | None:
-        """Row index under the table cursor, or None for an empty table."""
-        table = self.query_one("#wp-table", DataTable)
-        if self.program is None or not self.program.waypoints:
-            return None
-        return min(max(table.cursor_row, 0), len(self.program.waypoints) - 1)
-
-    def set_program(self, program: Program | None, keep_row: int | None = None) -> None:
-        """Show ``program`` in the table, keeping the cursor on ``keep_row`` if given."""
-        self.program = program
-        table = self.query_one("#wp-table", DataTable)
-        row = table.cursor_row if keep_row is None else keep_row
-        table.clear()
-        if program is None:
-            return
-        keys = POSE_KEYS.get(program.frame, POSE_KEYS["cylindrical"])
-        table.columns[table.ordered_columns[2].key].label = Text(keys[0])
-        table.columns[table.ordered_columns[3].key].label = Text(keys[1])
-        table.columns[table.ordered_columns[4].key].label = Text(keys[2])
-        for i, wp in enumerate(program.waypoints):
-            coords = [f"{v:.4f}" for v in wp.pose]
-            table.add_row(
-                str(i), wp.name, *coords, f"{wp.speed_mm_s:g}", "on" if wp.impedance else "off", wp.preset or ""
-            )
-        if program.waypoints:
-            table.move_cursor(row=min(max(row, 0), len(program.waypoints) - 1))
-
-    def show(self, view: SnapshotView) -> None:
-        """Render the playback line."""
-        pb = view.playback
-        state = str(pb.get("state", "idle"))
-        index = pb.get("index")
-        n = len(self.program.waypoints) if self.program else 0
-        name = self.program.name if self.program else "—"
-        where = f" at waypoint {index}" if index is not None else ""
-        self.query_one("#pb-status", LiveStatic).set(
-            f"program {name!r}: {n} waypoints · playback {state}{where}", (name, n, state, where)
-        )
-
-    def teach_name(self) -> str:
-        """The name typed for the next waypoint, or a fresh ``wpN``."""
-        name = self.query_one("#wp-name", Input).value.strip()
-        if name:
-            return name
-        taken = {wp.name for wp in self.program.waypoints} if self.program else set()
-        i = len(taken) + 1
-        while f"wp{i}" in taken:
-            i += 1
-        return f"wp{i}"
-
-    def path(self) -> str:
-        """The program file path typed in the path field."""
-        return self.query_one("#prog-path", Input).value.strip()
-
-
-class WaypointEditScreen(ModalScreen[Waypoint | None]):
-    """Edit one waypoint's name, coordinates, speed and impedance."""
-
-    BINDINGS = [Binding("escape", "cancel", "Cancel")]
-
-    def __init__(self, waypoint: Waypoint, frame: str) -> None:
-        super().__init__()
-        self.waypoint = waypoint
-        self.frame = frame
-
-    def compose(self) -> ComposeResult:
-        wp = self.waypoint
-        keys = POSE_KEYS.get(self.frame, POSE_KEYS["cylindrical"])
-        with Vertical(id="wp-dialog", classes="dialog"):
-            yield Label(f"Edit waypoint {wp.name!r} ({self.frame})", classes="dialog-title")
-            yield Input(wp.name, id="ed-name")
-            for key, value in zip(keys, wp.pose, strict=True):
-                yield Label(key)
-                yield Input(f"{value:.5f}", id=f"ed-{key}", type="number")
-            yield Label("speed_mm_s")
-            yield Input(f"{wp.speed_mm_s:g}", id="ed-speed", type="number")
-            yield Checkbox("impedance on this segment", wp.impedance, id="ed-impedance")
-            yield Static("", id="ed-error", classes="error")
-            with Horizontal(classes="button-row"):
-                yield Button("OK", id="ed-ok", variant="primary")
-                yield Button("Cancel", id="ed-cancel")
-
-    @on(Button.Pressed, "#ed-ok")
-    def _ok(self) -> None:
-        keys = POSE_KEYS.get(self.frame, POSE_KEYS["cylindrical"])
-        values = [_parse_float(self.query_one(f"#ed-{k}", Input).value) for k in keys]
-        speed = _parse_float(self.query_one("#ed-speed", Input).value)
-        name = self.query_one("#ed-name", Input).value.strip()
-        if any(v is None for v in values) or speed is None or speed <= 0 or not name:
-            self.query_one("#ed-error", Static).update("every field needs a number (speed > 0) and a name")
-            return
-        from dataclasses import replace
-
-        pose = (float(values[0] or 0.0), float(values[1] or 0.0), float(values[2] or 0.0))
-        self.dismiss(
-            replace(
-                self.waypoint,
-                name=name,
-                pose=pose,
-                speed_mm_s=speed,
-                impedance=self.query_one("#ed-impedance", Checkbox).value,
-            )
-        )
-
-    @on(Button.Pressed, "#ed-cancel")
-    def action_cancel(self) -> None:
-        """Close without changes."""
-        self.dismiss(None)
 
 
 class ConfirmResetScreen(ModalScreen[bool]):
@@ -541,9 +434,3 @@ class DevicePane(Vertical):
         value = self.query_one("#scene-select", Select).value
         if isinstance(value, str):
             self.post_message(self.SceneChosen(value))
-
-
-def fmt_pose(pose: Sequence[float], frame: str) -> str:
-    """A waypoint pose for the event log."""
-    keys = POSE_KEYS.get(frame, POSE_KEYS["cylindrical"])
-    return " ".join(f"{k}={fmt_num(v, 4)}" for k, v in zip(keys, pose, strict=False))

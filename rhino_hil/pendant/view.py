@@ -81,6 +81,19 @@ class LinkMonitor:
         """The loop reported the link lost; shown until telemetry flows again."""
         self._lost = True
 
+    def update_from(self, view: SnapshotView | None, now_s: float) -> LinkStatus:
+        """:meth:`update` with the fields of a snapshot (None: no snapshot this poll)."""
+        if view is None:
+            return self.update(None, now_s)
+        loop = view.loop
+
+        def num(key: str) -> float | None:
+            value = loop.get(key)
+            return float(value) if isinstance(value, int | float) else None
+
+        link = str(loop.get("link", "up")) if loop else None
+        return self.update(view.telemetry_seq, now_s, num("taken_s"), num("heartbeat_age_s"), link)
+
     def update(
         self,
         seq: int | None,

@@ -29,6 +29,7 @@ __all__ = [
     "JointReadout",
     "LiveStatic",
     "PoseReadout",
+    "SidePose",
     "StatusBar",
     "TraceStrip",
     "state_style",
@@ -128,6 +129,26 @@ class StatusBar(LiveStatic):
             text.append(" NEAR FORCE LIMIT ", style="bold white on red")
         text.append(f"  {device_label}", style="dim")
         self.set(text, (text.plain, warn, link.state))
+
+
+class SidePose(LiveStatic):
+    """The compact pose and force block under the safety buttons (mm, degrees, grams)."""
+
+    def __init__(self, id: str | None = None) -> None:
+        super().__init__(fixed_size=True, id=id)
+
+    def show(self, view: SnapshotView) -> None:
+        """Render the block."""
+        pose = view.pose
+        text = "\n".join(
+            [
+                f"r   {fmt_num(pose.get('r', math.nan) * 1e3, 1, 7)} mm",
+                f"z   {fmt_num(pose.get('z', math.nan) * 1e3, 1, 7)} mm",
+                f"psi {fmt_num(math.degrees(pose.get('psi', math.nan)), 2, 7)} deg",
+                f"|F| {fmt_num(view.force_magnitude_g, 0, 7)} g",
+            ]
+        )
+        self.set(text, text)
 
 
 class JointReadout(LiveStatic):

@@ -6,13 +6,14 @@ A tiny run in the default suite keeps the benchmark from rotting; the real measu
 
 from __future__ import annotations
 
+import argparse
 import json
 
 import pytest
 
 from protocol import Decoder, Telemetry, encode
+from rhino_hil.benchmarks import BENCH_MODULES, codec
 from rhino_hil.benchmarks.codec import format_table, run_codec_benchmark, sample_telemetry
-from rhino_hil.cli import main
 
 RATES = ("encode_fps", "decode_fps", "floor_encode_fps", "floor_decode_fps", "pymavlink_decode_fps")
 
@@ -35,9 +36,14 @@ def test_sample_telemetry_is_a_6_motor_6_cell_frame() -> None:
 
 
 def test_bench_codec_command_prints_one_json_object(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "codec", "--json", "--frames", "20", "--repeats", "1"]) == 0
+    """``rhino-hil bench codec --json`` (parser built from this module alone, so others cannot break it)."""
+    parser = argparse.ArgumentParser()
+    codec.register(parser.add_subparsers())
+    args = parser.parse_args(["codec", "--json", "--frames", "20", "--repeats", "1"])
+    assert args.func(args) == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(RATES) <= set(doc)
+    assert "rhino_hil.benchmarks.codec" in BENCH_MODULES
 
 
 @pytest.mark.bench

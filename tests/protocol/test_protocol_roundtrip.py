@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import dataclasses
+import pickle
 
 import pytest
 from hypothesis import given, settings
@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from protocol import (
     MESSAGE_CLASSES,
+    TELEMETRY_FIELDS,
     Ack,
     CellInfo,
     Clear,
@@ -34,7 +35,6 @@ from protocol import (
     encode,
     unframe,
 )
-from protocol.decoder import _build_telemetry_slow
 
 SETTINGS = settings(max_examples=12, deadline=None, derandomize=True, database=None)
 
@@ -132,17 +132,19 @@ def test_encoder_numbers_frames_and_stream_decodes_in_order(msgs: list[Message])
 
 @SETTINGS
 @given(telemetries())
-def test_fast_telemetry_is_a_real_frozen_telemetry(tlm: Telemetry) -> None:
-    """The decoder's fast constructor gives objects equal to, and as immutable as, Telemetry(...)."""
+def test_fast_telemetry_equals_and_is_as_immutable_as_a_constructed_one(tlm: Telemetry) -> None:
+    """The decoder's zero-copy Telemetry is equal to, and as immutable as, Telemetry(...)."""
     (got,) = Decoder("host").feed(encode(tlm))
     assert type(got) is Telemetry
     assert got == tlm and hash(got) == hash(tlm) and repr(got) == repr(tlm)
-    assert dataclasses.astuple(got) == dataclasses.astuple(tlm)
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    assert got.astuple() == tlm.astuple()
+    assert [getattr(got, n) for n in TELEMETRY_FIELDS] == [getattr(tlm, n) for n in TELEMETRY_FIELDS]
+    with pytest.raises(AttributeError):
         got.state = 3  # type: ignore[misc]
-    nm = len(tlm.encoder_counts)
-    flat = (*dataclasses.astuple(tlm)[:9], nm, len(tlm.cell_raw), *tlm.encoder_counts, *tlm.applied_mv, *tlm.cell_raw)
-    assert _build_telemetry_slow((1, 0x90, 0, *flat), 14 + nm, nm) == tlm
+    with pytest.raises(AttributeError):
+        got.extra = 1  # type: ignore[attr-defined]
+    assert pickle.loads(pickle.dumps(got)) == tlm
+    assert Telemetry.unpack(got.pack()) == tlm
 
 
 @pytest.mark.parametrize(

@@ -39,6 +39,7 @@ from protocol import (
     crc16,
     encode,
     frame,
+    message_fields,
     unframe,
 )
 from protocol.framing import CRC_RESIDUES, MAX_RAW_SIZE, MIN_RAW_SIZE, crc_ok
@@ -275,7 +276,7 @@ def _counts(msg: Message) -> dict[str, int]:
 
 
 def _values(msg: Message) -> dict[str, Any]:
-    values: dict[str, Any] = {k: getattr(msg, k) for k in getattr(msg, "__dataclass_fields__", {})}
+    values: dict[str, Any] = {k: getattr(msg, k) for k in message_fields(msg)}
     values["reserved"] = 0
     c = _counts(msg)
     values.update(n_rates=c.get("R"), n_motors=c.get("M"), n_cells=c.get("C"))

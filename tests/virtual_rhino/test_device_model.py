@@ -40,7 +40,7 @@ from protocol import (
     encode,
     frame,
 )
-from virtual_rhino.model import DEFAULT_WATCHDOG_MS, VOLTAGE_LIMIT_MV, DeviceModel
+from virtual_rhino.model import DEFAULT_WATCHDOG_MS, IDLE_BATCH_US, VOLTAGE_LIMIT_MV, DeviceModel
 
 Z6 = (0,) * 6
 
@@ -375,6 +375,20 @@ def test_real_time_deadlines_are_absolute_and_late_wakeups_coalesce() -> None:
     assert len(sent) == 6 and [t.telemetry_seq for t in sent] == list(range(1, 7))
     assert [r.device_time_us for r in h.model.record] == list(range(1000, 15_001, 1000))  # physics every period
     assert sum(dt for _, dt in h.model.plant.steps) == pytest.approx(0.015)  # type: ignore[attr-defined]
+
+
+def test_idle_device_ticks_in_batches_but_misses_no_period() -> None:
+    h = Host(DeviceModel(DoublePlant()))
+    h.model.advance(0)
+    assert h.model.next_deadline_us() == 1000 + IDLE_BATCH_US  # no host: nothing observable, no wake-ups
+    h.wait(200_000)
+    assert [r.device_time_us for r in h.model.record] == list(range(1000, 200_001, 1000))
+    h.handshake()
+    assert h.model.next_deadline_us() == 201_000  # streaming: every deadline exactly
+    h.send(Enable())
+    h.wait(1_100_000)  # silent host: streaming paused, but ENABLED (then FAULTED) ticks stay exact
+    trip = [e for e in h.received if isinstance(e, Event) and e.code == EventCode.WATCHDOG_TRIPPED]
+    assert trip and trip[0].device_time_us == 250_000
 
 
 # ---------------------------------------------------------------- streaming, re-send, reconnect

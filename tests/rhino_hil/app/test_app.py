@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+from app_rig import Rig
 
-from rhino_hil import app as appmod
+from rhino_hil import motion as appmod
 from rhino_hil.app import LOG_COLUMNS, CommandError
 from rhino_hil.datalog import read_log
-
-from app_rig import Rig
 
 PENDANT_KEYS = (
     "telemetry_seq", "t_s", "state", "trip", "frame", "impedance", "speed_override", "jog", "joint_rad",
@@ -129,7 +129,7 @@ def test_bad_commands_raise_command_errors(rig: Rig) -> None:
         rig.cmd("preset", name="jelly")
 
 
-FREE_AIR = {
+FREE_AIR: dict[str, Any] = {
     "version": 1, "name": "square", "frame": "cylindrical",
     "defaults": {"speed_mm_s": 40.0, "accel_mm_s2": 200.0, "impedance": True, "preset": "stiff"},
     "waypoints": [
@@ -144,12 +144,20 @@ def _running(rig: Rig) -> bool:
     return rig.snap()["playback"]["state"] in ("running", "goto", "pausing")
 
 
-def test_run_plays_every_waypoint_to_the_end(rig: Rig) -> None:
+def test_run_pauses_resumes_and_plays_every_waypoint(rig: Rig) -> None:
     rig.run(0.4)
     rig.enable()
     rig.cmd("program_set", program=FREE_AIR)
     assert rig.cmd("program_get")["name"] == "square"
     rig.cmd("run")
+    rig.run(2.0)
+    rig.cmd("pause")
+    rig.run(0.5)  # the override ramps to zero in 0.25 s
+    assert rig.snap()["playback"]["state"] == "paused"
+    r0 = rig.app.ctrl.r.copy()
+    rig.run(0.3)
+    np.testing.assert_array_equal(rig.app.ctrl.r, r0)
+    rig.cmd("resume")
     rig.run(12.0, until=lambda r: not _running(r))
     assert rig.snap()["playback"]["state"] == "done"
     assert "program finished" in rig.texts()
@@ -157,24 +165,7 @@ def test_run_plays_every_waypoint_to_the_end(rig: Rig) -> None:
     rig.run(2.0)  # the PI's integral works the last millimetres through the joints' Coulomb friction
     pose = rig.snap()["pose"]
     assert (pose["r"], pose["z"], pose["psi"]) == pytest.approx((0.23, 0.145, 0.0), abs=0.003)
-    assert rig.app.playback is None and not rig.trips
-
-
-def test_pause_holds_the_reference_and_resume_finishes(rig: Rig) -> None:
-    rig.run(0.4)
-    rig.enable()
-    rig.cmd("program_set", program=FREE_AIR)
-    rig.cmd("run")
-    rig.run(2.0)
-    rig.cmd("pause")
-    rig.run(0.5)  # the override ramps to zero in 0.25 s
-    assert rig.snap()["playback"]["state"] == "paused"
-    r0 = rig.app.ctrl.r.copy()
-    rig.run(0.5)
-    np.testing.assert_array_equal(rig.app.ctrl.r, r0)
-    rig.cmd("resume")
-    rig.run(15.0, until=lambda r: not _running(r))
-    assert rig.snap()["playback"]["state"] == "done"
+    assert rig.app.motion.playback is None and not rig.trips
 
 
 def test_step_next_holds_at_each_waypoint(rig: Rig) -> None:
@@ -195,10 +186,11 @@ def test_step_next_holds_at_each_waypoint(rig: Rig) -> None:
 def test_goto_is_capped_at_the_manual_speed(rig: Rig) -> None:
     rig.run(0.4)
     rig.enable()
-    fast = dict(FREE_AIR, waypoints=[*FREE_AIR["waypoints"][:2], dict(FREE_AIR["waypoints"][2], speed_mm_s=200.0)])
+    wps = list(FREE_AIR["waypoints"])
+    fast = dict(FREE_AIR, waypoints=[*wps[:2], dict(wps[2], speed_mm_s=200.0)])
     rig.cmd("program_set", program=fast)
     rig.cmd("goto", index=2)
-    segs = rig.app.playback.segments  # type: ignore[union-attr]
+    segs = rig.app.motion.playback.segments  # type: ignore[union-attr]
     assert segs[-1].profile.v_max_m_s == pytest.approx(appmod.MANUAL_SPEED_CAP_MM_S * 1e-3)
     rig.run(10.0, until=lambda r: not _running(r))
     assert rig.snap()["playback"]["next_index"] == 0  # after the last waypoint

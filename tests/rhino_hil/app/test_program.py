@@ -113,7 +113,7 @@ def test_missing_version_and_waypoints() -> None:
 def test_binary_garbage_and_unreadable_files(tmp_path: Path) -> None:
     garbage = tmp_path / "garbage.toml"
     garbage.write_bytes(bytes(range(256)) * 4)
-    with pytest.raises(ProgramError, match="not UTF-8|NUL"):
+    with pytest.raises(ProgramError, match=r"not UTF-8|NUL"):
         load_program(garbage)
     nul = tmp_path / "nul.toml"
     nul.write_bytes(b"version = 1\x00\n")
@@ -135,9 +135,11 @@ def test_any_bytes_give_a_program_or_a_program_error(blob: bytes) -> None:
     except UnicodeDecodeError:
         return
     try:
-        loads_program(text)
-    except ProgramError:
-        pass
+        prog = loads_program(text, "fuzz.toml")
+    except ProgramError as exc:  # anything else would be a traceback for the user
+        assert exc.problem and str(exc).startswith("fuzz.toml")
+    else:
+        assert prog.version == 1 and prog.waypoints
 
 
 @settings(max_examples=100, deadline=None)

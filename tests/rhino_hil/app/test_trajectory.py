@@ -61,7 +61,10 @@ def _run(pb: Playback, seconds: float) -> list[np.ndarray]:
 
 def _segments() -> list[Segment]:
     a, b, c = (0.3, 0.1, 0.0), (0.3, 0.05, 0.0), (0.25, 0.05, 0.0)
-    return [Segment.line("cylindrical", a, b, 0.05, 0.5, index=0), Segment.line("cylindrical", b, c, 0.05, 0.5, index=1)]
+    return [
+        Segment.line("cylindrical", a, b, 0.05, 0.5, index=0),
+        Segment.line("cylindrical", b, c, 0.05, 0.5, index=1),
+    ]
 
 
 def test_playback_plays_all_segments_to_the_end() -> None:

@@ -19,6 +19,8 @@ import time
 import tty
 from collections.abc import Callable
 
+import numpy as np
+
 from protocol import (
     Ack,
     CellInfo,
@@ -32,6 +34,8 @@ from protocol import (
     Pong,
     Telemetry,
 )
+from rhino_hil.handlers import ZeroHandler
+from rhino_hil.state import RobotState
 
 Responder = Callable[["PtyPeer", int, Message], None]
 
@@ -214,3 +218,18 @@ class DeviceProcess:
         if self.proc.stdout is not None:
             self.proc.stdout.close()
         self.stderr.close()
+
+
+class BrokenHandler(ZeroHandler):
+    """A handler with a bug: it raises on cycle ``fail_on`` (loaded by the loop as ``linkpeer:BrokenHandler``)."""
+
+    def __init__(self, fail_on: int = 30) -> None:
+        super().__init__()
+        self.fail_on = fail_on
+
+    def step(self, state: RobotState) -> np.ndarray:
+        """Zero volts, except for the cycle that raises."""
+        out = super().step(state)
+        if self.cycles == self.fail_on:
+            raise RuntimeError("division by zero in the user's controller")
+        return out

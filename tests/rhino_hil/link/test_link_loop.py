@@ -114,6 +114,18 @@ def test_a_safety_trip_stops_the_device_and_is_reported() -> None:
         wait_until(lambda: loop_view(c).get("tripped") == "", what="trip cleared")
 
 
+def test_a_handler_exception_is_a_trip_not_a_dead_loop() -> None:
+    with LoopClient("spawn:?scene=free&lockstep=1", "linkpeer:BrokenHandler", 500, {"fail_on": 25}) as c:
+        log = EventLog(c)
+        c.enable()
+        trip = log.wait("safety_trip")
+        assert trip.data["reason"] == "handler_error" and "division by zero" in trip.text
+        wait_until(lambda: loop_view(c).get("device_state") == "STOPPED", what="STOPPED")
+        cycles = c.stats()["cycles"]
+        wait_until(lambda: c.stats()["cycles"] > cycles + 20, what="the loop running on")  # still answering
+        assert c.stats()["handler_errors"] == 1
+
+
 def _device_pid(c: LoopClient) -> int:
     pid = c.stats()["transport"]["pid"]
     assert isinstance(pid, int)

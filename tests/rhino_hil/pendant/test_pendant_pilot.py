@@ -7,6 +7,7 @@ snapshot) and on the device (the state its TELEMETRY reports, ``snap['loop']``).
 from __future__ import annotations
 
 import asyncio
+import json
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,10 +22,12 @@ from textual.widgets import Button, Checkbox, DataTable, Input, Select
 from rhino_hil.loop import LoopClient
 from rhino_hil.pendant.app import PendantApp
 from rhino_hil.pendant.bridge import spawn_params
-from rhino_hil.pendant.screens import ConfirmResetScreen, WaypointEditScreen
+from rhino_hil.pendant.program_pane import WaypointEditScreen
+from rhino_hil.pendant.screens import ConfirmResetScreen
 from rhino_hil.program import load_program
 
 SIZE = (160, 50)
+DATA = Path(__file__).resolve().parents[2] / "data" / "pendant"
 
 
 @pytest.fixture
@@ -135,15 +138,15 @@ async def test_teach_reorder_save_load_goto(client: LoopClient, tmp_path: Path) 
         await until(pilot, lambda: app.link.state == "connected", what="connected")
         await keys(pilot, "f2")
         await until(pilot, lambda: device_state(client) == "enabled", what="enabled")
-        await keys(pilot, "m", "n", "n")  # step mode, large increments (20 mm)
+        await keys(pilot, "m", "n")  # step mode, medium increments (5 mm)
         await keys(pilot, "3")
         app._program.query_one("#wp-name", Input).value = "home"
         await keys(pilot, "f7")
         table = app._program.query_one("#wp-table", DataTable)
         await until(pilot, lambda: table.row_count == 1, what="one waypoint")
         pose_home = host(client)["pose"]
-        await keys(pilot, "1", "q")  # jog radius +20 mm
-        await until(pilot, lambda: host(client)["pose"]["r"] > pose_home["r"] + 0.015, what="moved out")
+        await keys(pilot, "1", "q")  # jog radius +5 mm
+        await until(pilot, lambda: host(client)["pose"]["r"] > pose_home["r"] + 0.0035, what="moved out")
         await keys(pilot, "3")
         app._program.query_one("#wp-name", Input).value = "out"
         await keys(pilot, "f7")
@@ -224,3 +227,13 @@ async def test_scene_picker_restarts_the_spawned_device_and_quit_stops_it() -> N
     while not _gone(second) and time.monotonic() < deadline:
         await asyncio.sleep(0.05)
     assert _gone(second), "quitting the pendant left its loop or device running"
+
+
+def test_recorded_keys_match_a_live_snapshot(client: LoopClient) -> None:
+    deadline = time.monotonic() + 10.0
+    while (live := client.snapshot()) is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert live is not None, "no snapshot from the live loop within 10 s"
+    recorded = json.loads((DATA / "enabled.json").read_text())["snapshot"]
+    assert set(live) == set(recorded), "re-run record_snapshots.py: the snapshot's keys changed"
+    assert set(live["loop"]) == set(recorded["loop"])

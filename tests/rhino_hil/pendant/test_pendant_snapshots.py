@@ -4,15 +4,14 @@ The pendant renders snapshots recorded from the lockstep virtual Rhino with seed
 (``record_snapshots.py``), replayed by :class:`ReplayClient`: each poll sees the
 same state with the telemetry sequence advanced by 40 cycles per 40 ms of a
 simulated clock, so the status bar shows a steady 1000 Hz and a fixed heartbeat.
-The terminal is 160 x 50.  ``test_recorded_keys_match_a_live_snapshot`` keeps the
-recordings honest when the impedance app's snapshot changes.
+The terminal is 160 x 50.  ``test_pendant_pilot.test_recorded_keys_match_a_live_snapshot``
+keeps the recordings honest when the impedance app's snapshot changes.
 """
 
 from __future__ import annotations
 
 import copy
 import json
-import time
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any
@@ -25,7 +24,6 @@ from textual.pilot import Pilot
 
 from protocol import DeviceKind
 from rhino_hil.device import DeviceDescription
-from rhino_hil.loop import LoopClient
 from rhino_hil.pendant.app import PendantApp
 from rhino_hil.pendant.screens import ConfirmResetScreen
 from rhino_hil.state import LoopEvent
@@ -158,13 +156,3 @@ def test_reset_confirmation_after_stop(snap_compare: Any) -> None:
     ready = settle_then("f4", extra=lambda a: isinstance(a.screen, ConfirmResetScreen))
     assert snap_compare(app, terminal_size=SIZE, run_before=ready)
     assert ("clear", {}) not in client.sent  # the dialog alone clears nothing
-
-
-def test_recorded_keys_match_a_live_snapshot(loop_client: LoopClient) -> None:
-    deadline = time.monotonic() + 10.0
-    while (live := loop_client.snapshot()) is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert live is not None, "no snapshot from the live loop within 10 s"
-    recorded = load("enabled.json")["snapshot"]
-    assert set(live) == set(recorded), "re-run record_snapshots.py: the snapshot's keys changed"
-    assert set(live["loop"]) == set(recorded["loop"])

@@ -75,8 +75,9 @@ class Pane:
 
 @pytest.fixture
 def pane() -> Iterator[Pane]:
-    # `; sleep 5` keeps the pane after the pendant exits so its last screen can be read
-    p = Pane(f"{RHINO_HIL} ; sleep 5")
+    # `sleep 0.5` first: the window is resized to 160 x 50 after tmux starts it, and an app that
+    # starts before that would never see the resize; `; sleep 5` keeps the pane for reading after exit
+    p = Pane(f"sleep 0.5; {RHINO_HIL}; sleep 5")
     try:
         yield p
     finally:

@@ -1,0 +1,365 @@
+"""What moves the reference of the impedance app: hold, jog, go-to and program playback.
+
+:class:`Motion` owns the one active motion source and feeds the controller's reference
+(task pose ``r`` or joint targets) every cycle from :meth:`Motion.advance`:
+
+``hold``  the reference stays where it is;
+``jog``   manual, speed capped: continuous with a release timeout on device time (the pendant
+          re-sends the jog while a key is held; terminals send no key-up) or fixed increments;
+``goto``  manual: one straight line to a waypoint at the capped speed;
+``run``   playback of the program (:class:`~rhino_hil.trajectory.Playback`): each segment's
+          impedance, preset and gains are applied as it starts (bumpless in the controller).
+
+A task-space move that starts in joint mode or near a singularity (the XR-1 may power up
+with the arm straight up, where cond(J) is infinite) first goes to the first waypoint in
+joint space; the inverse kinematics plan that start pose only, never the control law.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from protocol.errors import RhinoHilError
+
+from . import kinematics as kin
+from . import thesis_defaults as td
+from .impedance import ImpedanceController
+from .program import Program, Waypoint
+from .trajectory import JogRamp, Playback, Segment
+
+__all__ = [
+    "APPROACH_ACCEL_RAD_S2",
+    "APPROACH_SPEED_RAD_S",
+    "JOG_RELEASE_TIMEOUT_S",
+    "JOG_SPEED_MM_S",
+    "JOINT_JOG_SPEED_RAD_S",
+    "MANUAL_SPEED_CAP_MM_S",
+    "MOTIONS",
+    "STEP_SIZES",
+    "TASK_COND_MARGIN",
+    "CommandError",
+    "Motion",
+]
+
+JOG_SPEED_MM_S = 20.0
+"""Task-space jog speed of the tool tip at 100 % override (design choice: a slow, precise teach speed)."""
+
+MANUAL_SPEED_CAP_MM_S = 50.0
+"""Manual-mode cap on the tool-tip speed of jogs and go-to moves, whatever the override or program says
+(design choice, well under the 250 mm/s reduced speed of ISO 10218-1 for a 0.46 m arm)."""
+
+JOINT_JOG_SPEED_RAD_S = 0.2
+"""Joint jog speed at 100 % override; 0.2 rad/s moves the tool at most 0.2 * 0.46 m = 92 mm/s (design choice)."""
+
+APPROACH_SPEED_RAD_S = 0.3
+"""Joint-space approach to a program's first waypoint: speed limit at 100 % override (design choice)."""
+
+APPROACH_ACCEL_RAD_S2 = 0.6
+"""Joint-space approach: acceleration limit (design choice)."""
+
+JOG_RELEASE_TIMEOUT_S = 0.3
+"""A continuous jog stops when no repeat arrived within this much device time (the dead-man)."""
+
+STEP_SIZES: dict[str, dict[str, float]] = {
+    "small": {"linear_m": 0.001, "angular_rad": 0.005},
+    "medium": {"linear_m": 0.005, "angular_rad": 0.02},
+    "large": {"linear_m": 0.020, "angular_rad": 0.1},
+}
+"""Fixed jog increments: tool-tip metres on linear axes, radians on joints and psi (design choice)."""
+
+TASK_COND_MARGIN = 0.5
+"""Task moves start only where cond(J) <= this fraction of the supervisor's limit (design choice)."""
+
+MOTIONS = ("hold", "jog", "goto", "run")
+"""Motion sources; their index is the ``motion`` column of the cycle log."""
+
+
+class CommandError(RhinoHilError, ValueError):
+    """A client command that cannot be carried out now (bad argument, wrong state)."""
+
+
+class Motion:
+    """The active motion source and its state.
+
+    Parameters
+    ----------
+    ctrl
+        The controller whose reference this moves.
+    cond_limit
+        The supervisor's cond(J) limit (task moves start well inside it).
+    emit
+        ``emit(level, source, text, **data)`` for progress events.
+    """
+
+    def __init__(self, ctrl: ImpedanceController, cond_limit: float, emit: Callable[..., None]) -> None:
+        self.ctrl = ctrl
+        self.cond_limit = cond_limit
+        self.emit = emit
+        self.kind = "hold"
+        self.override = 1.0
+        self.preset = ""
+        self.jog: JogRamp | None = None
+        self.jog_info: dict[str, Any] = {"space": None, "axis": None, "mode": "continuous", "step": "small"}
+        self.playback: Playback | None = None
+        self.state = "idle"
+        self.next_index = 0
+        self._segment = -1
+
+    @property
+    def moving_program(self) -> bool:
+        """Whether a go-to or a run owns the reference."""
+        return self.kind in ("run", "goto")
+
+    # ------------------------------------------------------------------ the cycle
+
+    def advance(self, t: float, dt: float, program: Program | None) -> None:
+        """Move the reference on by ``dt`` seconds of device time (called every cycle while driving)."""
+        ctrl = self.ctrl
+        if self.kind == "jog" and self.jog is not None:
+            pos = self.jog.advance(dt, t)
+            if self.jog_info["space"] == "joint":
+                ctrl.set_joint_targets(pos)
+            else:
+                ctrl.set_reference(pos)
+            if not self.jog.active and self.jog_info["mode"] == "continuous":
+                self.kind = "hold"
+        elif self.playback is not None and self.moving_program:
+            pb = self.playback
+            pose, _ = pb.advance(dt)
+            seg = pb.segment
+            if pb.index != self._segment:
+                self._enter_segment(pb.index, seg, program)
+            if seg.frame == "joint":
+                ctrl.joint_targets_rad[:3] = pose
+            else:
+                ctrl.set_reference(pose)
+            self._update_state(program)
+
+    def contact_expected(self, program: Program | None) -> tuple[int, bool]:
+        """Index of the waypoint being played (``-1`` if none) and whether its segment should touch."""
+        pb = self.playback
+        if pb is None:
+            return -1, False
+        seg = pb.segment
+        touching = (
+            program is not None and self.kind == "run" and seg.frame != "joint" and 0 <= seg.index < len(program)
+            and program.waypoints[seg.index].contact
+        )
+        return seg.index, bool(touching)
+
+    def _enter_segment(self, k: int, seg: Segment, program: Program | None) -> None:
+        self._segment = k
+        ctrl = self.ctrl
+        if seg.frame == "joint":
+            ctrl.set_mode("joint")
+            return
+        if ctrl.mode != "task":
+            ctrl.set_mode("task")
+        if program is not None and 0 <= seg.index < len(program):
+            self.apply_waypoint(program.waypoints[seg.index])
+            prev = self.playback.segments[k - 1].index if self.playback is not None and k > 0 else -1
+            if prev >= 0 and prev != seg.index:
+                self.emit("info", "program", f"reached waypoint {prev} ({program.waypoints[prev].name})", index=prev)
+
+    def apply_waypoint(self, wp: Waypoint) -> None:
+        """Apply a segment's preset, per-axis gains and impedance switch (bumpless in the controller)."""
+        ctrl = self.ctrl
+        if wp.preset is not None and wp.preset != self.preset:
+            ctrl.apply_preset(wp.preset)
+            self.preset = wp.preset
+        if wp.stiffness is not None or wp.damping is not None or wp.p_gain is not None:
+            for i in range(3):
+                ctrl.set_axis_gains(
+                    i,
+                    stiffness=None if wp.stiffness is None else wp.stiffness[i],
+                    damping=None if wp.damping is None else wp.damping[i],
+                    p_gain=None if wp.p_gain is None else wp.p_gain[i],
+                )
+            self.preset = ""
+        if wp.impedance != ctrl.impedance:
+            ctrl.set_impedance(wp.impedance)
+
+    def _update_state(self, program: Program | None) -> None:
+        pb = self.playback
+        if pb is None:
+            return
+        if pb.done:
+            idx = pb.segment.index
+            if self.kind == "run":
+                self.emit("info", "program", "program finished", index=idx)
+                self.state, self.next_index = "done", 0
+            else:
+                self.emit("info", "program", f"at waypoint {idx}", index=idx)
+                self.state = "idle"
+                self.next_index = idx + 1 if program is not None and idx + 1 < len(program) else 0
+            self.kind = "hold"
+            self.playback = None
+        elif pb.held:
+            if self.state != "held":
+                self.state, self.next_index = "held", pb.segment.index + 1
+                self.emit("info", "program", f"step: holding at waypoint {pb.segment.index}", index=pb.segment.index)
+        elif pb.paused:
+            self.state = "paused" if pb.override == 0.0 else "pausing"
+        else:
+            self.state = "running" if self.kind == "run" else "goto"
+
+    def halt(self, why: str) -> None:
+        """Drop any motion and hold; a running program is aborted."""
+        if self.moving_program:
+            self.emit("warning", "program", f"program stopped: {why}")
+            self.state = "aborted"
+        self.kind = "hold"
+        self.playback = None
+        self.jog = None
+        self.jog_info["active"] = False
+
+    # ------------------------------------------------------------------ playback
+
+    def task_pose(self, frame: str) -> np.ndarray:
+        """Where a new task move starts: the reference in task mode, else T(theta)."""
+        ctrl = self.ctrl
+        if ctrl.mode == "task":
+            return kin.convert_task(ctrl.r, ctrl.frame, frame, float(ctrl.theta_rad[2]))
+        return kin.forward(ctrl.theta_rad, frame)
+
+    def near_singularity(self) -> bool:
+        """Whether cond(J) here is beyond :data:`TASK_COND_MARGIN` of the limit."""
+        cond = kin.task_condition(self.ctrl.theta_rad, self.ctrl.frame)
+        return not cond <= TASK_COND_MARGIN * self.cond_limit
+
+    def _segments(self, program: Program, indices: list[int], manual: bool) -> list[Segment]:
+        frame = program.frame
+        if self.ctrl.frame != frame:
+            self.ctrl.set_frame(frame)
+        segs: list[Segment] = []
+        first = program.waypoints[indices[0]]
+        start = self.task_pose(frame)
+        if self.ctrl.mode != "task" or self.near_singularity():
+            try:
+                q_goal = kin.inverse(first.pose, frame)
+            except kin.KinematicsError as exc:
+                raise CommandError(f"waypoint {first.name!r} is out of reach: {exc}") from exc
+            segs.append(Segment.line("joint", self.ctrl.theta_rad[:3], q_goal, APPROACH_SPEED_RAD_S * self.override,
+                                     APPROACH_ACCEL_RAD_S2, index=indices[0]))
+            start = np.array(first.pose)
+        for i in indices:
+            wp = program.waypoints[i]
+            speed = wp.speed_mm_s * 1e-3
+            if manual:
+                speed = min(speed, MANUAL_SPEED_CAP_MM_S * 1e-3)
+            segs.append(Segment.line(frame, start, wp.pose, speed, wp.accel_mm_s2 * 1e-3,
+                                     dwell_s=0.0 if manual else wp.dwell_s, index=i))
+            start = np.array(wp.pose)
+        return segs
+
+    def start(self, program: Program, indices: list[int], *, manual: bool, step_mode: bool = False) -> dict[str, Any]:
+        """Start playing ``indices`` of ``program`` (``manual``: a go-to at the capped speed)."""
+        if not indices:
+            raise CommandError("nothing to play")
+        segs = self._segments(program, indices, manual)
+        self.jog = None
+        self.playback = Playback(segs, override=self.override, stop_after_each=step_mode)
+        self._segment = -1
+        self.kind = "goto" if manual else "run"
+        self.state = "goto" if manual else "running"
+        what = f"go to waypoint {indices[0]}" if manual else f"run from waypoint {indices[0]}"
+        self.emit("info", "program", what, index=indices[0])
+        return {"segments": len(segs), "duration_s": sum(s.duration_s for s in segs) / max(self.override, 1e-6)}
+
+    def set_override(self, fraction: float) -> None:
+        """Speed override for jogs and playback, 0.01 to 1."""
+        self.override = min(max(fraction, 0.01), 1.0)
+        if self.playback is not None:
+            self.playback.set_override(self.override)
+
+    # ------------------------------------------------------------------ jog
+
+    def start_jog(
+        self, space: str, axis: str | int, direction: float, mode: str, step: str, t: float
+    ) -> dict[str, Any]:
+        """Jog one axis of ``space`` (``joint``, ``cylindrical``, ``cartesian``) at device time ``t`` (s).
+
+        ``mode`` is ``continuous`` (moves until :data:`JOG_RELEASE_TIMEOUT_S` after this call unless
+        repeated) or ``step`` (one increment of size ``step``: ``small``, ``medium``, ``large``).
+        """
+        if self.moving_program:
+            raise CommandError("a program is moving the robot: pause or abort it first")
+        if mode not in ("continuous", "step") or step not in STEP_SIZES:
+            raise CommandError(f"jog mode {mode!r} / step {step!r} not understood")
+        sign = 1.0 if float(direction) > 0 else -1.0
+        ctrl = self.ctrl
+        if space == "joint":
+            i = axis if isinstance(axis, int) else td.JOINT_NAMES.index(axis) if axis in td.JOINT_NAMES else -1
+            if not 0 <= i < td.N_JOINTS:
+                raise CommandError(f"unknown joint {axis!r}")
+            if ctrl.mode != "joint":
+                ctrl.set_mode("joint")
+            speed = JOINT_JOG_SPEED_RAD_S * self.override
+            delta = STEP_SIZES[step]["angular_rad"]
+            start = ctrl.joint_targets_rad
+        elif space in kin.TASK_FRAMES:
+            names = kin.AXIS_NAMES[space]
+            i = axis if isinstance(axis, int) else names.index(axis) if axis in names else -1
+            if not 0 <= i < 3:
+                raise CommandError(f"unknown axis {axis!r} in the {space} frame")
+            if ctrl.frame != space:
+                ctrl.set_frame(space)
+            if ctrl.mode != "task":
+                if self.near_singularity():
+                    raise CommandError("too near a singularity for task jogging: jog joints or go to a waypoint first")
+                ctrl.set_mode("task")
+            speed = min(JOG_SPEED_MM_S * self.override, MANUAL_SPEED_CAP_MM_S) * 1e-3
+            angular = space == "cylindrical" and i == 2
+            if angular:  # the cap is on the tool tip: rotation converts at the radius
+                speed /= max(float(kin.forward(ctrl.theta_rad, "cylindrical")[0]), 0.05)
+            delta = STEP_SIZES[step]["angular_rad" if angular else "linear_m"]
+            start = ctrl.r
+        else:
+            raise CommandError(f"unknown jog space {space!r}")
+        if self.jog is None or self.kind != "jog" or self.jog_info["space"] != space:
+            self.jog = JogRamp(start)
+        deadline = t + JOG_RELEASE_TIMEOUT_S
+        if mode == "continuous":
+            self.jog.continuous(i, sign * speed, deadline)
+        else:
+            self.jog.increment(i, sign * delta, speed)
+        self.kind = "jog"
+        self.jog_info = {"space": space, "axis": i, "mode": mode, "step": step, "active": True}
+        return {"speed": speed, "deadline_s": deadline if mode == "continuous" else None}
+
+    def stop_jog(self) -> None:
+        """Stop a jog where the reference is now."""
+        if self.jog is not None:
+            self.jog.stop()
+        if self.kind == "jog":
+            self.kind = "hold"
+        self.jog_info["active"] = False
+
+    # ------------------------------------------------------------------ views
+
+    def jog_view(self) -> dict[str, Any]:
+        """The jog state a pendant shows."""
+        return self.jog_info | {
+            "active": self.kind == "jog",
+            "speed_mm_s": min(JOG_SPEED_MM_S * self.override, MANUAL_SPEED_CAP_MM_S),
+            "joint_speed_rad_s": JOINT_JOG_SPEED_RAD_S * self.override,
+            "manual_speed_cap_mm_s": MANUAL_SPEED_CAP_MM_S,
+            "release_timeout_s": JOG_RELEASE_TIMEOUT_S,
+            "steps": STEP_SIZES,
+        }
+
+    def playback_view(self, program: Program | None) -> dict[str, Any]:
+        """Playback progress: state, waypoint index and name, segment fraction."""
+        pb = self.playback
+        view: dict[str, Any] = {"state": self.state, "program": program.name if program else None,
+                                "waypoints": len(program) if program else 0, "next_index": self.next_index}
+        if pb is not None:
+            seg = pb.segment
+            view.update({"index": seg.index, "segment": pb.index, "segments": len(pb.segments),
+                         "fraction": pb.fraction, "override": pb.override,
+                         "waypoint": program.waypoints[seg.index].name if program and seg.index >= 0 else None})
+        return view
+
