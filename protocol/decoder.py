@@ -81,7 +81,7 @@ _RESET_TYPES = frozenset((int(MsgType.HELLO), int(MsgType.INFO)))
 _HALF = 1 << 15
 _TELEMETRY = int(MsgType.TELEMETRY)
 _TLM_MIN_RAW = MIN_RAW_SIZE + TELEMETRY_FIXED_SIZE
-_TLM_UNPACK: dict[int, Callable[[bytes, int], tuple[int, ...]]] = {}
+_TLM_UNPACK: dict[int, Callable[[bytes, int], tuple[Any, ...]]] = {}
 """``(n_motors << 8) | n_cells -> unpack_from`` of that TELEMETRY payload."""
 _HEADER_UNPACK = struct.Struct("<BBH").unpack_from
 _cobs_decode = cobs.decode
@@ -92,7 +92,7 @@ _crc_hqx = binascii.crc_hqx
 _from_flat = Telemetry.from_flat
 
 
-def _tlm_unpack_none(raw: bytes, offset: int) -> tuple[int, ...]:  # pragma: no cover - replaced before use
+def _tlm_unpack_none(raw: bytes, offset: int) -> tuple[Any, ...]:  # pragma: no cover - replaced before use
     raise AssertionError("TELEMETRY layout used before it was chosen")
 
 
@@ -222,7 +222,7 @@ class Decoder:
         half = _HALF
         append = out.append
         shape_n = shape_nm = shape_nc = -1
-        unpack = _tlm_unpack_none
+        unpack: Callable[[bytes, int], tuple[Any, ...]] = _tlm_unpack_none
         for body in parts:
             # Checks in the order of SPEC 2 and 3; the common case runs straight through.
             if not body:
@@ -255,7 +255,8 @@ class Decoder:
                     key = (shape_nm << 8) | shape_nc
                     layout = tlm_layouts.get(key)
                     if layout is None:  # first frame of this shape; bounded by the frame size
-                        layout = tlm_layouts[key] = _tlm_struct(shape_nm, shape_nc).unpack_from
+                        layout = _tlm_struct(shape_nm, shape_nc).unpack_from
+                        tlm_layouts[key] = layout
                     unpack = layout
                 mtype = tlm_type
                 seq = raw[2] | (raw[3] << 8)

@@ -75,7 +75,7 @@ MAX_BAD_EXAMPLES = 10
 _COUNTERS = (
     "verified", "bad_commands_applied", "unchecked_zero", "unchecked_limit", "unchecked_old", "watchdog_trips",
     "other_faults", "stops", "late_seen", "max_consecutive_late", "device_rx_errors", "device_restarts",
-    "enabled_seen", "device_gaps",
+    "enabled_seen", "device_gaps", "delivery_gaps",
 )
 _ENABLED = int(DeviceState.ENABLED)
 _FAULTED = int(DeviceState.FAULTED)
@@ -124,9 +124,13 @@ class SoakHandler(_BaseHandler):
     - ``device_rx_errors``: growth of the device's ``rx_errors`` (u16, unwrapped);
       ``device_restarts``: telemetry seq went backwards (a new device process);
     - ``max_abs_error_rad``: largest distance of a joint from the held pose (sampled);
-    - ``device_gaps``: consecutive telemetries (seq n, n + 1) more than :data:`GAP_S`
-      apart in device time (the device process was not run: it then sends only the
-      latest tick's TELEMETRY); ``max_device_gap_ms`` the largest such interval.
+    - where pauses come from: ``device_gaps`` counts consecutive telemetries (seq n,
+      n + 1) more than :data:`GAP_S` apart in device time (the device process was not
+      run: it then sends only the latest tick's TELEMETRY); ``delivery_gaps`` counts
+      the times a telemetry reached this handler more than :data:`GAP_S` later than the
+      quickest one (device and host share ``CLOCK_MONOTONIC``: the bytes waited in the
+      pty, its kernel worker, or the loop process was not run);
+      ``max_device_gap_ms`` and ``max_delivery_lag_ms`` are the largest of each.
 
     Parameters
     ----------
@@ -147,14 +151,16 @@ class SoakHandler(_BaseHandler):
         self._k = 0
         self._prev_state = self._last_tseq = self._last_rx = self._late_start = -1
         self._last_t_s = 0.0
+        self._min_offset_s = math.inf
+        self._delayed = False
         self._reset_counters()
 
     def _reset_counters(self) -> None:
         self.verified = self.bad_commands_applied = self.unchecked_zero = self.unchecked_limit = 0
         self.unchecked_old = self.watchdog_trips = self.other_faults = self.stops = self.late_seen = 0
         self.max_consecutive_late = self.device_rx_errors = self.device_restarts = self.enabled_seen = 0
-        self.device_gaps = 0
-        self.max_abs_error_rad = self.max_device_gap_ms = 0.0
+        self.device_gaps = self.delivery_gaps = 0
+        self.max_abs_error_rad = self.max_device_gap_ms = self.max_delivery_lag_ms = 0.0
         self.bad_examples: list[dict[str, Any]] = []
 
     def start(self, device: DeviceDescription, period_s: float) -> None:
@@ -180,10 +186,19 @@ class SoakHandler(_BaseHandler):
             self.device_gaps += 1
             self.max_device_gap_ms = max(self.max_device_gap_ms, gap * 1e3)
         self._last_t_s = state.t_s
+        offset = time.monotonic() - state.t_s  # device boot time + delivery latency
+        if offset < self._min_offset_s:
+            self._min_offset_s = offset
+        lag = offset - self._min_offset_s
+        if lag > GAP_S:
+            self.delivery_gaps += 0 if self._delayed else 1
+            self.max_delivery_lag_ms = max(self.max_delivery_lag_ms, lag * 1e3)
+        self._delayed = lag > GAP_S
         if seq > self._last_tseq >= 0:
             self.device_rx_errors += (state.rx_errors - self._last_rx) & 0xFFFF
         elif self._last_tseq >= 0:
-            self.device_restarts += 1  # a new device: its counters start again
+            self.device_restarts += 1  # a new device: its counters and clock start again
+            self._min_offset_s = math.inf
         self._last_tseq, self._last_rx = seq, state.rx_errors
         out = self._out
         if st != _ENABLED:
@@ -251,7 +266,8 @@ class SoakHandler(_BaseHandler):
         """The counters as a JSON-ready dict (see the class docstring)."""
         out: dict[str, Any] = {name: getattr(self, name) for name in _COUNTERS}
         out.update(max_abs_error_rad=self.max_abs_error_rad, max_device_gap_ms=self.max_device_gap_ms,
-                   bad_examples=list(self.bad_examples), handler_cycles=self.cycles)
+                   max_delivery_lag_ms=self.max_delivery_lag_ms, bad_examples=list(self.bad_examples),
+                   handler_cycles=self.cycles)
         return out
 
     def command(self, name: str, args: dict[str, Any]) -> Any:
@@ -278,7 +294,7 @@ _STATS_KEYS = (
 )
 _REPORT_KEYS = (
     "bad_commands_applied", "bad_examples", "watchdog_trips", "other_faults", "stops", "max_consecutive_late",
-    "device_gaps", "max_device_gap_ms", "device_restarts", "max_abs_error_rad",
+    "device_gaps", "max_device_gap_ms", "delivery_gaps", "max_delivery_lag_ms", "device_restarts", "max_abs_error_rad",
 )
 
 
@@ -533,6 +549,7 @@ _ROWS: tuple[tuple[str, Callable[[dict[str, Any]], Any]], ...] = (
     ("watchdog_trips", lambda r: r["watchdog_trips"]),
     ("link losses / reconnects", lambda r: f"{r['link_losses']} / {r['reconnects']}"),
     ("device pauses > 20 ms / max ms", lambda r: f"{r['device_gaps']} / {r['max_device_gap_ms']:.0f}"),
+    ("delivery lags > 20 ms / max ms", lambda r: f"{r['delivery_gaps']} / {r['max_delivery_lag_ms']:.0f}"),
     ("host step p99 / max us", lambda r: f"{r['step_us']['p99']:.0f} / {r['step_us']['max']:.0f}"),
     ("recoveries", lambda r: _pairs(r["recoveries"])),
     ("turnaround p50/p99 us", lambda r: f"{r['turnaround_us']['p50']:.0f} / {r['turnaround_us']['p99']:.0f}"),
