@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 from protocol.errors import RhinoHilError
 
-__all__ = ["main", "build_parser", "COMMAND_MODULES", "DEFAULT_COMMAND"]
+__all__ = ["COMMAND_MODULES", "DEFAULT_COMMAND", "build_parser", "main"]
 
 COMMAND_MODULES: tuple[str, ...] = (
     # module providing register(subparsers); listed in --help order

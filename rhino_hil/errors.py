@@ -5,17 +5,17 @@ from __future__ import annotations
 from protocol.errors import FileFormatError, ProtocolError, RhinoHilError
 
 __all__ = [
-    "RhinoHilError",
-    "ProtocolError",
     "FileFormatError",
+    "HandshakeError",
     "LinkError",
     "LinkLostError",
-    "TransportError",
-    "HandshakeError",
-    "VersionMismatchError",
     "NakError",
-    "SafetyTrip",
     "ProgramError",
+    "ProtocolError",
+    "RhinoHilError",
+    "SafetyTrip",
+    "TransportError",
+    "VersionMismatchError",
 ]
 
 

@@ -18,7 +18,7 @@ from protocol import DeviceState, Status, Telemetry
 
 from .device import DeviceDescription
 
-__all__ = ["RobotState", "CycleHandler", "LoopEvent", "state_from_telemetry"]
+__all__ = ["CycleHandler", "LoopEvent", "RobotState", "state_from_telemetry"]
 
 G_TO_N = 9.80665e-3
 """Newtons per gram-force (standard gravity, CGPM 1901)."""
@@ -77,6 +77,20 @@ class RobotState:
         return self.state == DeviceState.ENABLED
 
 
+_STATES = tuple(DeviceState)
+_STATUS: dict[int, Status] = {}
+
+
+def _status(bits: int) -> Status:
+    """``Status(bits)``, cached: building an IntFlag costs microseconds, and the loop does it every cycle."""
+    flag = _STATUS.get(bits)
+    if flag is None:
+        flag = Status(bits)
+        if len(_STATUS) < 4096:  # 16 bits of flags; only a handful of combinations ever occur
+            _STATUS[bits] = flag
+    return flag
+
+
 def state_from_telemetry(tlm: Telemetry, device: DeviceDescription, t_s: float) -> RobotState:
     """Convert one TELEMETRY into physical units with the device's INFO scales.
 
@@ -97,8 +111,8 @@ def state_from_telemetry(tlm: Telemetry, device: DeviceDescription, t_s: float) 
         cell_raw=tlm.cell_raw,
         cell_g=np.asarray(tlm.cell_raw, dtype=float) / device.counts_per_gram,
         applied_v=np.asarray(tlm.applied_mv, dtype=float) * 1e-3,
-        status=Status(tlm.status),
-        state=DeviceState(tlm.state) if tlm.state <= 4 else DeviceState.FAULTED,
+        status=_status(tlm.status),
+        state=_STATES[tlm.state] if tlm.state < len(_STATES) else DeviceState.FAULTED,
         fault=tlm.fault,
         limits=tlm.limits,
         turnaround_us=tlm.turnaround_us,

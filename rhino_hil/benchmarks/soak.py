@@ -51,10 +51,9 @@ PATTERN_AMPLITUDE_MV = 1500
 PATTERN_MOTORS = ("elbow", "shoulder", "waist")
 """Motors driven, 120 degrees apart in phase; the others get only the hold term."""
 HOLD_GAIN_V_PER_RAD = 20.0
-"""Proportional hold of the pose at the first ENABLE (as :class:`~rhino_hil.handlers.HoldHandler`).  The
-pattern alone breaks the joints' static friction and gravity then sinks the free scene's stretched arm
-(elbow 2.5 rad, shoulder 0.35 rad) to its end stops within ~20 s; with the hold it oscillates by a few
-hundredths of a radian around that pose, whatever the faults do."""
+"""Hold of the first-ENABLE pose (as HoldHandler): the pattern alone breaks static friction and gravity
+sinks the free scene's arm (elbow 2.5, shoulder 0.35 rad) to its end stops in ~20 s; held, it stays within
+a few hundredths of a radian."""
 RING_SIZE = 4096
 """Commands remembered by telemetry seq (a power of two): 4 s at 1 kHz, far more than any command's latency."""
 WARMUP_S = 5.0
@@ -107,30 +106,25 @@ def pattern_table_mv(rate_hz: int, device: DeviceDescription) -> np.ndarray:
 class SoakHandler(_BaseHandler):
     """Holds the first-enable pose plus :func:`pattern_table_mv` and verifies every applied command.
 
-    Each command is rounded to whole millivolts and clipped to the device's limit
-    here, so the device applies exactly the numbers remembered for its seq.
-    Counters (zeroed by the ``soak_reset`` command, read with ``soak_report``):
+    Commands are rounded to whole millivolts and clipped to the device's limit here, so
+    the device applies exactly what is remembered for their seq.  Counters (``soak_reset``
+    zeroes them, ``soak_report`` returns them), over ENABLED telemetries unless stated:
 
-    - ``verified``: ENABLED telemetries whose ``applied_mv`` equals what this handler
-      sent for their ``applied_seq``; ``bad_commands_applied``: those where it differs,
-      or where the device reports applying a seq this handler never answered;
-    - ``unchecked_zero`` (``applied_seq`` 0: nothing applied since ENABLE),
-      ``unchecked_limit`` (a travel limit is active: the device zeroes that motor),
-      ``unchecked_old`` (``applied_seq`` older than :data:`RING_SIZE`);
-    - ``watchdog_trips``: telemetries entering FAULTED with fault WATCHDOG;
-      ``other_faults``: entering FAULTED otherwise, ``stops``: entering STOPPED;
-    - ``max_consecutive_late``: the longest run of ENABLED telemetries carrying
-      CMD_LATE, in telemetry sequence numbers (a lost telemetry inside a run counts);
-    - ``device_rx_errors``: growth of the device's ``rx_errors`` (u16, unwrapped);
+    - ``verified``: ``applied_mv`` is what was sent for ``applied_seq``;
+      ``bad_commands_applied``: it is not, or that seq was never answered;
+      ``unchecked_zero`` (nothing applied since ENABLE), ``unchecked_limit`` (a travel
+      limit is active: the device zeroes that motor), ``unchecked_old`` (seq left the ring);
+    - ``watchdog_trips``: entering FAULTED with fault WATCHDOG (any telemetry);
+      ``other_faults`` entering FAULTED otherwise, ``stops`` entering STOPPED;
+    - ``max_consecutive_late``: longest CMD_LATE run, in telemetry seqs (lost ones count);
+    - ``device_rx_errors``: growth of the device's u16 ``rx_errors``, unwrapped;
       ``device_restarts``: telemetry seq went backwards (a new device process);
     - ``max_abs_error_rad``: largest distance of a joint from the held pose (sampled);
-    - where pauses come from: ``device_gaps`` counts consecutive telemetries (seq n,
-      n + 1) more than :data:`GAP_S` apart in device time (the device process was not
-      run: it then sends only the latest tick's TELEMETRY); ``delivery_gaps`` counts
-      the times a telemetry reached this handler more than :data:`GAP_S` later than the
-      quickest one (device and host share ``CLOCK_MONOTONIC``: the bytes waited in the
-      pty, its kernel worker, or the loop process was not run);
-      ``max_device_gap_ms`` and ``max_delivery_lag_ms`` are the largest of each.
+    - pauses: ``device_gaps``, consecutive telemetries more than :data:`GAP_S` apart in
+      device time (the device process was not run); ``delivery_gaps``, a telemetry
+      handled more than :data:`GAP_S` later than the quickest one (device and host share
+      ``CLOCK_MONOTONIC``: the bytes waited in the pty, its kernel worker or the loop
+      process); ``max_device_gap_ms`` and ``max_delivery_lag_ms``.
 
     Parameters
     ----------

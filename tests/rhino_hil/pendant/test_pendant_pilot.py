@@ -125,9 +125,11 @@ async def test_presets_gains_compliant_axes_and_robustness_line(client: LoopClie
         await until(pilot, lambda: host(client)["compliant_axes"] == ["z", "psi"], what="r made rigid")
         app.query_one("#preset-stiff", Button).press()
         await until(pilot, lambda: host(client)["preset"] == "stiff", what="stiff preset")
-        await keys(pilot, "f5")
         impedance = host(client)["impedance"]
-        await until(pilot, lambda: host(client)["impedance"] != impedance or not impedance, what="impedance toggled")
+        await keys(pilot, "f5")
+        await until(pilot, lambda: host(client)["impedance"] is not impedance, what="impedance toggled")
+        app.query_one("#stop", Button).press()  # the STOP button latches like the key
+        await until(pilot, lambda: device_state(client) == "stopped", what="STOP button")
 
 
 @run_async
