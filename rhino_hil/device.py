@@ -89,11 +89,12 @@ class DeviceDescription:
             "serial": self.serial,
             "protocol": f"{self.proto_version[0]}.{self.proto_version[1]}",
             "joints": [
-                {"name": n, "counts_per_rad": float(c)} for n, c in zip(self.joint_names, self.counts_per_rad)
+                {"name": n, "counts_per_rad": float(c)}
+                for n, c in zip(self.joint_names, self.counts_per_rad, strict=True)
             ],
             "cells": [
                 {"name": n, "counts_per_gram": float(c), "range_g": float(r)}
-                for n, c, r in zip(self.cell_names, self.counts_per_gram, self.cell_range_g)
+                for n, c, r in zip(self.cell_names, self.counts_per_gram, self.cell_range_g, strict=True)
             ],
             "rates_hz": list(self.rates_hz),
             "voltage_limit_mv": self.voltage_limit_mv,
