@@ -78,6 +78,7 @@ _COUNTERS = (
 )
 _ENABLED = int(DeviceState.ENABLED)
 _FAULTED = int(DeviceState.FAULTED)
+_STOPPED = int(DeviceState.STOPPED)
 _CMD_LATE = int(Status.CMD_LATE)
 _MB = 1024.0 * 1024.0
 
@@ -168,24 +169,20 @@ class SoakHandler(_BaseHandler):
         seq = state.telemetry_seq
         st = int(state.state)
         if st != self._prev_state:
-            if st == _FAULTED:
-                if state.fault == Fault.WATCHDOG:
-                    self.watchdog_trips += 1
-                else:
-                    self.other_faults += 1
-            elif st == int(DeviceState.STOPPED):
-                self.stops += 1
+            watchdog = state.fault == Fault.WATCHDOG
+            self.watchdog_trips += st == _FAULTED and watchdog
+            self.other_faults += st == _FAULTED and not watchdog
+            self.stops += st == _STOPPED
             self._prev_state = st
         if seq == self._last_tseq + 1 and (gap := state.t_s - self._last_t_s) > GAP_S:
             self.device_gaps += 1
             self.max_device_gap_ms = max(self.max_device_gap_ms, gap * 1e3)
         self._last_t_s = state.t_s
-        offset = time.monotonic() - state.t_s  # device boot time + delivery latency
-        if offset < self._min_offset_s:
-            self._min_offset_s = offset
-        lag = offset - self._min_offset_s
+        lag = time.monotonic() - state.t_s  # device boot time + delivery latency
+        self._min_offset_s = min(self._min_offset_s, lag)
+        lag -= self._min_offset_s
         if lag > GAP_S:
-            self.delivery_gaps += 0 if self._delayed else 1
+            self.delivery_gaps += not self._delayed
             self.max_delivery_lag_ms = max(self.max_delivery_lag_ms, lag * 1e3)
         self._delayed = lag > GAP_S
         if seq > self._last_tseq >= 0:
@@ -446,20 +443,14 @@ def run_soak(
     loop_max = max(s["loop_mb"] for s in samples)
     mid = next(s for s in samples if s["t_s"] >= elapsed / 2.0)  # a bounded buffer fills, then stays
     out: dict[str, Any] = {
-        "faults": faults or "none",
-        "seconds": elapsed,
-        "seed": seed,
-        "requested_rate_hz": rate_hz,
-        "rate_hz": st["command_rate_hz"],
-        "telemetry_rate_hz": st["telemetry_rate_hz"],
+        "faults": faults or "none", "seconds": elapsed, "seed": seed, "requested_rate_hz": rate_hz,
+        "rate_hz": st["command_rate_hz"], "telemetry_rate_hz": st["telemetry_rate_hz"],
         **{k: st[k] for k in _STATS_KEYS},
         **{k: rep[k] for k in _REPORT_KEYS},
         "rejected_frames": {
             "host": rejected, "host_total": st["rejected_total"], "device_rx_errors": rep["device_rx_errors"]
         },
-        "host_lost_frames": st["lost_frames"],
-        "missed_telemetry": st["missed"],
-        "skipped_telemetry": st["skipped"],
+        "host_lost_frames": st["lost_frames"], "missed_telemetry": st["missed"], "skipped_telemetry": st["skipped"],
         "verified_commands": rep["verified"],
         "unchecked": {k: rep[f"unchecked_{k}"] for k in ("zero", "limit", "old")},
         "watchdog_events": sup.device_events.get("WATCHDOG_TRIPPED", 0),
@@ -496,9 +487,7 @@ def run_soak(
 
 
 def _ratio(value: float, base: float) -> float:
-    if base > 0:
-        return value / base
-    return 1.0 if value == 0 else math.inf
+    return value / base if base > 0 else (1.0 if value == 0 else math.inf)
 
 
 def run_benchmark(minutes: float, faults: str, baseline_minutes: float = 1.0, **options: Any) -> dict[str, Any]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -145,3 +147,13 @@ def test_a_few_seconds_on_a_faulty_link_reject_frames_and_apply_no_bad_command()
         assert 10.0 < r[f"{who}rss_start_mb"] < 500.0 and 10.0 < r[f"{who}rss_end_mb"] < 500.0
         assert r[f"{who}rss_growth_mb"] == pytest.approx(r[f"{who}rss_end_mb"] - r[f"{who}rss_start_mb"])
     assert r["targets_met"]["bad_commands_applied"]
+
+
+def test_telemetry_handled_late_against_the_shared_clock_counts_as_a_delivery_gap(xr1: DeviceDescription) -> None:
+    h = started(xr1)
+    boot = time.monotonic() - 1.0  # device time 0 was one second ago, on the same CLOCK_MONOTONIC
+    for seq, delay_s in ((1, 0.0), (2, 0.050), (3, 0.060), (4, 0.0), (5, 0.030)):
+        h.step(tlm(seq, t_s=time.monotonic() - boot - delay_s))  # produced delay_s before it is handled
+    r = h.command("soak_report", {})
+    assert r["delivery_gaps"] == 2  # two episodes (seqs 2-3 and 5), not three telemetries
+    assert r["max_delivery_lag_ms"] == pytest.approx(60.0, abs=5.0)
