@@ -16,7 +16,7 @@ Why CSV and not MCAP
   reads to its last flushed row (a truncated final line is detected and
   dropped by :func:`read_log`).  A binary container with an index at its end
   would need recovery.
-* The cost is size (about 0.5 kB per row) and parse speed, which matter after
+* The cost is size (0.38 kB per row measured: 1.4 GB per hour at 1 kHz) and parse speed, which matter after
   the run, not during it; ``rhino-hil log export`` converts a log to MATLAB
   ``.mat``, numpy ``.npz``, JSON lines, or MCAP (JSON-encoded messages that
   Foxglove plots) when the ``mcap`` package is installed.

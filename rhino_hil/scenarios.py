@@ -31,9 +31,10 @@ Metrics (over the cycles of segments marked ``contact`` in the program):
     Whether (and why) the safety supervisor stopped the robot.
 ``oscillating``, ``oscillation_amplitude_g``, ``oscillation_frequency_hz``
     From the force with its 0.25 s moving average removed, in the worst 0.2 s window: oscillating
-    when that window's RMS exceeds :data:`OSCILLATION_RMS_G` and 10 % of the mean force (a burst
-    that the supervisor cuts short counts); amplitude is sqrt(2) times the RMS, frequency the
-    window's autocorrelation peak.
+    when that window's RMS exceeds :data:`OSCILLATION_RMS_G` and 10 % of the mean force and the
+    force is periodic there (autocorrelation one period later at least :data:`PERIODICITY`); a
+    growing burst that the supervisor cuts short counts, a lone impact does not.  Amplitude is
+    sqrt(2) times the RMS, frequency that of the autocorrelation peak.
 ``peak_force_g``
     Largest pen force of the whole run (impacts included).
 """
@@ -65,6 +66,8 @@ __all__ = [
     "CONTACT_THRESHOLD_G",
     "DESCENT_MM_S",
     "FORCE_BAND_G",
+    "OSCILLATION_RMS_G",
+    "PERIODICITY",
     "SCENARIOS",
     "Scenario",
     "compliance_for_band",
@@ -87,7 +90,10 @@ CLEARANCE_M = 0.005
 """Safe height above the highest possible surface."""
 
 OSCILLATION_RMS_G = 5.0
-"""Residual force RMS above which contact counts as oscillating."""
+"""Residual force RMS above which contact counts as oscillating (if it is also periodic)."""
+
+PERIODICITY = 0.3
+"""Normalised autocorrelation the residual must reach one period later to count as periodic."""
 
 STROKE_MM_S = 20.0
 STROKE_ACCEL_MM_S2 = 100.0
@@ -284,7 +290,10 @@ def _oscillation(f: np.ndarray, period_s: float) -> tuple[float, float]:
 
 
 def _dominant_frequency_hz(x: np.ndarray, period_s: float) -> float:
-    """Frequency of the first positive autocorrelation peak after its first zero crossing (nan if none)."""
+    """Frequency of the first autocorrelation peak after its first zero crossing.
+
+    nan when there is none, or when it is below :data:`PERIODICITY` of the zero-lag value.
+    """
     x = x - np.mean(x)
     ac = np.correlate(x, x, mode="full")[len(x) - 1 :]
     if ac[0] <= 0.0:
@@ -293,9 +302,9 @@ def _dominant_frequency_hz(x: np.ndarray, period_s: float) -> float:
     if not len(neg):
         return math.nan
     half = len(x) // 2
-    seg = ac[int(neg[0]) : half + 1]
+    seg = ac[int(neg[0]) : half + 1] / ac[0]
     peaks = np.flatnonzero((seg[1:-1] > 0.0) & (seg[1:-1] >= seg[:-2]) & (seg[1:-1] >= seg[2:])) + 1
-    if not len(peaks):
+    if not len(peaks) or seg[peaks[0]] < PERIODICITY:  # a lone transient is not an oscillation
         return math.nan
     return 1.0 / ((int(neg[0]) + int(peaks[0])) * period_s)
 
@@ -353,7 +362,7 @@ def compute_metrics(
         if rms > osc_rms:
             osc_rms, freq = rms, hz
     mean_f = float(np.mean(f))
-    oscillating = osc_rms > max(OSCILLATION_RMS_G, 0.1 * abs(mean_f))
+    oscillating = osc_rms > max(OSCILLATION_RMS_G, 0.1 * abs(mean_f)) and math.isfinite(freq)
     out.update(
         force_min_g=float(np.min(f)), force_mean_g=mean_f, force_max_g=float(np.max(f)),
         lateral_rms_error_mm=float(np.sqrt(np.mean(d**2)) * 1e3),

@@ -33,7 +33,6 @@ import os
 import select
 import subprocess
 import sys
-import tempfile
 import time
 from types import TracebackType
 from typing import IO, Any
@@ -42,6 +41,7 @@ from urllib.parse import parse_qsl, urlencode
 from protocol import Decoder, MsgType
 
 from .errors import TransportError
+from .virtual_process import VirtualRhinoProcess
 
 __all__ = [
     "DEFAULT_BAUD",
@@ -56,8 +56,6 @@ __all__ = [
 DEFAULT_BAUD = 1_000_000
 """SPEC 1: a UART link runs at >= 1 Mbaud 8N1 (irrelevant on ptys and USB CDC)."""
 
-SPAWN_START_TIMEOUT_S = 15.0
-"""How long ``spawn:`` waits for the ``PTY ...`` line (Python start-up on a loaded machine)."""
 
 _SPAWN_VALUE_KEYS = ("scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link")
 _SPAWN_FLAG_KEYS = ("lockstep",)
@@ -231,17 +229,11 @@ class SerialTransport(Transport):
         return {**info, "low_latency": self.low_latency}
 
 
-def _set_pdeathsig() -> None:  # pragma: no cover - runs in the child between fork and exec
-    """Ask Linux to SIGTERM the child when its parent dies (no orphaned devices)."""
-    import ctypes
-    import signal
-
-    with contextlib.suppress(Exception):
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
-
-
 class SpawnTransport(Transport):
     """Starts a ``virtual-rhino`` process and talks to its pty through :class:`SerialTransport`.
+
+    The process itself is a :class:`~rhino_hil.virtual_process.VirtualRhinoProcess`
+    (start, wait for the ``PTY`` line, stop); this class adds the port on top of it.
 
     Parameters
     ----------
@@ -253,23 +245,15 @@ class SpawnTransport(Transport):
 
     def __init__(self, options: dict[str, str], *, python: str = sys.executable, url: str = "spawn:") -> None:
         self.url = url
-        self._python = python
         self._argv = self._device_argv(options)
-        self._log_path_opt = options.get("log")
-        self._tmpdir: str | None = None
-        self._proc: subprocess.Popen[bytes] | None = None
         self._serial: SerialTransport | None = None
-        self.pty_path = ""
-        self._run_offset = 0
-        self.starts = 0
-        """How many times the device process has been started."""
-        self._start()
+        self._device = VirtualRhinoProcess(self._argv, python=python, log_path=options.get("log"))
+        self._open_serial()
 
     @staticmethod
     def _device_argv(options: dict[str, str]) -> list[str]:
         argv: list[str] = []
         for key, value in options.items():
-            key = key.replace("_", "-")
             if key in _SPAWN_VALUE_KEYS:
                 argv += [f"--{key}", value]
             elif key in _SPAWN_FLAG_KEYS:
@@ -280,71 +264,37 @@ class SpawnTransport(Transport):
                 raise TransportError(f"spawn: unknown option {key!r} (known: {known})")
         return argv
 
+    def _open_serial(self) -> None:
+        try:
+            self._serial = SerialTransport(self._device.port, low_latency=False)
+        except TransportError:
+            self._device.close()
+            raise
+
+    @property
+    def pty_path(self) -> str:
+        """The pty the device serves."""
+        return self._device.port
+
+    @property
+    def starts(self) -> int:
+        """How many times the device process has been started."""
+        return self._device.starts
+
     @property
     def log_path(self) -> str:
         """File holding the device process's stdout and stderr."""
-        if self._log_path_opt:
-            return self._log_path_opt
-        if self._tmpdir is None:
-            self._tmpdir = tempfile.mkdtemp(prefix="rhino-spawn-")
-        return os.path.join(self._tmpdir, "virtual-rhino.log")
+        return self._device.log_path
 
     @property
     def pid(self) -> int | None:
         """Process id of the running device, or None."""
-        return self._proc.pid if self._proc is not None and self._proc.poll() is None else None
+        return self._device.pid
 
     @property
     def process(self) -> subprocess.Popen[bytes] | None:
         """The device process (for tests that kill it)."""
-        return self._proc
-
-    def _start(self) -> None:
-        argv = [self._python, "-m", "virtual_rhino", *self._argv]
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        with open(self.log_path, "ab") as log:
-            start_of_run = self._run_offset = log.tell()
-            try:
-                proc = subprocess.Popen(
-                    argv,
-                    stdin=subprocess.DEVNULL,
-                    stdout=log,
-                    stderr=subprocess.STDOUT,
-                    env=env,
-                    start_new_session=True,  # Ctrl-C in the terminal reaches the host, which stops us in order
-                    preexec_fn=_set_pdeathsig if sys.platform.startswith("linux") else None,
-                )
-            except OSError as exc:
-                raise TransportError(f"cannot start virtual-rhino ({' '.join(argv)}): {exc}") from exc
-        self._proc = proc
-        self.starts += 1
-        path = self._wait_for_pty(proc, start_of_run)
-        try:
-            self._serial = SerialTransport(path, low_latency=False)
-        except TransportError:
-            self._stop_process()
-            raise
-        self.pty_path = path
-
-    def _wait_for_pty(self, proc: subprocess.Popen[bytes], offset: int) -> str:
-        deadline = time.monotonic() + SPAWN_START_TIMEOUT_S
-        while True:
-            with open(self.log_path, "rb") as log:
-                log.seek(offset)
-                text = log.read().decode("utf-8", errors="replace")
-            found = [line[4:].strip() for line in text.splitlines() if line.startswith("PTY ")]
-            if found:
-                return found[-1]
-            if proc.poll() is not None:
-                raise TransportError(
-                    f"virtual-rhino exited with code {proc.returncode} before its PTY line:\n{text[-2000:]}"
-                )
-            if time.monotonic() > deadline:
-                self._stop_process()
-                raise TransportError(
-                    f"virtual-rhino printed no PTY line within {SPAWN_START_TIMEOUT_S:.0f} s:\n{text[-2000:]}"
-                )
-            time.sleep(0.01)
+        return self._device.proc
 
     @property
     def is_open(self) -> bool:
@@ -364,17 +314,15 @@ class SpawnTransport(Transport):
         self._serial.write(data)
 
     def reopen(self) -> str:
-        proc = self._proc
-        if proc is not None and proc.poll() is None:
-            path = self._wait_for_pty(proc, self._run_offset)  # the device may have moved to a new pty
-            self._close_serial()
-            self._serial = SerialTransport(path, low_latency=False)
-            moved, self.pty_path = path != self.pty_path, path
-            return f"{'moved to' if moved else 'reopened'} {path} (virtual-rhino pid {proc.pid} still running)"
+        proc = self._device.proc
+        if self.pid is not None and self._serial is not None:
+            self._serial.reopen()
+            return f"reopened {self.pty_path} (virtual-rhino pid {self.pid} still running)"
         code = proc.returncode if proc is not None else None
         self._close_serial()
-        self._stop_process()
-        self._start()
+        self._device.stop()
+        self._device.start()
+        self._open_serial()
         return f"restarted virtual-rhino (previous exit code {code}) as pid {self.pid} on {self.pty_path}"
 
     def _close_serial(self) -> None:
@@ -382,28 +330,9 @@ class SpawnTransport(Transport):
         if ser is not None:
             ser.close()
 
-    def _stop_process(self) -> None:
-        proc, self._proc = self._proc, None
-        if proc is None:
-            return
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=2.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=2.0)
-        self._proc = proc  # keep for returncode; poll() is no longer None
-
     def close(self) -> None:
         self._close_serial()
-        self._stop_process()
-        tmp, self._tmpdir = self._tmpdir, None
-        if tmp is not None:
-            with contextlib.suppress(OSError):
-                for name in os.listdir(tmp):
-                    os.unlink(os.path.join(tmp, name))
-                os.rmdir(tmp)
+        self._device.close()
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "spawn", "url": self.url, "pty": self.pty_path, "pid": self.pid, "argv": self._argv}

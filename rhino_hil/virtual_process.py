@@ -26,6 +26,14 @@ START_TIMEOUT_S = 15.0
 """How long to wait for the ``PTY ...`` line (Python start-up on a loaded machine)."""
 
 
+def _set_pdeathsig() -> None:  # pragma: no cover - runs in the child between fork and exec
+    """Ask Linux to SIGTERM the child when its parent dies (no orphaned devices)."""
+    import ctypes
+
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+
+
 def device_argv(
     *,
     scene: str | None = None,
@@ -64,6 +72,11 @@ class VirtualRhinoProcess:
         Options for ``virtual-rhino`` (see :func:`device_argv`).
     python
         The interpreter to run ``-m virtual_rhino`` with.
+    log_path
+        Where the device's stdout and stderr go (appended, kept on close); a
+        private temporary file by default.
+    die_with_parent
+        On Linux, have the kernel SIGTERM the device if this process dies.
 
     Attributes
     ----------
@@ -73,12 +86,22 @@ class VirtualRhinoProcess:
         File that receives the device's stdout and stderr.
     """
 
-    def __init__(self, argv: Sequence[str] = (), python: str = sys.executable) -> None:
+    def __init__(
+        self,
+        argv: Sequence[str] = (),
+        python: str = sys.executable,
+        *,
+        log_path: str | None = None,
+        die_with_parent: bool = True,
+    ) -> None:
         self.argv = [python, "-m", "virtual_rhino", *argv]
-        self._tmpdir = tempfile.mkdtemp(prefix="virtual-rhino-")
-        self.log_path = os.path.join(self._tmpdir, "device.log")
+        self._tmpdir = "" if log_path else tempfile.mkdtemp(prefix="virtual-rhino-")
+        self.log_path = log_path or os.path.join(self._tmpdir, "device.log")
+        self._preexec = _set_pdeathsig if die_with_parent and sys.platform.startswith("linux") else None
         self.port = ""
         self.proc: subprocess.Popen[bytes] | None = None
+        self.starts = 0
+        """How many times the process has been started."""
         self.start()
 
     def start(self) -> None:
@@ -94,10 +117,12 @@ class VirtualRhinoProcess:
                     stdout=log,
                     stderr=subprocess.STDOUT,
                     env=dict(os.environ, PYTHONUNBUFFERED="1"),
-                    start_new_session=True,
+                    start_new_session=True,  # Ctrl-C in the terminal reaches the host, which stops us in order
+                    preexec_fn=self._preexec,
                 )
             except OSError as exc:
                 raise TransportError(f"cannot start {' '.join(self.argv)}: {exc}") from exc
+        self.starts += 1
         self.port = self._wait_for_pty(offset)
 
     def _wait_for_pty(self, offset: int) -> str:
@@ -109,10 +134,14 @@ class VirtualRhinoProcess:
                 if line.startswith("PTY "):
                     return line[4:].strip()
             if self.proc.poll() is not None:
-                raise TransportError(f"virtual-rhino exited with code {self.proc.returncode}:\n{text[-2000:]}")
+                raise TransportError(
+                    f"virtual-rhino exited with code {self.proc.returncode} before its PTY line:\n{text[-2000:]}"
+                )
             if time.monotonic() > deadline:
                 self.stop()
-                raise TransportError(f"virtual-rhino printed no PTY line within {START_TIMEOUT_S:.0f} s")
+                raise TransportError(
+                    f"virtual-rhino printed no PTY line within {START_TIMEOUT_S:.0f} s:\n{text[-2000:]}"
+                )
             time.sleep(0.01)
 
     def output(self, offset: int = 0) -> str:

@@ -6,6 +6,7 @@ import json
 import math
 from typing import Any
 
+import numpy as np
 import pytest
 
 from rhino_hil.cli import main
@@ -86,3 +87,16 @@ def test_scenario_list(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["scenario", "list"]) == 0
     out = capsys.readouterr().out
     assert all(name in out for name in SCENARIOS)
+
+
+def test_oscillation_detector_on_known_signals() -> None:
+    from rhino_hil.scenarios import _oscillation
+
+    t = np.arange(3000) * 1e-3
+    noise = np.random.default_rng(0).normal(0.0, 0.7, t.size)  # the load cells' noise
+    rms, hz = _oscillation(100.0 + 30.0 * np.sin(2 * np.pi * 23.0 * t) + noise, 1e-3)
+    assert rms == pytest.approx(30.0 / math.sqrt(2), rel=0.1) and hz == pytest.approx(23.0, rel=0.05)
+    steady = 100.0 + noise
+    assert _oscillation(steady, 1e-3)[0] < 1.0
+    impact = steady + 50.0 * np.exp(-((t - 1.5) / 0.004) ** 2)  # one bounce is not an oscillation
+    assert math.isnan(_oscillation(impact, 1e-3)[1])

@@ -121,7 +121,8 @@ async def test_presets_gains_compliant_axes_and_robustness_line(client: LoopClie
         assert host(client)["preset"] == ""
         check = app._compliance.query_one("#gain-0-compliant", Checkbox)
         await until(pilot, lambda: check.value, what="r shown compliant")
-        check.value = False  # untick r: only z and psi stay compliant
+        check.focus()  # as a click would; the pane never overwrites the focused box from the host
+        await keys(pilot, "enter")  # untick r (space would be STOP): only z and psi stay compliant
         await until(pilot, lambda: host(client)["compliant_axes"] == ["z", "psi"], what="r made rigid")
         app.query_one("#preset-stiff", Button).press()
         await until(pilot, lambda: host(client)["preset"] == "stiff", what="stiff preset")
