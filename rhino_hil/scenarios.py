@@ -15,28 +15,7 @@ the uncertain band at :data:`DESCENT_MM_S`, because no controller can soften the
 of the arm's reflected motor inertia (about 20 kg at the pen for 524:1 gears) faster than
 the 0.1 s motor time constant allows.
 
-Metrics (over the cycles of segments marked ``contact`` in the program):
-
-``force_min_g``, ``force_mean_g``, ``force_max_g``
-    Pen force along the surface normal from the tared load cells.
-``lateral_rms_error_mm``
-    RMS horizontal distance from the pen tip to the written strokes (the straight task-frame
-    lines of the program): how far the ink is from where it should be.
-``tracking_rms_error_mm``
-    RMS horizontal distance from the pen tip to the reference at the same instant (includes
-    the lag along the stroke of a PI loop without velocity feed-forward).
-``contact_lost_fraction``
-    Fraction of those cycles with a pen force under :data:`CONTACT_THRESHOLD_G`.
-``supervisor_tripped``, ``trip``
-    Whether (and why) the safety supervisor stopped the robot.
-``oscillating``, ``oscillation_amplitude_g``, ``oscillation_frequency_hz``
-    From the force with its 0.25 s moving average removed, in the worst 0.2 s window: oscillating
-    when that window's RMS exceeds :data:`OSCILLATION_RMS_G` and 10 % of the mean force and the
-    force is periodic there (autocorrelation one period later at least :data:`PERIODICITY`); a
-    growing burst that the supervisor cuts short counts, a lone impact does not.  Amplitude is
-    sqrt(2) times the RMS, frequency that of the autocorrelation peak.
-``peak_force_g``
-    Largest pen force of the whole run (impacts included).
+The metrics are computed by :mod:`rhino_hil.scenario_metrics` from the run's CSV log.
 """
 
 from __future__ import annotations
@@ -54,30 +33,24 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from . import thesis_defaults as td
-from .datalog import LogData, read_log
+from .datalog import read_log
 from .errors import LinkError
 from .runner import TARE_WAIT_S, Progress, RunSummary, execute_program, program_with_impedance
+from .scenario_metrics import check_targets, compute_metrics
 from .state import G_TO_N
 
 __all__ = [
-    "CONTACT_THRESHOLD_G",
     "DESCENT_MM_S",
     "FORCE_BAND_G",
-    "OSCILLATION_RMS_G",
-    "PERIODICITY",
     "SCENARIOS",
     "Scenario",
+    "check_targets",
     "compliance_for_band",
     "compute_metrics",
     "register",
     "run_scenario",
 ]
-
-CONTACT_THRESHOLD_G = 5.0
-"""A pen force below this counts as contact lost (7x the 0.7 g rms noise of two summed channels)."""
 
 FORCE_BAND_G = (30.0, 150.0)
 """Pen-force band the writing programs design for, inside the 10-200 g target with margins."""
@@ -88,12 +61,6 @@ table scene (measured, seed 1); at 40 mm/s it tripped the 450 g supervisor limit
 
 CLEARANCE_M = 0.005
 """Safe height above the highest possible surface."""
-
-OSCILLATION_RMS_G = 5.0
-"""Residual force RMS above which contact counts as oscillating (if it is also periodic)."""
-
-PERIODICITY = 0.3
-"""Normalised autocorrelation the residual must reach one period later to count as periodic."""
 
 STROKE_MM_S = 20.0
 STROKE_ACCEL_MM_S2 = 100.0
@@ -244,137 +211,6 @@ SCENARIOS: dict[str, Scenario] = {
 """The scenarios by name."""
 
 
-# -- metrics ------------------------------------------------------------------------------------
-
-
-def _cartesian(r: np.ndarray, z: np.ndarray, psi: np.ndarray) -> np.ndarray:
-    return np.column_stack([r * np.cos(psi), r * np.sin(psi), z])
-
-
-def _stroke_polyline(program: dict[str, Any], samples: int = 200) -> np.ndarray:
-    """Cartesian points along the program's contact segments (straight lines in its cylindrical frame)."""
-    wps = program["waypoints"]
-    pts: list[np.ndarray] = []
-    for prev, wp in itertools.pairwise(wps):
-        if not wp.get("contact"):
-            continue
-        a = np.array([prev["r_m"], prev["z_m"], prev["psi_rad"]])
-        b = np.array([wp["r_m"], wp["z_m"], wp["psi_rad"]])
-        p = a + np.linspace(0.0, 1.0, samples)[:, None] * (b - a)
-        pts.append(_cartesian(p[:, 0], p[:, 1], p[:, 2]))
-    return np.vstack(pts) if pts else np.zeros((0, 3))
-
-
-def _pose(log: LogData, prefix: str, mask: np.ndarray) -> np.ndarray:
-    return _cartesian(log[f"{prefix}0"][mask], log[f"{prefix}1"][mask], log[f"{prefix}2"][mask])
-
-
-def _oscillation(f: np.ndarray, period_s: float) -> tuple[float, float]:
-    """Worst 0.2 s window RMS (g) of the force minus its 0.25 s moving average, and that window's frequency (Hz)."""
-    n_avg = max(3, round(0.25 / period_s))
-    n_win = max(16, round(0.2 / period_s))
-    if len(f) < 16:
-        return 0.0, math.nan
-    if len(f) < 2 * n_avg:  # a short stretch (cut short by a trip): its mean is the baseline
-        resid = f - np.mean(f)
-        return float(np.sqrt(np.mean(resid**2))), _dominant_frequency_hz(resid, period_s)
-    padded = np.pad(f, (n_avg // 2, n_avg - 1 - n_avg // 2), mode="edge")
-    resid = f - np.convolve(padded, np.ones(n_avg) / n_avg, mode="valid")
-    starts = np.arange(len(resid) - n_win, -1, -max(1, n_win // 20))  # from the end: a trip cuts it short
-    windows = np.lib.stride_tricks.sliding_window_view(resid, n_win)[starts]
-    rms = np.sqrt(np.mean(windows**2, axis=1))
-    k = int(starts[int(np.argmax(rms))])
-    raw = f[k : k + n_win]
-    detrended = raw - np.polyval(np.polyfit(np.arange(n_win), raw, 1), np.arange(n_win))
-    return float(rms.max()), _dominant_frequency_hz(detrended, period_s)
-
-
-def _dominant_frequency_hz(x: np.ndarray, period_s: float) -> float:
-    """Frequency of the first autocorrelation peak after its first zero crossing.
-
-    nan when there is none, or when it is below :data:`PERIODICITY` of the zero-lag value.
-    """
-    x = x - np.mean(x)
-    ac = np.correlate(x, x, mode="full")[len(x) - 1 :]
-    if ac[0] <= 0.0:
-        return math.nan
-    neg = np.flatnonzero(ac < 0.0)
-    if not len(neg):
-        return math.nan
-    half = len(x) // 2
-    seg = ac[int(neg[0]) : half + 1] / ac[0]
-    peaks = np.flatnonzero((seg[1:-1] > 0.0) & (seg[1:-1] >= seg[:-2]) & (seg[1:-1] >= seg[2:])) + 1
-    if not len(peaks) or seg[peaks[0]] < PERIODICITY:  # a lone transient is not an oscillation
-        return math.nan
-    return 1.0 / ((int(neg[0]) + int(peaks[0])) * period_s)
-
-
-def _nan_to_none(value: float) -> float | None:
-    return None if not math.isfinite(value) else float(value)
-
-
-def compute_metrics(
-    log: LogData, program: dict[str, Any], *, normal_axis: str = "tool_z_g", normal_sign: float = 1.0,
-    lateral_dims: tuple[int, int] = (0, 1), t_range: tuple[float, float] = (-math.inf, math.inf),
-) -> dict[str, Any]:
-    """Metrics of one run (see the module docstring) from its CSV log, within device times ``t_range``.
-
-    Parameters
-    ----------
-    log
-        The run's CSV log (a cylindrical-frame run of :class:`~rhino_hil.app.ImpedanceApp`).
-    program
-        The program dict that ran (its ``contact`` segments select the cycles and give the strokes).
-    normal_axis, normal_sign
-        Log column and sign giving the pen force along the surface normal (positive = pressing).
-    lateral_dims
-        Cartesian axes (0 x, 1 y, 2 z) spanning the surface: the lateral errors are measured there.
-    t_range
-        Device-time window.
-    """
-    t = log["t_s"]
-    in_time = (t >= t_range[0]) & (t <= t_range[1])
-    running = in_time & (log["motion"] == 3)
-    contact = running & (log["contact_expected"] > 0)
-    force = normal_sign * log[normal_axis]
-    out: dict[str, Any] = {"contact_cycles": int(contact.sum())}
-    if running.any():
-        out["peak_force_g"] = float(np.max(force[running]))
-    else:
-        out["peak_force_g"] = None
-    if not contact.any():
-        out.update(force_min_g=None, force_mean_g=None, force_max_g=None, lateral_rms_error_mm=None,
-                   tracking_rms_error_mm=None, contact_lost_fraction=None, oscillating=False,
-                   oscillation_amplitude_g=None, oscillation_frequency_hz=None)
-        return out
-    f = force[contact]
-    dims = list(lateral_dims)
-    pen = _pose(log, "x", contact)[:, dims]
-    ref = _pose(log, "r", contact)[:, dims]
-    tracking = np.linalg.norm(pen - ref, axis=1)
-    poly = _stroke_polyline(program)[:, dims]
-    d = np.sqrt(((pen[:, None, :] - poly[None, :, :]) ** 2).sum(axis=2)).min(axis=1) if len(poly) else tracking
-    period = float(np.median(np.diff(t))) if len(t) > 1 else td.LOOP_PERIOD_S
-    osc_rms, freq = 0.0, math.nan
-    idx = np.flatnonzero(contact)
-    for part in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):  # contiguous stretches of contact
-        rms, hz = _oscillation(force[part], period)
-        if rms > osc_rms:
-            osc_rms, freq = rms, hz
-    mean_f = float(np.mean(f))
-    oscillating = osc_rms > max(OSCILLATION_RMS_G, 0.1 * abs(mean_f)) and math.isfinite(freq)
-    out.update(
-        force_min_g=float(np.min(f)), force_mean_g=mean_f, force_max_g=float(np.max(f)),
-        lateral_rms_error_mm=float(np.sqrt(np.mean(d**2)) * 1e3),
-        tracking_rms_error_mm=float(np.sqrt(np.mean(tracking**2)) * 1e3),
-        contact_lost_fraction=float(np.mean(f < CONTACT_THRESHOLD_G)),
-        oscillating=bool(oscillating), oscillation_rms_g=osc_rms,
-        oscillation_amplitude_g=math.sqrt(2.0) * osc_rms if oscillating else None,
-        oscillation_frequency_hz=_nan_to_none(freq) if oscillating else None,
-    )
-    return out
-
-
 # -- running ------------------------------------------------------------------------------------
 
 
@@ -452,7 +288,9 @@ def run_scenario(
         scene_arg = sc.scene
         pad_at = math.nan
         if sc.repetitions > 1 and "pad_at_s" in nominal:
-            pad_at = TARE_WAIT_S + _estimate_duration_s(program) + 1.0
+            # after the last stroke of the first repetition: the estimate covers the start-up and the
+            # lift (about 1.5 s after the last stroke) absorbs a late start; the log checks it below
+            pad_at = TARE_WAIT_S + _estimate_duration_s(program) + 0.5
             scene_arg = _pad_scene(scene_text, pad_at, tmp)
         log = log_path or os.path.join(tmp, f"{name}.csv")
         url = f"spawn:?scene={scene_arg}&lockstep=1&seed={int(seed)}"
@@ -488,7 +326,11 @@ def run_scenario(
         result["runs"] = reps
         if math.isfinite(pad_at):
             result["pad_at_s"] = pad_at
-            result["pad_during_writing"] = bool(runs and runs[0].t_end_s > pad_at)
+            t = data["t_s"]
+            writing = (data["contact_expected"] > 0) & (t <= runs[0].t_end_s)
+            ramp_s = 0.2
+            result["pad_during_writing"] = bool(writing.any() and t[writing].min() <= pad_at + ramp_s
+                                                and pad_at <= t[writing].max())
     return result
 
 
@@ -532,6 +374,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         save_program(program_from_dict(designed, args.name), args.save_program)
     result = run_scenario(args.name, impedance=args.impedance == "on", seed=args.seed, options=options,
                           log_path=args.log, progress=progress)
+    misses = check_targets(result)
+    result["targets_met"] = not misses
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -540,7 +384,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 print(f"{key:26s} {_fmt(value)}")
         for i, rep in enumerate(result.get("runs", [])):
             print(f"run {i + 1}: " + ", ".join(f"{k}={_fmt(v)}" for k, v in rep.items()))
-    return 0
+    for miss in misses:
+        print(f"target missed: {miss}", file=sys.stderr)
+    return 1 if args.check and misses else 0
 
 
 def register(subparsers: Any) -> None:
@@ -558,5 +404,6 @@ def register(subparsers: Any) -> None:
     run.add_argument("--stiffness", type=float, help="stiff-surface: desired stiffness K_r in N/m")
     run.add_argument("--log", metavar="CSV", help="keep the per-cycle log here")
     run.add_argument("--save-program", metavar="TOML", help="also write the designed program to this file")
+    run.add_argument("--check", action="store_true", help="exit 1 when a writing target is missed")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     run.set_defaults(func=_cmd_run)

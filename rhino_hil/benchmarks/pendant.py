@@ -9,7 +9,7 @@ impedance app holding its pose) for the whole run.  Rounds alternate between
 ``pendant``
     the teach pendant runs in this process, headless (Textual renders every frame
     to a null driver), on the same client, and cycles its tabs so the expensive
-    monitor tab with its sparklines is drawn too,
+    monitor tab with its sparklines is shown half of the time,
 
 and each round reads the loop's own counters (``LoopClient.stats(reset=True)``):
 telemetry cycles and late cycles (answer not written before the next TELEMETRY
@@ -36,8 +36,12 @@ __all__ = ["TARGET_RATIO", "register", "run_pendant_benchmark"]
 TARGET_RATIO = 1.5
 """Issue 7: the loop's late-cycle rate with the pendant running stays within 1.5x of the headless rate."""
 
-TAB_KEYS = ("1", "4", "2", "4", "3", "4", "5", "4")
-"""Tabs the pendant cycles through during a round (the monitor tab half of the time)."""
+TAB_KEYS = ("4", "1", "4", "2", "4", "3")
+"""Tabs the pendant shows in turn, :data:`TAB_SECONDS` each: the monitor tab (sparklines, the most
+expensive to draw) half of the time, and the jog, compliance and program tabs in turn."""
+
+TAB_SECONDS = 2.5
+"""Time on each tab: a user switches tabs now and then, not continuously."""
 
 
 def _round_stats(stats: dict[str, Any]) -> tuple[int, int]:
@@ -53,19 +57,19 @@ def _headless_round(client: Any, seconds: float, poll_hz: float) -> None:
         time.sleep(1.0 / poll_hz)
 
 
-async def _pendant_round(client: Any, url: str, seconds: float) -> tuple[float, int]:
+async def _pendant_round(client: Any, url: str, seconds: float, first_tab: int) -> tuple[float, int]:
     from rhino_hil.pendant.app import PendantApp
 
     app = PendantApp(url, client=client)
     cpu0 = time.process_time()
     wall0 = time.monotonic()
-    async with app.run_test(size=(160, 50)) as pilot:
+    async with app.run_test(size=(160, 50)):
         deadline = wall0 + seconds
-        i = 0
+        i = first_tab
         while time.monotonic() < deadline:
-            await pilot.press(TAB_KEYS[i % len(TAB_KEYS)])
+            app.simulate_key(TAB_KEYS[i % len(TAB_KEYS)])  # as the terminal driver delivers a key
             i += 1
-            await asyncio.sleep(min(1.0, max(0.0, deadline - time.monotonic())))
+            await asyncio.sleep(min(TAB_SECONDS, max(0.0, deadline - time.monotonic())))
         polls = app.polls
     cpu = (time.process_time() - cpu0) / max(time.monotonic() - wall0, 1e-9)
     return cpu, polls
@@ -103,14 +107,14 @@ def run_pendant_benchmark(
         client.enable()
         time.sleep(0.5)
         client.stats(reset=True)
-        for _ in range(rounds):
+        for k in range(rounds):
             for kind in ("headless", "pendant"):
                 client.stats(reset=True)
                 cpu, polls = 0.0, 0
                 if kind == "headless":
                     _headless_round(client, seconds, POLL_HZ)
                 else:
-                    cpu, polls = asyncio.run(_pendant_round(client, url, seconds))
+                    cpu, polls = asyncio.run(_pendant_round(client, url, seconds, 2 * k))
                 cycles, late = _round_stats(client.stats(reset=True))
                 rows[kind].append(
                     {"cycles": cycles, "late": late, "late_fraction": late / max(cycles, 1), "cpu": cpu,

@@ -1,21 +1,14 @@
 """``rhino-hil bench soak``: the full 1 kHz loop for minutes on a faulty link, in figures (issue 9).
 
-:class:`~rhino_hil.loop.LoopClient` runs :class:`SoakHandler` in its own process
-against a spawned ``virtual-rhino`` in real-time mode that injects ``--faults``
-(``corrupt=P,drop=P,latency_ms=X,jitter_ms=X,disconnect_after_s=T``).  The handler
-drives a small zero-mean pattern (:data:`PATTERN_AMPLITUDE_MV` sinusoids at
-:data:`PATTERN_FREQ_HZ` on elbow, shoulder and waist, exact millivolts, far from
-every travel limit) and, inside the loop process, checks every TELEMETRY: the
-millivolts the device reports applied (``applied_mv`` for ``applied_seq``) must be
-what the handler sent for that sequence number (a bounded ring by seq), else the
-cycle counts in ``bad_commands_applied``.  It also counts watchdog trips
-(transitions into FAULTED with fault WATCHDOG), the longest run of CMD_LATE
-telemetries and the device's ``rx_errors``.
-
-The client (:func:`run_soak`) enables, warms up, samples the resident memory of the loop
-and device processes, then supervises: a FAULTED or STOPPED device is cleared and
-enabled again, a DISABLED one (after a reconnection) enabled, and the run goes on.
-:func:`run_benchmark` runs a fault-free baseline first, in the same session.
+:class:`~rhino_hil.loop.LoopClient` runs :class:`SoakHandler` in its own process against a
+spawned real-time ``virtual-rhino`` injecting ``--faults`` (``corrupt=P,drop=P,latency_ms=X,
+jitter_ms=X,disconnect_after_s=T``).  The handler holds the arm's pose plus a small zero-mean
+pattern in exact millivolts and checks, in the loop process, every TELEMETRY: the millivolts the
+device reports applied for ``applied_seq`` must be what it sent for that seq (a bounded ring),
+else the cycle counts in ``bad_commands_applied``.  The client (:func:`run_soak`) warms up,
+samples the RSS of the loop and device processes and supervises: a FAULTED or STOPPED device is
+cleared and enabled again, a DISABLED one enabled.  :func:`run_benchmark` runs a fault-free
+baseline first, in the same session.
 """
 
 from __future__ import annotations
@@ -70,6 +63,8 @@ GAP_S = 0.020
 """A pause this long without a valid TELEMETRY is a lost link (SPEC 6.4 at 1 kHz); gaps are attributed at it."""
 MAX_BAD_EXAMPLES = 10
 """Mismatches kept in full for the report."""
+START_ATTEMPTS = 3
+"""LoopClient starts tried: on a heavily corrupted link all three HELLOs of one start can lose their INFO."""
 
 _COUNTERS = (
     "verified", "bad_commands_applied", "unchecked_zero", "unchecked_limit", "unchecked_old", "watchdog_trips",
@@ -388,13 +383,21 @@ def run_soak(
     dict
         JSON-ready figures; see :func:`_print_table` for the main ones.
     """
+    from ..errors import HandshakeError, LinkError
     from ..loop import RT_PRIORITY, LoopClient
 
     query = {"scene": "free", "seed": str(seed), "rate": str(rate_hz)}
     if faults:
         query["faults"] = faults
     url = "spawn:?" + urlencode(query)
-    with LoopClient(url, handler="rhino_hil.benchmarks.soak:SoakHandler", rate_hz=rate_hz, realtime=realtime) as c:
+    for start in range(1, START_ATTEMPTS + 1):  # the handshake itself crosses the faulty link
+        try:
+            client = LoopClient(url, handler=f"{__name__}:SoakHandler", rate_hz=rate_hz, realtime=realtime)
+            break
+        except (HandshakeError, LinkError):
+            if start == START_ATTEMPTS:
+                raise
+    with client as c:
         device_pid = c.stats()["transport"]["pid"]
         device_sched = "SCHED_OTHER"
         if device_rt:
@@ -403,8 +406,7 @@ def run_soak(
                 device_sched = f"SCHED_FIFO priority {RT_PRIORITY}"
             except OSError as exc:
                 device_sched = f"SCHED_FIFO refused ({exc})"
-        sup = _Supervisor(c)
-        sup.run_for(warmup_s)
+        _Supervisor(c).run_for(warmup_s)
         c.stats(reset=True)
         c.command("soak_reset")
         sup = _Supervisor(c)  # count from here
@@ -443,7 +445,7 @@ def run_soak(
     loop_max = max(s["loop_mb"] for s in samples)
     mid = next(s for s in samples if s["t_s"] >= elapsed / 2.0)  # a bounded buffer fills, then stays
     out: dict[str, Any] = {
-        "faults": faults or "none", "seconds": elapsed, "seed": seed, "requested_rate_hz": rate_hz,
+        "faults": faults or "none", "seconds": elapsed, "seed": seed, "requested_rate_hz": rate_hz, "starts": start,
         "rate_hz": st["command_rate_hz"], "telemetry_rate_hz": st["telemetry_rate_hz"],
         **{k: st[k] for k in _STATS_KEYS},
         **{k: rep[k] for k in _REPORT_KEYS},
@@ -550,9 +552,9 @@ def _print_table(result: dict[str, Any]) -> None:
     first = runs[0][1]
     print(f"soak benchmark: {first['requested_rate_hz']} Hz, loop {first['realtime']}, device "
           f"{first['device_realtime']}; load average {first['load_average_1min']:.2f} on {first['cpu_count']} cores")
-    print(f"{'':<30}" + "".join(f"{name:>26}" for name, _ in runs))
+    print(f"{'':<31}" + "".join(f" {name:>30}" for name, _ in runs))
     for label, get in _ROWS:
-        print(f"{label:<30}" + "".join(f"{get(r)!s:>26}" for _, r in runs))
+        print(f"{label:<31}" + "".join(f" {get(r)!s:>30}" for _, r in runs))
     soak = result["soak"]
     met = soak["targets_met"]
     print("targets (issue 9, for 10 minutes with corrupt=1e-3,drop=1e-3):")

@@ -372,16 +372,20 @@ def _clock_ratio(seen: list[Received]) -> float:
 
 
 @check(
-    "telemetry.rate", "4.3", "Telemetry runs at each supported rate: period exact on the device clock, clock real-time"
+    "telemetry.rate",
+    "4.3",
+    "Telemetry runs at each supported rate: period exact on the device clock, and that clock is real-time",
 )
 def _rates(ctx: Context) -> str:
     link = ctx.link
     out = []
     failures = []
+    everything: list[Received] = []
     for rate in sorted(ctx.info.rates_hz):
         ctx.to_disabled(rate_hz=rate, watchdog_ms=max(50, 2 * 1000 // rate + 1))
         window_s = max(0.15, 20 / rate)
         seen = [r for r in link.collect(window_s) if isinstance(r.msg, Telemetry)]
+        everything += seen
         if len(seen) < 10:
             failures.append(f"{rate} Hz: {len(seen)} frames in {window_s:.2f} s")
             continue
@@ -390,15 +394,20 @@ def _rates(ctx: Context) -> str:
         seq_ok = all(b.telemetry_seq - a.telemetry_seq == 1 for a, b in itertools.pairwise(tl))
         dev_period = statistics.median(dev_dt)
         wall_s = seen[-1].t_s - seen[0].t_s
-        clock = _clock_ratio(seen)
         skipped = sum(round(d / (1e6 / rate)) - 1 for d in dev_dt) / max(1, len(dev_dt))
         note = (
-            f"{rate} Hz: period {dev_period:.0f} us, device clock {clock:.3f} x wall, "
-            f"wall rate {(len(seen) - 1) / wall_s:.0f} Hz ({100 * skipped:.1f} % periods coalesced)"
+            f"{rate} Hz: period {dev_period:.0f} us, wall rate {(len(seen) - 1) / wall_s:.0f} Hz "
+            f"({100 * skipped:.1f} % periods coalesced)"
         )
         out.append(note)
-        if abs(dev_period * rate / 1e6 - 1) > 0.01 or abs(clock - 1) > 0.02 or not seq_ok:
+        if abs(dev_period * rate / 1e6 - 1) > 0.01 or not seq_ok:
             failures.append(note + ("" if seq_ok else ", telemetry_seq not +1"))
+    # device_time_us runs on across CONFIGURE, so the clock is measured over all windows at once.
+    if len(everything) >= 20:
+        clock = _clock_ratio(everything)
+        out.append(f"device clock {clock:.4f} x host clock over {everything[-1].t_s - everything[0].t_s:.2f} s")
+        if abs(clock - 1) > 0.02:
+            failures.append(out[-1])
     ctx.to_disabled()
     _expect(not failures, "; ".join(failures))
     return "; ".join(out)
@@ -435,9 +444,17 @@ def _clamp(ctx: Context) -> str:
     over = min(ctx.limit_mv + 1000, 32767)
     cmd = (0,) * (ctx.n_motors - 1) + (over,)
     link = ctx.link
-    seen = link.collect(0.004, lambda t: SetVoltages(t.telemetry_seq, cmd))
-    seen += link.collect(0.02, ctx.zero_answer)
-    tl = [r.msg for r in seen if isinstance(r.msg, Telemetry) and r.msg.applied_mv[-1] != 0]
+    tl: list[Telemetry] = []
+
+    def answer(t: Telemetry) -> SetVoltages:
+        if t.applied_mv[-1] != 0:
+            tl.append(t)
+        # Drive over the limit until three telemetries reported it applied (a few ms on an honest
+        # device, bounded below however slowly either side is scheduled), then zero.
+        return SetVoltages(t.telemetry_seq, cmd if len(tl) < 3 else ctx.zeros())
+
+    link.wait_for(lambda m: len(tl) >= 3, 0.5, answer)
+    link.collect(0.02, ctx.zero_answer)
     _expect(bool(tl), f"no telemetry reported our {over} mV command applied")
     worst = max(abs(t.applied_mv[-1]) for t in tl)
     flagged = all(t.status & Status.CLAMPED for t in tl)

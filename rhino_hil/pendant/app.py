@@ -60,8 +60,13 @@ POLL_HZ = 25.0
 EVENTS_EVERY_POLLS = 5
 """Drain the loop's events every this many polls (5 Hz)."""
 
-TRACE_EVERY_POLLS = 2
-"""Redraw the sparklines every this many polls (12.5 Hz; they sample at every poll)."""
+TRACE_EVERY_POLLS = 6
+"""Redraw the sparklines every this many polls (about 4 Hz; they sample at every poll).  Sparklines are the
+most expensive thing the pendant draws (a blended colour per cell); 4 Hz halves the pendant's CPU on
+the monitor tab against 12.5 Hz, and a trace of the last few seconds needs no more."""
+
+REDRAW_EVERY_POLLS = 2
+"""Draw readouts and tabs every this many polls (12.5 Hz: faster than anyone reads digits)."""
 
 TABS: tuple[str, ...] = ("jog", "compliance", "program", "monitor", "device")
 """Tab ids (``tab-<name>``), in the order of the number keys 1-5."""
@@ -318,7 +323,8 @@ class PendantApp(App[int]):
         if self.polls % EVENTS_EVERY_POLLS == 0:
             self._drain_events()
         try:
-            self.redraw()
+            with self.batch_update():
+                self.redraw(full=self.polls % REDRAW_EVERY_POLLS == 0)
         except NoMatches:  # the app is tearing its widgets down while the timer still ticks
             return
 
@@ -336,10 +342,17 @@ class PendantApp(App[int]):
             if "lost" in event.text.lower() and event.source in ("link", "loop", "session"):
                 self.monitor.mark_lost()
 
-    def redraw(self) -> None:
-        """Render the status bar and the visible tab from the latest snapshot."""
+    def redraw(self, full: bool = True) -> None:
+        """Render the status bar and, when ``full``, the side pose and the visible tab.
+
+        The status bar is checked on every poll (a stop or a trip shows at once); everything else
+        is drawn on every :data:`REDRAW_EVERY_POLLS`-th poll, in one batch, so the screen is
+        composed at most 12.5 times a second (composition is most of the pendant's CPU).
+        """
         label = self._device_label()
         self._status.show(self.link, self.view, label, self.reconnecting, self.clock())
+        if not full:
+            return
         self._side_pose.show(self.view)
         active = self.active_tab
         view = self.view

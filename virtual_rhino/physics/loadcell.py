@@ -41,6 +41,9 @@ from .constants import (
 __all__ = ["LoadCells"]
 
 _BLOCK = 6 * 1024  # noise samples drawn per refill (numpy, amortised off the hot path)
+_RUN_BEFORE_CHUNK = 16
+"""Equal-input calls of :meth:`LoadCells.raw` before the next samples are computed ahead in numpy."""
+_SCALE = np.array(CELL_COUNTS_PER_G)  # counts per gram, channel order (40 40 10 40 40 10)
 
 
 class LoadCells:
@@ -60,7 +63,13 @@ class LoadCells:
         self.bias_g: tuple[float, ...] = tuple(float(x) for x in self._rng.normal(0.0, CELL_BIAS_G, 6))
         self.grip_coeff: tuple[float, ...] = (0.0,) * 6
         self._noise: list[float] = []
+        self._noise_arr = np.empty(0)
         self._i = 0
+        self._key: tuple[object, ...] = ()
+        self._c: tuple[float, ...] = (0.0,) * 6
+        self._run = 0
+        self._pre: list[tuple[int, ...]] = []
+        self._pre_lo = self._pre_hi = -1  # noise indices [lo, hi) that _pre covers
         self._limit = tuple(CELL_SATURATION * r * c for r, c in zip(CELL_RANGE_G, CELL_COUNTS_PER_G, strict=True))
         self._lim_min = min(self._limit)
         self._nl = tuple(CELL_NONLINEARITY / r for r in CELL_RANGE_G)
@@ -113,27 +122,42 @@ class LoadCells:
         -------
         tuple of int
             Six signed 16-bit counts; :attr:`saturated_bits` has bit i set where channel i clipped.
+
+        Notes
+        -----
+        While the inputs stay the same (no contact, no grip change: the common case) the
+        noise-free part of each channel is reused, and after :data:`_RUN_BEFORE_CHUNK` equal
+        calls the counts of the following samples are computed ahead in one numpy pass over
+        the noise block; the arithmetic is the same IEEE operations in the same order, so
+        the counts are bit-identical to the sample-by-sample path.
         """
-        if self._i + 6 > len(self._noise):
-            self._noise = (self._rng.standard_normal(_BLOCK) * self.noise_g).tolist()
-            self._i = 0
+        key = (fz_n, fx_n, fy_n, grip_n, weight_g, self.bias_g, self.grip_coeff)
+        if key != self._key:
+            self._new_key(key)
         i = self._i
+        if i + 6 > len(self._noise):
+            self._refill()
+            i = 0
         self._i = i + 6
+        if self._pre_lo <= i < self._pre_hi:
+            self.saturated_bits = 0
+            return self._pre[(i - self._pre_lo) // 6]
+        run = self._run + 1
+        self._run = run
+        if run >= _RUN_BEFORE_CHUNK and self._precompute(i, run):
+            self.saturated_bits = 0
+            return self._pre[0]
         n = self._noise
+        c0, c1, c2, c3, c4, c5 = self._c
         # the DESIGN §1 scales (CELL_COUNTS_PER_G) written out for speed; a test checks them
-        g0, g1, g2, g3, g4, g5 = self.grams(fz_n, fx_n, fy_n, grip_n, weight_g)
-        a, b = self._nl[0], self._nl[2]  # z and x share a range; y has its own
-        values = [
-            (g0 * (1.0 - a * abs(g0)) + n[i]) * 40.0,
-            (g1 * (1.0 - a * abs(g1)) + n[i + 1]) * 40.0,
-            (g2 * (1.0 - b * abs(g2)) + n[i + 2]) * 10.0,
-            (g3 * (1.0 - a * abs(g3)) + n[i + 3]) * 40.0,
-            (g4 * (1.0 - a * abs(g4)) + n[i + 4]) * 40.0,
-            (g5 * (1.0 - b * abs(g5)) + n[i + 5]) * 10.0,
-        ]
+        v0 = (c0 + n[i]) * 40.0
+        v1 = (c1 + n[i + 1]) * 40.0
+        v2 = (c2 + n[i + 2]) * 10.0
+        v3 = (c3 + n[i + 3]) * 40.0
+        v4 = (c4 + n[i + 4]) * 40.0
+        v5 = (c5 + n[i + 5]) * 10.0
         fl = math.floor
         lim = self._lim_min
-        v0, v1, v2, v3, v4, v5 = values
         if (
             -lim < v0 < lim
             and -lim < v1 < lim
@@ -144,6 +168,7 @@ class LoadCells:
         ):
             self.saturated_bits = 0  # the common case: nothing clips
             return fl(v0 + 0.5), fl(v1 + 0.5), fl(v2 + 0.5), fl(v3 + 0.5), fl(v4 + 0.5), fl(v5 + 0.5)
+        values = [v0, v1, v2, v3, v4, v5]
         bits = 0
         for ch, limit in enumerate(self._limit):
             if values[ch] >= limit:
@@ -154,6 +179,44 @@ class LoadCells:
                 bits |= 1 << ch
         self.saturated_bits = bits
         return tuple([fl(x + 0.5) for x in values])
+
+    def _new_key(self, key: tuple[object, ...]) -> None:
+        """New inputs: the noise-free, nonlinear part of each channel (before the ADC scale)."""
+        self._key = key
+        self._run = 0
+        self._pre_lo = self._pre_hi = -1
+        g0, g1, g2, g3, g4, g5 = self.grams(*key[:5])  # type: ignore[arg-type]
+        a, b = self._nl[0], self._nl[2]  # z and x share a range; y has its own
+        self._c = (
+            g0 * (1.0 - a * abs(g0)),
+            g1 * (1.0 - a * abs(g1)),
+            g2 * (1.0 - b * abs(g2)),
+            g3 * (1.0 - a * abs(g3)),
+            g4 * (1.0 - a * abs(g4)),
+            g5 * (1.0 - b * abs(g5)),
+        )
+
+    def _refill(self) -> None:
+        """Draw the next block of noise (grams), for every channel and sample."""
+        self._noise_arr = self._rng.standard_normal(_BLOCK) * self.noise_g
+        self._noise = self._noise_arr.tolist()
+        self._i = 0
+        self._pre_lo = self._pre_hi = -1
+
+    def _precompute(self, i: int, run: int) -> bool:
+        """Counts of the samples from noise index ``i`` on for the current inputs; False if one would clip.
+
+        The chunk grows with the run of equal inputs (64 samples, then four times the run),
+        so a run that ends soon after wastes little; a chunk stops at the end of the block.
+        """
+        samples = min(max(64, 4 * run), (len(self._noise) - i) // 6)
+        vals = (np.asarray(self._c) + self._noise_arr[i : i + 6 * samples].reshape(samples, 6)) * _SCALE
+        if not bool(np.all(np.abs(vals) < self._lim_min)):
+            self._run = -4 * run  # clipping at these inputs: sample by sample for a while
+            return False
+        self._pre = list(map(tuple, np.floor(vals + 0.5).astype(np.int64).tolist()))
+        self._pre_lo, self._pre_hi = i, i + 6 * samples
+        return True
 
     @staticmethod
     def channels() -> tuple[str, ...]:

@@ -73,7 +73,7 @@ from .constants import (
 )
 from .contact import Crank, Surface
 from .loadcell import LoadCells
-from .motor import GearMotor, coulomb_step
+from .motor import GearMotor
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -82,6 +82,7 @@ __all__ = ["MAX_SUBSTEP_S", "Plant"]
 
 MAX_SUBSTEP_S = 1.0e-3
 """Longest internal step; a caller's dt is split into equal substeps no longer than this."""
+_NO_FORCE = (0.0, 0.0, 0.0)
 OMEGA_H_MAX = 0.2
 """Largest contact-mode phase advance per substep: trapezoidal frequency error (omega h)^2/12 < 0.4 %."""
 
@@ -162,6 +163,11 @@ class Plant:
         self._update_grip(0.0)
         self._force = (0.0, 0.0, 0.0)
         self._cell_cache: tuple[int, ...] | None = None
+        self._u: list[float] = [0.0] * N_MOTORS
+        self._u_src: object = None
+        self._held = (False, False)
+        self._free = self.crank is None and not self.surfaces
+        self._hk = (0.0,) * 7
 
     # --- stepping -----------------------------------------------------------------------
     def step(self, volts: Sequence[float] | Any, dt_s: float) -> None:
@@ -181,6 +187,22 @@ class Plant:
         """
         if dt_s <= 0.0:
             return
+        if volts is not self._u_src:  # a tuple passed again (the board holds one) is checked once
+            self._set_volts(volts)
+        if dt_s != self._dt_cached:
+            self._set_dt(dt_s)
+        n, h = self._n_h
+        t0 = self.time_s
+        u = self._u
+        for i in range(n):
+            self._t = t0 + i * h
+            self._substep(u, h)
+        self._steps += 1
+        self.time_s = t0 + dt_s
+        self._cell_cache = None
+
+    def _set_volts(self, volts: Sequence[float] | Any) -> None:
+        """Clip and check a new set of voltages; remember a tuple so that it is not checked again."""
         u = volts.tolist() if hasattr(volts, "tolist") else list(volts)
         if len(u) != N_MOTORS:
             raise ValueError(f"step needs {N_MOTORS} voltages, got {u!r}")
@@ -189,112 +211,67 @@ class Plant:
         total = sum(u)
         if total != total:
             raise ValueError(f"step needs finite voltages, got {u!r}")
-        if dt_s != self._dt_cached:
-            n = max(1, math.ceil(dt_s / self._h_max - 1e-9))
-            self._dt_cached, self._n_h = dt_s, (n, dt_s / n)
-        n, h = self._n_h
-        t0 = self.time_s
-        for i in range(n):
-            self._t = t0 + i * h
-            self._substep(u, h)
-        self._steps += 1
-        self.time_s = t0 + dt_s
-        self._cell_cache = None
+        self._u = u
+        self._u_src = volts if type(volts) is tuple else None  # immutable: safe to recognise by identity
+        # a geared joint at rest whose drive is inside its friction band stays at rest (GearMotor.step)
+        self._held = tuple(
+            self._simple[k].fc >= abs(self._simple[k].ku * u[WRIST + k]) for k in range(2)
+        )
+
+    def _set_dt(self, dt_s: float) -> None:
+        """Substep count and length for a caller step, and the substep constants that depend on them."""
+        n = max(1, math.ceil(dt_s / self._h_max - 1e-9))
+        h = dt_s / n
+        self._dt_cached, self._n_h = dt_s, (n, h)
+        jr, b, fc = self._jr, self._b, self._fc
+        hb = 0.5 * h
+        arm = self.arm
+        # (M + h/2 B) of step 1: the shoulder and elbow diagonal are constant in absolute angles
+        self._hk = (
+            hb,
+            arm.a1 + jr[1] + hb * b[1],
+            arm.a2 + jr[0] + hb * b[0],
+            hb * b[2],
+            fc[0] * h,
+            fc[1] * h,
+            fc[2] * h,
+        )
 
     def _substep(self, u: list[float], h: float) -> None:
         q, v = self._q, self._v
         qe, qs, qw = q
         ve, vs, vw = v
-        s1, c1, s2, c2 = math.sin(qs), math.cos(qs), math.sin(qe), math.cos(qe)
-        sp, cp = math.sin(qw), math.cos(qw)
-        d11, d12, d22, iz, h1, h2, hp = self.arm.terms(s1, c1, s2, c2, vs, ve, vw)
+        sin, cos = math.sin, math.cos
+        s1, c1, s2, c2 = sin(qs), cos(qs), sin(qe), cos(qe)
+        sp, cp = sin(qw), cos(qw)
+        _, d12, _, iz, h1, h2, hp = self.arm.terms(s1, c1, s2, c2, vs, ve, vw)
         jr, b, ku = self._jr, self._b, self._ku
-        hb = 0.5 * h
-        m11 = d11 + jr[1] + hb * b[1]  # shoulder (phi1)
-        m22 = d22 + jr[0] + hb * b[0]  # elbow (phi2)
-        mp = iz + jr[2] + hb * b[2]
+        hb, m11, m22, hbw, ie, is_, iw = self._hk  # m11 shoulder (phi1), m22 elbow (phi2)
+        mp = iz + jr[2] + hbw
         det = m11 * m22 - d12 * d12
-        d = LINK_M
-        r = d * (s1 + s2)
-        px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
-        # Jacobian columns of the tool point: shoulder, elbow, waist
-        j1x, j1y, j1z = d * c1 * cp, d * c1 * sp, -d * s1
-        j2x, j2y, j2z = d * c2 * cp, d * c2 * sp, -d * s2
-        jwx, jwy = -r * sp, r * cp
-        t = self._t
-        # explicit external forces: the crank (moderately stiff, stable explicitly)
-        fx = fy = fz = 0.0
-        if self.crank is not None:
-            tvx = j1x * vs + j2x * ve + jwx * vw
-            tvy = j1y * vs + j2y * ve + jwy * vw
-            fx, fy = self.crank.step(px, py, pz, tvx, tvy, h)
-        t1 = ku[1] * u[SHOULDER] - b[1] * vs - h1 + j1x * fx + j1y * fy
-        t2 = ku[0] * u[ELBOW] - b[0] * ve - h2 + j2x * fx + j2y * fy
-        tp = ku[2] * u[WAIST] - b[2] * vw - hp + jwx * fx + jwy * fy
-        ns = vs + h * (m22 * t1 - d12 * t2) / det
-        ne = ve + h * (m11 * t2 - d12 * t1) / det
-        nw = vw + h * tp / mp
-        for surf in self.surfaces:
-            pr = surf.probe(px, py, pz, t)
-            if pr is None:
-                continue
-            nx, ny, nz, dist, svx, svy, svz = pr
-            jn1 = nx * j1x + ny * j1y + nz * j1z
-            jn2 = nx * j2x + ny * j2y + nz * j2z
-            jnw = nx * jwx + ny * jwy
-            sv = nx * svx + ny * svy + nz * svz
-            s0 = jn1 * vs + jn2 * ve + jnw * vw - sv
-            sst = jn1 * ns + jn2 * ne + jnw * nw - sv
-            if dist > 0.0 and dist + hb * (s0 + sst) > 0.0:
-                continue  # apart at both ends of the step
-            w1 = (m22 * jn1 - d12 * jn2) / det
-            w2 = (m11 * jn2 - d12 * jn1) / det
-            ww = jnw / mp
-            wn = jn1 * w1 + jn2 * w2 + jnw * ww
-            k = surf.stiffness
-            a = 0.25 * k * h + 0.5 * surf.damping
-            fn = (-k * dist - a * (s0 + sst)) / (1.0 + a * h * wn)
-            if fn <= 0.0:
-                continue
-            ns += h * fn * w1
-            ne += h * fn * w2
-            nw += h * fn * ww
-            fx += fn * nx
-            fy += fn * ny
-            fz += fn * nz
-            mu = surf.friction
-            if mu > 0.0:
-                ux = j1x * ns + j2x * ne + jwx * nw - svx
-                uy = j1y * ns + j2y * ne + jwy * nw - svy
-                uz = j1z * ns + j2z * ne - svz
-                un = ux * nx + uy * ny + uz * nz
-                ux, uy, uz = ux - un * nx, uy - un * ny, uz - un * nz
-                speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-                if speed > 1e-12:
-                    tx, ty, tz = ux / speed, uy / speed, uz / speed
-                    jt1 = tx * j1x + ty * j1y + tz * j1z
-                    jt2 = tx * j2x + ty * j2y + tz * j2z
-                    jtw = tx * jwx + ty * jwy
-                    v1 = (m22 * jt1 - d12 * jt2) / det
-                    v2 = (m11 * jt2 - d12 * jt1) / det
-                    vw_ = jtw / mp
-                    wt = jt1 * v1 + jt2 * v2 + jtw * vw_
-                    lam = speed / wt if wt > 0.0 else 0.0
-                    cap = mu * fn * h
-                    if lam > cap:
-                        lam = cap
-                    ns -= lam * v1
-                    ne -= lam * v2
-                    nw -= lam * vw_
-                    ft = lam / h
-                    fx -= ft * tx
-                    fy -= ft * ty
-                    fz -= ft * tz
-        self._force = (fx, fy, fz)
-        fc = self._fc
-        ne = coulomb_step(ne, m22, fc[0] * h)
-        ns = coulomb_step(ns, m11, fc[1] * h)
-        nw = coulomb_step(nw, mp, fc[2] * h)
+        t1 = ku[1] * u[SHOULDER] - b[1] * vs - h1  # drive - damping - (C + G), N m
+        t2 = ku[0] * u[ELBOW] - b[0] * ve - h2
+        tp = ku[2] * u[WAIST] - b[2] * vw - hp
+        if self._free:  # no crank, no surface: no external force, no Jacobian needed
+            ns = vs + h * (m22 * t1 - d12 * t2) / det
+            ne = ve + h * (m11 * t2 - d12 * t1) / det
+            nw = vw + h * tp / mp
+            self._force = _NO_FORCE
+        else:
+            ns, ne, nw = self._world(h, t1, t2, tp, det, mp, d12, s1, c1, s2, c2, sp, cp)
+        # joint Coulomb friction: motor.coulomb_step written out (stick inside the impulse band, else slip)
+        if -ie <= m22 * ne <= ie:
+            ne = 0.0
+        else:
+            ne -= math.copysign(ie, ne) / m22
+        if -is_ <= m11 * ns <= is_:
+            ns = 0.0
+        else:
+            ns -= math.copysign(is_, ns) / m11
+        if -iw <= mp * nw <= iw:
+            nw = 0.0
+        else:
+            nw -= math.copysign(iw, nw) / mp
         qe += hb * (ve + ne)
         qs += hb * (vs + ns)
         qw += hb * (vw + nw)
@@ -313,9 +290,12 @@ class Plant:
             qw, nw = lo[2], max(nw, 0.0)
         q[0], q[1], q[2] = qe, qs, qw
         v[0], v[1], v[2] = ne, ns, nw
-        # the simple geared joints; the gripper feels the squeeze of its object
-        self.wrist.step(u[WRIST], 0.0, h)
-        self.wristrot.step(u[WRISTROT], 0.0, h)
+        # the simple geared joints; one at rest inside its friction band is skipped (GearMotor.step's own test)
+        held_w, held_r = self._held
+        if not held_w or self.wrist.v != 0.0:
+            self.wrist.step(u[WRIST], 0.0, h)
+        if not held_r or self.wristrot.v != 0.0:
+            self.wristrot.step(u[WRISTROT], 0.0, h)
         g = self.gripper
         if self._width > 0.0:
             g.step(u[GRIPPER], -self._grip_n * JAW_LEAD_M_PER_RAD, h)
@@ -323,6 +303,100 @@ class Plant:
                 self._update_grip(h)
         else:
             g.step(u[GRIPPER], 0.0, h)
+
+    def _world(
+        self, h: float, t1: float, t2: float, tp: float, det: float, mp: float, d12: float,
+        s1: float, c1: float, s2: float, c2: float, sp: float, cp: float,
+    ) -> tuple[float, float, float]:
+        """Steps 1 to 3 of a substep with the world in it: crank, then contact and surface friction.
+
+        ``t1, t2, tp`` are the free joint torques of step 1 (shoulder, elbow, waist), N m; the
+        rest is the substep's state (inertias, sin/cos of the angles).  Sets the tool force
+        and returns the joint speeds at the end of the substep before joint friction, rad/s.
+        """
+        ve, vs, vw = self._v
+        hb, m11, m22 = self._hk[0], self._hk[1], self._hk[2]
+        d = LINK_M
+        r = d * (s1 + s2)
+        # Jacobian columns of the tool point: shoulder, elbow, waist
+        j1x, j1y, j1z = d * c1 * cp, d * c1 * sp, -d * s1
+        j2x, j2y, j2z = d * c2 * cp, d * c2 * sp, -d * s2
+        jwx, jwy = -r * sp, r * cp
+        # explicit external forces: the crank (moderately stiff, stable explicitly)
+        fx = fy = fz = 0.0
+        crank, surfaces = self.crank, self.surfaces
+        if crank is not None:
+            px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
+            tvx = j1x * vs + j2x * ve + jwx * vw
+            tvy = j1y * vs + j2y * ve + jwy * vw
+            fx, fy = crank.step(px, py, pz, tvx, tvy, h)
+            t1 = t1 + j1x * fx + j1y * fy  # J^T f, summed in this order (no regrouping)
+            t2 = t2 + j2x * fx + j2y * fy
+            tp = tp + jwx * fx + jwy * fy
+        ns = vs + h * (m22 * t1 - d12 * t2) / det
+        ne = ve + h * (m11 * t2 - d12 * t1) / det
+        nw = vw + h * tp / mp
+        if surfaces:
+            px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
+            t = self._t
+            for surf in surfaces:
+                pr = surf.probe(px, py, pz, t)
+                if pr is None:
+                    continue
+                nx, ny, nz, dist, svx, svy, svz = pr
+                jn1 = nx * j1x + ny * j1y + nz * j1z
+                jn2 = nx * j2x + ny * j2y + nz * j2z
+                jnw = nx * jwx + ny * jwy
+                sv = nx * svx + ny * svy + nz * svz
+                s0 = jn1 * vs + jn2 * ve + jnw * vw - sv
+                sst = jn1 * ns + jn2 * ne + jnw * nw - sv
+                if dist > 0.0 and dist + hb * (s0 + sst) > 0.0:
+                    continue  # apart at both ends of the step
+                w1 = (m22 * jn1 - d12 * jn2) / det
+                w2 = (m11 * jn2 - d12 * jn1) / det
+                ww = jnw / mp
+                wn = jn1 * w1 + jn2 * w2 + jnw * ww
+                k = surf.stiffness
+                a = 0.25 * k * h + 0.5 * surf.damping
+                fn = (-k * dist - a * (s0 + sst)) / (1.0 + a * h * wn)
+                if fn <= 0.0:
+                    continue
+                ns += h * fn * w1
+                ne += h * fn * w2
+                nw += h * fn * ww
+                fx += fn * nx
+                fy += fn * ny
+                fz += fn * nz
+                mu = surf.friction
+                if mu > 0.0:
+                    ux = j1x * ns + j2x * ne + jwx * nw - svx
+                    uy = j1y * ns + j2y * ne + jwy * nw - svy
+                    uz = j1z * ns + j2z * ne - svz
+                    un = ux * nx + uy * ny + uz * nz
+                    ux, uy, uz = ux - un * nx, uy - un * ny, uz - un * nz
+                    speed = math.sqrt(ux * ux + uy * uy + uz * uz)
+                    if speed > 1e-12:
+                        tx, ty, tz = ux / speed, uy / speed, uz / speed
+                        jt1 = tx * j1x + ty * j1y + tz * j1z
+                        jt2 = tx * j2x + ty * j2y + tz * j2z
+                        jtw = tx * jwx + ty * jwy
+                        v1 = (m22 * jt1 - d12 * jt2) / det
+                        v2 = (m11 * jt2 - d12 * jt1) / det
+                        vw_ = jtw / mp
+                        wt = jt1 * v1 + jt2 * v2 + jtw * vw_
+                        lam = speed / wt if wt > 0.0 else 0.0
+                        cap = mu * fn * h
+                        if lam > cap:
+                            lam = cap
+                        ns -= lam * v1
+                        ne -= lam * v2
+                        nw -= lam * vw_
+                        ft = lam / h
+                        fx -= ft * tx
+                        fy -= ft * ty
+                        fz -= ft * tz
+        self._force = (fx, fy, fz)
+        return ns, ne, nw
 
     def _stable_substep_s(self) -> float:
         """Substep that keeps the stiffest contact mode at ``omega h <= OMEGA_H_MAX``.

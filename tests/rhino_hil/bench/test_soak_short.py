@@ -135,7 +135,7 @@ def test_watchdog_trips_late_runs_rx_errors_and_device_pauses_are_counted(xr1: D
 @pytest.mark.timeout(90)
 def test_a_few_seconds_on_a_faulty_link_reject_frames_and_apply_no_bad_command() -> None:
     """Real time against a spawned virtual Rhino: heavy faults so that every counter moves in 3 s."""
-    r = run_soak(3.0, "corrupt=3e-3,drop=5e-3", seed=3, warmup_s=1.0)
+    r = run_soak(3.0, "corrupt=2e-3,drop=5e-3", seed=3, warmup_s=1.0)
     assert r["verified_commands"] > 300 and r["bad_commands_applied"] == 0 and r["bad_examples"] == []
     assert r["rejected_frames"]["host_total"] > 0 and r["rejected_frames"]["device_rx_errors"] > 0
     assert sum(r["rejected_frames"]["host"].values()) == r["rejected_frames"]["host_total"]

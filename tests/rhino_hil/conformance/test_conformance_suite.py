@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
 import xml.etree.ElementTree as ET
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
@@ -17,14 +18,16 @@ RUNS = (None, *sorted(VIOLATIONS))
 
 @pytest.fixture(scope="module")
 def reports() -> dict[str | None, Report]:
-    """One full run per device variant; they mostly wait on I/O, so four at a time."""
-
-    def one(violation: str | None) -> Report:
-        url = "spawn:?seed=3" + (f"&violate={violation}" if violation else "")
-        return run_conformance(url)
-
-    with ThreadPoolExecutor(max_workers=4) as pool:
+    """One full run per device variant; they mostly wait on I/O, so four at a time, in processes
+    (threads would share one GIL and delay each other's arrival stamps, which the clock checks read)."""
+    with ProcessPoolExecutor(max_workers=4, mp_context=multiprocessing.get_context("spawn")) as pool:
         return dict(zip(RUNS, pool.map(one, RUNS), strict=True))
+
+
+def one(violation: str | None) -> Report:
+    """A full conformance run against a virtual Rhino breaking ``violation`` (None: honest)."""
+    url = "spawn:?seed=3" + (f"&violate={violation}" if violation else "")
+    return run_conformance(url)
 
 
 def _failures(report: Report) -> str:
