@@ -303,7 +303,7 @@ class LoopClient:
         """CLEAR a latched stop or fault (ENABLE is needed afterwards)."""
         return self._call("device", "clear", {})
 
-    def command(self, name: str, **args: Any) -> Any:
+    def command(self, name: str, /, **args: Any) -> Any:
         """Forward ``name`` with ``args`` to ``handler.command`` and return its result."""
         return self._call("handler", name, args)
 

@@ -468,15 +468,16 @@ class _Runner:
                 self.run_lost()
 
     def shutdown(self) -> None:
+        """Disable the device, close the link, then let the handler close what it owns (its log)."""
         s = self.session
-        if s is None:
-            return
-        if self.link == "up":
-            with contextlib.suppress(RhinoHilError):
-                s.request(Disable(), 0.2)
-        s.close()
-
-
+        if s is not None:
+            if self.link == "up":
+                with contextlib.suppress(RhinoHilError):
+                    s.request(Disable(), 0.2)
+            s.close()
+        close = getattr(self.handler, "close", None)
+        if callable(close):
+            close()
 
 
 def run_loop(cfg: LoopConfig, conn: Any, events: Any, raw_slot: Any) -> None:

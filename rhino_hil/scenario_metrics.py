@@ -55,8 +55,9 @@ CONTACT_THRESHOLD_G = 5.0
 OSCILLATION_RMS_G = 5.0
 """Residual force RMS above which contact counts as oscillating (if it is also periodic)."""
 
-PERIODICITY = 0.3
-"""Normalised autocorrelation the residual must reach one period later to count as periodic."""
+PERIODICITY = 0.1
+"""Normalised autocorrelation the residual must reach one period later to count as periodic.  Measured:
+0.003 after a lone touch bounce, 0.27 to 0.6 for the bouncing contact of the stiff-surface scenario."""
 
 
 TARGET_FORCE_G = (10.0, 200.0)

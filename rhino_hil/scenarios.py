@@ -141,7 +141,7 @@ def _writing_uncertain(nominal: dict[str, Any], options: dict[str, Any]) -> dict
     h = float(nominal["table_height_m"])
     unc = float(nominal["height_uncertainty_m"])
     pad = float(nominal.get("pad_thickness_m", 0.0))
-    _, r_hi = nominal.get("writing_radius_m", [0.18, 0.30])
+    _, r_hi = nominal.get("writing_radius_m", [0.24, 0.30])
     # Near the outer end of the writing range: at r < 0.24 m and table height the elbow nears its stop.
     r0 = float(r_hi) - 0.03
     return _letter_program("writing-uncertain", r0, 0.0, h - unc, h + unc + pad, _LETTER_Z, options)

@@ -84,7 +84,13 @@ _MAX_CATCH_UP_US = 10_000_000
 _NAK_FOR_REJECT = {"version": NakCode.BAD_VERSION, "unknown": NakCode.UNKNOWN_TYPE,
                    "direction": NakCode.UNKNOWN_TYPE, "length": NakCode.BAD_LENGTH}  # fmt: skip
 _SV = int(MsgType.SET_VOLTAGES)
-_ENABLED, _STOPPED = DeviceState.ENABLED, DeviceState.STOPPED
+# Enum members as module constants: ``DeviceState.ENABLED`` costs ~0.4 us a lookup on 3.11 (1 kHz path).
+_DISABLED, _ENABLED, _STOPPED, _FAULTED = (
+    DeviceState.DISABLED,
+    DeviceState.ENABLED,
+    DeviceState.STOPPED,
+    DeviceState.FAULTED,
+)
 # Status bits as plain ints: IntFlag arithmetic costs microseconds in the 1 kHz path.
 _ST_ENABLED, _ST_STOP_LATCHED, _ST_FAULT_LATCHED, _ST_CMD_LATE, _ST_CLAMPED, _ST_LIMIT_ACTIVE, _ST_CELL_SATURATED = (
     int(Status[n])
@@ -286,7 +292,7 @@ class DeviceModel:
             return 0
         if not self.lockstep:
             due = self._t0_us + self._next_tick_us
-            if self.state == DeviceState.ENABLED or (self._hello_seen and due < self._last_rx_us + SILENCE_PAUSE_US):
+            if self.state == _ENABLED or (self._hello_seen and due < self._last_rx_us + SILENCE_PAUSE_US):
                 return due
             return due + IDLE_BATCH_US  # nothing is observable: tick in batches, receive() catches up first
         if not self._tlm_seq or not self._hello_seen:
@@ -315,7 +321,7 @@ class DeviceModel:
         self._booted = True
         self._t0_us = now_us
         self._next_tick_us = self.period_us
-        self.state = DeviceState.DISABLED  # self-test is instantaneous
+        self.state = _DISABLED  # self-test is instantaneous
         self._event(EventCode.BOOT, Severity.INFO, 0)
 
     def _now_dev(self, now_us: int) -> int:
@@ -346,7 +352,10 @@ class DeviceModel:
     def _tick(self, t_us: int) -> None:
         """One period boundary at device time ``t_us``: physics, limits, watchdog, record."""
         self._last_tick_us = t_us
-        self._integrate_to(t_us)
+        dt = t_us - self._plant_us  # _integrate_to, written out (1 kHz path)
+        if dt > 0:
+            self.plant.step(self._volts, dt * 1e-6)
+            self._plant_us = t_us
         limits = self.plant.limit_bits()
         if limits != self._limits:
             rising = limits & ~self._limits
@@ -355,12 +364,8 @@ class DeviceModel:
                 if rising >> bit & 1:
                     self._event(EventCode.LIMIT_HIT, Severity.WARNING, bit >> 1, value=bit & 1, t_us=t_us)
             self._update_outputs()
-        if (
-            self.state == DeviceState.ENABLED
-            and t_us - self._last_feed_us >= self._watchdog_us
-            and self.violation != "watchdog"
-        ):
-            self.state = DeviceState.FAULTED
+        if self.state == _ENABLED and t_us - self._last_feed_us >= self._watchdog_us and self.violation != "watchdog":
+            self.state = _FAULTED
             self.fault = Fault.WATCHDOG
             self._zero_outputs()
             self._event(EventCode.WATCHDOG_TRIPPED, Severity.FAULT, 0, value=t_us - self._last_feed_us, t_us=t_us)
@@ -477,7 +482,7 @@ class DeviceModel:
             return
         ts = msg.telemetry_seq
         answers_latest = ts == self._tlm_seq and ts > 0
-        if self.state != DeviceState.ENABLED:
+        if self.state != _ENABLED:
             if self.lockstep and answers_latest:
                 self._lockstep_step(now_us)
                 return
@@ -537,12 +542,12 @@ class DeviceModel:
             self._send(m.Pong(msg.token, dev & 0xFFFFFFFF))
         elif t == MsgType.STOP:
             self._integrate_to(dev)
-            self.state = DeviceState.STOPPED
+            self.state = _STOPPED
             self._zero_outputs()
             self._ack(t, seq)
             self._event(EventCode.STOP_LATCHED, Severity.WARNING, int(state), t_us=dev)
         elif t == MsgType.ENABLE:
-            if state == DeviceState.DISABLED or (state == DeviceState.STOPPED and self.violation == "stop-latch"):
+            if state == _DISABLED or (state == _STOPPED and self.violation == "stop-latch"):
                 self._cmd_mv = (0,) * self.n_motors
                 self._clamped = False
                 self._applied_seq = 0
@@ -551,27 +556,27 @@ class DeviceModel:
                 self._last_feed_us = dev
                 self._update_outputs()
                 self._ack(t, seq)
-                self._set_state(DeviceState.ENABLED, now_us)
-            elif state == DeviceState.ENABLED:
+                self._set_state(_ENABLED, now_us)
+            elif state == _ENABLED:
                 self._ack(t, seq)
             else:
                 self._nak(t, seq, NakCode.BAD_STATE)
         elif t == MsgType.DISABLE:
             self._ack(t, seq)
-            if state == DeviceState.ENABLED:
+            if state == _ENABLED:
                 self._integrate_to(dev)
                 self._zero_outputs()
-                self._set_state(DeviceState.DISABLED, now_us)
+                self._set_state(_DISABLED, now_us)
         elif t == MsgType.CLEAR:
             self._ack(t, seq)
-            if state in (DeviceState.STOPPED, DeviceState.FAULTED):
-                self.state = DeviceState.DISABLED
+            if state in (_STOPPED, _FAULTED):
+                self.state = _DISABLED
                 self.fault = Fault.NONE
                 self._event(EventCode.CLEARED, Severity.INFO, int(state), t_us=dev)
         elif t == MsgType.CONFIGURE:
             assert isinstance(msg, m.Configure)
             rate, wd = msg.telemetry_rate_hz, msg.watchdog_ms
-            if state != DeviceState.DISABLED:
+            if state != _DISABLED:
                 self._nak(t, seq, NakCode.BAD_STATE)
             elif rate not in RATES_HZ or not max(5.0, 2000.0 / rate) <= wd <= 2000:
                 self._nak(t, seq, NakCode.BAD_VALUE)

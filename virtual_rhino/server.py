@@ -19,6 +19,7 @@ import contextlib
 import errno
 import os
 import secrets
+import select
 import selectors
 import signal
 import sys
@@ -199,6 +200,8 @@ class PtyServer:
         """Run until :meth:`request_stop`; returns the exit code (0)."""
         if self._master < 0:
             self.open()
+        if self._delays is None and not self.faults.disconnect_after_s:
+            return self._serve_direct()
         model = self.model
         period_s = self.faults.disconnect_after_s
         down_at = time.monotonic() + period_s if period_s else None
@@ -234,6 +237,33 @@ class PtyServer:
                 if out:
                     self._tx_line.push(out, time.monotonic() + self._delays.delay_s())
                 out = self._tx_line.pop_due(time.monotonic())
+            if out:
+                self._write(out)
+        return 0
+
+    def _serve_direct(self) -> int:
+        """:meth:`serve` without wall-clock faults: the pty never goes down and nothing is delayed.
+
+        The same steps as the general loop (wait for bytes or the model's next deadline, feed,
+        advance, write), with ``select(2)`` called directly on the two descriptors: this loop
+        runs once per period in lockstep, and the selector's bookkeeping was a measurable part of it.
+        """
+        model = self.model
+        master, wake = self._master, self._wake_r
+        fds = [master, wake]
+        wait, clock = select.select, time.monotonic
+        while not self._stop:
+            nd = model.next_deadline_us()
+            timeout = None if nd is None else max(0.0, nd * 1e-6 - clock())  # same clock as monotonic()
+            ready = wait(fds, (), (), timeout)[0]
+            if ready:
+                if wake in ready:
+                    with contextlib.suppress(OSError):
+                        os.read(wake, 64)
+                if master in ready:
+                    self._read()
+            model.advance(_now_us())
+            out = model.take_output()
             if out:
                 self._write(out)
         return 0

@@ -228,6 +228,8 @@ class PendantApp(App[int]):
             self.device = None
             self.log_note(f"device description unavailable: {exc}", "warning")
         self._device_pane.show_device(self.device, self.url, self.is_virtual, self.scene)
+        if self.device is not None:
+            self._status.joint_names = self.device.joint_names
         self.log_note(f"connected to {self.url}")
         self.send("program_get", tag="program")
 
@@ -395,8 +397,12 @@ class PendantApp(App[int]):
         self.results.append(result)
         del self.results[:-200]
         if not result.ok:
+            if result.name == "jog" and self.tracker.cancel():
+                self.send("jog_stop")  # a refused jog is not renewed while the key stays down
             if result.error != "dropped by stop":
                 self.log_note(f"{result.name} failed: {result.error}", "warning")
+            if result.name == "program_set":
+                self.send("program_get", tag="program")  # show the host's program, not the refused edit
             return
         if result.name in ("teach", "program_set"):
             self.send("program_get", tag="program")

@@ -63,7 +63,7 @@ class PendantClient(Protocol):
     def clear(self) -> Any:
         """CLEAR a latched stop or fault."""
 
-    def command(self, name: str, **args: Any) -> Any:
+    def command(self, name: str, /, **args: Any) -> Any:
         """Forward a command to the handler and return its result."""
 
     def stats(self) -> Any:

@@ -12,7 +12,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from rich.text import Text
 from textual import on
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -46,6 +45,7 @@ class ProgramPane(Vertical):
     def __init__(self, id: str | None = None) -> None:
         super().__init__(id=id)
         self.program: Program | None = None
+        self._frame = ""
 
     def compose(self) -> ComposeResult:
         yield DataTable(id="wp-table", cursor_type="row", zebra_stripes=True)
@@ -70,8 +70,14 @@ class ProgramPane(Vertical):
         yield LiveStatic(id="pb-status", fixed_size=True)
 
     def on_mount(self) -> None:
+        self._set_columns("cylindrical")
+
+    def _set_columns(self, frame: str) -> None:
         table = self.query_one("#wp-table", DataTable)
-        table.add_columns("#", "name", "a", "b", "c", "speed mm/s", "impedance", "preset")
+        table.clear(columns=True)
+        table.add_columns("#", "name", *POSE_KEYS.get(frame, POSE_KEYS["cylindrical"]), "speed mm/s", "impedance",
+                          "preset")
+        self._frame = frame
 
     def selected_index(self) -> int | None:
         """Row index under the table cursor, or None for an empty table."""
@@ -88,10 +94,8 @@ class ProgramPane(Vertical):
         table.clear()
         if program is None:
             return
-        keys = POSE_KEYS.get(program.frame, POSE_KEYS["cylindrical"])
-        table.columns[table.ordered_columns[2].key].label = Text(keys[0])
-        table.columns[table.ordered_columns[3].key].label = Text(keys[1])
-        table.columns[table.ordered_columns[4].key].label = Text(keys[2])
+        if program.frame != self._frame:
+            self._set_columns(program.frame)
         for i, wp in enumerate(program.waypoints):
             coords = [f"{v:.4f}" for v in wp.pose]
             table.add_row(

@@ -243,6 +243,19 @@ class SnapshotView:
         return str(getattr(state, "name", state)).lower()
 
     @property
+    def fault_name(self) -> str:
+        """The device's latched fault code as a word (``watchdog``, ``stall`` ...), or an empty string."""
+        code = self.get("fault", default=0) or 0
+        if not isinstance(code, int) or code == 0:
+            return ""
+        from protocol import Fault
+
+        try:
+            return Fault(code).name.lower()
+        except ValueError:
+            return f"code {code}"
+
+    @property
     def supervisor_trip(self) -> str:
         """The supervisor's latched trip reason, or an empty string."""
         trip = self.get("trip", default="") or ""

@@ -91,14 +91,16 @@ class StatusBar(LiveStatic):
         super().__init__(fixed_size=True, id=id)
         self._discrete: object = None
         self._numbers_at_s = -1e9
+        self.joint_names: tuple[str, ...] = ("elbow", "shoulder", "waist", "wrist", "wristrot", "gripper")
+        """Motor names for the limit flags (the app sets the device's own after the handshake)."""
 
     def show(
         self, link: LinkStatus, view: SnapshotView, device_label: str, reconnecting: bool = False, now_s: float = 0.0
     ) -> None:
         """Render the bar from the link monitor and the latest snapshot (``now_s``: the pendant's clock)."""
         discrete = (
-            link.state, reconnecting, view.device_state, view.supervisor_trip, view.frame, view.impedance_on,
-            view.force_warning(), device_label,
+            link.state, reconnecting, view.device_state, view.fault_name, view.supervisor_trip, view.limits_bits,
+            view.frame, view.impedance_on, view.force_warning(), device_label,
         )
         if discrete == self._discrete and now_s - self._numbers_at_s < self.NUMBERS_PERIOD_S:
             return
@@ -112,9 +114,16 @@ class StatusBar(LiveStatic):
         text.append(f"loop {link.rate_hz:6.0f} Hz ", style="bold" if link.rate_hz > 0 else "dim")
         state = view.device_state if view.present else "unknown"
         text.append(f" {state.upper()} ", style=state_style(state))
+        fault = view.fault_name
+        if fault:
+            text.append(f" FAULT {fault} ", style="bold white on dark_red")
         trip = view.supervisor_trip
         if trip:
             text.append(f" TRIP {trip} ", style="bold white on red")
+        limits = limit_flags(view.limits_bits, self.joint_names)
+        if limits:
+            text.append(" LIMIT " + ",".join(f"{j}{'-' if side == 'lower' else '+'}" for j, side in limits) + " ",
+                        style="bold black on yellow")
         text.append(f"  frame {view.frame} ")
         imp = view.impedance_on
         text.append(" IMPEDANCE ON " if imp else " IMPEDANCE OFF ", style="bold black on cyan" if imp else "reverse")
@@ -282,8 +291,12 @@ class TraceStrip(Vertical):
 class EventLog(RichLog):
     """The loop's events and the pendant's own actions, newest last."""
 
+    _last_note: str | None = None
+    _repeats: int = 0
+
     def add_event(self, event: LoopEvent) -> None:
         """Append one loop event."""
+        self._last_note = None
         style = {"fault": "bold red", "warning": "yellow"}.get(event.level, "")
         line = Text(f"{event.t_s:9.3f}s ", style="dim")
         line.append(f"{event.level:<7} {event.source:<10} ", style=style or "bold")
@@ -291,7 +304,14 @@ class EventLog(RichLog):
         self.write(line)
 
     def add_note(self, text: str, level: str = "info") -> None:
-        """Append a line from the pendant itself."""
+        """Append a line from the pendant itself; a repeat of the previous line is counted, not repeated."""
+        if text == self._last_note:
+            self._repeats += 1
+            if self._repeats in (2, 10, 100, 1000):
+                self.write(Text(f"  pendant  (last line x{self._repeats})", style="dim"))
+            return
+        self._last_note = text
+        self._repeats = 1
         style = {"fault": "bold red", "warning": "yellow"}.get(level, "cyan")
         line = Text("  pendant  ", style="dim")
         line.append(text, style=style)

@@ -82,9 +82,9 @@ __all__ = ["MAX_SUBSTEP_S", "Plant"]
 
 MAX_SUBSTEP_S = 1.0e-3
 """Longest internal step; a caller's dt is split into equal substeps no longer than this."""
-_NO_FORCE = (0.0, 0.0, 0.0)
 OMEGA_H_MAX = 0.2
 """Largest contact-mode phase advance per substep: trapezoidal frequency error (omega h)^2/12 < 0.4 %."""
+_NO_FORCE = (0.0, 0.0, 0.0)
 
 
 class Plant:
@@ -214,9 +214,7 @@ class Plant:
         self._u = u
         self._u_src = volts if type(volts) is tuple else None  # immutable: safe to recognise by identity
         # a geared joint at rest whose drive is inside its friction band stays at rest (GearMotor.step)
-        self._held = tuple(
-            self._simple[k].fc >= abs(self._simple[k].ku * u[WRIST + k]) for k in range(2)
-        )
+        self._held = tuple(self._simple[k].fc >= abs(self._simple[k].ku * u[WRIST + k]) for k in range(2))
 
     def _set_dt(self, dt_s: float) -> None:
         """Substep count and length for a caller step, and the substep constants that depend on them."""
@@ -305,8 +303,20 @@ class Plant:
             g.step(u[GRIPPER], 0.0, h)
 
     def _world(
-        self, h: float, t1: float, t2: float, tp: float, det: float, mp: float, d12: float,
-        s1: float, c1: float, s2: float, c2: float, sp: float, cp: float,
+        self,
+        h: float,
+        t1: float,
+        t2: float,
+        tp: float,
+        det: float,
+        mp: float,
+        d12: float,
+        s1: float,
+        c1: float,
+        s2: float,
+        c2: float,
+        sp: float,
+        cp: float,
     ) -> tuple[float, float, float]:
         """Steps 1 to 3 of a substep with the world in it: crank, then contact and surface friction.
 

@@ -70,8 +70,8 @@ class ReplayClient:
         self._events = [LoopEvent(**e) for e in recording["events"]]
 
     def now_s(self) -> float:
-        """The simulated clock: a few ms after the loop took the latest snapshot."""
-        return float(self.base["loop"]["taken_s"]) + self.polls * POLL_S + 0.004
+        """The simulated clock: 4 ms after the loop takes the snapshot the next poll reads."""
+        return float(self.base["loop"]["taken_s"]) + (self.polls + 1) * POLL_S + 0.004
 
     def snapshot(self) -> dict[str, Any]:
         self.polls += 1

@@ -60,3 +60,9 @@ def test_spawn_urls() -> None:
     assert spawn_params(url) == {"scene": "table", "seed": "3", "lockstep": "1"}
     new = with_params(url, scene="pad")
     assert spawn_params(new) == {"scene": "pad", "seed": "3", "lockstep": "1"}
+
+
+def test_fault_names() -> None:
+    assert SnapshotView({"fault": 1}).fault_name == "watchdog"
+    assert SnapshotView({"fault": 0}).fault_name == ""
+    assert SnapshotView({"fault": 99}).fault_name == "code 99"
