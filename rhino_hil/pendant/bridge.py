@@ -166,11 +166,6 @@ class CommandRunner:
     def _call(self, job: _Job) -> Any:
         if job.name in DEVICE_COMMANDS:
             return getattr(self._client, job.name)()
-        if "name" in job.args and not _name_is_positional_only(self._client):
-            # ``teach``, ``preset`` and ``frame`` take an argument called ``name``, which collides with
-            # ``LoopClient.command(name, **args)`` unless its first parameter is positional-only
-            # (requested of rhino_hil.loop); until then go one level down, to the same request path.
-            return self._client._call("handler", job.name, job.args)  # type: ignore[attr-defined]
         return self._client.command(job.name, **job.args)
 
     def _run(self) -> None:
@@ -240,13 +235,3 @@ def spawn_url(
     params.update(extra or {})
     return f"spawn:?{urlencode(params)}"
 
-
-def _name_is_positional_only(client: object) -> bool:
-    """Whether ``client.command``'s first parameter is positional-only (so an argument ``name`` can pass)."""
-    import inspect
-
-    try:
-        params = list(inspect.signature(client.command).parameters.values())  # type: ignore[attr-defined]
-    except (TypeError, ValueError, AttributeError):
-        return False
-    return bool(params) and params[0].kind is inspect.Parameter.POSITIONAL_ONLY

@@ -68,14 +68,14 @@ def main() -> None:
         events: list[Any] = []
         client.enable()
         time.sleep(0.3)
-        client._call("handler", "teach", {"name": "start"})  # see bridge.CommandRunner: `name` collides
+        client.command("teach", name="start")
         jog = {"space": "cylindrical", "mode": "step", "step": "large"}
         client.command("jog", axis="r", direction=1, **jog)
         _settle(client)
         client.command("jog", axis="z", direction=-1, **jog)
         _settle(client)
-        client._call("handler", "teach", {"name": "pen-down"})
-        client._call("handler", "preset", {"name": "writing"})
+        client.command("teach", name="pen-down")
+        client.command("preset", name="writing")
         client.command("speed_override", percent=50)
         time.sleep(0.5)
         events += client.events()

@@ -16,7 +16,7 @@ class SlowClient:
         self.release = threading.Event()
         self.entered = threading.Event()
 
-    def command(self, name: str, **args: Any) -> Any:
+    def command(self, name: str, /, **args: Any) -> Any:
         self.entered.set()
         self.release.wait(5.0)
         if name == "boom":

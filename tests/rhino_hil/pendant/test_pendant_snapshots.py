@@ -85,12 +85,9 @@ class ReplayClient:
         out, self._events = self._events, []
         return out
 
-    def command(self, name: str, **args: Any) -> Any:
+    def command(self, name: str, /, **args: Any) -> Any:
         self.sent.append((name, args))
         return self.recording["program"] if name == "program_get" else None
-
-    def _call(self, kind: str, name: str, args: dict[str, Any]) -> Any:
-        return self.command(name, **args)
 
     def enable(self) -> None:
         self.sent.append(("enable", {}))
