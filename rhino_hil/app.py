@@ -250,8 +250,9 @@ class ImpedanceApp:
         # ENABLED cycle, from the pose held meanwhile (or is dropped if ENABLED never comes).
         self._enable_wait = ENABLE_WAIT_CYCLES
 
-    def _cmd_disable(self) -> None:
-        self.motion.halt("disabled")
+    def _cmd_disable(self, reason: str = "disabled") -> None:
+        # The loop forwards its own disables too (reason "link_lost"): halt either way.
+        self.motion.halt(reason)
 
     def _cmd_stop(self) -> None:
         self.motion.halt("stop")

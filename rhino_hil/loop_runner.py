@@ -78,6 +78,8 @@ class _Runner:
         self.pending_stop = False
         self.needs_configure = False
         self.cycles = self.host_late = self.handler_errors = self.link_losses = self.reconnects = 0
+        self.device_t_s = 0.0
+        """Unwrapped device time of the latest telemetry: the clock every event is stamped with."""
         self.step_us = SampleRing(1 << 15)
         self.last_sample: TelemetrySample | None = None
         self.zeros = np.zeros(0)
@@ -90,7 +92,9 @@ class _Runner:
 
     # ------------------------------------------------------------------ events and replies
     def emit(self, level: str, source: str, text: str, **data: Any) -> None:
-        self.outbox.append(LoopEvent(time.monotonic(), level, source, text, data))
+        """Queue an event stamped, like the handler's, with device time (host time in ``data["host_s"]``)."""
+        data.setdefault("host_s", time.monotonic())
+        self.outbox.append(LoopEvent(self.device_t_s, level, source, text, data))
         self.flush_events()
 
     def flush_events(self) -> None:
@@ -233,6 +237,7 @@ class _Runner:
     def run_cycle(self, sample: TelemetrySample) -> None:
         tlm = sample.telemetry
         t0 = time.monotonic()
+        self.device_t_s = sample.t_s
         state = state_from_telemetry(tlm, self.device, sample.t_s)  # type: ignore[arg-type]
         trip: tuple[str, str] | None = None
         try:

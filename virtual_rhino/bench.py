@@ -13,6 +13,21 @@ also run on a :class:`FrozenPlant` (no physics at all), and ``Plant.step`` plus
 the sensor reads are timed alone, in CPU time of this process (which a busy
 machine disturbs less than wall time).  Every figure is the median of
 ``--repeats`` blocks measured in this run; ``*_best`` are the fastest block.
+Over the pty the device process's own CPU time per period is read from
+``/proc`` (Linux; 10 ms ticks, so about 5 us resolution at the defaults).
+
+Why the parts do not add up: the physics costs more inside the board loop than
+alone, and more again with the host in the same loop, although it executes the
+same instructions (valgrind's cachegrind, free scene: about 48 k instructions per
+period alone, and the same 47 k more in the board and in the full loop than with
+a :class:`FrozenPlant`).  What changes is the CPU front end: a period of the full
+loop executes 3x the instructions of the physics alone but has 11x its
+(simulated) instruction-cache misses and 4x its mispredicted branches, mostly
+the interpreter's bytecode dispatch, so each instruction takes longer.  Not
+allocation or GC: collections cost < 1 us per period, there are no page faults
+and the system time does not change.  Over the pty the device process sleeps
+every period and wakes with cold caches, which widens the gap further; what
+helps in every mode is fewer instructions per period.
 """
 
 from __future__ import annotations
@@ -215,8 +230,30 @@ def _read_until(fd: int, dec: Decoder, want: type, timeout_s: float) -> Telemetr
     return None
 
 
-def measure_pty(scene: str, seed: int, periods: int, repeats: int) -> list[float]:
+def _process_cpu_s(pid: int) -> float | None:
+    """User plus system CPU time of another process from ``/proc`` (None where there is no ``/proc``)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def measure_pty(
+    scene: str, seed: int, periods: int, repeats: int, device_cpu: list[float] | None = None
+) -> list[float]:
     """Wall seconds per simulated period over the pty of a ``virtual-rhino --lockstep`` process.
+
+    Parameters
+    ----------
+    scene, seed
+        What the device process simulates.
+    periods, repeats
+        Periods per timed block and number of blocks.
+    device_cpu
+        If given, receives the device process's CPU seconds per period for each block
+        (nothing where ``/proc`` is missing).
 
     Raises
     ------
@@ -241,6 +278,7 @@ def measure_pty(scene: str, seed: int, periods: int, repeats: int) -> list[float
         seq = tlm.telemetry_seq
         out: list[float] = []
         for _ in range(repeats):
+            c0 = _process_cpu_s(proc.pid)
             t0 = time.perf_counter()
             for _ in range(periods):
                 os.write(fd, enc.encode(SetVoltages(seq, _VOLTS_MV)))
@@ -254,6 +292,9 @@ def measure_pty(scene: str, seed: int, periods: int, repeats: int) -> list[float
                             got = msg
                 seq = got.telemetry_seq
             out.append((time.perf_counter() - t0) / periods)
+            c1 = _process_cpu_s(proc.pid)
+            if device_cpu is not None and c0 is not None and c1 is not None:
+                device_cpu.append((c1 - c0) / periods)
         return out
     finally:
         if fd >= 0:
@@ -272,7 +313,8 @@ def run(scene: str = "free", seed: int = 1, periods: int = 2000, repeats: int = 
     med = statistics.median
     cpu = time.process_time
     w_proc = measure_in_process(plant, periods, repeats)
-    w_pty = measure_pty(scene, seed, periods, repeats)
+    c_dev_pty: list[float] = []
+    w_pty = measure_pty(scene, seed, periods, repeats, c_dev_pty)
     s_proc, s_pty = med(w_proc), med(w_pty)
     # The breakdown is in CPU time of this process, which a busy shared machine disturbs less than wall time.
     c_proc = med(measure_in_process(_make_plant(scene, seed), periods, repeats, cpu))
@@ -302,6 +344,7 @@ def run(scene: str = "free", seed: int = 1, periods: int = 2000, repeats: int = 
             "board_model_with_physics": c_board_plant * 1e6,
             "bench_host_codec": c_host * 1e6,
             "board_and_host_frozen_plant": c_frozen * 1e6,
+            "pty_device_process": med(c_dev_pty) * 1e6 if c_dev_pty else float("nan"),
         },
         "targets": {"rtf_in_process": TARGET_RTF_IN_PROCESS, "rtf_pty": TARGET_RTF_PTY},
         "targets_met": period_s / s_proc >= TARGET_RTF_IN_PROCESS and period_s / s_pty >= TARGET_RTF_PTY,

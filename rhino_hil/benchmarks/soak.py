@@ -116,11 +116,11 @@ class SoakHandler(_BaseHandler):
     - ``device_rx_errors``: growth of the device's u16 ``rx_errors``, unwrapped;
       ``device_restarts``: telemetry seq went backwards (a new device process);
     - ``max_abs_error_rad``: largest distance of a joint from the held pose (sampled);
-    - pauses: ``device_gaps``, consecutive telemetries more than :data:`GAP_S` apart in
-      device time (the device process was not run); ``delivery_gaps``, a telemetry
-      handled more than :data:`GAP_S` later than the quickest one (device and host share
-      ``CLOCK_MONOTONIC``: the bytes waited in the pty, its kernel worker or the loop
-      process); ``max_device_gap_ms`` and ``max_delivery_lag_ms``.
+    - pauses, two handled telemetries more than :data:`GAP_S` apart in wall time (a
+      link loss and its reconnection included): ``device_gaps`` if the device sent fewer
+      than half the telemetries its clock says were due meanwhile (its process was not
+      run), else ``delivery_gaps`` (it sent them: the bytes waited in the pty, its kernel
+      worker or the loop process); ``max_device_gap_ms``, ``max_delivery_gap_ms``.
 
     Parameters
     ----------
@@ -141,8 +141,7 @@ class SoakHandler(_BaseHandler):
         self._k = 0
         self._prev_state = self._last_tseq = self._last_rx = self._late_start = -1
         self._last_t_s = 0.0
-        self._min_offset_s = math.inf
-        self._delayed = False
+        self._last_wall_s = 0.0
         self._reset_counters()
 
     def _reset_counters(self) -> None:
@@ -150,7 +149,7 @@ class SoakHandler(_BaseHandler):
         self.unchecked_old = self.watchdog_trips = self.other_faults = self.stops = self.late_seen = 0
         self.max_consecutive_late = self.device_rx_errors = self.device_restarts = self.enabled_seen = 0
         self.device_gaps = self.delivery_gaps = 0
-        self.max_abs_error_rad = self.max_device_gap_ms = self.max_delivery_lag_ms = 0.0
+        self.max_abs_error_rad = self.max_device_gap_ms = self.max_delivery_gap_ms = 0.0
         self.bad_examples: list[dict[str, Any]] = []
 
     def start(self, device: DeviceDescription, period_s: float) -> None:
@@ -169,22 +168,20 @@ class SoakHandler(_BaseHandler):
             self.other_faults += st == _FAULTED and not watchdog
             self.stops += st == _STOPPED
             self._prev_state = st
-        if seq == self._last_tseq + 1 and (gap := state.t_s - self._last_t_s) > GAP_S:
-            self.device_gaps += 1
-            self.max_device_gap_ms = max(self.max_device_gap_ms, gap * 1e3)
-        self._last_t_s = state.t_s
-        lag = time.monotonic() - state.t_s  # device boot time + delivery latency
-        self._min_offset_s = min(self._min_offset_s, lag)
-        lag -= self._min_offset_s
-        if lag > GAP_S:
-            self.delivery_gaps += not self._delayed
-            self.max_delivery_lag_ms = max(self.max_delivery_lag_ms, lag * 1e3)
-        self._delayed = lag > GAP_S
+        now = time.monotonic()
+        if (wall := now - self._last_wall_s) > GAP_S and seq > self._last_tseq >= 0:
+            due = (state.t_s - self._last_t_s) / self.period_s  # telemetries the device's clock says were due
+            if seq - self._last_tseq < 0.5 * due:
+                self.device_gaps += 1
+                self.max_device_gap_ms = max(self.max_device_gap_ms, wall * 1e3)
+            else:
+                self.delivery_gaps += 1
+                self.max_delivery_gap_ms = max(self.max_delivery_gap_ms, wall * 1e3)
+        self._last_t_s, self._last_wall_s = state.t_s, now
         if seq > self._last_tseq >= 0:
             self.device_rx_errors += (state.rx_errors - self._last_rx) & 0xFFFF
         elif self._last_tseq >= 0:
-            self.device_restarts += 1  # a new device: its counters and clock start again
-            self._min_offset_s = math.inf
+            self.device_restarts += 1  # a new device: its counters start again
         self._last_tseq, self._last_rx = seq, state.rx_errors
         out = self._out
         if st != _ENABLED:
@@ -252,7 +249,7 @@ class SoakHandler(_BaseHandler):
         """The counters as a JSON-ready dict (see the class docstring)."""
         out: dict[str, Any] = {name: getattr(self, name) for name in _COUNTERS}
         out.update(max_abs_error_rad=self.max_abs_error_rad, max_device_gap_ms=self.max_device_gap_ms,
-                   max_delivery_lag_ms=self.max_delivery_lag_ms, bad_examples=list(self.bad_examples),
+                   max_delivery_gap_ms=self.max_delivery_gap_ms, bad_examples=list(self.bad_examples),
                    handler_cycles=self.cycles)
         return out
 
@@ -280,7 +277,7 @@ _STATS_KEYS = (
 )
 _REPORT_KEYS = (
     "bad_commands_applied", "bad_examples", "watchdog_trips", "other_faults", "stops", "max_consecutive_late",
-    "device_gaps", "max_device_gap_ms", "delivery_gaps", "max_delivery_lag_ms", "device_restarts", "max_abs_error_rad",
+    "device_gaps", "max_device_gap_ms", "delivery_gaps", "max_delivery_gap_ms", "device_restarts", "max_abs_error_rad",
 )
 
 
@@ -533,8 +530,8 @@ _ROWS: tuple[tuple[str, Callable[[dict[str, Any]], Any]], ...] = (
     ("bad_commands_applied", lambda r: r["bad_commands_applied"]),
     ("watchdog_trips", lambda r: r["watchdog_trips"]),
     ("link losses / reconnects", lambda r: f"{r['link_losses']} / {r['reconnects']}"),
-    ("device pauses > 20 ms / max ms", lambda r: f"{r['device_gaps']} / {r['max_device_gap_ms']:.0f}"),
-    ("delivery lags > 20 ms / max ms", lambda r: f"{r['delivery_gaps']} / {r['max_delivery_lag_ms']:.0f}"),
+    ("pauses > 20 ms: device / max ms", lambda r: f"{r['device_gaps']} / {r['max_device_gap_ms']:.0f}"),
+    ("pauses > 20 ms: delivery / max", lambda r: f"{r['delivery_gaps']} / {r['max_delivery_gap_ms']:.0f}"),
     ("host step p99 / max us", lambda r: f"{r['step_us']['p99']:.0f} / {r['step_us']['max']:.0f}"),
     ("recoveries", lambda r: _pairs(r["recoveries"])),
     ("turnaround p50/p99 us", lambda r: f"{r['turnaround_us']['p50']:.0f} / {r['turnaround_us']['p99']:.0f}"),

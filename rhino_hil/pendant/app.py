@@ -15,19 +15,29 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from textual import on, work
+from textual import on
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
-from textual.message import Message
 from textual.widgets import Button, Footer, TabbedContent, TabPane
 
 from protocol import DeviceKind
 from rhino_hil.device import DeviceDescription
-from rhino_hil.errors import ProgramError
 
-from .bridge import ClientFactory, CommandResult, CommandRunner, PendantClient, is_spawn_url, spawn_params, with_params
+from .bridge import (
+    ClientFactory,
+    ClientReady,
+    CommandDone,
+    CommandResult,
+    CommandRunner,
+    Launcher,
+    PendantClient,
+    is_spawn_url,
+    set_thread_nice,
+    spawn_params,
+    with_params,
+)
 from .jog import (
     AXES,
     JOG_KEYS,
@@ -52,7 +62,13 @@ from .screens import (
 from .view import LinkMonitor, LinkStatus, SnapshotView
 from .widgets import EventLog, SidePose, StatusBar, TraceStrip
 
-__all__ = ["EVENTS_EVERY_POLLS", "POLL_HZ", "TABS", "PendantApp"]
+__all__ = ["EVENTS_EVERY_POLLS", "POLL_HZ", "TABS", "UI_NICE", "PendantApp"]
+
+UI_NICE = 10
+"""Nice value of the pendant's UI thread under ``rhino-hil tui``: rendering is the least urgent work
+on the machine, so it yields to the loop and the virtual device (CFS weight 110 against 1024 at
+nice 0).  Measured here it did not change the loop's late fraction much: what costs the device its
+deadlines on two shared cores is any wake-up burst of a busy neighbour (``rhino-hil bench pendant``)."""
 
 POLL_HZ = 25.0
 """Snapshot poll and redraw rate (the brief asks 20-30 Hz; a terminal shows little more)."""
@@ -65,31 +81,15 @@ TRACE_EVERY_POLLS = 6
 most expensive thing the pendant draws (a blended colour per cell); 4 Hz halves the pendant's CPU on
 the monitor tab against 12.5 Hz, and a trace of the last few seconds needs no more."""
 
-REDRAW_EVERY_POLLS = 2
-"""Draw readouts and tabs every this many polls (12.5 Hz: faster than anyone reads digits)."""
+REDRAW_EVERY_POLLS = 3
+"""Draw readouts and tabs every this many polls (8.3 Hz: as fast as anyone reads digits).  Each
+drawn frame costs the pendant several ms of CPU that the device process, which shares the two
+cores with it, needs for its own deadlines."""
 
 TABS: tuple[str, ...] = ("jog", "compliance", "program", "monitor", "device")
 """Tab ids (``tab-<name>``), in the order of the number keys 1-5."""
 
 _JOG_ACTIONS = frozenset({"jog_key", "jog_space", "jog_mode", "jog_step", "speed"})
-
-
-class CommandDone(Message):
-    """Posted from the command thread when a command has completed."""
-
-    def __init__(self, result: CommandResult) -> None:
-        super().__init__()
-        self.result = result
-
-
-class ClientReady(Message):
-    """Posted from the connect worker: a new client, or the error that prevented it."""
-
-    def __init__(self, client: PendantClient | None, url: str, error: str = "") -> None:
-        super().__init__()
-        self.client = client
-        self.url = url
-        self.error = error
 
 
 class PendantApp(App[int]):
@@ -109,6 +109,9 @@ class PendantApp(App[int]):
         Snapshot poll rate; 0 disables the timer (tests that drive :meth:`poll` themselves).
     jog_tracker
         Autorepeat tracker for continuous jogging (tests pass their own timeouts).
+    ui_nice
+        Nice value for the UI thread while the app runs (``rhino-hil tui`` uses
+        :data:`UI_NICE`; 0 leaves the priority alone).
     """
 
     CSS_PATH = str(Path(__file__).with_name("pendant.tcss"))
@@ -141,6 +144,7 @@ class PendantApp(App[int]):
         clock: Callable[[], float] = time.monotonic,
         poll_hz: float = POLL_HZ,
         jog_tracker: JogKeyTracker | None = None,
+        ui_nice: int = 0,
     ) -> None:
         super().__init__()
         # multiprocessing starts its resource tracker with sys.stderr's descriptor; once Textual runs,
@@ -149,6 +153,9 @@ class PendantApp(App[int]):
         from multiprocessing import resource_tracker
 
         resource_tracker.ensure_running()
+        self._launcher = Launcher()  # started before the UI thread lowers its priority: spawns keep nice 0
+        self.ui_nice = ui_nice
+        self._nice_before: int | None = None
         self.url = url
         self._factory = client_factory or _default_factory
         self.client: PendantClient | None = client
@@ -198,6 +205,8 @@ class PendantApp(App[int]):
         yield Footer()
 
     def on_mount(self) -> None:
+        if self.ui_nice:
+            self._nice_before = set_thread_nice(self.ui_nice)
         self._status = self.query_one(StatusBar)
         self._side_pose = self.query_one(SidePose)
         self._tabs = self.query_one(TabbedContent)
@@ -237,24 +246,27 @@ class PendantApp(App[int]):
         """Called on the command thread: hand the result to the UI without waiting for it."""
         self.post_message(CommandDone(result))
 
-    @work(thread=True, exclusive=True, group="connect")
     def _connect(self, url: str, old: PendantClient | None) -> None:
-        """Close ``old`` (if any) and open a client on ``url``, off the UI thread."""
-        if old is not None:
-            old.close()
-        try:
-            client = self._factory(url)
-        except Exception as exc:  # shown in the log and status bar; the user may quit or retry
-            self.post_message(ClientReady(None, url, f"{type(exc).__name__}: {exc}"))
-            return
-        self.post_message(ClientReady(client, url))
+        """Close ``old`` (if any) and open a client on ``url`` on the launcher thread (off the UI thread)."""
+
+        def job() -> None:
+            if old is not None:
+                old.close()
+            try:
+                client = self._factory(url)
+            except Exception as exc:  # shown in the log and status bar; the user may quit or retry
+                self.post_message(ClientReady(None, url, f"{type(exc).__name__}: {exc}"))
+                return
+            self.post_message(ClientReady(client, url))
+
+        self._launcher.submit(job)
 
     def on_client_ready(self, message: ClientReady) -> None:
         self.url = message.url
         if message.client is None:
             self.reconnecting = False
             self.log_note(f"cannot open {message.url}: {message.error}", "fault")
-            self.notify(message.error, title="connection failed", severity="error")
+            self.notify(message.error, title="connection failed", severity="error", markup=False)
             return
         self._use_client(message.client)
 
@@ -288,8 +300,14 @@ class PendantApp(App[int]):
         self._connect(new_url, old)
         return True
 
+    def on_unmount(self) -> None:
+        if self._nice_before is not None:
+            set_thread_nice(self._nice_before)  # back to what it was (needs privilege; else stays lowered)
+            self._nice_before = None
+
     def shutdown(self) -> None:
         """Stop the command thread and close the client (which stops a spawned device); idempotent."""
+        self._launcher.close()
         if self.runner is not None:
             self.runner.close()
             self.runner = None
@@ -349,7 +367,7 @@ class PendantApp(App[int]):
 
         The status bar is checked on every poll (a stop or a trip shows at once); everything else
         is drawn on every :data:`REDRAW_EVERY_POLLS`-th poll, in one batch, so the screen is
-        composed at most 12.5 times a second (composition is most of the pendant's CPU).
+        composed about 8 times a second (composition is most of the pendant's CPU).
         """
         label = self._device_label()
         self._status.show(self.link, self.view, label, self.reconnecting, self.clock())
@@ -407,23 +425,11 @@ class PendantApp(App[int]):
         if result.name in ("teach", "program_set"):
             self.send("program_get", tag="program")
         elif result.name == "program_get":
-            self._show_program(result.value)
+            problem = self._program.show_host_program(result.value)
+            if problem:
+                self.log_note(problem, "warning")
         elif result.name in ("enable", "disable", "clear", "stop", "preset", "tare", "impedance", "frame"):
             self.log_note(f"{result.name} done")
-
-    def _show_program(self, value: Any) -> None:
-        from rhino_hil.program import Program, program_from_dict
-
-        program: Program | None
-        if value is None or isinstance(value, Program):
-            program = value
-        else:
-            try:
-                program = program_from_dict(value, source="<host>")
-            except ProgramError as exc:
-                self.log_note(f"host program unreadable: {exc}", "warning")
-                return
-        self._program.set_program(program)
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """Jog keys act only while the jog tab is shown."""
@@ -540,8 +546,8 @@ class PendantApp(App[int]):
         self.send("speed_override", {"percent": self.override_pct})
 
     # --- buttons and pane messages ----------------------------------------------------------
-    @on(Button.Pressed, "#side Button")
-    def _side_button(self, event: Button.Pressed) -> None:
+    @on(Button.Pressed, "#side Button, #jog-space, #jog-mode, #jog-step, #jog-slower, #jog-faster")
+    def _action_button(self, event: Button.Pressed) -> None:
         actions: dict[str, Callable[[], Any]] = {
             "stop": self.action_stop,
             "enable": self.action_enable,
@@ -549,22 +555,15 @@ class PendantApp(App[int]):
             "reset": self.action_reset,
             "impedance": self.action_impedance,
             "frame": self.action_frame,
+            "jog-space": self.action_jog_space,
+            "jog-mode": self.action_jog_mode,
+            "jog-step": self.action_jog_step,
+            "jog-slower": lambda: self.action_speed(-1),
+            "jog-faster": lambda: self.action_speed(+1),
         }
         action = actions.get(event.button.id or "")
         if action is not None:
             action()
-
-    @on(Button.Pressed, "#jog-space, #jog-mode, #jog-step, #jog-slower, #jog-faster")
-    def _jog_setting_button(self, event: Button.Pressed) -> None:
-        bid = event.button.id
-        if bid == "jog-space":
-            self.action_jog_space()
-        elif bid == "jog-mode":
-            self.action_jog_mode()
-        elif bid == "jog-step":
-            self.action_jog_step()
-        else:
-            self.action_speed(+1 if bid == "jog-faster" else -1)
 
     def on_note(self, message: Note) -> None:
         self.log_note(message.text, message.level)

@@ -19,16 +19,22 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 from urllib.parse import parse_qsl, urlencode
 
+from textual.message import Message
+
 from rhino_hil.device import DeviceDescription
 from rhino_hil.state import LoopEvent
 
 __all__ = [
     "DEVICE_COMMANDS",
     "ClientFactory",
+    "ClientReady",
+    "CommandDone",
     "CommandResult",
     "CommandRunner",
+    "Launcher",
     "PendantClient",
     "is_spawn_url",
+    "set_thread_nice",
     "spawn_params",
     "spawn_url",
     "with_params",
@@ -203,6 +209,24 @@ class CommandRunner:
         self.close()
 
 
+class CommandDone(Message):
+    """Posted from the command thread when a command has completed."""
+
+    def __init__(self, result: CommandResult) -> None:
+        super().__init__()
+        self.result = result
+
+
+class ClientReady(Message):
+    """Posted from the launcher thread: a new client, or the error that prevented it."""
+
+    def __init__(self, client: PendantClient | None, url: str, error: str = "") -> None:
+        super().__init__()
+        self.client = client
+        self.url = url
+        self.error = error
+
+
 # --- device URLs -------------------------------------------------------------------
 
 
@@ -235,3 +259,59 @@ def spawn_url(
     params.update(extra or {})
     return f"spawn:?{urlencode(params)}"
 
+
+
+# --- priorities --------------------------------------------------------------------------
+
+
+def set_thread_nice(nice: int) -> int | None:
+    """Set the calling thread's nice value (Linux: nice is per thread); return the old one, or None.
+
+    The pendant lowers its UI thread so that, on a machine with few cores, the virtual
+    device process and the loop win every contention with rendering.  Threads and
+    processes started later from this thread inherit the value, which is why the pendant
+    opens loop clients from a :class:`Launcher` thread started before the change.
+    """
+    import os
+
+    try:
+        tid = threading.get_native_id()
+        old = os.getpriority(os.PRIO_PROCESS, tid)
+        os.setpriority(os.PRIO_PROCESS, tid, nice)
+    except (OSError, AttributeError):  # not Linux, or not allowed (raising priority back needs privilege)
+        return None
+    return old
+
+
+class Launcher:
+    """A long-lived thread that runs jobs (opening and closing loop clients) at its creation priority.
+
+    Parameters
+    ----------
+    name
+        Thread name.
+    """
+
+    def __init__(self, name: str = "pendant-launcher") -> None:
+        self._jobs: queue.Queue[Callable[[], None] | None] = queue.Queue()
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def submit(self, job: Callable[[], None]) -> None:
+        """Run ``job`` on the launcher thread (ignored after :meth:`close`)."""
+        if not self._closed:
+            self._jobs.put(job)
+
+    def _run(self) -> None:
+        while (job := self._jobs.get()) is not None:
+            job()
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Finish the queued jobs and end the thread (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._jobs.put(None)
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout_s)

@@ -44,7 +44,7 @@ def url_from_args(args: argparse.Namespace) -> str:
 
 def run_tui(args: argparse.Namespace) -> int:
     """Run the pendant until the user quits; returns the exit code."""
-    from .app import POLL_HZ, PendantApp
+    from .app import POLL_HZ, UI_NICE, PendantApp
     from .bridge import PendantClient
     from .jog import FIRST_RELEASE_TIMEOUT_S, REPEAT_RELEASE_TIMEOUT_S, JogKeyTracker
 
@@ -63,6 +63,7 @@ def run_tui(args: argparse.Namespace) -> int:
         factory,
         poll_hz=POLL_HZ if args.poll_hz is None else float(args.poll_hz),
         jog_tracker=tracker,
+        ui_nice=UI_NICE,
     )
     try:
         result = app.run()

@@ -21,7 +21,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Button, Checkbox, DataTable, Input, Label, Static
 
 from rhino_hil.errors import ProgramError
-from rhino_hil.program import POSE_KEYS, Program, Waypoint, load_program, save_program
+from rhino_hil.program import POSE_KEYS, Program, Waypoint, load_program, program_from_dict, save_program
 
 from .screens import SendCommand, _parse_float
 from .view import SnapshotView
@@ -103,6 +103,17 @@ class ProgramPane(Vertical):
             )
         if program.waypoints:
             table.move_cursor(row=min(max(row, 0), len(program.waypoints) - 1))
+
+    def show_host_program(self, value: Any) -> str:
+        """Show the host's answer to ``program_get`` (plain data or None); return a problem, or ""."""
+        try:
+            program = None if value is None else value if isinstance(value, Program) else program_from_dict(
+                value, source="<host>"
+            )
+        except ProgramError as exc:
+            return f"host program unreadable: {exc}"
+        self.set_program(program)
+        return ""
 
     def show(self, view: SnapshotView) -> None:
         """Render the playback line."""
@@ -205,7 +216,7 @@ class ProgramPane(Vertical):
                 self._send_program(program, f"loaded {path} ({len(program)} waypoints)")
         except (ProgramError, OSError) as exc:
             self.post_message(Note(str(exc), "fault"))
-            self.app.notify(str(exc), title="program file", severity="error")
+            self.app.notify(str(exc), title="program file", severity="error", markup=False)
 
 
 class WaypointEditScreen(ModalScreen[Waypoint | None]):

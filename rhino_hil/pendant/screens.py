@@ -182,7 +182,7 @@ class CompliancePane(VerticalScroll):
         with Grid(id="gain-grid"):
             yield Label("axis", classes="gain-head")
             for _, head in GAIN_FIELDS:
-                yield Label(head, classes="gain-head")
+                yield Label(head, classes="gain-head", markup=False)
             yield Label("compliant", classes="gain-head")
             for i in range(3):
                 yield Label("", id=f"gain-axis-{i}", classes="gain-axis")
@@ -326,7 +326,7 @@ class ConfirmResetScreen(ModalScreen[bool]):
     def compose(self) -> ComposeResult:
         with Vertical(id="reset-dialog", classes="dialog"):
             yield Label("The robot is STOPPED (latched).", classes="dialog-title")
-            yield Static(self.reason or "stop latched", id="reset-reason")
+            yield Static(self.reason or "stop latched", id="reset-reason", markup=False)
             yield Static("Clear the stop? The robot stays disabled until you enable it (F2).")
             with Horizontal(classes="button-row"):
                 yield Button("Clear stop (y)", id="reset-yes", variant="error")
@@ -392,7 +392,7 @@ class DevicePane(Vertical):
             self.scene = scene
 
     def compose(self) -> ComposeResult:
-        yield Static(id="device-info")
+        yield Static(id="device-info", markup=False)
         with Horizontal(classes="button-row", id="scene-row"):
             yield Label("scene ", classes="inline-label")
             yield Select([(s, s) for s in SCENES], value="table", allow_blank=False, id="scene-select")

@@ -61,7 +61,7 @@ class LiveStatic(Static):
     """
 
     def __init__(self, content: str = "", *, fixed_size: bool = False, id: str | None = None) -> None:
-        super().__init__(content, id=id)
+        super().__init__(content, id=id, markup=False)  # data, not markup: "[2]" must show as typed
         self._key: object = None
         self._fixed_size = fixed_size
         self.plain = content

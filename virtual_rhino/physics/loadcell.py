@@ -73,6 +73,7 @@ class LoadCells:
         self._limit = tuple(CELL_SATURATION * r * c for r, c in zip(CELL_RANGE_G, CELL_COUNTS_PER_G, strict=True))
         self._lim_min = min(self._limit)
         self._nl = tuple(CELL_NONLINEARITY / r for r in CELL_RANGE_G)
+        self._nl_zx, self._nl_y = self._nl[0], self._nl[2]
         self.saturated_bits = 0
 
     def new_grip(self) -> None:
@@ -132,23 +133,31 @@ class LoadCells:
         the counts are bit-identical to the sample-by-sample path.
         """
         key = (fz_n, fx_n, fy_n, grip_n, weight_g, self.bias_g, self.grip_coeff)
-        if key != self._key:
-            self._new_key(key)
         i = self._i
         if i + 6 > len(self._noise):
             self._refill()
             i = 0
         self._i = i + 6
-        if self._pre_lo <= i < self._pre_hi:
-            self.saturated_bits = 0
-            return self._pre[(i - self._pre_lo) // 6]
-        run = self._run + 1
-        self._run = run
-        if run >= _RUN_BEFORE_CHUNK and self._precompute(i, run):
-            self.saturated_bits = 0
-            return self._pre[0]
+        if key == self._key:
+            if self._pre_lo <= i < self._pre_hi:
+                self.saturated_bits = 0
+                return self._pre[(i - self._pre_lo) // 6]
+            run = self._run + 1
+            self._run = run
+            if run >= _RUN_BEFORE_CHUNK and self._precompute(i, run):
+                self.saturated_bits = 0
+                return self._pre[0]
+            c0, c1, c2, c3, c4, c5 = self._c
+        else:  # new inputs: the noise-free, nonlinear part of each channel (before the ADC scale)
+            self._key = key
+            self._run = 0
+            self._pre_lo = self._pre_hi = -1
+            g0, g1, g2, g3, g4, g5 = self.grams(fz_n, fx_n, fy_n, grip_n, weight_g)
+            a, b = self._nl_zx, self._nl_y  # z and x share a range; y has its own
+            c0, c1, c2 = g0 * (1.0 - a * abs(g0)), g1 * (1.0 - a * abs(g1)), g2 * (1.0 - b * abs(g2))
+            c3, c4, c5 = g3 * (1.0 - a * abs(g3)), g4 * (1.0 - a * abs(g4)), g5 * (1.0 - b * abs(g5))
+            self._c = (c0, c1, c2, c3, c4, c5)
         n = self._noise
-        c0, c1, c2, c3, c4, c5 = self._c
         # the DESIGN §1 scales (CELL_COUNTS_PER_G) written out for speed; a test checks them
         v0 = (c0 + n[i]) * 40.0
         v1 = (c1 + n[i + 1]) * 40.0
@@ -179,22 +188,6 @@ class LoadCells:
                 bits |= 1 << ch
         self.saturated_bits = bits
         return tuple([fl(x + 0.5) for x in values])
-
-    def _new_key(self, key: tuple[object, ...]) -> None:
-        """New inputs: the noise-free, nonlinear part of each channel (before the ADC scale)."""
-        self._key = key
-        self._run = 0
-        self._pre_lo = self._pre_hi = -1
-        g0, g1, g2, g3, g4, g5 = self.grams(*key[:5])  # type: ignore[arg-type]
-        a, b = self._nl[0], self._nl[2]  # z and x share a range; y has its own
-        self._c = (
-            g0 * (1.0 - a * abs(g0)),
-            g1 * (1.0 - a * abs(g1)),
-            g2 * (1.0 - b * abs(g2)),
-            g3 * (1.0 - a * abs(g3)),
-            g4 * (1.0 - a * abs(g4)),
-            g5 * (1.0 - b * abs(g5)),
-        )
 
     def _refill(self) -> None:
         """Draw the next block of noise (grams), for every channel and sample."""

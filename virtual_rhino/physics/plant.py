@@ -33,9 +33,15 @@ stops exist (the forearm could be driven through the upper arm: no real program 
 Zero volts is the H-bridge shorting the winding (sign-magnitude drive at zero duty): back-EMF
 braking, through which gravity slowly back-drives a stretched arm.
 
-Everything in the loop is plain ``float`` and :mod:`math`; numpy appears only in the noise
-generator's block refills.  The only randomness is seeded: the same seed and the same calls
-give bit-identical outputs.
+Everything in the loop is plain ``float`` and :mod:`math`; numpy appears only in the load
+cells' block work (noise refills, and counts computed ahead while their inputs do not change).
+The only randomness is seeded: the same seed and the same calls give bit-identical outputs.
+
+Speed (issue 3): the free-space substep skips the Jacobian and the contact code, the
+h-dependent inertia and friction terms are computed once per step length, a voltage tuple
+passed again (the board holds one) is not re-validated, and a geared joint held by its
+friction is not stepped.  Each shortcut performs the same floating-point operations in the
+same order as the full path, so the outputs are bit-identical to it (a zero's sign aside).
 """
 
 from __future__ import annotations
@@ -214,7 +220,8 @@ class Plant:
         self._u = u
         self._u_src = volts if type(volts) is tuple else None  # immutable: safe to recognise by identity
         # a geared joint at rest whose drive is inside its friction band stays at rest (GearMotor.step)
-        self._held = tuple(self._simple[k].fc >= abs(self._simple[k].ku * u[WRIST + k]) for k in range(2))
+        w, r = self.wrist, self.wristrot
+        self._held = (w.fc >= abs(w.ku * u[WRIST]), r.fc >= abs(r.ku * u[WRISTROT]))
 
     def _set_dt(self, dt_s: float) -> None:
         """Substep count and length for a caller step, and the substep constants that depend on them."""

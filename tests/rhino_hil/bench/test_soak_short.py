@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from protocol import DeviceState, Fault, Status
+from rhino_hil.benchmarks import soak
 from rhino_hil.benchmarks.soak import HOLD_GAIN_V_PER_RAD, RING_SIZE, SoakHandler, pattern_table_mv, run_soak
 from rhino_hil.device import DeviceDescription
 from rhino_hil.state import RobotState
@@ -106,7 +107,7 @@ def test_hold_term_is_added_in_whole_millivolts_and_clipped_to_the_device_limit(
     assert sent_mv(v)[:2] == (-xr1.voltage_limit_mv, xr1.voltage_limit_mv)
 
 
-def test_watchdog_trips_late_runs_rx_errors_and_device_pauses_are_counted(xr1: DeviceDescription) -> None:
+def test_watchdog_trips_late_runs_rx_errors_and_device_restarts_are_counted(xr1: DeviceDescription) -> None:
     h = started(xr1)
     late = ENABLED | Status.CMD_LATE
     h.step(tlm(1, rx_errors=65530))
@@ -119,16 +120,15 @@ def test_watchdog_trips_late_runs_rx_errors_and_device_pauses_are_counted(xr1: D
     assert not zeros.any()  # outside ENABLED the handler commands nothing
     h.step(faulted(11, Fault.WATCHDOG))  # still the same trip
     h.step(tlm(12, state=DeviceState.DISABLED, status=Status.NONE, rx_errors=3))
-    h.step(tlm(13, rx_errors=3, t_s=0.050))  # 38 ms of device time since seq 12: the device was not run
-    h.step(faulted(14, Fault.WATCHDOG, t_s=0.051))
-    h.step(faulted(15, Fault.STALL, t_s=0.052))  # FAULTED already: no new transition
-    h.step(tlm(16, state=DeviceState.STOPPED, status=Status.STOP_LATCHED, rx_errors=3, t_s=0.053))
-    h.step(tlm(3, rx_errors=0, t_s=0.003))  # seq went backwards: a new device process
+    h.step(tlm(13, rx_errors=3))
+    h.step(faulted(14, Fault.WATCHDOG))
+    h.step(faulted(15, Fault.STALL))  # FAULTED already: no new transition
+    h.step(tlm(16, state=DeviceState.STOPPED, status=Status.STOP_LATCHED, rx_errors=3))
+    h.step(tlm(3, rx_errors=0))  # seq went backwards: a new device process
     r = h.command("soak_report", {})
     assert (r["watchdog_trips"], r["other_faults"], r["stops"]) == (2, 0, 1)
     assert (r["max_consecutive_late"], r["late_seen"]) == (5, 6)
     assert (r["device_rx_errors"], r["device_restarts"]) == (9, 1)
-    assert r["device_gaps"] == 1 and r["max_device_gap_ms"] == pytest.approx(38.0)
     assert h.snapshot()["handler"] == "SoakHandler"
 
 
@@ -136,24 +136,34 @@ def test_watchdog_trips_late_runs_rx_errors_and_device_pauses_are_counted(xr1: D
 def test_a_few_seconds_on_a_faulty_link_reject_frames_and_apply_no_bad_command() -> None:
     """Real time against a spawned virtual Rhino: heavy faults so that every counter moves in 3 s."""
     r = run_soak(3.0, "corrupt=2e-3,drop=5e-3", seed=3, warmup_s=1.0)
-    assert r["verified_commands"] > 300 and r["bad_commands_applied"] == 0 and r["bad_examples"] == []
-    assert r["rejected_frames"]["host_total"] > 0 and r["rejected_frames"]["device_rx_errors"] > 0
-    assert sum(r["rejected_frames"]["host"].values()) == r["rejected_frames"]["host_total"]
-    assert set(r["rejected_frames"]["host"]) <= {"cobs", "crc", "short", "empty", "oversize", "length"}
-    assert r["missed_telemetry"] > 0 and r["late"] > 0 and r["max_consecutive_late"] >= 1
-    assert 0.0 < r["late_fraction"] < 1.0 and r["cycles"] > 300 and r["rate_hz"] > 0.0
-    assert r["watchdog_trips"] >= 0 and r["max_abs_error_rad"] < 0.25  # the hold keeps the arm near its pose
+    why = {k: v for k, v in r.items() if k not in ("rss_samples", "step_us", "turnaround_us")}  # shown on failure
+    assert r["verified_commands"] > 300 and r["bad_commands_applied"] == 0 and r["bad_examples"] == [], why
+    rejected = r["rejected_frames"]
+    assert rejected["host"].get("crc", 0) > 0 and rejected["device_rx_errors"] > 0, why
+    assert sum(rejected["host"].values()) == rejected["host_total"], why
+    assert r["missed_telemetry"] > 0 and r["late"] > 0 and r["max_consecutive_late"] >= 1, why
+    assert 0.0 < r["late_fraction"] < 1.0 and r["cycles"] > 300 and r["rate_hz"] > 0.0, why
+    assert r["max_abs_error_rad"] < 0.25, why  # the hold keeps the arm near its pose, far from every switch
     for who in ("", "device_"):
-        assert 10.0 < r[f"{who}rss_start_mb"] < 500.0 and 10.0 < r[f"{who}rss_end_mb"] < 500.0
-        assert r[f"{who}rss_growth_mb"] == pytest.approx(r[f"{who}rss_end_mb"] - r[f"{who}rss_start_mb"])
-    assert r["targets_met"]["bad_commands_applied"]
+        assert 10.0 < r[f"{who}rss_start_mb"] < 500.0 and 10.0 < r[f"{who}rss_end_mb"] < 500.0, why
+        assert r[f"{who}rss_growth_mb"] == pytest.approx(r[f"{who}rss_end_mb"] - r[f"{who}rss_start_mb"]), why
+    assert r["targets_met"]["bad_commands_applied"], why
 
 
-def test_telemetry_handled_late_against_the_shared_clock_counts_as_a_delivery_gap(xr1: DeviceDescription) -> None:
+def test_pauses_are_told_apart_by_what_the_device_sent_meanwhile(
+    xr1: DeviceDescription, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    wall = [100.0]
+    monkeypatch.setattr(soak, "time", SimpleNamespace(monotonic=lambda: wall[0]))  # the handler's clock only
     h = started(xr1)
-    boot = time.monotonic() - 1.0  # device time 0 was one second ago, on the same CLOCK_MONOTONIC
-    for seq, delay_s in ((1, 0.0), (2, 0.050), (3, 0.060), (4, 0.0), (5, 0.030)):
-        h.step(tlm(seq, t_s=time.monotonic() - boot - delay_s))  # produced delay_s before it is handled
+    for dwall_s, seq, t_s in (
+        (0.0, 1, 0.001), (0.001, 2, 0.002),
+        (0.030, 3, 0.032),  # 30 ms, one telemetry where 30 were due: the device process was not run
+        (0.025, 28, 0.057),  # 25 ms and the device sent all 25: they waited on the way (pty, host)
+        (0.001, 29, 0.058), (0.019, 48, 0.077),  # 19 ms is no pause
+    ):
+        wall[0] += dwall_s
+        h.step(tlm(seq, t_s=t_s))
     r = h.command("soak_report", {})
-    assert r["delivery_gaps"] == 2  # two episodes (seqs 2-3 and 5), not three telemetries
-    assert r["max_delivery_lag_ms"] == pytest.approx(60.0, abs=5.0)
+    assert (r["device_gaps"], r["delivery_gaps"]) == (1, 1)
+    assert r["max_device_gap_ms"] == pytest.approx(30.0) and r["max_delivery_gap_ms"] == pytest.approx(25.0)

@@ -41,11 +41,16 @@ class EventLog:
 
     def find(self, kind: str, after_s: float = 0.0) -> LoopEvent | None:
         self.seen += self.client.events()
-        return next((e for e in self.seen if e.data.get("kind") == kind and e.t_s >= after_s), None)
+        return next((e for e in self.seen if e.data.get("kind") == kind and host_s(e) >= after_s), None)
 
     def wait(self, kind: str, after_s: float = 0.0, timeout_s: float = 5.0) -> LoopEvent:
         event: LoopEvent = wait_until(lambda: self.find(kind, after_s), timeout_s, f"event {kind}")
         return event
+
+
+def host_s(event: LoopEvent) -> float:
+    """Host monotonic time of a loop event (``t_s`` is device time, like the handler's events)."""
+    return float(event.data["host_s"])
 
 
 def loop_view(client: LoopClient) -> dict[str, Any]:
@@ -143,10 +148,10 @@ def test_killed_then_frozen_device_link_loss_restart_and_watchdog() -> None:
         lost = log.wait("link_lost", after_s=t_kill)
         assert lost.data["t_detect_s"] - t_kill <= LINK_LOSS_BOUND_S + SCHEDULING_SLACK_S
         restarted = log.wait("device_restarted", after_s=t_kill, timeout_s=20.0)
-        back = log.wait("reconnected", after_s=restarted.t_s)
+        back = log.wait("reconnected", after_s=host_s(restarted))
         assert _device_pid(c) != old_pid
         # A fresh device, and never enabled behind the user's back:
-        assert view_after(c, back.t_s)["device_state"] == "DISABLED"
+        assert view_after(c, host_s(back))["device_state"] == "DISABLED"
         # 2. Frozen mid-stream: the line stays open, only the 20 ms timeout can tell.
         stream(c)
         pid = _device_pid(c)
@@ -188,7 +193,7 @@ def test_serial_path_reconnects_and_a_killed_host_leaves_the_device_zeroed(tmp_p
         assert c.stats()["commands"] == frozen and c.stats()["link"] == "lost"
         dev = DeviceProcess(link)
         back = log.wait("reconnected", after_s=t_kill, timeout_s=10.0)
-        assert view_after(c, back.t_s)["device_state"] == "DISABLED"
+        assert view_after(c, host_s(back))["device_state"] == "DISABLED"
         # The host dies mid-stream: the device's watchdog zeroes the outputs.
         stream(c)
         wait_until(lambda: loop_view(c).get("applied_v") == [1.0] * 6, what="1 V applied")

@@ -6,6 +6,7 @@ import math
 import random
 
 import numpy as np
+import pytest
 
 from virtual_rhino.physics import Plant
 
@@ -58,3 +59,22 @@ def test_a_long_step_is_split_into_substeps() -> None:
     np.testing.assert_allclose(a.joint_angles_rad(), b.joint_angles_rad(), rtol=0, atol=1e-12)
     assert a.encoder_counts() == b.encoder_counts()
     assert abs(a.time_s - 0.5) < 1e-12 and abs(b.time_s - 0.5) < 1e-12
+
+
+def test_voltages_are_read_at_every_step() -> None:
+    """An array changed in place, new tuples, one tuple passed again: the same physics each way."""
+    script = [(round(3 * math.sin(0.01 * i), 1), 2.0, -1.0, 1.0 if i < 300 else 0.0, -1.0, 0.5) for i in range(600)]
+    arr_plant, tup_plant, held_plant = Plant("table", seed=8), Plant("table", seed=8), Plant("table", seed=8)
+    arr = np.zeros(6)
+    held: tuple[float, ...] = ()
+    for volts in script:
+        arr[:] = volts  # the same ndarray object every step
+        arr_plant.step(arr, 1e-3)
+        tup_plant.step(tuple(volts), 1e-3)
+        if held != volts:
+            held = volts  # one tuple object for as long as the voltages stay the same
+        held_plant.step(held, 1e-3)
+    a, b, c = (p.joint_angles_rad() + p.encoder_counts() + p.cell_raw() for p in (arr_plant, tup_plant, held_plant))
+    assert a == b == c
+    with pytest.raises(ValueError, match="finite"):
+        held_plant.step((math.nan, 0.0, 0.0, 0.0, 0.0, 0.0), 1e-3)

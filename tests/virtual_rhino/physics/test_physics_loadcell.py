@@ -145,3 +145,31 @@ def test_every_channel_uses_its_design_scale() -> None:
         expect = [0] * 6
         expect[ch] = round(CELL_RANGE_G[ch] / 2 * (1 - 0.005) * CELL_COUNTS_PER_G[ch])
         assert raw == tuple(expect)
+
+
+def test_counts_computed_ahead_are_those_of_the_sample_by_sample_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Runs of equal inputs are computed ahead in numpy: the same counts and clip bits, bit for bit.
+
+    The input script crosses a noise refill (1024 samples), changes inputs in the middle of a
+    computed-ahead chunk, and holds an input that clips (those runs stay sample by sample).
+    """
+    import virtual_rhino.physics.loadcell as loadcell
+
+    script: list[tuple[float, float, float, float, float]] = []
+    script += [(0.0, 0.0, 0.0, 8.0, 10.0)] * 700  # pen gripped in the air
+    script += [(0.5 + 1e-3 * i, -0.2, 0.1, 8.0, 10.0) for i in range(50)]  # contact: changes every sample
+    script += [(2.0, 0.3, 0.0, 8.0, 10.0)] * 300  # pressing at rest
+    script += [(2.0, 0.3, 0.0, 200.0, 10.0)] * 200  # squeeze beyond the y range: clips
+    script += [(0.0, 0.0, 0.0, 0.0, 0.0)] * 900
+    ahead = LoadCells(seed=11)
+    used_ahead = False
+    out_ahead = []
+    for args in script:
+        out_ahead.append((ahead.raw(*args), ahead.saturated_bits))
+        used_ahead = used_ahead or ahead._pre_hi > 0  # white-box: the fast path did run
+    monkeypatch.setattr(loadcell, "_RUN_BEFORE_CHUNK", 1 << 30)
+    single = LoadCells(seed=11)
+    out_single = [(single.raw(*args), single.saturated_bits) for args in script]
+    assert used_ahead
+    assert out_ahead == out_single
+    assert any(bits for _, bits in out_single)  # the clipping run was exercised
