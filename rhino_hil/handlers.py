@@ -15,6 +15,7 @@ the conformance runner and the link tests use them.  Each is cheap per cycle
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -45,7 +46,7 @@ class _BaseHandler:
         self.period_s = 0.0
         self.cycles = 0
         self.last: RobotState | None = None
-        self.commands: list[str] = []
+        self.commands: deque[str] = deque(maxlen=100)
         """Names of the commands received, in order (the loop forwards enable/disable/stop/clear)."""
         self._events: list[LoopEvent] = []
         self._out = np.zeros(0)

@@ -26,7 +26,7 @@ from protocol import Ack, Clear, Configure, DeviceState, Disable, Enable, Fault,
 from protocol import EventCode as _EC
 
 from .device import DeviceDescription
-from .errors import LinkError, LinkLostError, NakError, RhinoHilError, SafetyTrip
+from .errors import HandshakeError, LinkError, LinkLostError, NakError, RhinoHilError, SafetyTrip, VersionMismatchError
 from .loop import LoopConfig, SnapshotSlot, error_tuple, load_handler, request_realtime
 from .session import REPLY_TIMEOUT_S, SampleRing, Session, TelemetrySample, link_timeout_s
 from .state import LoopEvent, state_from_telemetry
@@ -47,6 +47,9 @@ _LOCKSTEP_BIT = 0x0080  # Status.LOCKSTEP
 _SEVERITY = {0: "info", 1: "warning", 2: "fault"}
 FULL_GC_EVERY = 300
 """Housekeeping rounds (at SNAPSHOT_HZ) between full collections; the others collect generation 0."""
+FIRST_CONNECT_ATTEMPTS = 3
+"""How many times the first handshake and CONFIGURE are tried before the loop gives up."""
+
 LOCKSTEP_LINK_TIMEOUT_S = 0.25
 """Link-loss timeout for a lockstep device (SPEC 5.5).  Its device time stands still until the host
 answers, so the SPEC 6.4 wall-clock 20 ms would only measure how long the OS left either process
@@ -123,7 +126,7 @@ class _Runner:
         gc.collect()
         gc.freeze()
         gc.disable()
-        sample = self.handshake(first=True)
+        sample = self._first_handshake()
         if self.device_or_raise().lockstep:
             # A lockstep device waits for us: there is no deadline to meet, and a real-time
             # process ping-ponging with it would only take CPU from everyone else.
@@ -133,6 +136,21 @@ class _Runner:
         self.handler.start(self.device_or_raise(), self.period_s)
         self.link = "up"
         self.run_cycle(sample)
+
+    def _first_handshake(self, attempts: int = FIRST_CONNECT_ATTEMPTS) -> TelemetrySample:
+        """The first handshake and CONFIGURE, retried: on a lossy link one lost frame must not end the run.
+
+        HELLO and CONFIGURE are idempotent, so resending them is safe; reconnections retry the
+        same way through :meth:`reconnect`.
+        """
+        for attempt in range(1, attempts + 1):
+            try:
+                return self.handshake(first=True)
+            except (LinkLostError, HandshakeError, NakError) as exc:
+                if attempt == attempts or isinstance(exc, VersionMismatchError):
+                    raise
+                self.emit("warning", "link", f"connect attempt {attempt} failed ({exc}); retrying", kind="retry")
+        raise AssertionError("unreachable")
 
     def device_or_raise(self) -> DeviceDescription:
         if self.device is None:

@@ -110,22 +110,52 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--link", metavar="PATH", help="stable symlink to the pty (replaced atomically, removed at exit)"
     )
-    parser.add_argument("--scene", default="free", metavar="NAME|FILE",
-                        help="built-in scene (free table pad frame wall crank) or a scene TOML file (default free)")
+    parser.add_argument(
+        "--scene",
+        default="free",
+        metavar="NAME|FILE",
+        help="built-in scene (free table pad frame wall crank) or a scene TOML file (default free)",
+    )
     parser.add_argument("--seed", type=int, default=0, metavar="N", help="seed of every random draw (default 0)")
-    parser.add_argument("--lockstep", action="store_true",
-                        help="advance one period per SET_VOLTAGES answering the latest TELEMETRY (SPEC 5.5)")
-    parser.add_argument("--rate", type=int, choices=RATES_HZ, default=RATES_HZ[-1], metavar="HZ",
-                        help=f"initial telemetry rate, one of {', '.join(map(str, RATES_HZ))} (default {RATES_HZ[-1]})")
-    parser.add_argument("--watchdog-ms", type=int, default=DEFAULT_WATCHDOG_MS, metavar="MS",
-                        help=f"initial watchdog timeout (default {DEFAULT_WATCHDOG_MS}; CONFIGURE changes it)")
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="advance one period per SET_VOLTAGES answering the latest TELEMETRY (SPEC 5.5)",
+    )
+    parser.add_argument(
+        "--rate",
+        type=int,
+        choices=RATES_HZ,
+        default=RATES_HZ[-1],
+        metavar="HZ",
+        help=f"initial telemetry rate, one of {', '.join(map(str, RATES_HZ))} (default {RATES_HZ[-1]})",
+    )
+    parser.add_argument(
+        "--watchdog-ms",
+        type=int,
+        default=DEFAULT_WATCHDOG_MS,
+        metavar="MS",
+        help=f"initial watchdog timeout (default {DEFAULT_WATCHDOG_MS}; CONFIGURE changes it)",
+    )
     parser.add_argument("--faults", metavar="K=V,...", help=_FAULT_HELP)
-    parser.add_argument("--violate", metavar="NAME", choices=tuple(VIOLATIONS),
-                        help="break one SPEC rule on purpose: " + ", ".join(VIOLATIONS))
-    parser.add_argument("--record", metavar="FILE",
-                        help="CSV, one row per period: device_time_us, state, fault, applied_mv_<motor>..., "
-                        "then the true tool force tool_f_r_n, tool_f_z_n, tool_tau_psi_nm")
+    parser.add_argument(
+        "--violate",
+        metavar="NAME",
+        choices=tuple(VIOLATIONS),
+        help="break one SPEC rule on purpose: " + ", ".join(VIOLATIONS),
+    )
+    parser.add_argument(
+        "--record",
+        metavar="FILE",
+        help="CSV, one row per period: device_time_us, state, fault, applied_mv_<motor>..., "
+        "then the true tool force tool_f_r_n, tool_f_z_n, tool_tau_psi_nm",
+    )
     return parser
+
+
+RECORD_ROWS_IN_MEMORY = 1000
+"""The process keeps only the last second of its record in memory (``--record FILE`` streams all of it);
+the model's default history (for in-process tests) would otherwise cost ~14 MB of resident memory."""
 
 
 def serve(args: argparse.Namespace) -> int:
@@ -157,6 +187,7 @@ def serve(args: argparse.Namespace) -> int:
             faults=FaultInjector(faults, args.seed),
             violation=violation,
             record_sink=recorder,
+            record_len=RECORD_ROWS_IN_MEMORY,
         )
         mode = "lockstep" if args.lockstep else f"real time at {args.rate} Hz"
         print(f"virtual-rhino: scene {args.scene}, seed {args.seed}, {mode}", file=sys.stderr)

@@ -64,7 +64,8 @@ GAP_S = 0.020
 MAX_BAD_EXAMPLES = 10
 """Mismatches kept in full for the report."""
 START_ATTEMPTS = 3
-"""LoopClient starts tried: on a heavily corrupted link all three HELLOs of one start can lose their INFO."""
+"""LoopClient starts tried: on a faulty link an INFO, a CONFIGURE or its ACK can be lost, and the first
+connection does not retry them (see ``loop_runner._Runner.connect``)."""
 
 _COUNTERS = (
     "verified", "bad_commands_applied", "unchecked_zero", "unchecked_limit", "unchecked_old", "watchdog_trips",
@@ -383,17 +384,16 @@ def run_soak(
     from ..errors import HandshakeError, LinkError
     from ..loop import RT_PRIORITY, LoopClient
 
-    query = {"scene": "free", "seed": str(seed), "rate": str(rate_hz)}
-    if faults:
-        query["faults"] = faults
-    url = "spawn:?" + urlencode(query)
     for start in range(1, START_ATTEMPTS + 1):  # the handshake itself crosses the faulty link
+        query = {"scene": "free", "seed": str(seed), "rate": str(rate_hz), **({"faults": faults} if faults else {})}
+        url = "spawn:?" + urlencode(query)
         try:
             client = LoopClient(url, handler=f"{__name__}:SoakHandler", rate_hz=rate_hz, realtime=realtime)
             break
         except (HandshakeError, LinkError):
             if start == START_ATTEMPTS:
                 raise
+            seed += 1  # the device's fault draws are seeded: the same seed would break the same bytes again
     with client as c:
         device_pid = c.stats()["transport"]["pid"]
         device_sched = "SCHED_OTHER"

@@ -263,7 +263,87 @@ class Plant:
             nw = vw + h * tp / mp
             self._force = _NO_FORCE
         else:
-            ns, ne, nw = self._world(h, t1, t2, tp, det, mp, d12, s1, c1, s2, c2, sp, cp)
+            # steps 1 to 3 with the world in it: crank, then contact and surface friction
+            d = LINK_M
+            r = d * (s1 + s2)
+            # Jacobian columns of the tool point: shoulder, elbow, waist
+            j1x, j1y, j1z = d * c1 * cp, d * c1 * sp, -d * s1
+            j2x, j2y, j2z = d * c2 * cp, d * c2 * sp, -d * s2
+            jwx, jwy = -r * sp, r * cp
+            # explicit external forces: the crank (moderately stiff, stable explicitly)
+            fx = fy = fz = 0.0
+            crank, surfaces = self.crank, self.surfaces
+            if crank is not None:
+                px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
+                tvx = j1x * vs + j2x * ve + jwx * vw
+                tvy = j1y * vs + j2y * ve + jwy * vw
+                fx, fy = crank.step(px, py, pz, tvx, tvy, h)
+                t1 = t1 + j1x * fx + j1y * fy  # J^T f, summed in this order (no regrouping)
+                t2 = t2 + j2x * fx + j2y * fy
+                tp = tp + jwx * fx + jwy * fy
+            ns = vs + h * (m22 * t1 - d12 * t2) / det
+            ne = ve + h * (m11 * t2 - d12 * t1) / det
+            nw = vw + h * tp / mp
+            if surfaces:
+                px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
+                t = self._t
+                for surf in surfaces:
+                    pr = surf.probe(px, py, pz, t)
+                    if pr is None:
+                        continue
+                    nx, ny, nz, dist, svx, svy, svz = pr
+                    jn1 = nx * j1x + ny * j1y + nz * j1z
+                    jn2 = nx * j2x + ny * j2y + nz * j2z
+                    jnw = nx * jwx + ny * jwy
+                    sv = nx * svx + ny * svy + nz * svz
+                    s0 = jn1 * vs + jn2 * ve + jnw * vw - sv
+                    sst = jn1 * ns + jn2 * ne + jnw * nw - sv
+                    if dist > 0.0 and dist + hb * (s0 + sst) > 0.0:
+                        continue  # apart at both ends of the step
+                    w1 = (m22 * jn1 - d12 * jn2) / det
+                    w2 = (m11 * jn2 - d12 * jn1) / det
+                    ww = jnw / mp
+                    wn = jn1 * w1 + jn2 * w2 + jnw * ww
+                    k = surf.stiffness
+                    a = 0.25 * k * h + 0.5 * surf.damping
+                    fn = (-k * dist - a * (s0 + sst)) / (1.0 + a * h * wn)
+                    if fn <= 0.0:
+                        continue
+                    ns += h * fn * w1
+                    ne += h * fn * w2
+                    nw += h * fn * ww
+                    fx += fn * nx
+                    fy += fn * ny
+                    fz += fn * nz
+                    mu = surf.friction
+                    if mu > 0.0:
+                        ux = j1x * ns + j2x * ne + jwx * nw - svx
+                        uy = j1y * ns + j2y * ne + jwy * nw - svy
+                        uz = j1z * ns + j2z * ne - svz
+                        un = ux * nx + uy * ny + uz * nz
+                        ux, uy, uz = ux - un * nx, uy - un * ny, uz - un * nz
+                        speed = math.sqrt(ux * ux + uy * uy + uz * uz)
+                        if speed > 1e-12:
+                            tx, ty, tz = ux / speed, uy / speed, uz / speed
+                            jt1 = tx * j1x + ty * j1y + tz * j1z
+                            jt2 = tx * j2x + ty * j2y + tz * j2z
+                            jtw = tx * jwx + ty * jwy
+                            v1 = (m22 * jt1 - d12 * jt2) / det
+                            v2 = (m11 * jt2 - d12 * jt1) / det
+                            vw_ = jtw / mp
+                            wt = jt1 * v1 + jt2 * v2 + jtw * vw_
+                            lam = speed / wt if wt > 0.0 else 0.0
+                            cap = mu * fn * h
+                            if lam > cap:
+                                lam = cap
+                            ns -= lam * v1
+                            ne -= lam * v2
+                            nw -= lam * vw_
+                            ft = lam / h
+                            fx -= ft * tx
+                            fy -= ft * ty
+                            fz -= ft * tz
+            self._force = (fx, fy, fz)
         # joint Coulomb friction: motor.coulomb_step written out (stick inside the impulse band, else slip)
         if -ie <= m22 * ne <= ie:
             ne = 0.0
@@ -308,112 +388,6 @@ class Plant:
                 self._update_grip(h)
         else:
             g.step(u[GRIPPER], 0.0, h)
-
-    def _world(
-        self,
-        h: float,
-        t1: float,
-        t2: float,
-        tp: float,
-        det: float,
-        mp: float,
-        d12: float,
-        s1: float,
-        c1: float,
-        s2: float,
-        c2: float,
-        sp: float,
-        cp: float,
-    ) -> tuple[float, float, float]:
-        """Steps 1 to 3 of a substep with the world in it: crank, then contact and surface friction.
-
-        ``t1, t2, tp`` are the free joint torques of step 1 (shoulder, elbow, waist), N m; the
-        rest is the substep's state (inertias, sin/cos of the angles).  Sets the tool force
-        and returns the joint speeds at the end of the substep before joint friction, rad/s.
-        """
-        ve, vs, vw = self._v
-        hb, m11, m22 = self._hk[0], self._hk[1], self._hk[2]
-        d = LINK_M
-        r = d * (s1 + s2)
-        # Jacobian columns of the tool point: shoulder, elbow, waist
-        j1x, j1y, j1z = d * c1 * cp, d * c1 * sp, -d * s1
-        j2x, j2y, j2z = d * c2 * cp, d * c2 * sp, -d * s2
-        jwx, jwy = -r * sp, r * cp
-        # explicit external forces: the crank (moderately stiff, stable explicitly)
-        fx = fy = fz = 0.0
-        crank, surfaces = self.crank, self.surfaces
-        if crank is not None:
-            px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
-            tvx = j1x * vs + j2x * ve + jwx * vw
-            tvy = j1y * vs + j2y * ve + jwy * vw
-            fx, fy = crank.step(px, py, pz, tvx, tvy, h)
-            t1 = t1 + j1x * fx + j1y * fy  # J^T f, summed in this order (no regrouping)
-            t2 = t2 + j2x * fx + j2y * fy
-            tp = tp + jwx * fx + jwy * fy
-        ns = vs + h * (m22 * t1 - d12 * t2) / det
-        ne = ve + h * (m11 * t2 - d12 * t1) / det
-        nw = vw + h * tp / mp
-        if surfaces:
-            px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
-            t = self._t
-            for surf in surfaces:
-                pr = surf.probe(px, py, pz, t)
-                if pr is None:
-                    continue
-                nx, ny, nz, dist, svx, svy, svz = pr
-                jn1 = nx * j1x + ny * j1y + nz * j1z
-                jn2 = nx * j2x + ny * j2y + nz * j2z
-                jnw = nx * jwx + ny * jwy
-                sv = nx * svx + ny * svy + nz * svz
-                s0 = jn1 * vs + jn2 * ve + jnw * vw - sv
-                sst = jn1 * ns + jn2 * ne + jnw * nw - sv
-                if dist > 0.0 and dist + hb * (s0 + sst) > 0.0:
-                    continue  # apart at both ends of the step
-                w1 = (m22 * jn1 - d12 * jn2) / det
-                w2 = (m11 * jn2 - d12 * jn1) / det
-                ww = jnw / mp
-                wn = jn1 * w1 + jn2 * w2 + jnw * ww
-                k = surf.stiffness
-                a = 0.25 * k * h + 0.5 * surf.damping
-                fn = (-k * dist - a * (s0 + sst)) / (1.0 + a * h * wn)
-                if fn <= 0.0:
-                    continue
-                ns += h * fn * w1
-                ne += h * fn * w2
-                nw += h * fn * ww
-                fx += fn * nx
-                fy += fn * ny
-                fz += fn * nz
-                mu = surf.friction
-                if mu > 0.0:
-                    ux = j1x * ns + j2x * ne + jwx * nw - svx
-                    uy = j1y * ns + j2y * ne + jwy * nw - svy
-                    uz = j1z * ns + j2z * ne - svz
-                    un = ux * nx + uy * ny + uz * nz
-                    ux, uy, uz = ux - un * nx, uy - un * ny, uz - un * nz
-                    speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-                    if speed > 1e-12:
-                        tx, ty, tz = ux / speed, uy / speed, uz / speed
-                        jt1 = tx * j1x + ty * j1y + tz * j1z
-                        jt2 = tx * j2x + ty * j2y + tz * j2z
-                        jtw = tx * jwx + ty * jwy
-                        v1 = (m22 * jt1 - d12 * jt2) / det
-                        v2 = (m11 * jt2 - d12 * jt1) / det
-                        vw_ = jtw / mp
-                        wt = jt1 * v1 + jt2 * v2 + jtw * vw_
-                        lam = speed / wt if wt > 0.0 else 0.0
-                        cap = mu * fn * h
-                        if lam > cap:
-                            lam = cap
-                        ns -= lam * v1
-                        ne -= lam * v2
-                        nw -= lam * vw_
-                        ft = lam / h
-                        fx -= ft * tx
-                        fy -= ft * ty
-                        fz -= ft * tz
-        self._force = (fx, fy, fz)
-        return ns, ne, nw
 
     def _stable_substep_s(self) -> float:
         """Substep that keeps the stiffest contact mode at ``omega h <= OMEGA_H_MAX``.
