@@ -217,6 +217,7 @@ class DeviceModel:
         self._next_tick_us = self._last_tick_us = self._plant_us = 0  # device time
         self._last_rx_us = self._last_tlm_wall_us = 0  # caller time
         self._tlm_seq = self._applied_seq = self._turnaround_us = self._last_feed_us = 0
+        self._unsent_tlm: list[int] = []  # TELEMETRY seqs produced but not yet taken by take_output()
         self._own_rejects = self._limits = self._sat_mask = 0
         self._bad_state_nak_seq = -1
         self._last_tlm_raw = b""
@@ -300,8 +301,26 @@ class DeviceModel:
         due = max(self._last_rx_us, self._last_tlm_wall_us) + RESEND_AFTER_US
         return due if due < self._last_rx_us + SILENCE_PAUSE_US else None
 
-    def take_output(self) -> bytes:
-        """Bytes for the host produced since the last call (complete frames)."""
+    def take_output(self, now_us: int | None = None) -> bytes:
+        """Bytes for the host produced since the last call (complete frames).
+
+        Parameters
+        ----------
+        now_us
+            The caller's clock just before it writes the bytes. When given, every
+            TELEMETRY in them is stamped as sent at this time, so its command's
+            ``turnaround_us`` runs from the write, as SPEC 4.10 defines it, and does
+            not include this period's physics. Without it, a TELEMETRY counts as
+            sent when :meth:`advance` produced it.
+        """
+        pending = self._unsent_tlm
+        if pending:
+            if now_us is not None and not self.lockstep:
+                sent = now_us - self._t0_us
+                sent_at = self._sent_at
+                for seq in pending:
+                    sent_at[seq & 255] = (seq, sent)
+            pending.clear()
         if not self._out:
             return b""
         data = b"".join(self._out)
@@ -442,6 +461,7 @@ class DeviceModel:
         )  # fmt: skip
         self._last_tlm_raw = raw_frame
         self._sent_at[seq & 255] = (seq, t_us if self.lockstep else now_us - self._t0_us)
+        self._unsent_tlm.append(seq)
         self._last_tlm_wall_us = now_us
         self._out.append(_frame(raw_frame))
 

@@ -232,7 +232,7 @@ class PtyServer:
                 if due:
                     model.receive(due, _now_us())
             model.advance(_now_us())
-            out = model.take_output()
+            out = model.take_output(_now_us())
             if self._delays is not None:
                 if out:
                     self._tx_line.push(out, time.monotonic() + self._delays.delay_s())
@@ -263,7 +263,7 @@ class PtyServer:
                 if master in ready:
                     self._read()
             model.advance(_now_us())
-            out = model.take_output()
+            out = model.take_output(_now_us())
             if out:
                 self._write(out)
         return 0
@@ -295,7 +295,7 @@ class PtyServer:
             self._rx_line.push(data, time.monotonic() + self._delays.delay_s())
         else:
             self.model.receive(data, _now_us())
-            out = self.model.take_output()
+            out = self.model.take_output(_now_us())
             if out:
                 self._write(out)
 

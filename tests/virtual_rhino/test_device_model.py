@@ -287,6 +287,22 @@ def test_cmd_late_and_turnaround_in_real_time() -> None:
     assert t3.status & Status.CMD_LATE and t3.applied_mv == (100,) * 6
 
 
+def test_turnaround_runs_from_the_write_when_the_caller_stamps_it() -> None:
+    """SPEC 4.10: from sending TELEMETRY n to decoding its answer; a write 400 us after the tick does not count."""
+    h = rt_host()
+    h.send(Enable())
+    h.wait(1000)
+    end = h.now_us + 1000
+    while (nd := h.model.next_deadline_us()) is not None and nd <= end:  # produce the next TELEMETRY ...
+        h.now_us = max(h.now_us, nd)
+        h.model.advance(h.now_us)
+    h.now_us += 400  # ... and write it 400 us later, stamping the write
+    t1 = last_tlm(h.dec.feed(h.model.take_output(h.now_us)))
+    h.answer(t1, (100,) * 6, dt_us=300)
+    t2 = last_tlm(h.wait(1000))
+    assert (t2.applied_seq, t2.turnaround_us) == (t1.telemetry_seq, 300)
+
+
 def test_limit_rule_zeroes_only_the_command_into_the_limit() -> None:
     h, t = ls_host()
     plant = h.model.plant
