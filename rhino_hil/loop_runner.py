@@ -214,6 +214,12 @@ class _Runner:
         for seq, (req_id, name, _) in list(self.pending.items()):
             self.reply(req_id, False, LinkLostError(f"link lost before the device answered {name}"))
             del self.pending[seq]
+        # Stop commanding, and say so: if the device is only stalled (not gone), this DISABLE reaches
+        # it as soon as it runs again, well inside its watchdog, so it ends up DISABLED rather than
+        # latched FAULTED by a watchdog that a reconnection handshake (HELLO, INFO, a retry on a
+        # corrupted frame) would outlast. Idempotent and safe in every state (SPEC 4.5).
+        with contextlib.suppress(RhinoHilError, OSError):
+            s.send(Disable())
         self.forward("disable", {"reason": "link_lost"})
         self.next_attempt = now
         self.attempts = 0

@@ -154,6 +154,17 @@ class Context:
         assert match is not None and isinstance(match.msg, Telemetry)
         return match.msg
 
+    def driving(self, mv: int, duration_s: float = 0.01) -> tuple[int, ...]:
+        """From a known state: DISABLED, then ENABLED, then ``mv`` on the first motor for ``duration_s``.
+
+        Returns the command being applied (the device keeps applying it until told otherwise).
+        """
+        self.to_disabled()
+        self.enabled()
+        cmd = (mv,) + (0,) * (self.n_motors - 1)
+        self.link.collect(duration_s, lambda t: SetVoltages(t.telemetry_seq, cmd))
+        return cmd
+
 
 def _nak_code(reply: Ack | Nak | None) -> str:
     if reply is None:
@@ -503,11 +514,8 @@ def _sv_disabled(ctx: Context) -> str:
 
 @check("cycle.late_reuses", "5.4", "A late cycle reuses the last command and is flagged CMD_LATE")
 def _late(ctx: Context) -> str:
-    ctx.to_disabled()
-    ctx.enabled()
     link = ctx.link
-    cmd = (110,) + (0,) * (ctx.n_motors - 1)
-    link.collect(0.01, lambda t: SetVoltages(t.telemetry_seq, cmd))
+    cmd = ctx.driving(110)
     skipped = link.telemetry(0.5)  # not answered
     _expect(skipped is not None, "no telemetry")
     nxt = link.telemetry(0.5)
@@ -523,11 +531,10 @@ def _late(ctx: Context) -> str:
 
 @check("disable.zeroes", "4.5", "DISABLE from ENABLED is ACKed and zeroes the outputs")
 def _disable(ctx: Context) -> str:
-    ctx.to_disabled()
-    ctx.enabled()
     link = ctx.link
-    cmd = (100,) + (0,) * (ctx.n_motors - 1)
-    link.collect(0.01, lambda t: SetVoltages(t.telemetry_seq, cmd))
+    cmd = ctx.driving(100)
+    before = link.last_telemetry
+    _expect(before is not None and before.applied_mv == cmd, "the command was not applied before DISABLE")
     reply, _ = link.request(Disable())
     _expect(isinstance(reply, Ack), f"DISABLE answered {_nak_code(reply)}")
     tlm = link.telemetry(0.5)
@@ -541,11 +548,8 @@ def _disable(ctx: Context) -> str:
 # --- 4.7 / 4.8 STOP and CLEAR ---------------------------------------------------
 @check("stop.latches", "4.7", "STOP zeroes outputs at once and latches: ENABLE and SET_VOLTAGES are refused")
 def _stop(ctx: Context) -> str:
-    ctx.to_disabled()
-    ctx.enabled()
     link = ctx.link
-    cmd = (100,) + (0,) * (ctx.n_motors - 1)
-    link.collect(0.01, lambda t: SetVoltages(t.telemetry_seq, cmd))
+    cmd = ctx.driving(100)
     t0 = time.monotonic()
     reply, _ = link.request(Stop())
     _expect(isinstance(reply, Ack), f"STOP answered {_nak_code(reply)}")
@@ -619,7 +623,7 @@ def _watchdog_trip(ctx: Context, watchdog_ms: int) -> tuple[Telemetry | None, li
     ctx.enabled()
     link = ctx.link
     cmd = (90,) + (0,) * (ctx.n_motors - 1)
-    fed = link.collect(0.02, lambda t: SetVoltages(t.telemetry_seq, cmd))
+    fed = link.collect(0.02, lambda t: SetVoltages(t.telemetry_seq, cmd))  # keeps the configured watchdog
     tl = [r.msg for r in fed if isinstance(r.msg, Telemetry)]
     last_seq = tl[-1].telemetry_seq if tl else 0
     match, seen = link.wait_for(
