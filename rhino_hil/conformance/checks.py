@@ -44,9 +44,7 @@ from protocol import (
     Stop,
     Telemetry,
     crc16,
-    frame,
 )
-from protocol.messages import _HEADER as HEADER_STRUCT
 from protocol.messages import PROTOCOL_MAJOR
 
 from .link import RawLink, Received
@@ -218,9 +216,7 @@ def _silent_after(ctx: Context, make: Callable[[], bytes], what: str) -> str:
 @check("frame.bad_crc", "2.4", "A frame with a bad CRC is dropped unanswered and counted")
 def _bad_crc(ctx: Context) -> str:
     def corrupted_ping() -> bytes:
-        seq = ctx.link.encoder.seq
-        ctx.link.encoder.seq = (seq + 1) & 0xFFFF
-        body = HEADER_STRUCT.pack(PROTOCOL_MAJOR, MsgType.PING, seq) + Ping(0xBAD).pack()
+        _, body = ctx.link.raw_body(MsgType.PING, Ping(0xBAD).pack())
         bad_crc = (crc16(body) ^ 0x5A5A).to_bytes(2, "little")
         return bytes(cobs.encode(body + bad_crc)) + b"\x00"
 
@@ -262,10 +258,7 @@ def _resync(ctx: Context) -> str:
 def _header_version(ctx: Context) -> str:
     link = ctx.link
     ctx.to_disabled()
-    seq = link.encoder.seq
-    link.encoder.seq = (seq + 1) & 0xFFFF
-    body = HEADER_STRUCT.pack(2, MsgType.PING, seq) + Ping(7).pack()
-    link.write(frame(body))
+    link.send_raw(MsgType.PING, Ping(7).pack(), version=2)
     match, _ = link.wait_for(lambda m: isinstance(m, (Nak, Pong)), 0.5)
     reply = match.msg if match is not None else None
     _expect(not isinstance(reply, Pong), "a PING with header version 2 was answered with PONG")
@@ -698,9 +691,7 @@ def _unknown(ctx: Context) -> str:
     ctx.to_disabled()
     out = []
     for mtype, what in ((0x55, "type 0x55"), (int(MsgType.TELEMETRY), "TELEMETRY sent to the device")):
-        seq = link.encoder.seq
-        link.encoder.seq = (seq + 1) & 0xFFFF
-        link.write(frame(HEADER_STRUCT.pack(PROTOCOL_MAJOR, mtype, seq) + b"\x01\x02"))
+        seq = link.send_raw(mtype, b"\x01\x02")
         match, _ = link.wait_for(_is_nak_for(seq), 0.5)
         reply = match.msg if match is not None and isinstance(match.msg, Nak) else None
         out.append(_expect_nak(reply, NakCode.UNKNOWN_TYPE, what))
@@ -711,9 +702,7 @@ def _unknown(ctx: Context) -> str:
 def _bad_length(ctx: Context) -> str:
     link = ctx.link
     ctx.to_disabled()
-    seq = link.encoder.seq
-    link.encoder.seq = (seq + 1) & 0xFFFF
-    link.write(frame(HEADER_STRUCT.pack(PROTOCOL_MAJOR, MsgType.PING, seq) + b"\x01\x02\x03"))
+    link.send_raw(MsgType.PING, b"\x01\x02\x03")
     match, _ = link.wait_for(lambda m: isinstance(m, (Nak, Pong)), 0.5)
     reply = match.msg if match is not None else None
     _expect(not isinstance(reply, Pong), "a 3-byte PING was answered with PONG")

@@ -9,6 +9,7 @@ one transport interface, so it runs unchanged against a real board.
 
 from __future__ import annotations
 
+import struct
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -27,7 +28,9 @@ from protocol import (
     SetVoltages,
     Telemetry,
     encode,
+    frame,
 )
+from protocol.messages import PROTOCOL_MAJOR
 
 from ..errors import TransportError
 from ..transport import Transport, open_transport
@@ -125,6 +128,21 @@ class RawLink:
             self.write(self.encoder.encode(msg))
         else:
             self.write(encode(msg, seq))
+        return seq
+
+    def raw_body(self, mtype: int, payload: bytes, version: int = PROTOCOL_MAJOR) -> tuple[int, bytes]:
+        """An unframed ``header | payload`` with any type and version, numbered like every other frame.
+
+        Returns the header sequence number it carries and the bytes (CRC and COBS not yet added).
+        """
+        seq = self.encoder.seq
+        self.encoder.seq = (seq + 1) & 0xFFFF
+        return seq, struct.pack("<BBH", version, mtype, seq) + payload
+
+    def send_raw(self, mtype: int, payload: bytes, version: int = PROTOCOL_MAJOR) -> int:
+        """Frame and send a hand-made ``header | payload`` (a correct CRC); return its sequence number."""
+        seq, body = self.raw_body(mtype, payload, version)
+        self.write(frame(body))
         return seq
 
     # -- receiving ------------------------------------------------------------
