@@ -7,7 +7,12 @@ package and on nothing of each other.  Chain causes with ``raise ... from``.
 
 from __future__ import annotations
 
-__all__ = ["FileFormatError", "ProtocolError", "RhinoHilError"]
+__all__ = [
+    "FileFormatError",
+    "ProtocolError",
+    "RhinoHilError",
+    "line_of",
+]
 
 
 class RhinoHilError(Exception):
@@ -41,3 +46,27 @@ class FileFormatError(RhinoHilError, ValueError):
         where = f"{path}:{line}" if line else path
         what = f" {field}:" if field else ""
         super().__init__(f"{where}:{what} {problem}")
+
+
+def line_of(lines: dict[str, int], field: str) -> int:
+    """The line a dotted ``field`` (``plane[0].stiffness_n_m``) stands on, for an error message.
+
+    Parameters
+    ----------
+    lines
+        Field name -> 1-based line, as a file's parser recorded them.
+    field
+        The offending field.
+
+    Returns
+    -------
+    int
+        Its line if recorded, else that of its nearest enclosing table or array element
+        (``plane[0]``, then ``plane``), else 0.
+    """
+    probe = field
+    line = lines.get(probe, 0)
+    while not line and ("." in probe or "[" in probe):
+        probe = probe.rsplit("[", 1)[0] if probe.endswith("]") else probe.rsplit(".", 1)[0]
+        line = lines.get(probe, 0)
+    return line

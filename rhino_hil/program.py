@@ -44,6 +44,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from protocol.errors import line_of
+
 from .errors import ProgramError
 
 __all__ = [
@@ -255,12 +257,7 @@ class _Checker:
         self.lines = lines
 
     def fail(self, fld: str, problem: str) -> ProgramError:
-        line = self.lines.get(fld, 0)
-        probe = fld
-        while not line and ("." in probe or "[" in probe):
-            probe = probe.rsplit(".", 1)[0] if "." in probe else probe.rsplit("[", 1)[0]
-            line = self.lines.get(probe, 0)
-        return ProgramError(self.source, line, fld, problem)
+        return ProgramError(self.source, line_of(self.lines, fld), fld, problem)
 
     def number(self, fld: str, value: Any, lo: float, hi: float) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):

@@ -71,7 +71,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from protocol.errors import FileFormatError
+from protocol.errors import FileFormatError, line_of
 
 from .physics.constants import GRAVITY_M_S2, GRIPPER, MOTORS, N_MOTORS, NOMINAL_POSE_RAD
 
@@ -224,12 +224,7 @@ class _Checker:
         self.lines = lines
 
     def error(self, fld: str, problem: str) -> FileFormatError:
-        probe = fld
-        line = self.lines.get(probe, 0)
-        while not line and ("." in probe or "[" in probe):
-            probe = probe.rsplit("[", 1)[0] if probe.endswith("]") else probe.rsplit(".", 1)[0]
-            line = self.lines.get(probe, 0)
-        return FileFormatError(self.source, line, fld, problem)
+        return FileFormatError(self.source, line_of(self.lines, fld), fld, problem)
 
     def table(self, data: Any, fld: str, allowed: tuple[str, ...]) -> dict[str, Any]:
         if not isinstance(data, dict):
