@@ -22,11 +22,11 @@ COMMAND_MODULES: tuple[str, ...] = (
     # module providing register(subparsers); listed in --help order
     "rhino_hil.benchmarks",
     "rhino_hil.conformance.runner",
-    "rhino_hil.datalog",
-    "rhino_hil.runner",
-    "rhino_hil.scenarios",
+    "rhino_hil.teach.datalog",
+    "rhino_hil.headless.runner",
+    "rhino_hil.headless.scenarios",
     "rhino_hil.pendant.cli",
-    "rhino_hil.linkcli",
+    "rhino_hil.link.cli",
     "rhino_hil.analysis.cli",
 )
 """Modules that contribute commands. Each helper adds its own line."""

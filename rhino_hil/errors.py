@@ -5,8 +5,13 @@ from __future__ import annotations
 from protocol.errors import FileFormatError, ProtocolError, RhinoHilError
 
 __all__ = [
+    "AnalysisError",
+    "CheckFailed",
+    "CommandError",
     "FileFormatError",
+    "GainError",
     "HandshakeError",
+    "KinematicsError",
     "LinkError",
     "LinkLostError",
     "NakError",
@@ -58,3 +63,23 @@ class SafetyTrip(RhinoHilError):
 
 class ProgramError(FileFormatError):
     """A teach-and-playback program file that cannot be accepted."""
+
+
+class GainError(RhinoHilError, ValueError):
+    """A controller gain or parameter that cannot be accepted (negative, not finite, wrong shape)."""
+
+
+class KinematicsError(RhinoHilError, ValueError):
+    """A pose outside the workspace, a singular Jacobian or an unknown frame."""
+
+
+class CommandError(RhinoHilError, ValueError):
+    """A client command that cannot be carried out now (bad argument, wrong state)."""
+
+
+class AnalysisError(RhinoHilError, ValueError):
+    """Inputs to an analysis that cannot be used (shapes, non-square matrices, unstable nominal loop)."""
+
+
+class CheckFailed(RhinoHilError):
+    """A conformance check observed behaviour that contradicts its SPEC statement."""

@@ -12,6 +12,6 @@ Submodules are imported on use (python-control and matplotlib are slow to import
 
 from __future__ import annotations
 
-from .robustness import AnalysisError
+from rhino_hil.analysis.robustness import AnalysisError
 
 __all__ = ["AnalysisError"]

@@ -26,7 +26,7 @@ def _floats(text: str) -> list[float]:
 def _diag(values: list[float], n: int, name: str) -> Any:
     import numpy as np
 
-    from .robustness import AnalysisError
+    from rhino_hil.analysis.robustness import AnalysisError
 
     if len(values) == 1:
         values = values * n
@@ -57,14 +57,14 @@ def _finite(obj: Any) -> Any:
 
 
 def _cmd_thesis(args: argparse.Namespace) -> int:
-    from .thesis import format_report, thesis_report
+    from rhino_hil.analysis.thesis import format_report, thesis_report
 
     rep = thesis_report()
     if args.plots:
         import numpy as np
 
-        from .plots import write_all
-        from .stability import MapSpec, stability_map
+        from rhino_hil.analysis.plots import write_all
+        from rhino_hil.analysis.stability import MapSpec, stability_map
 
         smap = stability_map(MapSpec(np.logspace(0, 3, 60), np.logspace(1, 6, 60)))
         rep["plots"] = [str(p) for p in write_all(args.plots, smap, rep["near_origin"]["cond_computed"])]
@@ -83,9 +83,9 @@ def _h_system(spec: str, n: int, latency_s: float) -> Any:
     import control
     import numpy as np
 
-    from .. import thesis_defaults as td
-    from .robustness import AnalysisError
-    from .sampled import SampledLoop
+    from rhino_hil.analysis.robustness import AnalysisError
+    from rhino_hil.analysis.sampled import SampledLoop
+    from rhino_hil.control import defaults as td
 
     if spec == "pi":
         g = control.tf([td.PLANT_GAIN_RAD_PER_VS], [td.MOTOR_TIME_CONSTANT_S, 1.0, 0.0])
@@ -119,8 +119,8 @@ def _h_system(spec: str, n: int, latency_s: float) -> Any:
 def _cmd_robustness(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .. import kinematics as kin
-    from .robustness import frequency_grid_rad_s, robustness_test
+    from rhino_hil.analysis.robustness import frequency_grid_rad_s, robustness_test
+    from rhino_hil.control import kinematics as kin
 
     n = 2 if args.planar else 3
     if args.planar:
@@ -155,20 +155,20 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 def _cmd_stability(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .sampled import SampledLoop
-    from .stability import MapSpec, boundary_slopes, stability_map
+    from rhino_hil.analysis.sampled import SampledLoop
+    from rhino_hil.analysis.stability import MapSpec, boundary_slopes, stability_map
 
     axis = {"r": 0, "z": 1}[args.axis]
     latency_s = args.latency_ms * 1e-3
     measured = None
     if args.measure_latency:
-        from .lockstep import measure_latency
+        from rhino_hil.analysis.lockstep import measure_latency
 
         measured = measure_latency(args.measure_latency)
         latency_s = measured["turnaround_median_s"]
     extra: dict[str, Any] = {}
     if args.simulate:
-        from .lockstep import contact_theta
+        from rhino_hil.analysis.lockstep import contact_theta
 
         extra["theta_rad"] = contact_theta()  # the wall experiment's pose, radial axis
         axis = 0
@@ -183,7 +183,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
     smap = stability_map(spec)
     slopes = boundary_slopes(spec)
     if args.simulate:
-        from .lockstep import simulate_grid
+        from rhino_hil.analysis.lockstep import simulate_grid
 
         smap.simulated = simulate_grid(
             spec,
@@ -196,7 +196,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         )
     model_plant = None
     if args.model_plant:
-        from .lockstep import model_plant_grid
+        from rhino_hil.analysis.lockstep import model_plant_grid
 
         model_plant = model_plant_grid(
             args.model_plant, k_range_n_m=tuple(args.sim_k_range), k_env_range_n_m=tuple(args.sim_k_env_range)
@@ -217,7 +217,7 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         "model_plant": model_plant,
     }
     if args.plots:
-        from .plots import fig_4_9, fig_4_10
+        from rhino_hil.analysis.plots import fig_4_9, fig_4_10
 
         out["plots"] = [str(fig_4_9(_path(args.plots), smap)), str(fig_4_10(_path(args.plots), smap))]
     if args.json:

@@ -3,9 +3,9 @@
 For each (k, k_E) cell a scene file (the built-in ``wall`` with the stiffness set, written to a
 temporary directory; :mod:`virtual_rhino.scene` schema) is served by a ``virtual-rhino`` in
 lockstep (``spawn:?scene=FILE&lockstep=1``) and driven by :class:`ContactProbe` inside the
-loop process of :class:`rhino_hil.loop.LoopClient`.  The probe runs the impedance controller
-of Fig. 4-2 (:class:`rhino_hil.impedance.ImpedanceController`, writing preset, stiffness ``k``
-on the radial axis) and the force pipeline (:class:`rhino_hil.forces.ForceSensor`); it tares
+loop process of :class:`rhino_hil.loop.client.LoopClient`.  The probe runs the impedance controller
+of Fig. 4-2 (:class:`rhino_hil.control.impedance.ImpedanceController`, writing preset, stiffness ``k``
+on the radial axis) and the force pipeline (:class:`rhino_hil.control.forces.ForceSensor`); it tares
 in free space, then moves the reference into the wall so that the static contact force is
 ``CONTACT_FORCE_N``, and records the radial force.  A cell is *stable* if the force settles:
 the late peak-to-peak force stays below ``SETTLE_FRACTION`` of the static force (plus the
@@ -27,11 +27,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import kinematics as kin
-from .. import thesis_defaults as td
-from ..device import DeviceDescription
-from ..errors import SafetyTrip
-from ..state import G_TO_N, LoopEvent, RobotState
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
+from rhino_hil.device import DeviceDescription
+from rhino_hil.errors import SafetyTrip
+from rhino_hil.loop.contract import G_TO_N, LoopEvent, RobotState
 
 __all__ = [
     "PROBE_VERSION",
@@ -85,7 +85,7 @@ TARE_CYCLES = 50
 
 
 class ContactProbe:
-    """A :class:`~rhino_hil.state.CycleHandler` that presses the tool on a wall and records the force.
+    """A :class:`~rhino_hil.loop.contract.CycleHandler` that presses the tool on a wall and records the force.
 
     Parameters
     ----------
@@ -98,7 +98,7 @@ class ContactProbe:
     """
 
     def __init__(self, k_task_n_m: float, hold_s: float = 1.5, contact_force_n: float = CONTACT_FORCE_N) -> None:
-        from ..impedance import ImpedanceController
+        from rhino_hil.control.impedance import ImpedanceController
 
         self.k = float(k_task_n_m)
         self.hold_s = float(hold_s)
@@ -120,7 +120,7 @@ class ContactProbe:
 
     def start(self, device: DeviceDescription, period_s: float) -> None:
         """Size the output and build the force pipeline from the device's INFO."""
-        from ..forces import ForceSensor
+        from rhino_hil.control.forces import ForceSensor
 
         self._n = device.n_motors
         self._period_s = period_s
@@ -128,7 +128,7 @@ class ContactProbe:
 
     def step(self, state: RobotState) -> np.ndarray:
         """One cycle: tare, ramp the reference into the wall, hold and record."""
-        from ..forces import task_force
+        from rhino_hil.control.forces import task_force
 
         theta = np.asarray(state.joint_rad, dtype=float)
         reading = self.sensor.update(state.cell_raw)
@@ -280,7 +280,7 @@ def simulate_cell(
     transport
         ``spawn`` (a ``virtual-rhino`` process) or ``sim`` (in the loop process; faster).
     """
-    from ..loop import LoopClient
+    from rhino_hil.loop.client import LoopClient
 
     with tempfile.TemporaryDirectory(prefix="rhino-map-") as tmp:
         path = Path(tmp) / "wall_map.toml"
@@ -340,7 +340,7 @@ def simulate_grid(
         cells where the simulation and the exact sampled analysis (same latency, the
         wall's damping) agree.
     """
-    from .stability import MapSpec, stability_map
+    from rhino_hil.analysis.stability import MapSpec, stability_map
 
     ks = np.logspace(np.log10(k_range_n_m[0]), np.log10(k_range_n_m[1]), n)
     kes = np.logspace(np.log10(k_env_range_n_m[0]), np.log10(k_env_range_n_m[1]), n)
@@ -375,7 +375,7 @@ def simulate_grid(
 def simulate_model_plant(
     k_task_n_m: float, k_env_n_m: float, seconds: float = 3.0, loop: Any = None, push_n: float = CONTACT_FORCE_N
 ) -> dict[str, Any]:
-    """The real controller (:class:`~rhino_hil.impedance.ImpedanceController`, writing preset) against
+    """The real controller (:class:`~rhino_hil.control.impedance.ImpedanceController`, writing preset) against
     the thesis's plant: each joint ``g(s)`` discretised exactly (ZOH), a frictionless wall spring
     on the radial axis, exact angles and forces, no latency.
 
@@ -390,8 +390,8 @@ def simulate_model_plant(
         ``contact_fraction_late`` (share of the second half spent touching the wall: an unstable
         loop grows until the tool bounces off the one-sided wall, the chatter the thesis saw).
     """
-    from ..impedance import ImpedanceController
-    from .sampled import SampledLoop, zoh_delay
+    from rhino_hil.analysis.sampled import SampledLoop, zoh_delay
+    from rhino_hil.control.impedance import ImpedanceController
 
     lp = loop if loop is not None else SampledLoop()
     phi, g0, _, _ = zoh_delay(lp.plant_gain_rad_per_vs, lp.motor_tau_s, lp.period_s, 0.0)
@@ -442,7 +442,7 @@ def model_plant_grid(
     A cell is stable if the tool stays on the wall through the second half and the oscillation
     decays (growth rate < 0).  Agreement with :mod:`.sampled` says the implementation is the model.
     """
-    from .stability import MapSpec, stability_map
+    from rhino_hil.analysis.stability import MapSpec, stability_map
 
     ks = np.logspace(np.log10(k_range_n_m[0]), np.log10(k_range_n_m[1]), n)
     kes = np.logspace(np.log10(k_env_range_n_m[0]), np.log10(k_env_range_n_m[1]), n)
@@ -468,7 +468,7 @@ def measure_latency(url: str, seconds: float = 2.0) -> dict[str, Any]:
 
     Runs the zero-volt handler for ``seconds`` and reads the loop's link statistics.
     """
-    from ..loop import LoopClient
+    from rhino_hil.loop.client import LoopClient
 
     with LoopClient(url, handler="rhino_hil.handlers:ZeroHandler") as lc:
         lc.enable()
@@ -479,7 +479,7 @@ def measure_latency(url: str, seconds: float = 2.0) -> dict[str, Any]:
     turn = stats.get("turnaround_us") or {}
     med = turn.get("p50") if isinstance(turn, dict) else None
     if med is None or not math.isfinite(med):
-        from .robustness import AnalysisError
+        from rhino_hil.analysis.robustness import AnalysisError
 
         raise AnalysisError(f"the loop's stats carry no turnaround median: {sorted(stats)}")
     return {"url": url, "turnaround_median_s": float(med) * 1e-6, "stats": turn}

@@ -18,10 +18,16 @@ import control
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .. import thesis_defaults as td
-from .robustness import curve_a, curve_b, frequency_grid_rad_s, refined_bound
-from .stability import StabilityMap
-from .thesis import NEAR_ORIGIN_COND_PRINTED, closed_loop_poles, motor_tf, pi_tf, sigma_closed_form_printed
+from rhino_hil.analysis.robustness import curve_a, curve_b, frequency_grid_rad_s, refined_bound
+from rhino_hil.analysis.stability import StabilityMap
+from rhino_hil.analysis.thesis import (
+    NEAR_ORIGIN_COND_PRINTED,
+    closed_loop_poles,
+    motor_tf,
+    pi_tf,
+    sigma_closed_form_printed,
+)
+from rhino_hil.control import defaults as td
 
 __all__ = ["ILLUSTRATIVE", "fig_3_8", "fig_3_9", "fig_3_11", "fig_4_9", "fig_bode", "fig_root_locus", "write_all"]
 
@@ -215,7 +221,7 @@ def fig_4_9(out: Path, smap: StabilityMap) -> Path:
 
 def fig_4_10(out: Path, smap: StabilityMap) -> Path:
     """Fig. 4-10: the chapter-4 test, curve A for several k_Ez/k_z against curves B and C."""
-    from .stability import _tracking_h
+    from rhino_hil.analysis.stability import _tracking_h
 
     spec = smap.spec
     w = frequency_grid_rad_s(1e-2, 3e3, 500)

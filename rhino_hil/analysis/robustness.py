@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from protocol.errors import RhinoHilError
+from rhino_hil.errors import AnalysisError
 
 __all__ = [
     "TESTS",
@@ -54,10 +54,6 @@ HLike = Callable[[ComplexArray], ArrayLike] | Any
 
 TESTS: tuple[str, ...] = ("cond", "refined", "direct")
 """Forms of the test, most conservative first: eq. 3-16, eq. 3-27, eq. 3-11 evaluated exactly."""
-
-
-class AnalysisError(RhinoHilError, ValueError):
-    """Inputs to an analysis that cannot be used (shapes, non-square matrices, unstable nominal loop)."""
 
 
 def frequency_grid_rad_s(omega_min_rad_s: float = 1e-2, omega_max_rad_s: float = 1e3, n: int = 400) -> FloatArray:

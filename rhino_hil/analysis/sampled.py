@@ -6,7 +6,7 @@ The loop the host actually runs, linearised about a contact configuration ``thet
   (``f_k = -K_E J (theta_k - theta_c)``: the environment of eq. 4-8 is a spring);
 - the host computes ``x_d = r + K^-1 f`` (eq. 4-2), ``e_theta = J^-1 P (x_d - T(theta))``
   (Fig. 4-2, eq. 3-1), so ``e_k = -N_theta theta_k`` with ``N_theta = J^-1 P (I + K^-1 K_E) J``;
-- the PI of :mod:`rhino_hil.regulator`, backward rectangle rule:
+- the PI of :mod:`rhino_hil.control.regulator`, backward rectangle rule:
   ``I_k = I_{k-1} + ki T e_k``, ``u_k = kp e_k + I_k`` (eq. 4-6 discretised);
 - the command reaches the motors ``latency_s`` after the sample (the link's turnaround;
   zero in lockstep, where device time waits for the command) and is held (ZOH) until
@@ -35,8 +35,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
-from .. import thesis_defaults as td
-from .robustness import AnalysisError
+from rhino_hil.analysis.robustness import AnalysisError
+from rhino_hil.control import defaults as td
 
 __all__ = ["SampledLoop", "coupling_matrices", "zoh_delay"]
 

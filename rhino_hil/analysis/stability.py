@@ -26,9 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import kinematics as kin
-from .. import thesis_defaults as td
-from .robustness import (
+from rhino_hil.analysis.robustness import (
     AnalysisError,
     curve_a,
     curve_b,
@@ -37,8 +35,10 @@ from .robustness import (
     min_scaled_cond,
     refined_bound,
 )
-from .robustness import cond as cond_of
-from .sampled import SampledLoop, coupling_matrices
+from rhino_hil.analysis.robustness import cond as cond_of
+from rhino_hil.analysis.sampled import SampledLoop, coupling_matrices
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
 
 __all__ = ["REGIONS", "MapSpec", "StabilityMap", "boundary_slopes", "default_theta", "stability_map"]
 

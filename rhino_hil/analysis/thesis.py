@@ -2,7 +2,7 @@
 
 The printed values are the constants of this module, each beside its equation, table or
 figure; the controller's own defaults (plant, compensator, the printed poles and phase
-margin) come from :mod:`rhino_hil.thesis_defaults`.  :func:`thesis_report` recomputes each
+margin) come from :mod:`rhino_hil.control.defaults`.  :func:`thesis_report` recomputes each
 claim from first principles (numpy, with python-control where it fits) and says whether
 the two agree; where they do not it keeps the printed value and names the cause.
 
@@ -20,9 +20,9 @@ from typing import Any
 import control
 import numpy as np
 
-from .. import kinematics as kin
-from .. import thesis_defaults as td
-from .robustness import direct_norm
+from rhino_hil.analysis.robustness import direct_norm
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
 
 __all__ = [
     "BANDWIDTH_LIMIT_PRINTED_RAD_S",

@@ -14,7 +14,7 @@ impedance app holding its pose) for the whole run.  Rounds alternate between
 and each round reads the loop's own counters (``LoopClient.stats(reset=True)``) over its
 measured part (the pendant's start-up, :data:`WARMUP_S`, is not measured):
 telemetry cycles and late cycles (TELEMETRY carrying CMD_LATE: the device saw no
-answer to the previous one in time, :class:`rhino_hil.session.Session` stats).  The
+answer to the previous one in time, :class:`rhino_hil.link.session.Session` stats).  The
 late fraction of each kind is the median over its rounds; the ratio is pendant /
 headless with one late cycle added to each count, so that a round with no late cycle
 does not divide by zero.  Target (issue 7): at most :data:`TARGET_RATIO`.
@@ -137,7 +137,7 @@ def run_pendant_benchmark(
         ``headless_late_fraction``, ``pendant_late_fraction`` (medians), ``ratio``, ``target``,
         ``ok``, per-round lists, the pendant process's CPU share and its achieved poll rate.
     """
-    from rhino_hil.loop import LoopClient
+    from rhino_hil.loop.client import LoopClient
     from rhino_hil.pendant.app import POLL_HZ
     from rhino_hil.pendant.bridge import spawn_url
 

@@ -1,6 +1,6 @@
 """``rhino-hil bench soak``: the full 1 kHz loop for minutes on a faulty link, in figures (issue 9).
 
-:class:`~rhino_hil.loop.LoopClient` runs :class:`SoakHandler` in its own process against a
+:class:`~rhino_hil.loop.client.LoopClient` runs :class:`SoakHandler` in its own process against a
 spawned real-time ``virtual-rhino`` injecting ``--faults`` (``corrupt=P,drop=P,latency_ms=X,
 jitter_ms=X,disconnect_after_s=T``).  The handler holds the arm's pose plus a small zero-mean
 pattern in exact millivolts and checks, in the loop process, every TELEMETRY: the millivolts the
@@ -27,10 +27,9 @@ from urllib.parse import urlencode
 import numpy as np
 
 from protocol import DeviceState, Fault, Status
-
-from ..device import DeviceDescription
-from ..handlers import _BaseHandler
-from ..state import RobotState
+from rhino_hil.device import DeviceDescription
+from rhino_hil.loop.contract import RobotState
+from rhino_hil.testing.handlers import _BaseHandler
 
 __all__ = [
     "PATTERN_AMPLITUDE_MV", "PATTERN_FREQ_HZ", "SOAK_TARGETS", "SoakHandler", "pattern_table_mv", "register",
@@ -308,7 +307,7 @@ class _Supervisor:
         self._acted_s = 0.0
 
     def tick(self) -> None:
-        from ..errors import RhinoHilError
+        from rhino_hil.errors import RhinoHilError
 
         c = self.client
         for ev in c.events():
@@ -381,8 +380,8 @@ def run_soak(
     dict
         JSON-ready figures; see :func:`_print_table` for the main ones.
     """
-    from ..errors import HandshakeError, LinkError
-    from ..loop import RT_PRIORITY, LoopClient
+    from rhino_hil.errors import HandshakeError, LinkError
+    from rhino_hil.loop.client import RT_PRIORITY, LoopClient
 
     for start in range(1, START_ATTEMPTS + 1):  # the handshake itself crosses the faulty link
         query = {"scene": "free", "seed": str(seed), "rate": str(rate_hz), **({"faults": faults} if faults else {})}

@@ -46,14 +46,10 @@ from protocol import (
     crc16,
 )
 from protocol.messages import PROTOCOL_MAJOR
-
-from .link import RawLink, Received
+from rhino_hil.conformance.link import RawLink, Received
+from rhino_hil.errors import CheckFailed
 
 __all__ = ["CHECKS", "EXPECTED_FAILURES", "Check", "CheckFailed", "Context", "check"]
-
-
-class CheckFailed(Exception):
-    """A check observed behaviour that contradicts its SPEC statement."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,6 +1,6 @@
 """A raw protocol link for testing a device from outside: send any frame, see every frame.
 
-:class:`RawLink` deliberately bypasses :class:`rhino_hil.session.Session`: the
+:class:`RawLink` deliberately bypasses :class:`rhino_hil.link.session.Session`: the
 conformance suite and the pytest plugin must be able to send what a correct
 host never would (bad CRCs, wrong versions, stale sequence numbers) and observe
 every reply with its header sequence number and arrival time.  It still uses the
@@ -31,9 +31,8 @@ from protocol import (
     frame,
 )
 from protocol.messages import PROTOCOL_MAJOR
-
-from ..errors import TransportError
-from ..transport import Transport, open_transport
+from rhino_hil.errors import TransportError
+from rhino_hil.link.transport import Transport, open_transport
 
 __all__ = ["Answer", "RawLink", "Received"]
 
@@ -56,7 +55,7 @@ class RawLink:
     Parameters
     ----------
     url
-        Any transport URL or port path (see :func:`rhino_hil.transport.open_transport`).
+        Any transport URL or port path (see :func:`rhino_hil.link.transport.open_transport`).
     open_timeout_s
         How long opening the transport may take (a spawned device needs a moment).
     """

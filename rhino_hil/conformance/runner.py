@@ -10,11 +10,10 @@ from typing import Any
 
 from protocol import Clear, Disable
 from protocol.errors import RhinoHilError
-
-from ..device import DeviceDescription
-from .checks import CHECKS, CheckFailed, Context
-from .link import RawLink
-from .report import CheckResult, Report
+from rhino_hil.conformance.checks import CHECKS, CheckFailed, Context
+from rhino_hil.conformance.link import RawLink
+from rhino_hil.conformance.report import CheckResult, Report
+from rhino_hil.device import DeviceDescription
 
 __all__ = ["register", "run_conformance"]
 

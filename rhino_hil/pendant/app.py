@@ -1,6 +1,6 @@
 """The teach pendant: a Textual app that drives the impedance app through the loop client.
 
-The loop runs in its own process (:class:`rhino_hil.loop.LoopClient`); this app
+The loop runs in its own process (:class:`rhino_hil.loop.client.LoopClient`); this app
 only reads snapshots from a timer (:data:`POLL_HZ`) and sends commands through a
 :class:`~rhino_hil.pendant.bridge.CommandRunner` thread, so nothing the UI does can
 block a control cycle and nothing the loop does can freeze the UI.  Opening the
@@ -24,8 +24,7 @@ from textual.widgets import Button, Footer, TabbedContent, TabPane
 
 from protocol import DeviceKind
 from rhino_hil.device import DeviceDescription
-
-from .bridge import (
+from rhino_hil.pendant.bridge import (
     ClientFactory,
     ClientReady,
     CommandDone,
@@ -38,7 +37,7 @@ from .bridge import (
     spawn_params,
     with_params,
 )
-from .jog import (
+from rhino_hil.pendant.jog import (
     AXES,
     JOG_KEYS,
     JogDecision,
@@ -49,8 +48,8 @@ from .jog import (
     axis_for_key,
     next_override_percent,
 )
-from .program_pane import Note, ProgramPane
-from .screens import (
+from rhino_hil.pendant.program_pane import Note, ProgramPane
+from rhino_hil.pendant.screens import (
     CompliancePane,
     ConfirmResetScreen,
     DevicePane,
@@ -59,8 +58,8 @@ from .screens import (
     MonitorPane,
     SendCommand,
 )
-from .view import LinkMonitor, LinkStatus, SnapshotView
-from .widgets import EventLog, SidePose, StatusBar, TraceStrip
+from rhino_hil.pendant.view import LinkMonitor, LinkStatus, SnapshotView
+from rhino_hil.pendant.widgets import EventLog, SidePose, StatusBar, TraceStrip
 
 __all__ = ["EVENTS_EVERY_POLLS", "POLL_HZ", "TABS", "UI_NICE", "PendantApp"]
 
@@ -100,7 +99,7 @@ class PendantApp(App[int]):
     url
         Device URL (a port path, ``spawn:?scene=...`` ...).
     client_factory
-        Opens a client on a URL; ``rhino_hil.loop.LoopClient`` by default.
+        Opens a client on a URL; ``rhino_hil.loop.client.LoopClient`` by default.
     client
         An already open client (then ``client_factory`` is only used to restart).
     clock
@@ -591,7 +590,7 @@ class PendantApp(App[int]):
 
 
 def _default_factory(url: str) -> PendantClient:
-    from rhino_hil.loop import LoopClient
+    from rhino_hil.loop.client import LoopClient
 
     client: PendantClient = LoopClient(url)
     return client

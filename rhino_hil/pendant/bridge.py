@@ -22,7 +22,7 @@ from urllib.parse import parse_qsl, urlencode
 from textual.message import Message
 
 from rhino_hil.device import DeviceDescription
-from rhino_hil.state import LoopEvent
+from rhino_hil.loop.contract import LoopEvent
 
 __all__ = [
     "DEVICE_COMMANDS",
@@ -45,7 +45,7 @@ DEVICE_COMMANDS = frozenset({"enable", "disable", "stop", "clear"})
 
 
 class PendantClient(Protocol):
-    """What the pendant needs from :class:`rhino_hil.loop.LoopClient` (DESIGN.md 3)."""
+    """What the pendant needs from :class:`rhino_hil.loop.client.LoopClient` (DESIGN.md 3)."""
 
     @property
     def device(self) -> DeviceDescription:
@@ -80,7 +80,7 @@ class PendantClient(Protocol):
 
 
 ClientFactory = Callable[[str], PendantClient]
-"""Opens a client on a device URL (``rhino_hil.loop.LoopClient`` in production)."""
+"""Opens a client on a device URL (``rhino_hil.loop.client.LoopClient`` in production)."""
 
 
 @dataclass(frozen=True, slots=True)

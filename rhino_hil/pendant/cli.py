@@ -37,21 +37,21 @@ def url_from_args(args: argparse.Namespace) -> str:
     """The device URL: ``--port`` if given, else a ``spawn:`` URL from ``--scene/--seed/--lockstep``."""
     if args.port:
         return str(args.port)
-    from .bridge import spawn_url
+    from rhino_hil.pendant.bridge import spawn_url
 
     return spawn_url(args.scene, args.seed, args.lockstep)
 
 
 def run_tui(args: argparse.Namespace) -> int:
     """Run the pendant until the user quits; returns the exit code."""
-    from .app import POLL_HZ, UI_NICE, PendantApp
-    from .bridge import PendantClient
-    from .jog import FIRST_RELEASE_TIMEOUT_S, REPEAT_RELEASE_TIMEOUT_S, JogKeyTracker
+    from rhino_hil.pendant.app import POLL_HZ, UI_NICE, PendantApp
+    from rhino_hil.pendant.bridge import PendantClient
+    from rhino_hil.pendant.jog import FIRST_RELEASE_TIMEOUT_S, REPEAT_RELEASE_TIMEOUT_S, JogKeyTracker
 
     rate_hz = int(args.rate)
 
     def factory(url: str) -> PendantClient:
-        from rhino_hil.loop import LoopClient
+        from rhino_hil.loop.client import LoopClient
 
         client: PendantClient = LoopClient(url, rate_hz=rate_hz)
         return client

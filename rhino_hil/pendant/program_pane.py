@@ -3,7 +3,7 @@
 The host owns the program (``teach``, ``program_set``, ``program_get`` of DESIGN.md 4); this
 pane shows the copy the app last fetched and turns every edit into a whole new program sent
 with ``program_set``, after which the app fetches it again.  Files are the TOML format of
-``rhino-hil run`` (:mod:`rhino_hil.program`), written atomically.
+``rhino-hil run`` (:mod:`rhino_hil.teach.program`), written atomically.
 """
 
 from __future__ import annotations
@@ -21,11 +21,10 @@ from textual.screen import ModalScreen
 from textual.widgets import Button, Checkbox, DataTable, Input, Label, Static
 
 from rhino_hil.errors import ProgramError
-from rhino_hil.program import POSE_KEYS, Program, Waypoint, load_program, program_from_dict, save_program
-
-from .screens import SendCommand, _parse_float
-from .view import SnapshotView
-from .widgets import LiveStatic
+from rhino_hil.pendant.screens import SendCommand, _parse_float
+from rhino_hil.pendant.view import SnapshotView
+from rhino_hil.pendant.widgets import LiveStatic
+from rhino_hil.teach.program import POSE_KEYS, Program, Waypoint, load_program, program_from_dict, save_program
 
 __all__ = ["Note", "ProgramPane", "WaypointEditScreen"]
 

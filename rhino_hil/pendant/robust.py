@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rhino_hil import thesis_defaults as td
+from rhino_hil.control import defaults as td
 
 __all__ = ["RIGID_STIFFNESS_N_M", "RobustnessLine", "check_robustness", "regulator_closed_loop"]
 
@@ -85,7 +85,7 @@ def check_robustness(
         return RobustnessLine(None, "impedance off: stiff position control, no force feedback to destabilise")
     try:
         from rhino_hil.analysis.robustness import robustness_test
-        from rhino_hil.kinematics import jacobian
+        from rhino_hil.control.kinematics import jacobian
     except ImportError as exc:
         return RobustnessLine(None, f"robustness test unavailable ({exc})")
     n = len(axes)

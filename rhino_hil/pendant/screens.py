@@ -22,11 +22,10 @@ from textual.screen import ModalScreen
 from textual.widgets import Button, Checkbox, Input, Label, Select, Static
 
 from rhino_hil.device import DeviceDescription
-
-from .jog import AXES, JogMode, JogSpace, StepSize
-from .robust import RobustnessLine, check_robustness
-from .view import SnapshotView
-from .widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout, TraceStrip
+from rhino_hil.pendant.jog import AXES, JogMode, JogSpace, StepSize
+from rhino_hil.pendant.robust import RobustnessLine, check_robustness
+from rhino_hil.pendant.view import SnapshotView
+from rhino_hil.pendant.widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout, TraceStrip
 
 __all__ = [
     "GAIN_FIELDS",

@@ -4,7 +4,7 @@
 connection state, the heartbeat age and the achieved loop rate, measured on the
 pendant's own clock from the telemetry sequence numbers (so it needs nothing
 from the loop but the snapshot).  :class:`SnapshotView` reads one snapshot of
-:class:`rhino_hil.app.ImpedanceApp` with defaults for anything missing, so a
+:class:`rhino_hil.teach.application.ImpedanceApp` with defaults for anything missing, so a
 snapshot from an older handler still renders.
 """
 
@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rhino_hil.state import G_TO_N
+from rhino_hil.loop.contract import G_TO_N
 
 __all__ = [
     "FORCE_WARN_FRACTION",
@@ -318,7 +318,7 @@ class SnapshotView:
             theta = self.joint_rad(3)
             if not all(math.isfinite(t) for t in theta):
                 return {}
-            from rhino_hil.kinematics import forward
+            from rhino_hil.control.kinematics import forward
 
             r, z, psi = (float(v) for v in forward(theta, "cylindrical"))
             out = {"r": r, "z": z, "psi": psi}

@@ -19,9 +19,8 @@ from textual.containers import Horizontal, Vertical
 from textual.widgets import Label, RichLog, Sparkline, Static
 
 from rhino_hil.device import DeviceDescription
-from rhino_hil.state import G_TO_N, LoopEvent
-
-from .view import LinkStatus, SnapshotView, fmt_num, limit_flags
+from rhino_hil.loop.contract import G_TO_N, LoopEvent
+from rhino_hil.pendant.view import LinkStatus, SnapshotView, fmt_num, limit_flags
 
 __all__ = [
     "EventLog",

@@ -31,7 +31,7 @@ from protocol import (
     encode,
 )
 from rhino_hil.conformance.link import RawLink
-from rhino_hil.virtual_process import VirtualRhinoProcess, device_argv
+from rhino_hil.link.virtual_process import VirtualRhinoProcess, device_argv
 
 FRAMES = 100_000
 PER_CYCLE = 100

@@ -15,17 +15,17 @@ import time
 
 from protocol import Clear, DeviceState, Enable, Fault, NakCode, SetVoltages
 from rhino_hil.conformance.link import RawLink
-from rhino_hil.session import Session
-from rhino_hil.transport import open_transport
-from rhino_hil.virtual_process import VirtualRhinoProcess, device_argv
+from rhino_hil.link.session import Session
+from rhino_hil.link.transport import open_transport
+from rhino_hil.link.virtual_process import VirtualRhinoProcess, device_argv
 
 WATCHDOG_MS = 50
 PERIOD_US = 1000
 
 HOST = """
 import sys
-from rhino_hil.session import Session
-from rhino_hil.transport import open_transport
+from rhino_hil.link.session import Session
+from rhino_hil.link.transport import open_transport
 s = Session(open_transport(sys.argv[1]))
 s.handshake()
 s.configure(1000, int(sys.argv[2]))

@@ -8,8 +8,8 @@ import control
 import numpy as np
 import pytest
 
-from rhino_hil import kinematics as kin
 from rhino_hil.analysis import robustness as rb
+from rhino_hil.control import kinematics as kin
 
 W = np.logspace(-2, 3, 300)
 

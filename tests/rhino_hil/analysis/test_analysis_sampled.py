@@ -6,8 +6,8 @@ import control
 import numpy as np
 import pytest
 
-from rhino_hil import kinematics as kin
 from rhino_hil.analysis.sampled import SampledLoop, coupling_matrices, zoh_delay
+from rhino_hil.control import kinematics as kin
 
 T = 1e-3
 

@@ -9,9 +9,9 @@ import control
 import numpy as np
 import pytest
 
-from rhino_hil import kinematics as kin
-from rhino_hil import thesis_defaults as td
 from rhino_hil.analysis import thesis as th
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
 
 
 @pytest.fixture(scope="module")

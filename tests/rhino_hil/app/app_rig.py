@@ -11,11 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from rhino_hil.app import ImpedanceApp
 from rhino_hil.errors import SafetyTrip
-from rhino_hil.session import Session
-from rhino_hil.state import LoopEvent, RobotState, state_from_telemetry
-from rhino_hil.transport import open_transport
+from rhino_hil.link.session import Session
+from rhino_hil.link.transport import open_transport
+from rhino_hil.loop.contract import LoopEvent, RobotState, state_from_telemetry
+from rhino_hil.teach.application import ImpedanceApp
 
 
 class Rig:

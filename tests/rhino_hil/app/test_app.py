@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from app_rig import Rig
 
-from rhino_hil import motion as appmod
-from rhino_hil.app import LOG_COLUMNS, CommandError
-from rhino_hil.datalog import read_log
+from rhino_hil.teach import motion as appmod
+from rhino_hil.teach.application import LOG_COLUMNS, CommandError
+from rhino_hil.teach.datalog import read_log
 
 PENDANT_KEYS = (
     "telemetry_seq", "t_s", "state", "trip", "frame", "impedance", "speed_override", "jog", "joint_rad",

@@ -12,7 +12,7 @@ import pytest
 
 from protocol.errors import FileFormatError
 from rhino_hil.cli import main
-from rhino_hil.datalog import CsvLog, export_log, read_log
+from rhino_hil.teach.datalog import CsvLog, export_log, read_log
 
 COLS = ("t_s", "seq", "fz_g")
 
@@ -46,7 +46,7 @@ def test_blocks_are_on_disk_before_close(tmp_path: Path) -> None:
 def test_a_killed_writer_leaves_a_readable_log(tmp_path: Path) -> None:
     path = tmp_path / "crash.csv"
     code = (
-        "import os\nfrom rhino_hil.datalog import CsvLog\n"
+        "import os\nfrom rhino_hil.teach.datalog import CsvLog\n"
         f"log = CsvLog({str(path)!r}, ('t_s', 'x'), block_rows=100)\n"
         "for i in range(1050): log.append((i * 1e-3, i))\n"
         "os._exit(9)\n"

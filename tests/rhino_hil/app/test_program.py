@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rhino_hil.errors import ProgramError
-from rhino_hil.program import (
+from rhino_hil.teach.program import (
     Program,
     Waypoint,
     dumps_program,

@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 
 from rhino_hil.cli import main
-from rhino_hil.datalog import read_log
-from rhino_hil.kinematics import reachable
-from rhino_hil.program import Program, Waypoint, load_program, save_program
-from rhino_hil.runner import program_with_impedance
+from rhino_hil.control.kinematics import reachable
+from rhino_hil.headless.runner import program_with_impedance
+from rhino_hil.teach.datalog import read_log
+from rhino_hil.teach.program import Program, Waypoint, load_program, save_program
 
 SIM = "sim:?scene=table&lockstep=1&seed=1"
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rhino_hil.cli import main
-from rhino_hil.scenarios import SCENARIOS, _load_nominal, check_targets, compliance_for_band, run_scenario
+from rhino_hil.headless.scenarios import SCENARIOS, _load_nominal, check_targets, compliance_for_band, run_scenario
 
 WRITING_BAND_G = (10.0, 200.0)
 MAX_LATERAL_MM = 2.0
@@ -94,7 +94,7 @@ def test_scenario_list(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_oscillation_detector_on_known_signals() -> None:
-    from rhino_hil.scenario_metrics import oscillation as _oscillation
+    from rhino_hil.headless.metrics import oscillation as _oscillation
 
     t = np.arange(3000) * 1e-3
     noise = np.random.default_rng(0).normal(0.0, 0.7, t.size)  # the load cells' noise

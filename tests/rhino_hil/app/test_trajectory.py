@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rhino_hil.trajectory import OVERRIDE_RAMP_PER_S, Playback, Segment, Trapezoid, path_length_m
+from rhino_hil.teach.trajectory import OVERRIDE_RAMP_PER_S, Playback, Segment, Trapezoid, path_length_m
 
 DT = 1e-3
 

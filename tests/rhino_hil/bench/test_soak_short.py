@@ -11,7 +11,7 @@ from protocol import DeviceState, Fault, Status
 from rhino_hil.benchmarks import soak
 from rhino_hil.benchmarks.soak import HOLD_GAIN_V_PER_RAD, RING_SIZE, SoakHandler, pattern_table_mv, run_soak
 from rhino_hil.device import DeviceDescription
-from rhino_hil.state import RobotState
+from rhino_hil.loop.contract import RobotState
 from virtual_rhino.model import DeviceModel
 from virtual_rhino.physics import Plant
 from virtual_rhino.scene import load_scene

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from rhino_hil import thesis_defaults as td
+from rhino_hil.control import defaults as td
 
 
 class IdealPlant:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rhino_hil import thesis_defaults as td
+from rhino_hil.control import defaults as td
 
 
 def test_physical_pi_gains_reproduce_the_normalised_thesis_loop() -> None:

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from protocol import DeviceKind
-from rhino_hil import kinematics as kin
-from rhino_hil import thesis_defaults as td
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
+from rhino_hil.control.forces import ForceSensor, task_force
+from rhino_hil.control.regulator import GainError
 from rhino_hil.device import DeviceDescription
-from rhino_hil.forces import ForceSensor, task_force
-from rhino_hil.regulator import GainError
-from rhino_hil.state import G_TO_N
+from rhino_hil.loop.contract import G_TO_N
 
 CPG = np.array(td.CELL_COUNTS_PER_G)
 

@@ -7,12 +7,12 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from rhino_hil import kinematics as kin
-from rhino_hil import thesis_defaults as td
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
+from rhino_hil.control.forces import task_force as task_force_frame
+from rhino_hil.control.impedance import ImpedanceController
+from rhino_hil.control.regulator import GainError
 from rhino_hil.errors import SafetyTrip
-from rhino_hil.forces import task_force as task_force_frame
-from rhino_hil.impedance import ImpedanceController
-from rhino_hil.regulator import GainError
 
 T = td.LOOP_PERIOD_S
 READY_CYL = np.array([0.30, 0.05, 0.2])

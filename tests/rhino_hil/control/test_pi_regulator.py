@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from rhino_hil import thesis_defaults as td
-from rhino_hil.regulator import GainError, PIRegulator
+from rhino_hil.control import defaults as td
+from rhino_hil.control.regulator import GainError, PIRegulator
 
 T = td.LOOP_PERIOD_S
 

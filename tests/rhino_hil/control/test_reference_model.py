@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from rhino_hil import thesis_defaults as td
-from rhino_hil.reference_model import ReferenceModel, axis_model
-from rhino_hil.regulator import GainError
-from rhino_hil.thesis_defaults import AxisImpedance
+from rhino_hil.control import defaults as td
+from rhino_hil.control.defaults import AxisImpedance
+from rhino_hil.control.reference_model import ReferenceModel, axis_model
+from rhino_hil.control.regulator import GainError
 
 T = td.LOOP_PERIOD_S
 RIGID = AxisImpedance(math.inf)

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from protocol import DeviceKind
-from rhino_hil import kinematics as kin
-from rhino_hil import thesis_defaults as td
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
+from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import RhinoHilError, SafetyTrip
-from rhino_hil.supervisor import Supervisor, SupervisorLimits
 
 OK_THETA = np.concatenate([kin.inverse([0.3, 0.05, 0.0]), np.zeros(3)])
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from rhino_hil import kinematics as kin
-from rhino_hil import thesis_defaults as td
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
 
 D = td.LINK_LENGTH_M
 RNG = np.random.default_rng(20260513)
@@ -182,7 +182,7 @@ def test_soft_limits_trip_before_the_virtual_robots_limit_switches() -> None:
 def test_bench_kinematics_and_controller_per_call() -> None:
     import timeit
 
-    from rhino_hil.impedance import ImpedanceController
+    from rhino_hil.control.impedance import ImpedanceController
 
     theta = np.concatenate([kin.inverse([0.3, 0.05, 0.2]), np.zeros(3)])
     jac = kin.jacobian(theta, "cartesian")

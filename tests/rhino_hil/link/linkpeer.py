@@ -34,8 +34,8 @@ from protocol import (
     Pong,
     Telemetry,
 )
-from rhino_hil.handlers import ZeroHandler
-from rhino_hil.state import RobotState
+from rhino_hil.loop.contract import RobotState
+from rhino_hil.testing.handlers import ZeroHandler
 
 Responder = Callable[["PtyPeer", int, Message], None]
 

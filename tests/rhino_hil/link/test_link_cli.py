@@ -8,7 +8,7 @@ import pytest
 from linkpeer import PtyPeer
 
 from rhino_hil.cli import main
-from rhino_hil.linkcli import probe_port
+from rhino_hil.link.cli import probe_port
 
 
 def test_info_json_reports_the_device_and_the_transport(

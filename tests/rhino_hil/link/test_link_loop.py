@@ -13,10 +13,10 @@ from linkpeer import DeviceProcess
 
 from protocol import DeviceState, Fault
 from rhino_hil.errors import NakError, RhinoHilError
-from rhino_hil.loop import LoopClient
-from rhino_hil.session import Session
-from rhino_hil.state import LoopEvent
-from rhino_hil.transport import open_transport
+from rhino_hil.link.session import Session
+from rhino_hil.link.transport import open_transport
+from rhino_hil.loop.client import LoopClient
+from rhino_hil.loop.contract import LoopEvent
 
 LINK_LOSS_BOUND_S = 0.020
 """SPEC 6.4 and the issue: the loss is reported within 20 ms."""

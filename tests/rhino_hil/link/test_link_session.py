@@ -13,8 +13,8 @@ from linkpeer import PtyPeer, answer_info, make_info, make_telemetry
 
 from protocol import Hello, Message, MsgType, Nak, NakCode, SetVoltages, encode, frame
 from rhino_hil.errors import HandshakeError, NakError, TransportError, VersionMismatchError
-from rhino_hil.session import Session, link_timeout_s
-from rhino_hil.transport import SpawnTransport, open_transport
+from rhino_hil.link.session import Session, link_timeout_s
+from rhino_hil.link.transport import SpawnTransport, open_transport
 
 
 def _session(peer: PtyPeer) -> Session:

@@ -10,8 +10,8 @@ from linkpeer import PtyPeer
 
 from protocol import Hello, encode
 from rhino_hil.errors import TransportError
-from rhino_hil.session import Session
-from rhino_hil.transport import SerialTransport, SpyTransport, open_transport
+from rhino_hil.link.session import Session
+from rhino_hil.link.transport import SerialTransport, SpyTransport, open_transport
 
 
 @pytest.mark.parametrize(

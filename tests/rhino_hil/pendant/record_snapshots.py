@@ -1,7 +1,7 @@
 """Record the loop snapshots the pendant's screenshot tests replay (tests/data/pendant/*.json).
 
 Run ``.venv/bin/python tests/rhino_hil/pendant/record_snapshots.py`` after a change to what
-:class:`rhino_hil.app.ImpedanceApp` puts in its snapshot; ``test_pendant_snapshots.py``
+:class:`rhino_hil.teach.application.ImpedanceApp` puts in its snapshot; ``test_pendant_snapshots.py``
 checks that the recorded keys still match a live snapshot.  The device is the lockstep
 virtual Rhino with seed 1 on the ``table`` scene; the script enables it, teaches two
 waypoints with fixed jog increments, applies the writing preset and records:
@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rhino_hil.loop import LoopClient
+from rhino_hil.loop.client import LoopClient
 from rhino_hil.pendant.bridge import spawn_url
 
 OUT = Path(__file__).resolve().parents[2] / "data" / "pendant"

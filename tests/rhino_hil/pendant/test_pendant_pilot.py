@@ -19,12 +19,12 @@ from conftest import LOCKSTEP_URL, host, keys, run_async, until
 from textual.pilot import Pilot
 from textual.widgets import Button, Checkbox, DataTable, Input, Select
 
-from rhino_hil.loop import LoopClient
+from rhino_hil.loop.client import LoopClient
 from rhino_hil.pendant.app import PendantApp
 from rhino_hil.pendant.bridge import spawn_params
 from rhino_hil.pendant.program_pane import WaypointEditScreen
 from rhino_hil.pendant.screens import ConfirmResetScreen
-from rhino_hil.program import load_program
+from rhino_hil.teach.program import load_program
 
 SIZE = (160, 50)
 DATA = Path(__file__).resolve().parents[2] / "data" / "pendant"

@@ -7,9 +7,9 @@ import math
 import numpy as np
 
 from rhino_hil.analysis.robustness import robustness_test
-from rhino_hil.kinematics import jacobian
+from rhino_hil.control.defaults import PRESETS
+from rhino_hil.control.kinematics import jacobian
 from rhino_hil.pendant.robust import check_robustness, regulator_closed_loop
-from rhino_hil.thesis_defaults import PRESETS
 
 AXES = ("r", "z", "psi")
 THETA = [2.5, 0.35, 0.0]  # the virtual Rhino's power-up pose (elbow, shoulder, waist)

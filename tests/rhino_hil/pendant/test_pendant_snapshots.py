@@ -24,9 +24,9 @@ from textual.pilot import Pilot
 
 from protocol import DeviceKind
 from rhino_hil.device import DeviceDescription
+from rhino_hil.loop.contract import LoopEvent
 from rhino_hil.pendant.app import PendantApp
 from rhino_hil.pendant.screens import ConfirmResetScreen
-from rhino_hil.state import LoopEvent
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "pendant"
 SIZE = (160, 50)

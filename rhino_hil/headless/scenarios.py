@@ -2,8 +2,8 @@
 
 ``rhino-hil scenario list`` names them; ``rhino-hil scenario run NAME [--impedance on|off]
 [--json]`` spawns ``virtual-rhino`` with the scene (``spawn:?scene=..&lockstep=1&seed=..``),
-runs a program through :class:`~rhino_hil.loop.LoopClient` and
-:class:`~rhino_hil.app.ImpedanceApp` exactly as ``rhino-hil run`` would, logs every cycle to
+runs a program through :class:`~rhino_hil.loop.client.LoopClient` and
+:class:`~rhino_hil.teach.application.ImpedanceApp` exactly as ``rhino-hil run`` would, logs every cycle to
 CSV, and computes the metrics from that log.
 
 Programs are designed from what a user knows: the scene file's ``[nominal]`` table (the
@@ -15,7 +15,7 @@ the uncertain band at :data:`DESCENT_MM_S`, because no controller can soften the
 of the arm's reflected motor inertia (about 20 kg at the pen for 524:1 gears) faster than
 the 0.1 s motor time constant allows.
 
-The metrics are computed by :mod:`rhino_hil.scenario_metrics` from the run's CSV log.
+The metrics are computed by :mod:`rhino_hil.headless.metrics` from the run's CSV log.
 """
 
 from __future__ import annotations
@@ -33,12 +33,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from . import thesis_defaults as td
-from .datalog import read_log
-from .errors import LinkError
-from .runner import TARE_WAIT_S, Progress, RunSummary, execute_program, program_with_impedance
-from .scenario_metrics import check_targets, compute_metrics
-from .state import G_TO_N
+from rhino_hil.control import defaults as td
+from rhino_hil.errors import LinkError
+from rhino_hil.headless.metrics import check_targets, compute_metrics
+from rhino_hil.headless.runner import TARE_WAIT_S, Progress, RunSummary, execute_program, program_with_impedance
+from rhino_hil.loop.contract import G_TO_N
+from rhino_hil.teach.datalog import read_log
 
 __all__ = [
     "DESCENT_MM_S",
@@ -243,7 +243,7 @@ def _pad_scene(text: str, pad_at_s: float, directory: str) -> str:
 
 
 def _estimate_duration_s(program: dict[str, Any]) -> float:
-    from .trajectory import Segment
+    from rhino_hil.teach.trajectory import Segment
 
     wps = program["waypoints"]
     total = 2.0  # joint-space approach from the power-up pose (at most ~2 s at 0.3 rad/s)
@@ -276,7 +276,7 @@ def run_scenario(
     log_path
         Keep the CSV log here (default: a temporary file, deleted).
     """
-    from .loop import LoopClient
+    from rhino_hil.loop.client import LoopClient
 
     sc = SCENARIOS.get(name)
     if sc is None:
@@ -367,7 +367,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         options["stiffness"] = args.stiffness
     progress = Progress(None if args.quiet else sys.stderr)
     if args.save_program:
-        from .program import program_from_dict, save_program
+        from rhino_hil.teach.program import program_from_dict, save_program
 
         nominal, _ = _load_nominal(SCENARIOS[args.name].scene)
         designed = program_with_impedance(SCENARIOS[args.name].build(nominal, options), args.impedance == "on")

@@ -31,8 +31,8 @@ def probe_port(url: str, timeout_s: float = PROBE_TIMEOUT_S) -> dict[str, Any]:
     timeout_s
         Wait per HELLO in seconds (two HELLOs are sent).
     """
-    from .session import Session
-    from .transport import open_transport
+    from rhino_hil.link.session import Session
+    from rhino_hil.link.transport import open_transport
 
     try:
         with Session(open_transport(url)) as session:
@@ -100,8 +100,8 @@ def _info_text(description: dict[str, Any], transport: dict[str, Any], rtt_s: fl
 
 def run_info(args: argparse.Namespace) -> int:
     """Handshake on ``--port`` and print INFO."""
-    from .session import Session
-    from .transport import open_transport
+    from rhino_hil.link.session import Session
+    from rhino_hil.link.transport import open_transport
 
     with Session(open_transport(args.port)) as session:
         device = session.handshake()

@@ -158,7 +158,7 @@ COND_J_LIMIT = 20.0
 """Largest condition number of the arm Jacobian the supervisor accepts in task mode.  §3.5: "the
 Jacobian ... whose condition number we may allow to go to 10 or 20"; we take the upper figure.
 (The thesis's Table 3-1 overstates cond(J) near singularities by about 2x; see
-:func:`rhino_hil.kinematics.planar_condition`.  With the correct value, 20 means the elbow is
+:func:`rhino_hil.control.kinematics.planar_condition`.  With the correct value, 20 means the elbow is
 within about 5.7 degrees of straight or folded.)"""
 
 JOINT_SOFT_LOWER_RAD: tuple[float, ...] = (-0.18, -0.48, -2.48, -1.48, -2.98, -1.25)

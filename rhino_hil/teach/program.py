@@ -45,8 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from protocol.errors import line_of
-
-from .errors import ProgramError
+from rhino_hil.errors import ProgramError
 
 __all__ = [
     "FORMAT_VERSION",

@@ -1,6 +1,6 @@
 """The contract between the 1 kHz loop and what runs inside it.
 
-The loop (:mod:`rhino_hil.loop`) turns each TELEMETRY into a :class:`RobotState`
+The loop (:mod:`rhino_hil.loop.client`) turns each TELEMETRY into a :class:`RobotState`
 and hands it to a :class:`CycleHandler`, which returns the motor voltages for
 that cycle.  The handler also answers commands from clients (the pendant, the
 headless runner) and produces picklable snapshots for them at UI rate.  The
@@ -15,8 +15,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from protocol import DeviceState, Status, Telemetry
-
-from .device import DeviceDescription
+from rhino_hil.device import DeviceDescription
 
 __all__ = ["CycleHandler", "LoopEvent", "RobotState", "state_from_telemetry"]
 

@@ -23,9 +23,8 @@ from typing import Literal
 
 import numpy as np
 
-from protocol.errors import RhinoHilError
-
-from . import thesis_defaults as td
+from rhino_hil.control import defaults as td
+from rhino_hil.errors import KinematicsError
 
 __all__ = [
     "AXIS_NAMES",
@@ -66,10 +65,6 @@ TASK_FRAMES: tuple[Frame, ...] = ("cylindrical", "cartesian")
 
 AXIS_NAMES: dict[str, tuple[str, str, str]] = {"cylindrical": ("r", "z", "psi"), "cartesian": ("x", "y", "z")}
 """Task-axis names per frame, in frame order."""
-
-
-class KinematicsError(RhinoHilError, ValueError):
-    """A pose outside the workspace, a singular Jacobian or an unknown frame."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -516,7 +511,7 @@ def reachable(
 
     The wrist point must lie between ``margin_m`` and ``2d - margin_m`` from the shoulder; in the
     Cartesian frame the tool must also be ``margin_m`` off the waist axis.  Joint soft limits are
-    the supervisor's concern (:mod:`rhino_hil.supervisor`).
+    the supervisor's concern (:mod:`rhino_hil.control.supervisor`).
     """
     a, b, _ = _wrist_relative(x_task, frame, geometry)
     rho = math.hypot(a, b)

@@ -6,7 +6,7 @@ exceeded; :meth:`Supervisor.filter_volts` clamps the command to the voltage limi
 motor pushing further beyond its soft joint limit, and trips on a non-finite command.  A trip
 latches: every later call raises the same :class:`SafetyTrip` until :meth:`Supervisor.reset`
 (the deliberate reset a teach-pendant user expects).  The loop turns a :class:`SafetyTrip` into
-a latching STOP on the device (``rhino_hil.state.CycleHandler``).
+a latching STOP on the device (``rhino_hil.loop.contract.CycleHandler``).
 
 Trip reasons: ``joint_limit``, ``cell_force``, ``tool_force``, ``cond_limit``,
 ``nonfinite_command``, plus whatever :meth:`Supervisor.trip` is given (``singular_jacobian``
@@ -23,9 +23,9 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from . import thesis_defaults as td
-from .device import DeviceDescription
-from .errors import SafetyTrip
+from rhino_hil.control import defaults as td
+from rhino_hil.device import DeviceDescription
+from rhino_hil.errors import SafetyTrip
 
 __all__ = ["TRIP_REASONS", "Supervisor", "SupervisorLimits"]
 

@@ -18,7 +18,7 @@ import time
 from collections.abc import Sequence
 from types import TracebackType
 
-from .errors import TransportError
+from rhino_hil.errors import TransportError
 
 __all__ = ["VirtualRhinoProcess", "device_argv"]
 

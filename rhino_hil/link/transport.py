@@ -39,9 +39,8 @@ from typing import IO, Any
 from urllib.parse import parse_qsl, urlencode
 
 from protocol import Decoder, MsgType
-
-from .errors import TransportError
-from .virtual_process import VirtualRhinoProcess
+from rhino_hil.errors import TransportError
+from rhino_hil.link.virtual_process import VirtualRhinoProcess
 
 __all__ = [
     "DEFAULT_BAUD",
@@ -232,7 +231,7 @@ class SerialTransport(Transport):
 class SpawnTransport(Transport):
     """Starts a ``virtual-rhino`` process and talks to its pty through :class:`SerialTransport`.
 
-    The process itself is a :class:`~rhino_hil.virtual_process.VirtualRhinoProcess`
+    The process itself is a :class:`~rhino_hil.link.virtual_process.VirtualRhinoProcess`
     (start, wait for the ``PTY`` line, stop); this class adds the port on top of it.
 
     Parameters

@@ -1,4 +1,4 @@
-"""One protocol conversation with a device over a :class:`~rhino_hil.transport.Transport`.
+"""One protocol conversation with a device over a :class:`~rhino_hil.link.transport.Transport`.
 
 :class:`Session` speaks the host side of ``protocol/SPEC.md``: HELLO/INFO with
 a version check, CONFIGURE, ENABLE, DISABLE, STOP, CLEAR, PING, the stream of
@@ -48,10 +48,9 @@ from protocol import (
     Telemetry,
 )
 from protocol.framing import frame
-
-from .device import DeviceDescription
-from .errors import HandshakeError, LinkLostError, NakError, VersionMismatchError
-from .transport import Transport
+from rhino_hil.device import DeviceDescription
+from rhino_hil.errors import HandshakeError, LinkLostError, NakError, VersionMismatchError
+from rhino_hil.link.transport import Transport
 
 __all__ = [
     "LINK_LOSS_MIN_S",

@@ -1,7 +1,7 @@
 """``rhino-hil run PROGRAM``: play a taught program headless, with progress on stderr and a summary.
 
-The run goes through the same path as the pendant: a :class:`~rhino_hil.loop.LoopClient`
-starts the loop process on ``--port`` with :class:`~rhino_hil.app.ImpedanceApp` as its
+The run goes through the same path as the pendant: a :class:`~rhino_hil.loop.client.LoopClient`
+starts the loop process on ``--port`` with :class:`~rhino_hil.teach.application.ImpedanceApp` as its
 handler, the program is loaded with ``program_set``, the device enabled, and ``run``
 started.  Progress (device time, waypoint, pen force) goes to stderr, once per waypoint
 when stderr is not a terminal; the summary goes to stdout (``--json`` for machines).
@@ -24,8 +24,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import IO, Any
 
-from .errors import LinkError
-from .program import Program, load_program
+from rhino_hil.errors import LinkError
+from rhino_hil.teach.program import Program, load_program
 
 __all__ = ["RunSummary", "execute_program", "program_with_impedance", "register"]
 
@@ -141,9 +141,10 @@ def execute_program(
     Parameters
     ----------
     client
-        A :class:`~rhino_hil.loop.LoopClient` whose handler is :class:`~rhino_hil.app.ImpedanceApp`.
+        A :class:`~rhino_hil.loop.client.LoopClient` running
+        :class:`~rhino_hil.teach.application.ImpedanceApp`.
     program
-        Program dict (:meth:`rhino_hil.program.Program.to_dict` form).
+        Program dict (:meth:`rhino_hil.teach.program.Program.to_dict` form).
     max_device_s
         Give up after this much device time from the start of the run.
     progress
@@ -227,7 +228,7 @@ def _print_summary(summary: RunSummary, prog: Program, stream: IO[str]) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .loop import LoopClient
+    from rhino_hil.loop.client import LoopClient
 
     prog = load_program(args.program)
     data = program_with_impedance(prog.to_dict(), args.impedance == "on")
@@ -253,7 +254,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def register(subparsers: Any) -> None:
     """Add ``rhino-hil run PROGRAM``."""
     p = subparsers.add_parser("run", help="play a taught program headless and print a summary")
-    p.add_argument("program", help="program file (TOML, see rhino_hil.program)")
+    p.add_argument("program", help="program file (TOML, see rhino_hil.teach.program)")
     p.add_argument("--port", default="spawn:?scene=table&lockstep=1", help="device URL (default: %(default)s)")
     p.add_argument("--impedance", choices=("on", "off"), default="on",
                    help="on: as programmed; off: every segment stiff position control")

@@ -11,7 +11,7 @@ written.  Clients talk to it through
 - a command pipe: ``(req_id, kind, name, args)`` in, ``("reply", req_id, ok, value)`` out;
 - a snapshot slot in shared memory (a seqlock over two buffers: latest wins and
   the loop never waits for a reader), written at UI rate (~30 Hz);
-- an event pipe of :class:`~rhino_hil.state.LoopEvent`, written only when it has
+- an event pipe of :class:`~rhino_hil.loop.contract.LoopEvent`, written only when it has
   room (held back otherwise, never blocking the loop).
 
 Link loss (SPEC 6.4): no valid TELEMETRY for ``max(20 ms, 5 periods)``, or a
@@ -36,10 +36,10 @@ from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any
 
-from . import errors as _errors
-from .device import DeviceDescription
-from .errors import LinkError, LinkLostError, NakError, RhinoHilError, SafetyTrip
-from .state import CycleHandler, LoopEvent
+from rhino_hil import errors as _errors
+from rhino_hil.device import DeviceDescription
+from rhino_hil.errors import LinkError, LinkLostError, NakError, RhinoHilError, SafetyTrip
+from rhino_hil.loop.contract import CycleHandler, LoopEvent
 
 __all__ = [
     "DEFAULT_HANDLER",
@@ -72,7 +72,7 @@ class LoopConfig:
 
 
 def load_handler(path: str, args: dict[str, Any]) -> CycleHandler:
-    """Build a :class:`~rhino_hil.state.CycleHandler` from ``"package.module:Class"`` and keyword args."""
+    """Build a :class:`~rhino_hil.loop.contract.CycleHandler` from ``"package.module:Class"`` and keyword args."""
     module, _, name = path.partition(":")
     if not name:
         module, _, name = path.rpartition(".")
@@ -186,7 +186,7 @@ class LoopClient:
     url
         Transport URL (``spawn:``, a port path, ...), opened inside the loop process.
     handler
-        ``"module:Class"`` of the :class:`~rhino_hil.state.CycleHandler`, built there
+        ``"module:Class"`` of the :class:`~rhino_hil.loop.contract.CycleHandler`, built there
         with ``handler_args`` as keyword arguments.
     rate_hz
         Telemetry rate to CONFIGURE (one of the device's rates).
@@ -224,7 +224,7 @@ class LoopClient:
         self._snap: dict[str, Any] | None = None
         self._reply_timeout_s = reply_timeout_s
         cfg = LoopConfig(url, handler, dict(handler_args or {}), rate_hz, watchdog_ms, realtime, link_timeout_s)
-        from .loop_runner import run_loop  # the process body; imported late (it imports this module)
+        from rhino_hil.loop.process import run_loop  # the process body; imported late (it imports this module)
 
         ctx = multiprocessing.get_context("spawn")
         self._conn, child_conn = ctx.Pipe(duplex=True)
@@ -308,7 +308,7 @@ class LoopClient:
         return self._call("handler", name, args)
 
     def stats(self, reset: bool = False) -> dict[str, Any]:
-        """Link and loop statistics (see :class:`rhino_hil.session.LinkStats`); ``reset`` zeroes them after."""
+        """Link and loop statistics (see :class:`rhino_hil.link.session.LinkStats`); ``reset`` zeroes them after."""
         result: dict[str, Any] = self._call("loop", "stats", {"reset": reset})
         return result
 

@@ -1,7 +1,7 @@
 """Per-joint PI tracking regulator k(s) = (k s + P)/s (thesis eq. 4-6), discretised, with anti-windup.
 
 The thesis's compensator in physical units is ``u = kp e + ki int(e) dt`` with ``kp`` in V/rad and
-``ki`` in V/(rad s); its defaults (``40 (s + 1)/s``) come from :mod:`rhino_hil.thesis_defaults`.
+``ki`` in V/(rad s); its defaults (``40 (s + 1)/s``) come from :mod:`rhino_hil.control.defaults`.
 At the loop period ``T`` the integral is accumulated by the backward (implicit) rectangle rule,
 ``I[n] = I[n-1] + ki T e[n]``, ``u[n] = kp e[n] + I[n]``, i.e. ``C(z) = kp + ki T z / (z - 1)``.
 
@@ -20,15 +20,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from protocol.errors import RhinoHilError
-
-from . import thesis_defaults as td
+from rhino_hil.control import defaults as td
+from rhino_hil.errors import GainError
 
 __all__ = ["GainError", "PIRegulator"]
-
-
-class GainError(RhinoHilError, ValueError):
-    """A controller gain or parameter that cannot be accepted (negative, not finite, wrong shape)."""
 
 
 def _per_joint(value: float | Sequence[float] | np.ndarray, n: int, name: str) -> np.ndarray:

@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from . import thesis_defaults as td
-from .datalog import LogData
+from rhino_hil.control import defaults as td
+from rhino_hil.teach.datalog import LogData
 
 __all__ = [
     "CONTACT_THRESHOLD_G",
@@ -175,7 +175,7 @@ def compute_metrics(
     Parameters
     ----------
     log
-        The run's CSV log (a cylindrical-frame run of :class:`~rhino_hil.app.ImpedanceApp`).
+        The run's CSV log (a cylindrical-frame run of :class:`~rhino_hil.teach.application.ImpedanceApp`).
     program
         The program dict that ran (its ``contact`` segments select the cycles and give the strokes).
     normal_axis, normal_sign

@@ -1,10 +1,10 @@
-"""The body of the loop process started by :class:`rhino_hil.loop.LoopClient`.
+"""The body of the loop process started by :class:`rhino_hil.loop.client.LoopClient`.
 
 One thread, no blocking call on the cycle path.  Per TELEMETRY:
 ``state_from_telemetry -> handler.step -> Session.send_voltages``; after the
 answer is written: ACK/NAK bookkeeping, device EVENTs, client commands, and at
 UI rate the snapshot and the handler's events.  Link loss (SPEC 6.4) and
-reconnection are handled here too (see :mod:`rhino_hil.loop`).
+reconnection are handled here too (see :mod:`rhino_hil.loop.client`).
 """
 
 from __future__ import annotations
@@ -24,13 +24,20 @@ import numpy as np
 
 from protocol import Ack, Clear, Configure, DeviceState, Disable, Enable, Fault, Message, Nak, NakCode, Stop
 from protocol import EventCode as _EC
-
-from .device import DeviceDescription
-from .errors import HandshakeError, LinkError, LinkLostError, NakError, RhinoHilError, SafetyTrip, VersionMismatchError
-from .loop import LoopConfig, SnapshotSlot, error_tuple, load_handler, request_realtime
-from .session import REPLY_TIMEOUT_S, SampleRing, Session, TelemetrySample, link_timeout_s
-from .state import LoopEvent, state_from_telemetry
-from .transport import open_transport
+from rhino_hil.device import DeviceDescription
+from rhino_hil.errors import (
+    HandshakeError,
+    LinkError,
+    LinkLostError,
+    NakError,
+    RhinoHilError,
+    SafetyTrip,
+    VersionMismatchError,
+)
+from rhino_hil.link.session import REPLY_TIMEOUT_S, SampleRing, Session, TelemetrySample, link_timeout_s
+from rhino_hil.link.transport import open_transport
+from rhino_hil.loop.client import LoopConfig, SnapshotSlot, error_tuple, load_handler, request_realtime
+from rhino_hil.loop.contract import LoopEvent, state_from_telemetry
 
 __all__ = ["SNAPSHOT_HZ", "run_loop"]
 

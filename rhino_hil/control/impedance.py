@@ -5,15 +5,15 @@ force the environment exerts on the tool, in the task frame) drives the referenc
 ``M x_d'' + B x_d' + K (x_d - r) = f`` (eq. 2-29), which in the stiffness-only case is
 ``x_d = r + K^-1 f`` (eq. 4-2, so that ``e_x = 0`` means ``K (x - r) = f``, eq. 4-3) and with
 impedance off is plain position control ``x_d = r``
-(:mod:`rhino_hil.reference_model`).  The task error ``e_x = x_d - T(theta)`` is scaled per axis by
+(:mod:`rhino_hil.control.reference_model`).  The task error ``e_x = x_d - T(theta)`` is scaled per axis by
 the diagonal workspace gain matrix ``P`` of Fig. 4-2 (§4.5: small ``P`` in a direction of
 high environmental stiffness raises curve A of Fig. 4-10, large ``P`` elsewhere sharpens
 tracking) and mapped to joint space through the Jacobian, ``e_theta = J(theta)^-1 P e_x``: eq. 3-1,
 the first-order replacement for ``T^-1(x_d) - theta``, computed by solving ``J e_theta = P e_x``
-in closed form (:func:`rhino_hil.kinematics.resolve_task_error`); no inverse kinematics is ever
+in closed form (:func:`rhino_hil.control.kinematics.resolve_task_error`); no inverse kinematics is ever
 evaluated.  Each joint then has the tracking regulator ``k(s) = (k s + P)/s`` (eq. 4-6, where this
 ``P`` is the integral gain, not the workspace matrix; §4.4 defaults ``40 (s + 1)/s`` V/rad),
-discretised with anti-windup (:mod:`rhino_hil.regulator`); its
+discretised with anti-windup (:mod:`rhino_hil.control.regulator`); its
 closed loop ``H(s)`` should be near ``lambda(s) I`` with one dominant pole (§3.5) so that the
 coordinate transformation does not destabilise the loop (eqs. 3-14, 3-37).  The wrist, wrist
 rotation and gripper are held by the same PI on their joint targets.  A *joint* mode runs
@@ -30,12 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from . import kinematics as kin
-from . import thesis_defaults as td
-from .errors import SafetyTrip
-from .reference_model import ReferenceModel
-from .regulator import GainError, PIRegulator
-from .thesis_defaults import AxisImpedance
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
+from rhino_hil.control.defaults import AxisImpedance
+from rhino_hil.control.reference_model import ReferenceModel
+from rhino_hil.control.regulator import GainError, PIRegulator
+from rhino_hil.errors import SafetyTrip
 
 __all__ = ["MODES", "ImpedanceController"]
 
@@ -51,7 +51,7 @@ class ImpedanceController:
     frame
         Task frame, ``"cylindrical"`` (the thesis demo) or ``"cartesian"``.
     preset
-        Initial gains (:data:`~rhino_hil.thesis_defaults.PRESETS` name) for both frames.
+        Initial gains (:data:`~rhino_hil.control.defaults.PRESETS` name) for both frames.
     impedance
         Impedance on; off is stiff position control (``x_d = r``).
     mode
@@ -103,7 +103,7 @@ class ImpedanceController:
         self.e_theta_rad = np.zeros(n)
         self.volts = np.zeros(n)
         self.cond = 1.0
-        """cond(J) at the last step's pose in the active frame (:func:`rhino_hil.kinematics.task_condition`);
+        """cond(J) at the last step's pose in the active frame (:func:`rhino_hil.control.kinematics.task_condition`);
         the supervisor's limit applies in task mode only."""
 
     # --------------------------------------------------------------- properties
@@ -317,7 +317,7 @@ class ImpedanceController:
         f_task
             Force the environment exerts on the tool in the active frame: ``(f_r, f_z, tau_psi)``
             in N, N, N m (cylindrical) or ``(f_x, f_y, f_z)`` in N (Cartesian); see
-            :func:`rhino_hil.forces.task_force`.
+            :func:`rhino_hil.control.forces.task_force`.
 
         Returns
         -------

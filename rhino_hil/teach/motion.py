@@ -7,7 +7,7 @@
 ``jog``   manual, speed capped: continuous with a release timeout on device time (the pendant
           re-sends the jog while a key is held; terminals send no key-up) or fixed increments;
 ``goto``  manual: one straight line to a waypoint at the capped speed;
-``run``   playback of the program (:class:`~rhino_hil.trajectory.Playback`): each segment's
+``run``   playback of the program (:class:`~rhino_hil.teach.trajectory.Playback`): each segment's
           impedance, preset and gains are applied as it starts (bumpless in the controller).
 
 A task-space move that starts in joint mode or near a singularity (the XR-1 may power up
@@ -22,13 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from protocol.errors import RhinoHilError
-
-from . import kinematics as kin
-from . import thesis_defaults as td
-from .impedance import ImpedanceController
-from .program import Program, Waypoint
-from .trajectory import JogRamp, Playback, Segment
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
+from rhino_hil.control.impedance import ImpedanceController
+from rhino_hil.errors import CommandError
+from rhino_hil.teach.program import Program, Waypoint
+from rhino_hil.teach.trajectory import JogRamp, Playback, Segment
 
 __all__ = [
     "APPROACH_ACCEL_RAD_S2",
@@ -75,10 +74,6 @@ TASK_COND_MARGIN = 0.5
 
 MOTIONS = ("hold", "jog", "goto", "run")
 """Motion sources; their index is the ``motion`` column of the cycle log."""
-
-
-class CommandError(RhinoHilError, ValueError):
-    """A client command that cannot be carried out now (bad argument, wrong state)."""
 
 
 class Motion:

@@ -9,8 +9,8 @@ Scales come from the device's INFO (:class:`~rhino_hil.device.DeviceDescription`
 Nulling (§4.3: "the sensors must be nulled every time an object is picked up ... in software"):
 :meth:`ForceSensor.request_tare` averages the next ``N`` samples per channel and then subtracts
 them; with ``auto_tare`` a change of grip (the squeeze ``|Ly - Ry| / 2`` crossing
-:data:`~rhino_hil.thesis_defaults.GRIP_DETECT_G`, with hysteresis, for
-:data:`~rhino_hil.thesis_defaults.GRIP_SETTLE_CYCLES` cycles) requests one.  Everything counts
+:data:`~rhino_hil.control.defaults.GRIP_DETECT_G`, with hysteresis, for
+:data:`~rhino_hil.control.defaults.GRIP_SETTLE_CYCLES` cycles) requests one.  Everything counts
 cycles, never the clock, so it is deterministic.
 """
 
@@ -22,11 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kinematics as kin
-from . import thesis_defaults as td
-from .device import DeviceDescription
-from .regulator import GainError
-from .state import G_TO_N
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
+from rhino_hil.control.regulator import GainError
+from rhino_hil.device import DeviceDescription
+from rhino_hil.loop.contract import G_TO_N
 
 __all__ = ["ForceReading", "ForceSensor", "task_force"]
 

@@ -1,6 +1,6 @@
 """The reference model ``M x_d'' + B x_d' + K (x_d - r) = f`` (thesis eq. 2-29), per task axis.
 
-Each task axis has its own diagonal ``M``, ``B``, ``K`` (:class:`~rhino_hil.thesis_defaults.AxisImpedance`)
+Each task axis has its own diagonal ``M``, ``B``, ``K`` (:class:`~rhino_hil.control.defaults.AxisImpedance`)
 and falls in one of four cases, decided when its gains are set:
 
 ``second``  ``M > 0``: state ``(x_d, v_d)``, discretised exactly with a zero-order hold on ``r`` and
@@ -17,7 +17,7 @@ and falls in one of four cases, decided when its gains are set:
 continuous solution at ``t = n T``.  Changing gains or toggling impedance never makes ``x_d``
 jump: the dynamic cases carry their state over, and an algebraic case (``static``, ``rigid``)
 starts from an offset equal to the old ``x_d`` minus its new law that decays with
-:data:`~rhino_hil.thesis_defaults.REFERENCE_BUMPLESS_TAU_S` (exactly, ``exp(-T / tau)`` per period).
+:data:`~rhino_hil.control.defaults.REFERENCE_BUMPLESS_TAU_S` (exactly, ``exp(-T / tau)`` per period).
 """
 
 from __future__ import annotations
@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from . import thesis_defaults as td
-from .regulator import GainError
-from .thesis_defaults import AxisImpedance
+from rhino_hil.control import defaults as td
+from rhino_hil.control.defaults import AxisImpedance
+from rhino_hil.control.regulator import GainError
 
 __all__ = ["AxisModel", "ReferenceModel", "axis_model"]
 

@@ -1,0 +1,528 @@
+"""The impedance-control application: the :class:`~rhino_hil.loop.contract.CycleHandler` the loop runs.
+
+:class:`ImpedanceApp` is thesis Fig. 4-8's "system software" rebuilt: a 1 kHz
+background cycle (load cells -> tool force -> reference model -> ``J^-1 P`` ->
+joint PI -> supervisor -> volts, :mod:`rhino_hil.control.impedance`) under a top level
+that jogs, teaches a series of reference points and plays them back with
+impedance on or off (§4.5).  Commands arrive between cycles
+(:meth:`ImpedanceApp.command`, names of DESIGN §4); :meth:`ImpedanceApp.snapshot`
+gives a pendant everything it shows; events report faults and progress.
+
+What moves the reference (hold, jog, go-to, run) lives in :mod:`rhino_hil.teach.motion`.
+Every cycle is appended to a CSV log when a ``log_path`` is given
+(:mod:`rhino_hil.teach.datalog`).  :meth:`ImpedanceApp.step` does only the cycle's
+arithmetic and one formatted log row; everything else waits for commands or
+snapshots.
+"""
+
+from __future__ import annotations
+
+import atexit
+import dataclasses
+import math
+import os
+import weakref
+from typing import Any
+
+import numpy as np
+
+from rhino_hil.control import defaults as td
+from rhino_hil.control import kinematics as kin
+from rhino_hil.control.forces import ForceReading, ForceSensor, task_force
+from rhino_hil.control.impedance import ImpedanceController
+from rhino_hil.control.regulator import GainError
+from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
+from rhino_hil.device import DeviceDescription
+from rhino_hil.errors import ProgramError, SafetyTrip
+from rhino_hil.loop.contract import G_TO_N, LoopEvent, RobotState
+from rhino_hil.teach.datalog import CsvLog
+from rhino_hil.teach.motion import MOTIONS, CommandError, Motion
+from rhino_hil.teach.program import Program, Waypoint, load_program, program_from_dict
+
+__all__ = ["ENABLE_WAIT_CYCLES", "LOG_COLUMNS", "CommandError", "ImpedanceApp"]
+
+ENABLE_WAIT_CYCLES = 500
+"""After ``enable``, motion commands are accepted for this many cycles before the device reports ENABLED."""
+
+
+LOG_COLUMNS: tuple[str, ...] = (
+    "t_s", "telemetry_seq", "status", "state", "limits",
+    *(f"q{i}_rad" for i in range(6)),
+    *(f"cell{i}_g" for i in range(6)),
+    *(f"applied{i}_v" for i in range(6)),
+    *(f"cmd{i}_v" for i in range(6)),
+    "r0", "r1", "r2", "xd0", "xd1", "xd2", "x0", "x1", "x2", "f0_n", "f1_n", "f2_n",
+    "tool_x_g", "tool_y_g", "tool_z_g", "mode_task", "impedance", "frame_cartesian", "motion",
+    "segment", "contact_expected", "cond", "tripped",
+)  # fmt: skip
+"""Per-cycle log columns.  Task vectors are in the active frame (``frame_cartesian`` says which):
+``r`` the reference, ``xd`` the reference-model output, ``x`` the measured pose T(theta), ``f`` the
+tool force; ``cell*_g`` are tared; ``motion`` is 0 hold, 1 jog, 2 goto, 3 run."""
+
+
+class ImpedanceApp:
+    """Jog, teach, playback and logging around :class:`~rhino_hil.control.impedance.ImpedanceController`.
+
+    Parameters
+    ----------
+    frame
+        Initial task frame (``cylindrical`` or ``cartesian``).
+    preset
+        Initial gains (``stiff``, ``writing``, ``free``).
+    impedance
+        Impedance on at start (off: stiff position control).
+    program
+        A program to load: a path to a TOML file or its dict form.
+    log_path
+        CSV log of every cycle, or None.
+    log_block_rows
+        Rows per log flush.
+    auto_tare
+        Null the load cells during the first cycles and when an object is gripped.
+    supervisor
+        Overrides of :class:`~rhino_hil.control.supervisor.SupervisorLimits`
+        (``cond_limit``, ``tool_force_limit_g`` ...).
+    """
+
+    def __init__(
+        self,
+        frame: str = "cylindrical",
+        preset: str = "stiff",
+        impedance: bool = True,
+        program: str | dict[str, Any] | None = None,
+        log_path: str | None = None,
+        log_block_rows: int = 250,
+        auto_tare: bool = True,
+        supervisor: dict[str, Any] | None = None,
+    ) -> None:
+        self._frame0, self._preset0, self._impedance0 = frame, preset, impedance
+        self.program: Program | None = None
+        if isinstance(program, str):
+            self.program = load_program(program)
+        elif program is not None:
+            self.program = program_from_dict(program, "<handler_args>")
+        self.log_path = log_path
+        self._log_block_rows = log_block_rows
+        self._auto_tare = auto_tare
+        self._supervisor_overrides = dict(supervisor or {})
+        self.log: CsvLog | None = None
+        self.device: DeviceDescription | None = None
+        self.period_s = td.LOOP_PERIOD_S
+        self._events: list[LoopEvent] = []
+        self._build(td.VOLTAGE_LIMIT_V, SupervisorLimits(), ForceSensor(auto_tare=auto_tare))
+        self._state: RobotState | None = None
+        self._reading: ForceReading | None = None
+        self._f_task = np.zeros(3)
+        self._volts = np.zeros(td.N_JOINTS)
+        self._driving = False
+        self._enable_wait = 0
+        self._t_prev: float | None = None
+        self.trip: SafetyTrip | None = None
+        self._row = np.zeros(len(LOG_COLUMNS))
+        self._atexit = False
+
+    def _build(self, voltage_limit_v: float, limits: SupervisorLimits, forces: ForceSensor) -> None:
+        self.ctrl = ImpedanceController(
+            frame=self._frame0, preset=self._preset0, impedance=self._impedance0,
+            period_s=self.period_s, voltage_limit_v=voltage_limit_v,
+        )
+        self.forces = forces
+        self.supervisor = Supervisor(limits)
+        self.motion = Motion(self.ctrl, limits.cond_limit, self._emit)
+        self.motion.preset = self._preset0
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def start(self, device: DeviceDescription, period_s: float) -> None:
+        """Adopt the device's scales and limits; open the log; tare during the first cycles."""
+        self.device = device
+        self.period_s = float(period_s)
+        forces = ForceSensor.from_device(device, auto_tare=self._auto_tare)
+        if self._auto_tare:
+            forces.request_tare()
+        limits = SupervisorLimits.from_device(device, **self._supervisor_overrides)
+        self._build(device.voltage_limit_mv * 1e-3, limits, forces)
+        self.trip = None
+        self._driving = False
+        if self.log_path and self.log is None:
+            self.open_log(self.log_path)
+
+    def open_log(self, path: str) -> None:
+        """Start (or restart) the per-cycle CSV log at ``path``."""
+        self.close_log()
+        meta = {
+            "device": self.device.to_dict() if self.device else None,
+            "period_s": self.period_s,
+            "program": self.program.to_dict() if self.program else None,
+            "columns": "see rhino_hil.teach.application.LOG_COLUMNS: task vectors in the active frame"
+            " (frame_cartesian)",
+        }
+        self.log = CsvLog(path, LOG_COLUMNS, block_rows=self._log_block_rows, meta=meta)
+        self.log_path = path
+        if not self._atexit:  # the loop process may end without closing its handler: flush the tail then
+            ref = weakref.WeakMethod(self.close_log)
+            atexit.register(lambda: (m := ref()) is not None and m())
+            self._atexit = True
+
+    def close_log(self) -> None:
+        """Flush and close the log (idempotent)."""
+        if self.log is not None:
+            self.log.close()
+            self.log = None
+
+    def close(self) -> None:
+        """Release what the app owns (the log); safe to call more than once."""
+        self.close_log()
+
+    # ------------------------------------------------------------------ the cycle
+
+    def step(self, state: RobotState) -> np.ndarray:
+        """One 1 kHz cycle: measured state -> motor voltages (zeros unless the device is ENABLED).
+
+        Raises
+        ------
+        SafetyTrip
+            When the supervisor trips (latched until ``clear``).
+        """
+        self._state = state
+        t = state.t_s
+        dt = self.period_s if self._t_prev is None else min(max(t - self._t_prev, 0.0), 10.0 * self.period_s)
+        self._t_prev = t
+        theta = state.joint_rad
+        reading = self.forces.update(state.cell_raw)
+        self._reading = reading
+        ctrl = self.ctrl
+        f_task = task_force(reading.tool_n, theta, ctrl.frame, wristrot_rad=float(theta[4]))
+        self._f_task = f_task
+        if not state.enabled or self.trip is not None:
+            self._enable_wait -= 1
+            if self._driving or (self.motion.kind != "hold" and self._enable_wait <= 0):
+                self.motion.halt("device not enabled" if self.trip is None else "stopped")
+            self._driving = False
+            ctrl.reset(theta, f_task)  # hold the measured pose, so that enabling is bumpless
+            self._volts = np.zeros(len(theta))
+            self._log_row(state, reading)
+            return self._volts
+        if not self._driving:
+            if self._enable_wait <= 0:  # enabled by someone else: start from the measured pose
+                ctrl.reset(theta, f_task)
+            self._driving = True
+            self._enable_wait = 0
+        try:
+            self.motion.advance(t, dt, self.program)
+            volts = ctrl.step(theta, f_task)
+            task = ctrl.mode == "task"
+            self.supervisor.check(theta, reading.cell_g, reading.tool_g, ctrl.cond if task else None)
+            out = self.supervisor.filter_volts(volts, theta)
+        except SafetyTrip as exc:
+            if self.trip is None:
+                self.trip = exc
+                self._emit("fault", "supervisor", f"safety trip: {exc}", reason=exc.reason, detail=exc.detail)
+            self.motion.halt("safety trip")
+            self._volts = np.zeros(len(theta))
+            self._log_row(state, reading)
+            raise
+        self._volts = out
+        self._log_row(state, reading)
+        return out
+
+    # ------------------------------------------------------------------ commands
+
+    def command(self, name: str, args: dict[str, Any]) -> Any:
+        """Carry out a client command (DESIGN §4); returns a picklable result.
+
+        Raises
+        ------
+        CommandError
+            Unknown command, bad argument, or not possible in the current state.
+        """
+        handler = getattr(self, f"_cmd_{name}", None)
+        if handler is None:
+            raise CommandError(f"unknown command {name!r}")
+        try:
+            return handler(**args)
+        except TypeError as exc:
+            raise CommandError(f"{name}: {exc}") from exc
+        except (GainError, kin.KinematicsError) as exc:
+            raise CommandError(f"{name}: {exc}") from exc
+
+    # device-level commands the loop forwards after sending them
+    def _cmd_enable(self) -> None:
+        # The device is being enabled: commands may start motion now; it begins with the first
+        # ENABLED cycle, from the pose held meanwhile (or is dropped if ENABLED never comes).
+        self._enable_wait = ENABLE_WAIT_CYCLES
+
+    def _cmd_disable(self, reason: str = "disabled") -> None:
+        # The loop forwards its own disables too (reason "link_lost"): halt either way.
+        self.motion.halt(reason)
+
+    def _cmd_stop(self) -> None:
+        self.motion.halt("stop")
+
+    def _cmd_clear(self) -> None:
+        self.supervisor.reset()
+        if self.trip is not None:
+            self._emit("info", "supervisor", "trip cleared")
+        self.trip = None
+        self._driving = False
+
+    def _require_driving(self) -> None:
+        if self.trip is not None:
+            raise CommandError(f"stopped by a safety trip ({self.trip.reason}): clear first")
+        if not self._driving and self._enable_wait <= 0:
+            raise CommandError("the robot is not enabled")
+
+    def _require_program(self) -> Program:
+        if self.program is None:
+            raise CommandError("no program loaded")
+        return self.program
+
+    def _cmd_jog(self, space: str, axis: str | int, direction: float, mode: str = "continuous",
+                 step: str = "small") -> dict[str, Any]:
+        self._require_driving()
+        t = self._state.t_s if self._state else 0.0
+        return self.motion.start_jog(space, axis, direction, mode, step, t)
+
+    def _cmd_jog_stop(self) -> None:
+        self.motion.stop_jog()
+
+    def _cmd_speed_override(self, percent: float) -> float:
+        pct = float(percent)
+        if not math.isfinite(pct):
+            raise CommandError("speed override must be a number of percent")
+        self.motion.set_override(min(max(pct, 1.0), 100.0) / 100.0)
+        return self.motion.override * 100.0
+
+    def _cmd_impedance(self, on: bool) -> bool:
+        self.ctrl.set_impedance(bool(on))
+        self._emit("info", "control", f"impedance {'on' if on else 'off'}")
+        return self.ctrl.impedance
+
+    def _cmd_frame(self, name: str) -> str:
+        if self.motion.moving_program:
+            raise CommandError("cannot change the frame while a program moves the robot")
+        self.motion.stop_jog()
+        self.motion.jog = None
+        self.ctrl.set_frame(name)
+        return self.ctrl.frame
+
+    def _cmd_gains(self, axis: str | int, stiffness: float | None = None, damping: float | None = None,
+                   mass: float | None = None, p_gain: float | None = None) -> dict[str, Any]:
+        self.ctrl.set_axis_gains(axis, stiffness, damping, mass, p_gain)
+        self.motion.preset = ""
+        return self._gains_dict()
+
+    def _cmd_preset(self, name: str) -> str:
+        self.ctrl.apply_preset(name)
+        self.motion.preset = name
+        self._emit("info", "control", f"preset {name}")
+        return name
+
+    def _cmd_compliant_axes(self, axes: list[str] | tuple[str, ...]) -> list[str]:
+        frame = self.ctrl.frame
+        names = kin.AXIS_NAMES[frame]
+        unknown = [a for a in axes if a not in names]
+        if unknown:
+            raise CommandError(f"unknown axes {unknown} in the {frame} frame")
+        soft = td.PRESETS["writing"][frame]
+        for i, a in enumerate(names):
+            if a not in axes:
+                self.ctrl.set_axis_gains(i, stiffness=math.inf)
+            elif not math.isfinite(self.ctrl.gains[i].stiffness):  # rigid now: the writing preset's softest
+                k = min(g.stiffness for g in soft)
+                self.ctrl.set_axis_gains(i, stiffness=k * td.WRITING_RADIUS_M**2 if (frame, i) == ("cylindrical", 2)
+                                         else k)
+        self.motion.preset = ""
+        return self._compliant()
+
+    def _cmd_tare(self) -> int:
+        self.forces.request_tare()
+        self._emit("info", "forces", f"tare over {self.forces.tare_cycles} cycles")
+        return self.forces.tare_cycles
+
+    def _cmd_teach(self, name: str | None = None) -> dict[str, Any]:
+        prog = self.program or Program(name="taught", frame=self.ctrl.frame, waypoints=())
+        pose = self.motion.task_pose(prog.frame)
+        label = name or f"wp{len(prog.waypoints) + 1}"
+        defaults = prog.defaults or {}
+        wp = Waypoint(
+            name=label,
+            pose=(float(pose[0]), float(pose[1]), float(pose[2])),
+            speed_mm_s=float(defaults.get("speed_mm_s", 20.0)),
+            accel_mm_s2=float(defaults.get("accel_mm_s2", 200.0)),
+            impedance=self.ctrl.impedance,
+            preset=self.motion.preset or None,
+        )
+        try:
+            checked = program_from_dict(prog.with_waypoint(wp).to_dict(), "<teach>")
+        except ProgramError as exc:
+            raise CommandError(f"teach: {exc.problem}") from exc
+        self.program = checked
+        index = checked.index_of(label)
+        self._emit("info", "program", f"taught {label}", index=index)
+        return dataclasses.asdict(checked.waypoints[index]) | {"index": index}
+
+    def _cmd_program_set(self, program: dict[str, Any] | None) -> dict[str, Any] | None:
+        if self.motion.moving_program:
+            raise CommandError("cannot replace the program while it runs: abort first")
+        if program is None:
+            self.program = None
+            return None
+        try:
+            prog = program_from_dict(program, "<program_set>")
+        except ProgramError as exc:
+            raise CommandError(str(exc)) from exc
+        for i, wp in enumerate(prog.waypoints):
+            if not kin.reachable(wp.pose, prog.frame, margin_m=0.01):
+                raise CommandError(f"waypoint {i} ({wp.name}) is outside the arm's workspace")
+        self.program = prog
+        self.motion.next_index = 0
+        self.motion.state = "idle"
+        return {"name": prog.name, "waypoints": len(prog)}
+
+    def _cmd_program_get(self) -> dict[str, Any] | None:
+        return None if self.program is None else self.program.to_dict()
+
+    def _cmd_goto(self, index: int) -> dict[str, Any]:
+        prog = self._require_program()
+        if not 0 <= int(index) < len(prog):
+            raise CommandError(f"no waypoint {index} (the program has {len(prog)})")
+        if self.motion.moving_program:
+            raise CommandError("a program is moving the robot: abort it first")
+        self._require_driving()
+        return self.motion.start(prog, [int(index)], manual=True)
+
+    def _cmd_run(self, start: int | None = None) -> dict[str, Any]:
+        prog = self._require_program()
+        if self.motion.moving_program:
+            raise CommandError("already running")
+        self._require_driving()
+        first = int(start) if start is not None else 0
+        return self.motion.start(prog, list(range(first, len(prog))), manual=False)
+
+    def _cmd_pause(self) -> str:
+        if self.motion.playback is None:
+            raise CommandError("nothing to pause")
+        self.motion.playback.pause()
+        self._emit("info", "program", "pause")
+        return "pausing"
+
+    def _cmd_resume(self) -> str:
+        if self.motion.playback is None:
+            raise CommandError("nothing to resume")
+        self._require_driving()
+        self.motion.playback.resume()
+        self._emit("info", "program", "resume")
+        return "running"
+
+    def _cmd_step_next(self) -> dict[str, Any]:
+        prog = self._require_program()
+        pb = self.motion.playback
+        if pb is not None:
+            if not pb.step_next():
+                raise CommandError("no waypoint left")
+            return {"index": pb.segment.index}
+        self._require_driving()
+        index = self.motion.next_index if self.motion.next_index < len(prog) else 0
+        out = self.motion.start(prog, list(range(index, len(prog))), manual=False, step_mode=True)
+        return out | {"index": index}
+
+    def _cmd_abort(self) -> str:
+        if self.motion.kind == "hold":
+            return "idle"
+        self.motion.halt("aborted")
+        return "aborted"
+
+    def _cmd_log(self, path: str | None = None) -> str | None:
+        if path is None:
+            self.close_log()
+            return None
+        self.open_log(os.fspath(path))
+        return self.log_path
+
+    # ------------------------------------------------------------------ views
+
+    def _gains_dict(self) -> dict[str, dict[str, float | None]]:
+        return {
+            a: {"stiffness": None if math.isinf(g.stiffness) else g.stiffness, "damping": g.damping,
+                "mass": g.mass, "p_gain": g.p_gain}
+            for a, g in zip(self.ctrl.axis_names, self.ctrl.gains, strict=True)
+        }
+
+    def _compliant(self) -> list[str]:
+        if not self.ctrl.impedance:
+            return []
+        return [a for a, g in zip(self.ctrl.axis_names, self.ctrl.gains, strict=True) if math.isfinite(g.stiffness)]
+
+    def snapshot(self) -> dict[str, Any]:
+        """Everything a pendant shows, as plain data (called at UI rate, never in the cycle)."""
+        st, rd, ctrl, mo = self._state, self._reading, self.ctrl, self.motion
+        lim = self.supervisor.limits
+        snap: dict[str, Any] = {
+            "frame": ctrl.frame, "mode": ctrl.mode, "impedance": ctrl.impedance, "preset": mo.preset,
+            "gains": self._gains_dict(), "compliant_axes": self._compliant(),
+            "speed_override": mo.override * 100.0, "motion": mo.kind, "jog": mo.jog_view(),
+            "trip": self.trip.reason if self.trip else "", "trip_detail": self.trip.detail if self.trip else "",
+            "supervisor": {"tripped": self.trip is not None, "trip_count": self.supervisor.trip_count,
+                           "cond": ctrl.cond, "cond_limit": lim.cond_limit,
+                           "clamped": self.supervisor.clamped.tolist(), "held": self.supervisor.held.tolist()},
+            "force_limit_n": lim.tool_force_limit_g * G_TO_N, "force_limit_g": lim.tool_force_limit_g,
+            "playback": mo.playback_view(self.program),
+            "reference": {"r": ctrl.r.tolist(), "x_d": ctrl.x_d.tolist(),
+                          "joint_targets_rad": ctrl.joint_targets_rad.tolist()},
+            "command_v": self._volts.tolist(), "log_path": self.log_path if self.log else None,
+        }
+        if st is None or rd is None:
+            return snap
+        theta = st.joint_rad
+        r, z, psi = (float(v) for v in kin.forward(theta, "cylindrical"))
+        snap.update({
+            "t_s": st.t_s, "telemetry_seq": st.telemetry_seq, "state": st.state.name.lower(),
+            "status": int(st.status), "fault": st.fault, "limits": st.limits,
+            "joint_rad": theta.tolist(), "joint_counts": list(st.joint_counts),
+            "applied_v": st.applied_v.tolist(), "cell_raw": list(st.cell_raw),
+            "cell_g": rd.tared_g.tolist(), "cell_n": (rd.tared_g * G_TO_N).tolist(),
+            "cell_untared_g": rd.cell_g.tolist(), "cell_saturated": list(rd.saturated),
+            "tare_pending": self.forces.tare_pending,
+            "pose": {"r": r, "z": z, "psi": psi, "x": r * math.cos(psi), "y": r * math.sin(psi)},
+            "tool_force_g": rd.tool_g.tolist(), "tool_force_gripper_n": rd.tool_n.tolist(),
+            "tool_force_n": self._f_task.tolist(),
+            "force_magnitude_n": float(np.linalg.norm(rd.tool_n)),
+            "force_magnitude_g": float(np.linalg.norm(rd.tool_g)),
+        })  # fmt: skip
+        return snap
+
+    def drain_events(self) -> list[LoopEvent]:
+        """Events since the last call."""
+        out, self._events = self._events, []
+        return out
+
+    def _emit(self, level: str, source: str, text: str, **data: Any) -> None:
+        t = self._state.t_s if self._state else 0.0
+        self._events.append(LoopEvent(t_s=t, level=level, source=source, text=text, data=data))
+
+    # ------------------------------------------------------------------ log
+
+    def _log_row(self, st: RobotState, rd: ForceReading) -> None:
+        log = self.log
+        if log is None:
+            return
+        ctrl = self.ctrl
+        row = self._row
+        row[0], row[1], row[2], row[3], row[4] = st.t_s, st.telemetry_seq, int(st.status), int(st.state), st.limits
+        row[5:11] = st.joint_rad
+        row[11:17] = rd.tared_g
+        row[17:23] = st.applied_v
+        row[23:29] = self._volts
+        row[29:32] = ctrl.r
+        row[32:35] = ctrl.x_d
+        row[35:38] = ctrl.x
+        row[38:41] = self._f_task
+        row[41:44] = rd.tool_g
+        seg_index, contact = self.motion.contact_expected(self.program)
+        cond = ctrl.cond
+        row[44:] = (
+            ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", MOTIONS.index(self.motion.kind),
+            seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None,
+        )
+        log.append(row.tolist())
