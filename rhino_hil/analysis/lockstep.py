@@ -31,7 +31,8 @@ from rhino_hil.control import defaults as td
 from rhino_hil.control import kinematics as kin
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import SafetyTrip
-from rhino_hil.loop.contract import G_TO_N, LoopEvent, RobotState
+from rhino_hil.loop.contract import LoopEvent, RobotState
+from rhino_hil.vocabulary import G_TO_N
 
 __all__ = [
     "PROBE_VERSION",
@@ -280,7 +281,7 @@ def simulate_cell(
     transport
         ``spawn`` (a ``virtual-rhino`` process) or ``sim`` (in the loop process; faster).
     """
-    from rhino_hil.loop.client import LoopClient
+    from rhino_hil.loop import LoopClient
 
     with tempfile.TemporaryDirectory(prefix="rhino-map-") as tmp:
         path = Path(tmp) / "wall_map.toml"
@@ -468,7 +469,7 @@ def measure_latency(url: str, seconds: float = 2.0) -> dict[str, Any]:
 
     Runs the zero-volt handler for ``seconds`` and reads the loop's link statistics.
     """
-    from rhino_hil.loop.client import LoopClient
+    from rhino_hil.loop import LoopClient
 
     with LoopClient(url, handler="rhino_hil.handlers:ZeroHandler") as lc:
         lc.enable()

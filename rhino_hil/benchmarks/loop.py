@@ -60,7 +60,7 @@ _PACKET_LEN = 8  # echo frame: the sequence number in 8 hex digits (no 0x00 insi
 def _echo_device(conn: Any, rate_hz: int, duration_s: float, device_rt: bool) -> None:
     """The baseline 'device': owns a raw pty, writes a frame per period, times the echoes."""
     if device_rt:
-        from rhino_hil.loop.client import request_realtime
+        from rhino_hil.loop.ipc import request_realtime
 
         request_realtime(True)
     master, slave = os.openpty()
@@ -121,7 +121,7 @@ def _echo_peer(conn: Any, path: str, realtime: bool) -> None:
     """The baseline 'host': the same transport and scheduling as the loop, echoing bytes unchanged."""
     from rhino_hil.errors import TransportError
     from rhino_hil.link.transport import SerialTransport
-    from rhino_hil.loop.client import request_realtime
+    from rhino_hil.loop.ipc import request_realtime
 
     port = SerialTransport(path, low_latency=False)
     granted = request_realtime(realtime)
@@ -172,7 +172,8 @@ def _run_baseline(rate_hz: int, seconds: float, realtime: bool, device_rt: bool)
 
 # --------------------------------------------------------------------------- the loop
 def _run_loop(rate_hz: int, seconds: float, realtime: bool, device_rt: bool, load: _UiLoad | None) -> dict[str, Any]:
-    from rhino_hil.loop.client import RT_PRIORITY, LoopClient
+    from rhino_hil.loop import LoopClient
+    from rhino_hil.loop.ipc import RT_PRIORITY
 
     with LoopClient(
         f"spawn:?scene=free&rate={rate_hz}", handler="rhino_hil.handlers:HoldHandler", rate_hz=rate_hz,

@@ -137,7 +137,7 @@ def run_pendant_benchmark(
         ``headless_late_fraction``, ``pendant_late_fraction`` (medians), ``ratio``, ``target``,
         ``ok``, per-round lists, the pendant process's CPU share and its achieved poll rate.
     """
-    from rhino_hil.loop.client import LoopClient
+    from rhino_hil.loop import LoopClient
     from rhino_hil.pendant.app import POLL_HZ
     from rhino_hil.pendant.bridge import spawn_url
 

@@ -381,7 +381,8 @@ def run_soak(
         JSON-ready figures; see :func:`_print_table` for the main ones.
     """
     from rhino_hil.errors import HandshakeError, LinkError
-    from rhino_hil.loop.client import RT_PRIORITY, LoopClient
+    from rhino_hil.loop import LoopClient
+    from rhino_hil.loop.ipc import RT_PRIORITY
 
     for start in range(1, START_ATTEMPTS + 1):  # the handshake itself crosses the faulty link
         query = {"scene": "free", "seed": str(seed), "rate": str(rate_hz), **({"faults": faults} if faults else {})}

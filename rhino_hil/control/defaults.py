@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from rhino_hil.vocabulary import JOINT_NAMES
+
 __all__ = [
     "CELL_COUNTS_PER_G",
     "CELL_NAMES",
@@ -64,8 +66,6 @@ LOOP_PERIOD_S = 1.0e-3
 N_JOINTS = 6
 """Motors of the XR-1: elbow, shoulder, waist, wrist, wrist rotation, gripper (thesis §4.2)."""
 
-JOINT_NAMES: tuple[str, ...] = ("elbow", "shoulder", "waist", "wrist", "wristrot", "gripper")
-"""Motor names in frame order (thesis §4.2 joint numbering, DESIGN §1)."""
 
 # ----------------------------------------------------------------------- geometry
 

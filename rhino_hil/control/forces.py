@@ -26,7 +26,7 @@ from rhino_hil.control import defaults as td
 from rhino_hil.control import kinematics as kin
 from rhino_hil.control.regulator import GainError
 from rhino_hil.device import DeviceDescription
-from rhino_hil.loop.contract import G_TO_N
+from rhino_hil.vocabulary import G_TO_N
 
 __all__ = ["ForceReading", "ForceSensor", "task_force"]
 

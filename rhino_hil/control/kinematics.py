@@ -19,12 +19,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
 from rhino_hil.control import defaults as td
 from rhino_hil.errors import KinematicsError
+from rhino_hil.vocabulary import AXIS_NAMES, TASK_FRAMES, Frame
 
 __all__ = [
     "AXIS_NAMES",
@@ -57,14 +57,6 @@ __all__ = [
     "task_condition",
 ]
 
-Frame = Literal["cylindrical", "cartesian"]
-"""A task frame name."""
-
-TASK_FRAMES: tuple[Frame, ...] = ("cylindrical", "cartesian")
-"""The supported task frames."""
-
-AXIS_NAMES: dict[str, tuple[str, str, str]] = {"cylindrical": ("r", "z", "psi"), "cartesian": ("x", "y", "z")}
-"""Task-axis names per frame, in frame order."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,7 +86,7 @@ def check_frame(frame: str) -> Frame:
     """Return ``frame`` as a :data:`Frame`, or raise :class:`KinematicsError` if it is unknown."""
     if frame not in TASK_FRAMES:
         raise KinematicsError(f"unknown task frame {frame!r}; expected one of {', '.join(TASK_FRAMES)}")
-    return frame
+    return Frame(frame)
 
 
 # ------------------------------------------------------------ the thesis's planar arm

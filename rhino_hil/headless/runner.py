@@ -228,7 +228,7 @@ def _print_summary(summary: RunSummary, prog: Program, stream: IO[str]) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from rhino_hil.loop.client import LoopClient
+    from rhino_hil.loop import LoopClient
 
     prog = load_program(args.program)
     data = program_with_impedance(prog.to_dict(), args.impedance == "on")

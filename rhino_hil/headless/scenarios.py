@@ -37,8 +37,8 @@ from rhino_hil.control import defaults as td
 from rhino_hil.errors import LinkError
 from rhino_hil.headless.metrics import check_targets, compute_metrics
 from rhino_hil.headless.runner import TARE_WAIT_S, Progress, RunSummary, execute_program, program_with_impedance
-from rhino_hil.loop.contract import G_TO_N
 from rhino_hil.teach.datalog import read_log
+from rhino_hil.vocabulary import G_TO_N
 
 __all__ = [
     "DESCENT_MM_S",
@@ -276,7 +276,7 @@ def run_scenario(
     log_path
         Keep the CSV log here (default: a temporary file, deleted).
     """
-    from rhino_hil.loop.client import LoopClient
+    from rhino_hil.loop import LoopClient
 
     sc = SCENARIOS.get(name)
     if sc is None:

@@ -16,11 +16,10 @@ import numpy as np
 
 from protocol import DeviceState, Status, Telemetry
 from rhino_hil.device import DeviceDescription
+from rhino_hil.vocabulary import G_TO_N
 
 __all__ = ["CycleHandler", "LoopEvent", "RobotState", "state_from_telemetry"]
 
-G_TO_N = 9.80665e-3
-"""Newtons per gram-force (standard gravity, CGPM 1901)."""
 
 
 @dataclass(slots=True)

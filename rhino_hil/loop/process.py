@@ -36,18 +36,19 @@ from rhino_hil.errors import (
 )
 from rhino_hil.link.session import REPLY_TIMEOUT_S, SampleRing, Session, TelemetrySample, link_timeout_s
 from rhino_hil.link.transport import open_transport
-from rhino_hil.loop.client import LoopConfig, SnapshotSlot, error_tuple, load_handler, request_realtime
 from rhino_hil.loop.contract import LoopEvent, state_from_telemetry
+from rhino_hil.loop.ipc import LoopConfig, SnapshotSlot, error_tuple, load_handler, request_realtime
+from rhino_hil.vocabulary import DeviceCommand
 
 __all__ = ["SNAPSHOT_HZ", "run_loop"]
 
 SNAPSHOT_HZ = 30.0
 """UI rate of snapshots and handler-event collection."""
 _DEVICE_MESSAGES: dict[str, type[Enable | Disable | Stop | Clear]] = {
-    "enable": Enable,
-    "disable": Disable,
-    "stop": Stop,
-    "clear": Clear,
+    DeviceCommand.ENABLE: Enable,
+    DeviceCommand.DISABLE: Disable,
+    DeviceCommand.STOP: Stop,
+    DeviceCommand.CLEAR: Clear,
 }
 _ENABLED = int(DeviceState.ENABLED)
 _LOCKSTEP_BIT = 0x0080  # Status.LOCKSTEP

@@ -590,7 +590,7 @@ class PendantApp(App[int]):
 
 
 def _default_factory(url: str) -> PendantClient:
-    from rhino_hil.loop.client import LoopClient
+    from rhino_hil.loop import LoopClient
 
     client: PendantClient = LoopClient(url)
     return client

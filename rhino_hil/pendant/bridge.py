@@ -23,6 +23,7 @@ from textual.message import Message
 
 from rhino_hil.device import DeviceDescription
 from rhino_hil.loop.contract import LoopEvent
+from rhino_hil.vocabulary import DEVICE_COMMANDS as VOCABULARY_DEVICE_COMMANDS
 
 __all__ = [
     "DEVICE_COMMANDS",
@@ -40,7 +41,7 @@ __all__ = [
     "with_params",
 ]
 
-DEVICE_COMMANDS = frozenset({"enable", "disable", "stop", "clear"})
+DEVICE_COMMANDS = VOCABULARY_DEVICE_COMMANDS
 """Commands the loop itself handles (it sends the SPEC message), called as client methods."""
 
 

@@ -51,7 +51,7 @@ def run_tui(args: argparse.Namespace) -> int:
     rate_hz = int(args.rate)
 
     def factory(url: str) -> PendantClient:
-        from rhino_hil.loop.client import LoopClient
+        from rhino_hil.loop import LoopClient
 
         client: PendantClient = LoopClient(url, rate_hz=rate_hz)
         return client

@@ -19,6 +19,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from rhino_hil.vocabulary import JOG_AXES, JogMode, JogSpace, StepSize
+
 __all__ = [
     "AXES",
     "FIRST_RELEASE_TIMEOUT_S",
@@ -50,45 +52,8 @@ SPEED_OVERRIDE_STEPS_PERCENT: tuple[int, ...] = (1, 2, 5, 10, 25, 50, 75, 100)
 """Speed-override settings offered by the +/- keys, in percent of the capped manual speed."""
 
 
-class JogSpace(enum.Enum):
-    """Where a jog moves: joint by joint, or along task axes."""
-
-    JOINT = "joint"
-    CYLINDRICAL = "cylindrical"
-    CARTESIAN = "cartesian"
-
-    def next(self) -> JogSpace:
-        """The next space in the cycle joint -> cylindrical -> cartesian -> joint."""
-        order = list(JogSpace)
-        return order[(order.index(self) + 1) % len(order)]
-
-
-class JogMode(enum.Enum):
-    """Continuous (hold a key) or one fixed increment per press."""
-
-    CONTINUOUS = "continuous"
-    STEP = "step"
-
-
-class StepSize(enum.Enum):
-    """The three fixed increments; the host owns their sizes in each space."""
-
-    SMALL = "small"
-    MEDIUM = "medium"
-    LARGE = "large"
-
-    def next(self) -> StepSize:
-        """The next increment in the cycle small -> medium -> large -> small."""
-        order = list(StepSize)
-        return order[(order.index(self) + 1) % len(order)]
-
-
-AXES: dict[JogSpace, tuple[str, ...]] = {
-    JogSpace.JOINT: ("elbow", "shoulder", "waist", "wrist", "wristrot", "gripper"),
-    JogSpace.CYLINDRICAL: ("r", "z", "psi"),
-    JogSpace.CARTESIAN: ("x", "y", "z"),
-}
-"""Axis names per space, in key-pair order (joints in the motor order of DESIGN.md 1)."""
+AXES: dict[JogSpace, tuple[str, ...]] = JOG_AXES
+"""Axis names per space, in key-pair order (the vocabulary's :data:`~rhino_hil.vocabulary.JOG_AXES`)."""
 
 JOG_KEYS: tuple[tuple[str, str], ...] = (("q", "a"), ("w", "s"), ("e", "d"), ("r", "f"), ("t", "g"), ("y", "h"))
 """Key pairs (plus, minus) for axis 1..6 of the active space."""

@@ -26,6 +26,7 @@ from rhino_hil.pendant.jog import AXES, JogMode, JogSpace, StepSize
 from rhino_hil.pendant.robust import RobustnessLine, check_robustness
 from rhino_hil.pendant.view import SnapshotView
 from rhino_hil.pendant.widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout, TraceStrip
+from rhino_hil.vocabulary import AXIS_NAMES
 
 __all__ = [
     "GAIN_FIELDS",
@@ -48,7 +49,7 @@ GAIN_FIELDS: tuple[tuple[str, str], ...] = (
 )
 """Per-axis gain fields of the ``gains`` command (DESIGN.md 4), with the units shown in the header."""
 
-TASK_AXES: dict[str, tuple[str, ...]] = {"cylindrical": ("r", "z", "psi"), "cartesian": ("x", "y", "z")}
+TASK_AXES: dict[str, tuple[str, str, str]] = AXIS_NAMES
 """Task axes per frame, in task-vector order."""
 
 SCENES: tuple[str, ...] = ("table", "pad", "frame", "free", "wall", "crank")

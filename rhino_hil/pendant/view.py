@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rhino_hil.loop.contract import G_TO_N
+from rhino_hil.vocabulary import G_TO_N
 
 __all__ = [
     "FORCE_WARN_FRACTION",

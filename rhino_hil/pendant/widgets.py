@@ -19,8 +19,9 @@ from textual.containers import Horizontal, Vertical
 from textual.widgets import Label, RichLog, Sparkline, Static
 
 from rhino_hil.device import DeviceDescription
-from rhino_hil.loop.contract import G_TO_N, LoopEvent
+from rhino_hil.loop.contract import LoopEvent
 from rhino_hil.pendant.view import LinkStatus, SnapshotView, fmt_num, limit_flags
+from rhino_hil.vocabulary import G_TO_N, JOINT_NAMES
 
 __all__ = [
     "EventLog",
@@ -90,7 +91,7 @@ class StatusBar(LiveStatic):
         super().__init__(fixed_size=True, id=id)
         self._discrete: object = None
         self._numbers_at_s = -1e9
-        self.joint_names: tuple[str, ...] = ("elbow", "shoulder", "waist", "wrist", "wristrot", "gripper")
+        self.joint_names: tuple[str, ...] = JOINT_NAMES
         """Motor names for the limit flags (the app sets the device's own after the handshake)."""
 
     def show(
@@ -167,7 +168,7 @@ class JointReadout(LiveStatic):
 
     def show(self, view: SnapshotView, device: DeviceDescription | None) -> None:
         """Render the joint table."""
-        names = device.joint_names if device else ("elbow", "shoulder", "waist", "wrist", "wristrot", "gripper")
+        names = device.joint_names if device else JOINT_NAMES
         n = len(names)
         rad = view.joint_rad(n)
         counts = view.joint_counts(n)

@@ -34,10 +34,11 @@ from rhino_hil.control.regulator import GainError
 from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import ProgramError, SafetyTrip
-from rhino_hil.loop.contract import G_TO_N, LoopEvent, RobotState
+from rhino_hil.loop.contract import LoopEvent, RobotState
 from rhino_hil.teach.datalog import CsvLog
 from rhino_hil.teach.motion import MOTIONS, CommandError, Motion
 from rhino_hil.teach.program import Program, Waypoint, load_program, program_from_dict
+from rhino_hil.vocabulary import DEFAULT_ACCEL_MM_S2, DEFAULT_SPEED_MM_S, G_TO_N
 
 __all__ = ["ENABLE_WAIT_CYCLES", "LOG_COLUMNS", "CommandError", "ImpedanceApp"]
 
@@ -348,8 +349,8 @@ class ImpedanceApp:
         wp = Waypoint(
             name=label,
             pose=(float(pose[0]), float(pose[1]), float(pose[2])),
-            speed_mm_s=float(defaults.get("speed_mm_s", 20.0)),
-            accel_mm_s2=float(defaults.get("accel_mm_s2", 200.0)),
+            speed_mm_s=float(defaults.get("speed_mm_s", DEFAULT_SPEED_MM_S)),
+            accel_mm_s2=float(defaults.get("accel_mm_s2", DEFAULT_ACCEL_MM_S2)),
             impedance=self.ctrl.impedance,
             preset=self.motion.preset or None,
         )

@@ -28,6 +28,7 @@ from rhino_hil.control.impedance import ImpedanceController
 from rhino_hil.errors import CommandError
 from rhino_hil.teach.program import Program, Waypoint
 from rhino_hil.teach.trajectory import JogRamp, Playback, Segment
+from rhino_hil.vocabulary import JogMode, JogSpace, StepSize
 
 __all__ = [
     "APPROACH_ACCEL_RAD_S2",
@@ -63,11 +64,13 @@ JOG_RELEASE_TIMEOUT_S = 0.3
 """A continuous jog stops when no repeat arrived within this much device time (the dead-man)."""
 
 STEP_SIZES: dict[str, dict[str, float]] = {
-    "small": {"linear_m": 0.001, "angular_rad": 0.005},
-    "medium": {"linear_m": 0.005, "angular_rad": 0.02},
-    "large": {"linear_m": 0.020, "angular_rad": 0.1},
+    StepSize.SMALL: {"linear_m": 0.001, "angular_rad": 0.005},
+    StepSize.MEDIUM: {"linear_m": 0.005, "angular_rad": 0.02},
+    StepSize.LARGE: {"linear_m": 0.020, "angular_rad": 0.1},
 }
 """Fixed jog increments: tool-tip metres on linear axes, radians on joints and psi (design choice)."""
+
+_JOG_MODES = frozenset(JogMode)
 
 TASK_COND_MARGIN = 0.5
 """Task moves start only where cond(J) <= this fraction of the supervisor's limit (design choice)."""
@@ -282,11 +285,11 @@ class Motion:
         """
         if self.moving_program:
             raise CommandError("a program is moving the robot: pause or abort it first")
-        if mode not in ("continuous", "step") or step not in STEP_SIZES:
+        if mode not in _JOG_MODES or step not in STEP_SIZES:
             raise CommandError(f"jog mode {mode!r} / step {step!r} not understood")
         sign = 1.0 if float(direction) > 0 else -1.0
         ctrl = self.ctrl
-        if space == "joint":
+        if space == JogSpace.JOINT:
             i = axis if isinstance(axis, int) else td.JOINT_NAMES.index(axis) if axis in td.JOINT_NAMES else -1
             if not 0 <= i < td.N_JOINTS:
                 raise CommandError(f"unknown joint {axis!r}")

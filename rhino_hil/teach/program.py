@@ -46,6 +46,7 @@ from typing import Any
 
 from protocol.errors import line_of
 from rhino_hil.errors import ProgramError
+from rhino_hil.vocabulary import DEFAULT_ACCEL_MM_S2, DEFAULT_SPEED_MM_S
 
 __all__ = [
     "FORMAT_VERSION",
@@ -107,8 +108,8 @@ _SETTING_KEYS = (
 _TOP_KEYS = ("version", "name", "frame", "description", "defaults", "waypoints")
 
 _BUILTIN_DEFAULTS: dict[str, Any] = {
-    "speed_mm_s": 20.0,
-    "accel_mm_s2": 200.0,
+    "speed_mm_s": DEFAULT_SPEED_MM_S,
+    "accel_mm_s2": DEFAULT_ACCEL_MM_S2,
     "impedance": True,
     "preset": None,
     "stiffness": None,
@@ -149,8 +150,8 @@ class Waypoint:
 
     name: str
     pose: tuple[float, float, float]
-    speed_mm_s: float = 20.0
-    accel_mm_s2: float = 200.0
+    speed_mm_s: float = DEFAULT_SPEED_MM_S
+    accel_mm_s2: float = DEFAULT_ACCEL_MM_S2
     impedance: bool = True
     preset: str | None = None
     stiffness: tuple[float, float, float] | None = None

@@ -23,6 +23,7 @@ import numpy as np
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import SafetyTrip
 from rhino_hil.loop.contract import LoopEvent, RobotState
+from rhino_hil.vocabulary import DEVICE_COMMANDS
 
 __all__ = ["ConstantHandler", "EchoHandler", "HoldHandler", "ZeroHandler", "echo_mv"]
 
@@ -69,7 +70,7 @@ class _BaseHandler:
     def command(self, name: str, args: dict[str, Any]) -> Any:
         """Record device commands; ``info`` returns the snapshot; others raise ValueError."""
         self.commands.append(name)
-        if name in ("enable", "disable", "stop", "clear"):
+        if name in DEVICE_COMMANDS:
             self._on_device_command(name)
             return {"handler": type(self).__name__, "command": name}
         if name == "info":

@@ -9,7 +9,7 @@ import time
 
 import psutil
 
-from rhino_hil.loop.client import LoopClient
+from rhino_hil.loop import LoopClient
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PACKAGES = ("protocol", "rhino_hil", "virtual_rhino")

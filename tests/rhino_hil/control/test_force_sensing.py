@@ -13,7 +13,7 @@ from rhino_hil.control import kinematics as kin
 from rhino_hil.control.forces import ForceSensor, task_force
 from rhino_hil.control.regulator import GainError
 from rhino_hil.device import DeviceDescription
-from rhino_hil.loop.contract import G_TO_N
+from rhino_hil.vocabulary import G_TO_N
 
 CPG = np.array(td.CELL_COUNTS_PER_G)
 

@@ -15,7 +15,7 @@ from protocol import DeviceState, Fault
 from rhino_hil.errors import NakError, RhinoHilError
 from rhino_hil.link.session import Session
 from rhino_hil.link.transport import open_transport
-from rhino_hil.loop.client import LoopClient
+from rhino_hil.loop import LoopClient
 from rhino_hil.loop.contract import LoopEvent
 
 LINK_LOSS_BOUND_S = 0.020

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 from textual.pilot import Pilot
 
-from rhino_hil.loop.client import LoopClient
+from rhino_hil.loop import LoopClient
 from rhino_hil.pendant.bridge import spawn_url
 
 LOCKSTEP_URL = spawn_url("table", seed=1, lockstep=True)

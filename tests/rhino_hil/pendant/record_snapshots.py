@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rhino_hil.loop.client import LoopClient
+from rhino_hil.loop import LoopClient
 from rhino_hil.pendant.bridge import spawn_url
 
 OUT = Path(__file__).resolve().parents[2] / "data" / "pendant"

@@ -19,7 +19,7 @@ from conftest import LOCKSTEP_URL, host, keys, run_async, until
 from textual.pilot import Pilot
 from textual.widgets import Button, Checkbox, DataTable, Input, Select
 
-from rhino_hil.loop.client import LoopClient
+from rhino_hil.loop import LoopClient
 from rhino_hil.pendant.app import PendantApp
 from rhino_hil.pendant.bridge import spawn_params
 from rhino_hil.pendant.program_pane import WaypointEditScreen

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 
-from rhino_hil.loop.contract import G_TO_N
 from rhino_hil.pendant.bridge import is_spawn_url, spawn_params, spawn_url, with_params
 from rhino_hil.pendant.view import FORCE_WARN_FRACTION, LinkMonitor, SnapshotView, limit_flags
+from rhino_hil.vocabulary import G_TO_N
 
 
 def test_link_monitor_rate_heartbeat_and_states() -> None:
