@@ -91,7 +91,18 @@ __all__ = [
 ]
 
 FORMAT_VERSION = 1
-BUILTIN_SCENES = ("free", "table", "pad", "frame", "wall", "crank")
+_ORDER = ("free", "table", "pad", "frame", "wall", "crank")  # listing order of the first scenes; any others follow
+
+
+def _builtin_scenes() -> tuple[str, ...]:
+    """The scenes shipped in ``virtual_rhino/scenes/``: adding a scene is adding a file."""
+    names = {entry.name[:-5] for entry in (resources.files("virtual_rhino") / "scenes").iterdir()
+             if entry.name.endswith(".toml")}  # fmt: skip
+    return tuple(sorted(names, key=lambda n: (_ORDER.index(n) if n in _ORDER else len(_ORDER), n)))
+
+
+BUILTIN_SCENES: tuple[str, ...] = _builtin_scenes()
+"""Names of the shipped scenes, found from the files (free, table, pad, frame, wall, crank, ...)."""
 MAX_FILE_BYTES = 1 << 20
 _NAME_RE = re.compile(r"^[A-Za-z0-9_\-]{1,40}$")
 DEFAULT_INITIAL_RAD: tuple[float, ...] = (*NOMINAL_POSE_RAD, 0.0, 0.0, 0.0)

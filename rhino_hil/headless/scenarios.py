@@ -216,27 +216,20 @@ SCENARIOS: dict[str, Scenario] = {
 
 def _load_nominal(scene: str) -> tuple[dict[str, Any], str]:
     """The scene's ``[nominal]`` facts and its TOML text (built-in name or path)."""
-    from importlib import resources
+    from rhino_hil.link.virtual_scene import scene_nominal, scene_text  # the device package knows its scenes
 
-    from virtual_rhino.scene import BUILTIN_SCENES, load_scene  # the device package knows its scenes
-
-    sc = load_scene(scene)
-    if scene in BUILTIN_SCENES:
-        text = (resources.files("virtual_rhino") / "scenes" / f"{scene}.toml").read_text(encoding="utf-8")
-    else:
-        text = Path(scene).read_text(encoding="utf-8")
-    return dict(sc.nominal), text
+    return scene_nominal(scene), scene_text(scene)
 
 
 def _pad_scene(text: str, pad_at_s: float, directory: str) -> str:
     """A copy of the pad scene with the pad slipped in at ``pad_at_s`` (a user-written scene file)."""
-    from virtual_rhino.scene import load_scene
+    from rhino_hil.link.virtual_scene import validate_scene_file
 
     text, n_steps = re.subn(r"(?m)^(\s*at_s\s*=\s*)[0-9.eE+-]+", rf"\g<1>{pad_at_s:.3f}", text)
     text = re.sub(r"(?m)^(\s*pad_at_s\s*=\s*)[0-9.eE+-]+", rf"\g<1>{pad_at_s:.3f}", text)
     path = os.path.join(directory, "pad.toml")
     Path(path).write_text(text, encoding="utf-8")
-    steps = [st.at_s for plane in load_scene(path).planes for st in plane.steps]
+    steps = validate_scene_file(path)
     if n_steps != 1 or steps != [round(pad_at_s, 3)]:
         raise LinkError(f"cannot move the pad of the scene to {pad_at_s:.3f} s (steps found: {steps})")
     return path

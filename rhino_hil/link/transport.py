@@ -23,6 +23,16 @@ URLs
     Wraps another transport and hex-logs every chunk with a decoded summary of
     each frame (pyserial's ``spy://`` is the model).  ``spy_file=PATH`` in the
     inner URL's query sends the log to a file instead of stderr.
+``socket://host:port``, ``rfc2217://host:port``, ``loop://`` ...
+    Any other scheme pyserial has a URL handler for goes to :func:`serial.serial_for_url`
+    unchanged (:mod:`rhino_hil.link.pyserial_url`): a board behind ser2net, or a pty
+    bridged to TCP by socat.
+
+The schemes live in a registry (:func:`register_transport`), as pyserial's protocol
+handlers and python-can's backends do; a package outside this repository adds one
+through the ``rhino_hil.transports`` entry-point group.  URLs are parsed once, by
+:class:`rhino_hil.link.url.DeviceURL`; a key given twice and a flag that is neither
+true nor false are errors.
 """
 
 from __future__ import annotations
@@ -34,31 +44,37 @@ import select
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from types import TracebackType
 from typing import IO, Any
-from urllib.parse import parse_qsl, urlencode
+from urllib.parse import urlencode
 
 from protocol import Decoder, MsgType
 from rhino_hil.errors import TransportError
-from rhino_hil.link.virtual_process import VirtualRhinoProcess
+from rhino_hil.link.url import DeviceURL, flag
+from rhino_hil.link.virtual_process import VirtualRhinoProcess, argv_from_options
 
 __all__ = [
     "DEFAULT_BAUD",
+    "ENTRY_POINT_GROUP",
     "SerialTransport",
     "SimTransport",
     "SpawnTransport",
     "SpyTransport",
     "Transport",
     "open_transport",
+    "register_transport",
+    "transport_schemes",
 ]
 
 DEFAULT_BAUD = 1_000_000
 """SPEC 1: a UART link runs at >= 1 Mbaud 8N1 (irrelevant on ptys and USB CDC)."""
+MIN_BAUD = 50
+"""Lowest rate a ``baud=`` option may ask for (the slowest standard rate)."""
+MAX_BAUD = 12_000_000
+"""Highest rate a ``baud=`` option may ask for (USB 2.0 full-speed serial bridges top out near 12 Mbaud)."""
 
 
-_SPAWN_VALUE_KEYS = ("scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link")
-_SPAWN_FLAG_KEYS = ("lockstep",)
-_TRUE = ("1", "true", "yes", "on", "")  # a flag given without a value (``?lockstep``) is on
 
 
 class Transport(abc.ABC):
@@ -244,24 +260,10 @@ class SpawnTransport(Transport):
 
     def __init__(self, options: dict[str, str], *, python: str = sys.executable, url: str = "spawn:") -> None:
         self.url = url
-        self._argv = self._device_argv(options)
+        self._argv = argv_from_options(options, url=url)
         self._serial: SerialTransport | None = None
         self._device = VirtualRhinoProcess(self._argv, python=python, log_path=options.get("log"))
         self._open_serial()
-
-    @staticmethod
-    def _device_argv(options: dict[str, str]) -> list[str]:
-        argv: list[str] = []
-        for key, value in options.items():
-            if key in _SPAWN_VALUE_KEYS:
-                argv += [f"--{key}", value]
-            elif key in _SPAWN_FLAG_KEYS:
-                if value.lower() in _TRUE:
-                    argv.append(f"--{key}")
-            elif key != "log":
-                known = ", ".join((*_SPAWN_VALUE_KEYS, *_SPAWN_FLAG_KEYS, "log"))
-                raise TransportError(f"spawn: unknown option {key!r} (known: {known})")
-        return argv
 
     def _open_serial(self) -> None:
         try:
@@ -365,7 +367,7 @@ class SimTransport(Transport):
             seed = int(opts.get("seed", "0"))
             rate = int(opts["rate"]) if "rate" in opts else None
             plant = Plant(load_scene(opts.get("scene", "free")), seed)
-            lockstep = opts.get("lockstep", "0").lower() in _TRUE
+            lockstep = flag(opts.get("lockstep", "0"), key="lockstep", url=self.url)
             self._model = DeviceModel(plant, lockstep=lockstep, rate_hz=rate, seed=seed)
         except (ValueError, OSError) as exc:
             raise TransportError(f"sim: cannot build the device from {opts}: {exc}") from exc
@@ -475,9 +477,54 @@ class SpyTransport(Transport):
         return {"kind": "spy", "url": self.url, "inner": self.inner.describe()}
 
 
-def _split_query(rest: str) -> tuple[str, dict[str, str]]:
-    path, _, query = rest.partition("?")
-    return path, dict(parse_qsl(query, keep_blank_values=True))
+# --- the registry: URL scheme -> transport factory ---------------------------------------
+
+TransportFactory = Callable[[DeviceURL], Transport]
+"""Builds an open transport from a parsed URL (raises :class:`TransportError`)."""
+
+ENTRY_POINT_GROUP = "rhino_hil.transports"
+"""Entry-point group for transports outside this package: ``scheme = "package.module:factory"``."""
+
+_REGISTRY: dict[str, TransportFactory] = {}
+_entry_points_loaded = False
+
+
+def register_transport(scheme: str, factory: TransportFactory | None = None) -> Any:
+    """Register ``factory`` for URLs ``scheme:...`` (usable as a decorator).
+
+    A vendor transport is one file outside this repository: a function taking a
+    :class:`~rhino_hil.link.url.DeviceURL` and returning a :class:`Transport`, named in the
+    ``rhino_hil.transports`` entry-point group of its package (as python-can's ``can.interface``
+    backends are), or registered by calling this function.
+    """
+
+    def add(f: TransportFactory) -> TransportFactory:
+        _REGISTRY[scheme.lower()] = f
+        return f
+
+    return add(factory) if factory is not None else add
+
+
+def transport_schemes() -> tuple[str, ...]:
+    """The registered schemes (built-in and from entry points), sorted."""
+    _load_entry_points()
+    return tuple(sorted(_REGISTRY))
+
+
+def _load_entry_points() -> None:
+    global _entry_points_loaded
+    if _entry_points_loaded:
+        return
+    _entry_points_loaded = True
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name.lower() in _REGISTRY:
+            continue  # a built-in scheme cannot be taken over
+        try:
+            _REGISTRY[ep.name.lower()] = ep.load()
+        except Exception as exc:  # a broken plug-in must not break the built-in transports
+            print(f"rhino-hil: transport entry point {ep.name!r} ({ep.value}) failed to load: {exc}", file=sys.stderr)
 
 
 def open_transport(url: str) -> Transport:
@@ -486,7 +533,9 @@ def open_transport(url: str) -> Transport:
     Parameters
     ----------
     url
-        Port path or ``serial://``, ``spawn:``, ``sim:``, ``spy:`` URL.
+        Port path, ``serial://``, ``spawn:``, ``sim:``, ``spy:`` URL, a scheme from the
+        ``rhino_hil.transports`` entry points, or a pyserial URL (``socket://``, ``rfc2217://``,
+        ``loop://``).
 
     Returns
     -------
@@ -498,31 +547,65 @@ def open_transport(url: str) -> Transport:
     TransportError
         The URL is malformed or the device cannot be opened.
     """
-    if url.startswith("spy:"):
-        inner_url, options = _split_query(url[4:])
-        spy_file = options.pop("spy_file", None)
-        inner_url = inner_url + ("?" + urlencode(options) if options else "")
-        inner = open_transport(inner_url)
-        if spy_file:
-            return SpyTransport(inner, open(spy_file, "a", encoding="utf-8"), owns_log=True)
-        return SpyTransport(inner)
-    if url.startswith("spawn:"):
-        _, options = _split_query(url[6:])
-        return SpawnTransport(options, url=url)
-    if url.startswith("sim:"):
-        _, options = _split_query(url[4:])
-        return SimTransport(options, url=url)
-    rest = url[len("serial://") :] if url.startswith("serial://") else url
-    path, options = _split_query(rest)
-    if not path or "://" in path:
-        raise TransportError(f"not a transport URL: {url!r} (port path, serial://PATH, spawn:, sim: or spy:URL)")
-    if set(options) - {"baud", "low_latency"}:
-        raise TransportError(f"{url}: unknown serial option(s) {sorted(options)} (known: baud, low_latency)")
+    parsed = DeviceURL.parse(url)
+    if parsed.scheme in ("", "serial"):
+        return _open_serial(parsed)
+    _load_entry_points()
+    factory = _REGISTRY.get(parsed.scheme)
+    if factory is not None:
+        return factory(parsed)
+    from rhino_hil.link.pyserial_url import PySerialURLTransport, has_pyserial_handler
+
+    if has_pyserial_handler(parsed.scheme):
+        return PySerialURLTransport(url, _baud(parsed))
+    known = ", ".join(f"{s}:" for s in transport_schemes())
+    raise TransportError(
+        f"not a transport URL: {url!r} (a port path, serial://PATH, {known} or a pyserial URL such as socket://)"
+    )
+
+
+def _baud(url: DeviceURL) -> int:
+    text = url.params.get("baud", str(DEFAULT_BAUD))
     try:
-        baud = int(options.get("baud", DEFAULT_BAUD))
+        baud = int(text)
     except ValueError as exc:
-        raise TransportError(f"{url}: baud must be an integer") from exc
-    low_latency = options.get("low_latency", "1").lower() in _TRUE
-    transport = SerialTransport(path, baud, low_latency=low_latency)
-    transport.url = url
+        raise TransportError(f"{url}: baud must be an integer, not {text!r}") from exc
+    if not MIN_BAUD <= baud <= MAX_BAUD:
+        raise TransportError(f"{url}: baud {baud} is outside {MIN_BAUD}..{MAX_BAUD}")
+    return baud
+
+
+def _open_serial(url: DeviceURL) -> Transport:
+    if not url.target:
+        raise TransportError(f"{url}: no port path")
+    if set(url.params) - {"baud", "low_latency"}:
+        raise TransportError(f"{url}: unknown serial option(s) {sorted(url.params)} (known: baud, low_latency)")
+    low_latency = flag(url.params.get("low_latency", "1"), key="low_latency", url=url.text)
+    transport = SerialTransport(url.target, _baud(url), low_latency=low_latency)
+    transport.url = url.text
     return transport
+
+
+@register_transport("spawn")
+def _open_spawn(url: DeviceURL) -> Transport:
+    return SpawnTransport(url.params, url=url.text)
+
+
+@register_transport("sim")
+def _open_sim(url: DeviceURL) -> Transport:
+    return SimTransport(url.params, url=url.text)
+
+
+@register_transport("spy")
+def _open_spy(url: DeviceURL) -> Transport:
+    options = dict(url.params)
+    spy_file = options.pop("spy_file", None)
+    inner = open_transport(url.target + ("?" + urlencode(options) if options else ""))
+    if spy_file:
+        try:
+            log = open(spy_file, "a", encoding="utf-8")  # noqa: SIM115 - owned and closed by the SpyTransport
+        except OSError as exc:
+            inner.close()
+            raise TransportError(f"{url}: cannot open spy_file {spy_file}: {exc}") from exc
+        return SpyTransport(inner, log, owns_log=True)
+    return SpyTransport(inner)

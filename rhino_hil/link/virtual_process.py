@@ -15,12 +15,20 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from types import TracebackType
 
 from rhino_hil.errors import TransportError
+from rhino_hil.link.url import flag
 
-__all__ = ["VirtualRhinoProcess", "device_argv"]
+__all__ = [
+    "SPAWN_FLAG_KEYS",
+    "SPAWN_HOST_KEYS",
+    "SPAWN_VALUE_KEYS",
+    "VirtualRhinoProcess",
+    "argv_from_options",
+    "device_argv",
+]
 
 START_TIMEOUT_S = 15.0
 """How long to wait for the ``PTY ...`` line (Python start-up on a loaded machine)."""
@@ -34,6 +42,35 @@ def _set_pdeathsig() -> None:  # pragma: no cover - runs in the child between fo
         ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
 
 
+SPAWN_VALUE_KEYS: tuple[str, ...] = ("scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link")
+"""``spawn:`` URL keys passed on to ``virtual-rhino`` as ``--key value``."""
+SPAWN_FLAG_KEYS: tuple[str, ...] = ("lockstep",)
+"""``spawn:`` URL keys passed on as ``--key`` when true."""
+SPAWN_HOST_KEYS: tuple[str, ...] = ("log",)
+"""``spawn:`` URL keys the host itself uses (``log=PATH`` keeps the device's output there)."""
+
+
+def argv_from_options(options: Mapping[str, str], *, url: str = "spawn:") -> list[str]:
+    """The ``virtual-rhino`` command line for the options of a ``spawn:`` URL: the one builder.
+
+    Raises
+    ------
+    TransportError
+        An unknown key or a flag that is neither true nor false (``lockstep=maybe``).
+    """
+    argv: list[str] = []
+    for key, value in options.items():
+        if key in SPAWN_VALUE_KEYS:
+            argv += [f"--{key}", value]
+        elif key in SPAWN_FLAG_KEYS:
+            if flag(value, key=key, url=url):
+                argv.append(f"--{key}")
+        elif key not in SPAWN_HOST_KEYS:
+            known = ", ".join((*SPAWN_VALUE_KEYS, *SPAWN_FLAG_KEYS, *SPAWN_HOST_KEYS))
+            raise TransportError(f"{url}: unknown option {key!r} (known: {known})")
+    return argv
+
+
 def device_argv(
     *,
     scene: str | None = None,
@@ -45,22 +82,13 @@ def device_argv(
     record: str | None = None,
     link: str | None = None,
 ) -> list[str]:
-    """The ``virtual-rhino`` command-line options for these settings."""
-    argv: list[str] = []
-    for flag, value in (
-        ("--scene", scene),
-        ("--seed", seed),
-        ("--rate", rate_hz),
-        ("--faults", faults),
-        ("--violate", violate),
-        ("--record", record),
-        ("--link", link),
-    ):
-        if value is not None:
-            argv += [flag, str(value)]
+    """The ``virtual-rhino`` command-line options for these settings (through :func:`argv_from_options`)."""
+    values = {"scene": scene, "seed": seed, "rate": rate_hz, "faults": faults, "violate": violate,
+              "record": record, "link": link}  # fmt: skip
+    options = {key: str(value) for key, value in values.items() if value is not None}
     if lockstep:
-        argv.append("--lockstep")
-    return argv
+        options["lockstep"] = "1"
+    return argv_from_options(options)
 
 
 class VirtualRhinoProcess:

@@ -17,11 +17,12 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
-from urllib.parse import parse_qsl, urlencode
+from urllib.parse import urlencode
 
 from textual.message import Message
 
 from rhino_hil.device import DeviceDescription
+from rhino_hil.link.url import DeviceURL
 from rhino_hil.loop.contract import LoopEvent
 from rhino_hil.vocabulary import DEVICE_COMMANDS as VOCABULARY_DEVICE_COMMANDS
 
@@ -233,21 +234,17 @@ class ClientReady(Message):
 
 def is_spawn_url(url: str) -> bool:
     """Whether ``url`` makes the transport start its own virtual Rhino (``spawn:?...``)."""
-    return url.startswith("spawn:")
+    return DeviceURL.parse(url).scheme == "spawn"
 
 
 def spawn_params(url: str) -> dict[str, str]:
     """The query parameters of a ``spawn:`` URL (``scene``, ``seed``, ``lockstep`` ...)."""
-    _, _, query = url.partition("?")
-    return dict(parse_qsl(query, keep_blank_values=True))
+    return dict(DeviceURL.parse(url).params)
 
 
 def with_params(url: str, **params: str) -> str:
     """``url`` with some query parameters replaced or added (for restarting a spawned device)."""
-    head, _, _ = url.partition("?")
-    merged = spawn_params(url)
-    merged.update(params)
-    return f"{head}?{urlencode(merged)}" if merged else head
+    return str(DeviceURL.parse(url).with_params(**params))
 
 
 def spawn_url(
