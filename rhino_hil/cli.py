@@ -21,9 +21,9 @@ __all__ = ["COMMAND_MODULES", "DEFAULT_COMMAND", "build_parser", "main"]
 COMMAND_MODULES: tuple[str, ...] = (
     # module providing register(subparsers); listed in --help order
     "rhino_hil.benchmarks",
-    "rhino_hil.conformance.runner",
+    "rhino_hil.conformance.suite",
     "rhino_hil.teach.datalog",
-    "rhino_hil.headless.runner",
+    "rhino_hil.headless.playback",
     "rhino_hil.headless.scenarios",
     "rhino_hil.pendant.cli",
     "rhino_hil.link.cli",

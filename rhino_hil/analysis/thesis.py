@@ -36,6 +36,7 @@ __all__ = [
     "TABLE_3_1_SIGMA_MIN_PRINTED",
     "closed_loop_poles",
     "format_report",
+    "joint_tracking_response",
     "motor_tf",
     "pi_tf",
     "sigma_closed_form_correct",
@@ -91,6 +92,21 @@ def motor_tf() -> Any:
 def pi_tf(k: float = td.NORMALISED_PI_K, zero_rad_s: float = td.NORMALISED_PI_ZERO_RAD_S) -> Any:
     """Compensator k(s) = (k s + P)/s with P = k * zero (eq. 4-6)."""
     return control.tf([k, k * zero_rad_s], [1.0, 0.0])
+
+
+def joint_tracking_response(s: Any) -> np.ndarray:
+    """``H(s)`` of one joint: the thesis PI regulator closed around the motor, in physical units.
+
+    ``H = g k / (1 + g k)`` with ``g(s) = 0.1 / (s (0.1 s + 1))`` rad/V and ``k(s) = 40 (s + 1) / s``
+    V/rad (eq. 4-4, §4.4, DESIGN.md 1), evaluated in closed form at each ``s`` (rad/s, complex).
+    The one definition of the tracking loop: the robustness test, ``analyze robustness --h pi``
+    and the pendant's robustness line all use it.
+    """
+    s = np.asarray(s, dtype=complex)
+    g = td.PLANT_GAIN_RAD_PER_VS / (s * (td.MOTOR_TIME_CONSTANT_S * s + 1.0))
+    k = (td.PI_KP_V_PER_RAD * s + td.PI_KI_V_PER_RAD_S) / s
+    gk = g * k
+    return np.asarray(gk / (1.0 + gk), dtype=complex)
 
 
 def closed_loop_poles(loop: Any, sign: int = -1) -> np.ndarray:

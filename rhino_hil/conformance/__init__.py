@@ -8,7 +8,7 @@ and reports pass or fail per SPEC section with the observed values.
 from rhino_hil.conformance.checks import CHECKS, EXPECTED_FAILURES, CheckFailed, Context
 from rhino_hil.conformance.link import RawLink, Received
 from rhino_hil.conformance.report import CheckResult, Report
-from rhino_hil.conformance.runner import run_conformance
+from rhino_hil.conformance.suite import run_conformance
 
 __all__ = [
     "CHECKS",

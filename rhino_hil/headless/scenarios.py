@@ -36,7 +36,7 @@ from typing import Any
 from rhino_hil.control import defaults as td
 from rhino_hil.errors import LinkError
 from rhino_hil.headless.metrics import check_targets, compute_metrics
-from rhino_hil.headless.runner import TARE_WAIT_S, Progress, RunSummary, execute_program, program_with_impedance
+from rhino_hil.headless.playback import TARE_WAIT_S, Progress, RunSummary, execute_program, program_with_impedance
 from rhino_hil.teach.datalog import read_log
 from rhino_hil.vocabulary import G_TO_N
 

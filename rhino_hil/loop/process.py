@@ -68,7 +68,7 @@ def _state_name(state: int) -> str:
     return DeviceState(state).name if state in DeviceState._value2member_map_ else f"state {state}"
 
 
-class _Runner:
+class _LoopProcess:
     """The body of the loop process (one thread, no blocking calls on the cycle path)."""
 
     def __init__(self, cfg: LoopConfig, conn: Any, events: Any, slot: SnapshotSlot) -> None:
@@ -520,9 +520,9 @@ class _Runner:
 def run_loop(cfg: LoopConfig, conn: Any, events: Any, raw_slot: Any) -> None:
     """Entry point of the loop process (``multiprocessing`` target)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C belongs to the client, which closes us in order
-    runner: _Runner | None = None
+    runner: _LoopProcess | None = None
     try:
-        runner = _Runner(cfg, conn, events, SnapshotSlot(raw_slot))
+        runner = _LoopProcess(cfg, conn, events, SnapshotSlot(raw_slot))
         runner.connect()
         device = runner.device
         conn.send(("ready", device, runner.realtime))

@@ -133,7 +133,7 @@ class CommandRunner:
     client
         The loop client; only this thread calls its command methods.
     on_result
-        Called from the runner thread with each :class:`CommandResult`; must not block
+        Called from the worker thread with each :class:`CommandResult`; must not block
         (``App.post_message`` is the intended callback).
     """
 

@@ -18,8 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rhino_hil.control import defaults as td
-
 __all__ = ["RIGID_STIFFNESS_N_M", "RobustnessLine", "check_robustness", "regulator_closed_loop"]
 
 RIGID_STIFFNESS_N_M = 1.0e9
@@ -43,11 +41,10 @@ class RobustnessLine:
 
 
 def regulator_closed_loop(s: np.ndarray) -> np.ndarray:
-    """``H(s)`` of one joint: the thesis PI regulator closed around the motor model (scalar per ``s``)."""
-    g = td.PLANT_GAIN_RAD_PER_VS / (s * (td.MOTOR_TIME_CONSTANT_S * s + 1.0))
-    k = (td.PI_KP_V_PER_RAD * s + td.PI_KI_V_PER_RAD_S) / s
-    gk = g * k
-    return np.asarray(gk / (1.0 + gk), dtype=complex)
+    """``H(s)`` of one joint, as the analysis defines it (:func:`rhino_hil.analysis.thesis.joint_tracking_response`)."""
+    from rhino_hil.analysis.thesis import joint_tracking_response  # python-control on first use, off the UI path
+
+    return joint_tracking_response(s)
 
 
 def check_robustness(

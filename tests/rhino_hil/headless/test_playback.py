@@ -9,7 +9,7 @@ import pytest
 
 from rhino_hil.cli import main
 from rhino_hil.control.kinematics import reachable
-from rhino_hil.headless.runner import program_with_impedance
+from rhino_hil.headless.playback import program_with_impedance
 from rhino_hil.teach.datalog import read_log
 from rhino_hil.teach.program import Program, Waypoint, load_program, save_program
 
