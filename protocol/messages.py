@@ -761,5 +761,51 @@ class Encoder:
         self.seq = (seq + 1) & 0xFFFF
         return data
 
+    def set_voltages(self, telemetry_seq: int, voltages_mv: Sequence[int]) -> bytes:
+        """The framed SET_VOLTAGES answering ``telemetry_seq`` (SPEC 4.6), without building a message.
+
+        The host's per-cycle fast path: header and payload in one ``struct`` call, byte-identical
+        to ``encode(SetVoltages(telemetry_seq, tuple(voltages_mv)))``.  Raises
+        :class:`PayloadError` (reason ``value``) for a voltage outside i16.
+        """
+        seq = self.seq & 0xFFFF
+        try:
+            raw = _sv_frame_struct(len(voltages_mv)).pack(
+                PROTOCOL_MAJOR, _SET_VOLTAGES_TYPE, seq, telemetry_seq & 0xFFFFFFFF, *voltages_mv
+            )
+        except struct.error as exc:
+            raise PayloadError("value", f"SET_VOLTAGES voltages {list(voltages_mv)} do not fit i16 mV") from exc
+        self.seq = (seq + 1) & 0xFFFF
+        return frame(raw)
+
+    def telemetry(self, fields: Sequence[int], n_motors: int, n_cells: int) -> bytes:
+        """The framed TELEMETRY with these flat fields (SPEC 4.10), without building a message.
+
+        ``fields`` are the payload values in layout order with ``n_motors`` and ``n_cells``
+        in their places (``device_time_us, telemetry_seq, applied_seq, turnaround_us, status,
+        rx_errors, limits, state, fault, n_motors, n_cells, counts..., applied_mv..., cells...``),
+        the device's per-period fast path; byte-identical to encoding the :class:`Telemetry`.
+        """
+        seq = self.seq & 0xFFFF
+        raw = _tlm_frame_struct(n_motors, n_cells).pack(PROTOCOL_MAJOR, _TELEMETRY_TYPE, seq, *fields)
+        self.seq = (seq + 1) & 0xFFFF
+        return frame(raw)
+
+
+@functools.lru_cache(maxsize=256)
+def _sv_frame_struct(n: int) -> struct.Struct:
+    """Header and SET_VOLTAGES payload as one Struct (bounded cache)."""
+    return struct.Struct(f"<BBHI{n}h")
+
+
+@functools.lru_cache(maxsize=256)
+def _tlm_frame_struct(n_motors: int, n_cells: int) -> struct.Struct:
+    """Header and TELEMETRY payload as one Struct (bounded cache)."""
+    return struct.Struct("<BBH" + _tlm_struct(n_motors, n_cells).format[1:])
+
+
+_SET_VOLTAGES_TYPE = int(MsgType.SET_VOLTAGES)
+_TELEMETRY_TYPE = int(MsgType.TELEMETRY)
+
 
 assert _HEADER.size == HEADER_SIZE

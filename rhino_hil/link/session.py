@@ -15,7 +15,6 @@ from :attr:`Session.replies` instead, so it never stops answering telemetry.
 from __future__ import annotations
 
 import math
-import struct
 import time
 from array import array
 from collections import deque
@@ -47,7 +46,6 @@ from protocol import (
     Stop,
     Telemetry,
 )
-from protocol.framing import frame
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import HandshakeError, LinkLostError, NakError, VersionMismatchError
 from rhino_hil.link.transport import Transport
@@ -231,7 +229,7 @@ class Session:
         self._sent_seq = [-1] * 256
         self._sent_s = [0.0] * 256
         self._limit_mv = 0
-        self._sv: struct.Struct | None = None
+        self._n_motors = 0
         self._closed = False
         self._info_arrived = False
         self._wrap_s = 0.0
@@ -410,7 +408,7 @@ class Session:
             raise HandshakeError(f"{self.transport.url}: INFO without motors, rates or voltage limit: {info}")
         self.device = DeviceDescription.from_info(info)
         self._limit_mv = info.voltage_limit_mv
-        self._sv = struct.Struct(f"<BBHI{len(info.motors)}h")
+        self._n_motors = len(info.motors)
         self.rate_hz = max(info.rates_hz)
         self.watchdog_ms = info.watchdog_default_ms
         return self.device
@@ -493,8 +491,7 @@ class Session:
         (counted in ``stats.clamped_commands``); a NaN is sent as 0 V and counted
         in ``stats.nan_commands``.  Returns the header sequence number.
         """
-        sv = self._sv
-        if sv is None:
+        if not self._n_motors:
             raise HandshakeError("send_voltages before handshake")
         vals = volts.tolist() if isinstance(volts, np.ndarray) else volts
         lim = self._limit_mv
@@ -512,14 +509,11 @@ class Session:
                 mv[i] = round(x)
             else:
                 bad = True
+        if len(mv) != self._n_motors:
+            raise ValueError(f"{len(mv)} voltages for a device with {self._n_motors} motors")
         enc = self._enc
         hseq = enc.seq
-        try:
-            raw = sv.pack(PROTOCOL_MAJOR, _SV_TYPE, hseq, telemetry_seq & 0xFFFFFFFF, *mv)
-        except struct.error as exc:
-            raise ValueError(f"{len(mv)} voltages for a device with {(sv.size - 8) // 2} motors") from exc
-        self.transport.write(frame(raw))
-        enc.seq = (hseq + 1) & 0xFFFF
+        self.transport.write(enc.set_voltages(telemetry_seq, mv))
         now = time.monotonic()
         i = telemetry_seq & 255
         self._sent_seq[i] = telemetry_seq

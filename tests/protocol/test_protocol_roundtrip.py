@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pickle
+from typing import Any
 
 import pytest
 from hypothesis import given, settings
@@ -169,3 +170,39 @@ def test_encode_refuses_oversize_and_mismatched_arrays() -> None:
     with pytest.raises(PayloadError):
         enc.encode(Ping(-1))
     assert enc.seq == 7  # a refused message does not use up a sequence number
+
+
+@given(
+    st.integers(0, 0xFFFF),
+    st.integers(0, 0xFFFFFFFF),
+    st.lists(st.integers(-32768, 32767), min_size=1, max_size=18),
+)
+def test_set_voltages_fast_path_is_byte_identical(seq: int, tseq: int, mv: list[int]) -> None:
+    """Encoder.set_voltages (the host's per-cycle path) equals encoding the message."""
+    fast, slow = Encoder(seq=seq), Encoder(seq=seq)
+    assert fast.set_voltages(tseq, mv) == slow.encode(SetVoltages(tseq, tuple(mv)))
+    assert fast.seq == slow.seq == (seq + 1) & 0xFFFF
+
+
+def test_set_voltages_fast_path_refuses_out_of_range_millivolts() -> None:
+    enc = Encoder()
+    with pytest.raises(PayloadError):
+        enc.set_voltages(1, [40_000])
+    assert enc.seq == 0  # nothing was sent, the sequence number is not used up
+
+
+@given(st.integers(0, 0xFFFF), st.integers(1, 8), st.integers(0, 8), st.randoms())
+def test_telemetry_fast_path_is_byte_identical(seq: int, n_m: int, n_c: int, rnd: Any) -> None:
+    tlm = Telemetry(
+        device_time_us=rnd.randrange(1 << 32), telemetry_seq=rnd.randrange(1 << 32),
+        applied_seq=rnd.randrange(1 << 32), turnaround_us=rnd.randrange(1 << 32), status=rnd.randrange(1 << 16),
+        rx_errors=rnd.randrange(1 << 16), limits=rnd.randrange(1 << 16), state=rnd.randrange(5), fault=0,
+        encoder_counts=[rnd.randrange(-(1 << 31), 1 << 31) for _ in range(n_m)],
+        applied_mv=[rnd.randrange(-32768, 32768) for _ in range(n_m)],
+        cell_raw=[rnd.randrange(-32768, 32768) for _ in range(n_c)],
+    )  # fmt: skip
+    flat = (
+        tlm.device_time_us, tlm.telemetry_seq, tlm.applied_seq, tlm.turnaround_us, tlm.status, tlm.rx_errors,
+        tlm.limits, tlm.state, tlm.fault, n_m, n_c, *tlm.encoder_counts, *tlm.applied_mv, *tlm.cell_raw,
+    )  # fmt: skip
+    assert Encoder(seq=seq).telemetry(flat, n_m, n_c) == Encoder(seq=seq).encode(tlm)
