@@ -86,7 +86,8 @@ def _info_text(description: dict[str, Any], transport: dict[str, Any], rtt_s: fl
         f"device     {description['kind']} {description['serial']}  firmware {description['firmware']}  "
         f"protocol {description['protocol']}{'  lockstep' if description['lockstep'] else ''}",
         f"transport  {transport.get('kind')} {transport.get('url')}"
-        + (f"  low-latency: {transport['low_latency']}" if "low_latency" in transport else ""),
+        + (f"  low-latency: {transport['low_latency']}" if "low_latency" in transport else "")
+        + (f"  device scheduling: {transport['device_scheduling']}" if "device_scheduling" in transport else ""),
         f"ping       {rtt_s * 1e6:.0f} us",
         f"rates      {', '.join(map(str, description['rates_hz']))} Hz; voltage limit "
         f"{description['voltage_limit_mv'] / 1000:.1f} V; watchdog default {description['watchdog_default_ms']} ms",

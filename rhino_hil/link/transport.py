@@ -262,7 +262,8 @@ class SpawnTransport(Transport):
         self.url = url
         self._argv = argv_from_options(options, url=url)
         self._serial: SerialTransport | None = None
-        self._device = VirtualRhinoProcess(self._argv, python=python, log_path=options.get("log"))
+        realtime = flag(options.get("realtime", "1"), key="realtime", url=url)
+        self._device = VirtualRhinoProcess(self._argv, python=python, log_path=options.get("log"), realtime=realtime)
         self._open_serial()
 
     def _open_serial(self) -> None:
@@ -336,7 +337,8 @@ class SpawnTransport(Transport):
         self._device.close()
 
     def describe(self) -> dict[str, Any]:
-        return {"kind": "spawn", "url": self.url, "pty": self.pty_path, "pid": self.pid, "argv": self._argv}
+        return {"kind": "spawn", "url": self.url, "pty": self.pty_path, "pid": self.pid, "argv": self._argv,
+                "device_scheduling": self._device.scheduling}  # fmt: skip
 
 
 class SimTransport(Transport):

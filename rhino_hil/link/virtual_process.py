@@ -30,6 +30,13 @@ __all__ = [
     "device_argv",
 ]
 
+DEVICE_RT_PRIORITY = 20
+"""SCHED_FIFO priority of a spawned device: the loop's own (a board's firmware is never descheduled
+by the host's other work; with both at the same priority neither preempts the other, and both block
+on their port between frames)."""
+DEVICE_NICE_FALLBACK = -10
+"""Where SCHED_FIFO is refused: the best nice value tried, as the loop's fallback."""
+
 START_TIMEOUT_S = 15.0
 """How long to wait for the ``PTY ...`` line (Python start-up on a loaded machine)."""
 
@@ -46,8 +53,9 @@ SPAWN_VALUE_KEYS: tuple[str, ...] = ("scene", "seed", "rate", "watchdog-ms", "fa
 """``spawn:`` URL keys passed on to ``virtual-rhino`` as ``--key value``."""
 SPAWN_FLAG_KEYS: tuple[str, ...] = ("lockstep",)
 """``spawn:`` URL keys passed on as ``--key`` when true."""
-SPAWN_HOST_KEYS: tuple[str, ...] = ("log",)
-"""``spawn:`` URL keys the host itself uses (``log=PATH`` keeps the device's output there)."""
+SPAWN_HOST_KEYS: tuple[str, ...] = ("log", "realtime")
+"""``spawn:`` URL keys the host itself uses: ``log=PATH`` keeps the device's output there;
+``realtime=0`` runs the device at normal priority (default: SCHED_FIFO where granted)."""
 
 
 def argv_from_options(options: Mapping[str, str], *, url: str = "spawn:") -> list[str]:
@@ -121,6 +129,7 @@ class VirtualRhinoProcess:
         *,
         log_path: str | None = None,
         die_with_parent: bool = True,
+        realtime: bool = True,
     ) -> None:
         self.argv = [python, "-m", "virtual_rhino", *argv]
         self._tmpdir = "" if log_path else tempfile.mkdtemp(prefix="virtual-rhino-")
@@ -130,6 +139,9 @@ class VirtualRhinoProcess:
         self.proc: subprocess.Popen[bytes] | None = None
         self.starts = 0
         """How many times the process has been started."""
+        self._realtime = realtime
+        self.scheduling = "not requested"
+        """The scheduling the device process got, in words (``SCHED_FIFO priority 20``, ``nice -10``, ...)."""
         self.start()
 
     def start(self) -> None:
@@ -151,7 +163,25 @@ class VirtualRhinoProcess:
             except OSError as exc:
                 raise TransportError(f"cannot start {' '.join(self.argv)}: {exc}") from exc
         self.starts += 1
+        self.scheduling = self._prioritise(self.proc.pid) if self._realtime else "not requested"
         self.port = self._wait_for_pty(offset)
+
+    @staticmethod
+    def _prioritise(pid: int) -> str:
+        """Run the device as firmware runs: SCHED_FIFO where the OS grants it, else the best nice value."""
+        try:
+            flags = os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0)
+            os.sched_setscheduler(pid, flags, os.sched_param(DEVICE_RT_PRIORITY))
+            return f"SCHED_FIFO priority {DEVICE_RT_PRIORITY}"
+        except (OSError, AttributeError) as exc:
+            fifo_error = str(exc)
+        for nice in range(DEVICE_NICE_FALLBACK, 0):
+            try:
+                os.setpriority(os.PRIO_PROCESS, pid, nice)
+                return f"SCHED_FIFO refused ({fifo_error}); nice {nice}"
+            except (OSError, AttributeError):
+                continue
+        return f"SCHED_FIFO refused ({fifo_error}); normal priority"
 
     def _wait_for_pty(self, offset: int) -> str:
         assert self.proc is not None
