@@ -11,7 +11,7 @@ def test_spawned_device_gets_realtime_priority_where_granted() -> None:
     with open_transport("spawn:?seed=1") as t:
         info = t.describe()
         pid = info["pid"]
-        policy = os.sched_getscheduler(pid)
+        policy = os.sched_getscheduler(pid) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
         if info["device_scheduling"].startswith("SCHED_FIFO priority"):
             assert policy == os.SCHED_FIFO
             assert os.sched_getparam(pid).sched_priority == int(info["device_scheduling"].split()[-1])
