@@ -12,6 +12,7 @@ __all__ = [
     "ProtocolError",
     "RhinoHilError",
     "line_of",
+    "read_user_file",
 ]
 
 
@@ -70,3 +71,47 @@ def line_of(lines: dict[str, int], field: str) -> int:
         probe = probe.rsplit("[", 1)[0] if probe.endswith("]") else probe.rsplit(".", 1)[0]
         line = lines.get(probe, 0)
     return line
+
+
+def read_user_file(path: str, limit_bytes: int | None, what: str) -> bytes:
+    """Read a file a user named, refusing what is not a regular file or is too large, before reading.
+
+    A FIFO would block forever, ``/dev/zero`` would be read without end, and a 100 MB "scene"
+    would be read whole before being refused; so the file is opened without blocking, checked
+    with ``fstat`` (a regular file, at most ``limit_bytes``), and read at most ``limit_bytes + 1``.
+
+    Raises
+    ------
+    FileFormatError
+        Cannot be opened, is not a regular file, or is larger than ``limit_bytes`` (line 0).
+    """
+    import os
+    import stat
+
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise FileFormatError(path, 0, "", f"cannot read {what}: {exc.strerror or exc}") from exc
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode) else "not a file"
+            raise FileFormatError(path, 0, "", f"{kind}, not a regular file: cannot be a {what}")
+        if limit_bytes is not None and st.st_size > limit_bytes:
+            raise FileFormatError(path, 0, "", f"{st.st_size} bytes, over the {limit_bytes}-byte limit of a {what}")
+        chunks: list[bytes] = []
+        budget = (limit_bytes + 1) if limit_bytes is not None else None
+        while True:
+            chunk = os.read(fd, 1 << 16 if budget is None else min(1 << 16, budget))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            if budget is not None:
+                budget -= len(chunk)
+                if budget <= 0:
+                    raise FileFormatError(path, 0, "", f"larger than the {limit_bytes}-byte limit of a {what}")
+        return b"".join(chunks)
+    except OSError as exc:
+        raise FileFormatError(path, 0, "", f"cannot read {what}: {exc.strerror or exc}") from exc
+    finally:
+        os.close(fd)

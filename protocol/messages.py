@@ -26,6 +26,8 @@ __all__ = [
     "PROTOCOL_MAJOR",
     "PROTOCOL_MINOR",
     "TELEMETRY_FIELDS",
+    "WATCHDOG_MAX_MS",
+    "WATCHDOG_MIN_MS",
     "Ack",
     "CellInfo",
     "Clear",
@@ -56,6 +58,7 @@ __all__ = [
     "Telemetry",
     "encode",
     "message_fields",
+    "watchdog_range_ms",
 ]
 
 # --- 3.1 Header ----------------------------------------------------------------
@@ -327,6 +330,17 @@ class Info:
 
 
 # --- 4.3 CONFIGURE -------------------------------------------------------------
+WATCHDOG_MIN_MS = 5
+"""SPEC 4.3: the watchdog timeout is at least 5 ms and at least two telemetry periods."""
+WATCHDOG_MAX_MS = 2000
+"""SPEC 4.3: the watchdog timeout is at most 2 s."""
+
+
+def watchdog_range_ms(rate_hz: float) -> tuple[int, int]:
+    """The ``watchdog_ms`` a CONFIGURE at ``rate_hz`` may carry: ``[max(5, ceil(2000 / rate)), 2000]`` (SPEC 4.3)."""
+    return max(WATCHDOG_MIN_MS, -(-2000 // max(1, int(rate_hz)))), WATCHDOG_MAX_MS
+
+
 @dataclass(frozen=True, slots=True)
 class Configure(_Fixed):
     """Set the telemetry rate (Hz) and watchdog timeout (ms). Allowed in DISABLED only."""

@@ -8,7 +8,12 @@ import numpy as np
 
 from protocol import DeviceKind, Info, InfoFlags
 
-__all__ = ["DeviceDescription"]
+__all__ = ["HOST_VOLTAGE_LIMIT_MV", "DeviceDescription"]
+
+HOST_VOLTAGE_LIMIT_MV = 12_000
+"""The host's own rating of the motors it drives: the XR-1's 12 V DC gear motors (thesis §4.2,
+field notes). A device's INFO can lower the host's clamp, never raise it (30 V to 12 V motors
+would burn them)."""
 
 
 @dataclass(frozen=True)
@@ -30,7 +35,13 @@ class DeviceDescription:
     rates_hz
         Supported telemetry rates.
     voltage_limit_mv
-        Largest magnitude the device applies; larger commands are clamped.
+        Largest magnitude the host will command: the smaller of the device's INFO and the host's
+        :data:`HOST_VOLTAGE_LIMIT_MV`.
+    watchdog_default_ms
+        The device's default watchdog timeout as INFO says it (the host never sends a CONFIGURE
+        outside SPEC 4.3's range, whatever this says).
+    info_voltage_limit_mv
+        What the device's INFO claimed, for the record.
     """
 
     kind: DeviceKind
@@ -46,10 +57,11 @@ class DeviceDescription:
     rates_hz: tuple[int, ...]
     voltage_limit_mv: int
     watchdog_default_ms: int
+    info_voltage_limit_mv: int = 0
 
     @classmethod
-    def from_info(cls, info: Info) -> DeviceDescription:
-        """Build the description from a decoded INFO message."""
+    def from_info(cls, info: Info, *, host_voltage_limit_mv: int = HOST_VOLTAGE_LIMIT_MV) -> DeviceDescription:
+        """Build the description from a decoded INFO message, capped by the host's own motor rating."""
         return cls(
             kind=DeviceKind(info.device_kind) if info.device_kind in (0, 1) else DeviceKind.BOARD,
             lockstep=bool(info.flags & InfoFlags.LOCKSTEP),
@@ -62,8 +74,9 @@ class DeviceDescription:
             counts_per_gram=np.array([c.counts_per_gram for c in info.cells], dtype=float),
             cell_range_g=np.array([c.range_g for c in info.cells], dtype=float),
             rates_hz=info.rates_hz,
-            voltage_limit_mv=info.voltage_limit_mv,
+            voltage_limit_mv=min(info.voltage_limit_mv, host_voltage_limit_mv),
             watchdog_default_ms=info.watchdog_default_ms,
+            info_voltage_limit_mv=info.voltage_limit_mv,
         )
 
     @property

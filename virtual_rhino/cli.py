@@ -14,6 +14,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import TextIO
 
+from protocol import watchdog_range_ms
 from protocol.errors import RhinoHilError
 
 from .faults import parse_faults
@@ -170,6 +171,11 @@ def serve(args: argparse.Namespace) -> int:
 
     # Until the server installs its own handlers, SIGTERM ends start-up like SIGINT (exit code 0).
     signal.signal(signal.SIGTERM, signal.default_int_handler)
+    low_ms, high_ms = watchdog_range_ms(args.rate)
+    if not low_ms <= args.watchdog_ms <= high_ms:
+        print(f"virtual-rhino: error: --watchdog-ms {args.watchdog_ms} is outside SPEC 4.3's [{low_ms}, {high_ms}] ms "
+              f"at {args.rate} Hz", file=sys.stderr)  # fmt: skip
+        return 2
     faults = parse_faults(args.faults)
     violation = check_violation(args.violate)
     plant = Plant(load_scene(args.scene), args.seed)

@@ -190,7 +190,7 @@ class DeviceModel:
             firmware=_firmware_version(),
             serial=f"VR1-{seed % 100_000_000:08d}",
             voltage_limit_mv=VOLTAGE_LIMIT_MV,
-            watchdog_default_ms=DEFAULT_WATCHDOG_MS,
+            watchdog_default_ms=watchdog_ms,  # INFO says the timeout the board starts with
             rates_hz=RATES_HZ,
             motors=motors,
             cells=cells,

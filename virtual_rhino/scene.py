@@ -71,7 +71,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from protocol.errors import FileFormatError, line_of
+from protocol.errors import FileFormatError, line_of, read_user_file
 
 from .physics.constants import GRAVITY_M_S2, GRIPPER, MOTORS, N_MOTORS, NOMINAL_POSE_RAD
 
@@ -492,6 +492,8 @@ def loads_scene(text: str, source: str = "<scene>") -> Scene:
     """
     try:
         data = tomllib.loads(text)
+    except RecursionError as exc:  # arrays or inline tables nested hundreds deep
+        raise FileFormatError(source, 0, "", "TOML nested too deeply to be a scene") from exc
     except tomllib.TOMLDecodeError as exc:
         m = _TOML_POS_RE.search(str(exc))
         line = int(m.group(1)) if m else 0
@@ -522,13 +524,11 @@ def load_scene(name_or_path: str | Path) -> Scene:
         ref = resources.files("virtual_rhino") / "scenes" / f"{text_name}.toml"
         return loads_scene(ref.read_text(encoding="utf-8"), f"<builtin>/{text_name}.toml")
     path = Path(name_or_path)
-    try:
-        blob = path.read_bytes()
-    except OSError as exc:
+    try:  # regular files only, size checked before reading (a FIFO or /dev/zero must not hang the device)
+        blob = read_user_file(str(path), MAX_FILE_BYTES, "scene file")
+    except FileFormatError as exc:
         known = ", ".join(BUILTIN_SCENES)
-        raise FileFormatError(str(path), 0, "", f"cannot read scene ({exc.strerror}); built-in: {known}") from exc
-    if len(blob) > MAX_FILE_BYTES:
-        raise FileFormatError(str(path), 0, "", f"file is {len(blob)} bytes, the limit is {MAX_FILE_BYTES}")
+        raise FileFormatError(str(path), 0, "", f"{exc.problem}; built-in scenes: {known}") from exc
     try:
         text = blob.decode("utf-8")
     except UnicodeDecodeError as exc:

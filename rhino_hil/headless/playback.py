@@ -53,7 +53,10 @@ class RunSummary:
     t_start_s, t_end_s
         Device time at the ``run`` command and at the end.
     waypoints_reached
-        Indices reported reached, in order.
+        Indices reached, in order: the measured tool within the reach tolerance of the target
+        (:data:`rhino_hil.teach.motion.REACH_TOLERANCE_M`), never merely "the segment ended".
+    waypoints_missed
+        Indices whose segment ended with the tool outside that tolerance.
     peak_force_g
         Largest tool-force magnitude seen in the snapshots (sampled at UI rate).
     events
@@ -68,6 +71,7 @@ class RunSummary:
     t_start_s: float = math.nan
     t_end_s: float = math.nan
     waypoints_reached: list[int] = field(default_factory=list)
+    waypoints_missed: list[int] = field(default_factory=list)
     peak_force_g: float = 0.0
     events: list[tuple[float, str, str]] = field(default_factory=list)
 
@@ -170,6 +174,8 @@ def execute_program(
             summary.events.append((ev.t_s, ev.level, ev.text))
             if ev.source == "program" and ev.text.startswith("reached waypoint"):
                 summary.waypoints_reached.append(int(ev.data.get("index", -1)))
+            if ev.source == "program" and ev.data.get("missed"):
+                summary.waypoints_missed.append(int(ev.data.get("index", -1)))
             if ev.level == "fault" and not summary.trip:
                 summary.trip = str(ev.data.get("reason", "fault"))
                 summary.trip_detail = ev.text
@@ -204,13 +210,13 @@ def execute_program(
             summary.state = "timeout"
             client.command("abort")
             break
+        if not client.alive:  # noticed at once, not after the 30 s stall timeout, and not blamed on the device
+            raise LinkError(f"the loop process died (exit code {client.exitcode}) during the run")
         if time.monotonic() > stall_deadline:
             raise LinkError("device time stood still for 30 s of wall time: the loop or the device hangs")
         time.sleep(POLL_S)
     for ev in client.events():
         summary.events.append((ev.t_s, ev.level, ev.text))
-    if summary.finished and n_wp - 1 not in summary.waypoints_reached:
-        summary.waypoints_reached.append(n_wp - 1)
     summary.t_end_s = last_t
     if progress is not None:
         progress.show(f"t={last_t:7.2f} s  {summary.state}", final=True)
@@ -223,6 +229,9 @@ def _print_summary(summary: RunSummary, prog: Program, stream: IO[str]) -> None:
     stream.write(f" after {summary.duration_s:.2f} s of device time\n")
     stream.write(f"  waypoints reached: {len(names)}/{len(prog)} ({', '.join(names) or 'none'})\n")
     stream.write(f"  peak tool force (UI-rate samples): {summary.peak_force_g:.1f} g\n")
+    if summary.waypoints_missed:
+        missed = [prog.waypoints[i].name for i in summary.waypoints_missed if 0 <= i < len(prog)]
+        stream.write(f"  MISSED (segment ended with the tool off target): {', '.join(missed)}\n")
     if summary.trip:
         stream.write(f"  SAFETY TRIP: {summary.trip} {summary.trip_detail}\n")
 
@@ -236,7 +245,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.log:
         handler_args["log_path"] = args.log
     progress = Progress(None if args.quiet else sys.stderr)
-    with LoopClient(args.port, handler_args=handler_args) as client:
+    with LoopClient(args.port, handler_args=handler_args, rate_hz=args.rate) as client:
         if args.speed is not None:
             client.command("speed_override", percent=args.speed)
         summary = execute_program(client, data, max_device_s=args.timeout, progress=progress)
@@ -248,7 +257,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         _print_summary(summary, prog, sys.stdout)
     if summary.state == "timeout":
         return 2
-    return 0 if summary.finished and not summary.trip else 1
+    return 0 if summary.finished and not summary.trip and not summary.waypoints_missed else 1
 
 
 def register(subparsers: Any) -> None:
@@ -261,6 +270,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--log", metavar="CSV", help="write every cycle to this CSV log")
     p.add_argument("--speed", type=float, metavar="PERCENT", help="speed override in percent (1-100)")
+    p.add_argument("--rate", type=int, metavar="HZ",
+                   help="telemetry rate (default: the best the device offers, up to 1000 Hz)")
     p.add_argument("--timeout", type=float, default=600.0, metavar="S", help="give up after S s of device time")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_cmd_run)

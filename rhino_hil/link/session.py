@@ -45,6 +45,7 @@ from protocol import (
     Status,
     Stop,
     Telemetry,
+    watchdog_range_ms,
 )
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import HandshakeError, LinkLostError, NakError, VersionMismatchError
@@ -407,7 +408,7 @@ class Session:
         if not info.motors or not info.rates_hz or info.voltage_limit_mv <= 0:
             raise HandshakeError(f"{self.transport.url}: INFO without motors, rates or voltage limit: {info}")
         self.device = DeviceDescription.from_info(info)
-        self._limit_mv = info.voltage_limit_mv
+        self._limit_mv = self.device.voltage_limit_mv  # INFO can lower the host's motor rating, never raise it
         self._n_motors = len(info.motors)
         self.rate_hz = max(info.rates_hz)
         self.watchdog_ms = info.watchdog_default_ms
@@ -416,14 +417,17 @@ class Session:
     def configure(self, rate_hz: int, watchdog_ms: int | None = None) -> None:
         """Set the telemetry rate (Hz) and the watchdog timeout (ms); device must be DISABLED.
 
-        ``watchdog_ms`` defaults to the device's default, raised to the SPEC 4.3
-        minimum ``max(5, 2 * 1000 / rate_hz)`` where needed.
+        ``watchdog_ms`` defaults to the device's default, brought into SPEC 4.3's range
+        ``[max(5, 2 * 1000 / rate_hz), 2000]``; an explicit value outside it is a ValueError.
         """
         device = self._need_device()
         if rate_hz not in device.rates_hz:
             raise ValueError(f"{rate_hz} Hz is not a rate this device offers ({device.rates_hz})")
-        if watchdog_ms is None:
-            watchdog_ms = max(device.watchdog_default_ms, math.ceil(max(5.0, 2000.0 / rate_hz)))
+        low_ms, high_ms = watchdog_range_ms(rate_hz)
+        if watchdog_ms is None:  # the device's default, brought into SPEC 4.3's range (INFO may say 65535)
+            watchdog_ms = min(high_ms, max(low_ms, device.watchdog_default_ms))
+        elif not low_ms <= watchdog_ms <= high_ms:
+            raise ValueError(f"watchdog {watchdog_ms} ms is outside SPEC 4.3 [{low_ms}, {high_ms}] ms at {rate_hz} Hz")
         self.request(Configure(rate_hz, watchdog_ms))
         self.rate_hz = rate_hz
         self.watchdog_ms = watchdog_ms

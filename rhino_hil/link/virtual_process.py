@@ -142,13 +142,21 @@ class VirtualRhinoProcess:
         self._realtime = realtime
         self.scheduling = "not requested"
         """The scheduling the device process got, in words (``SCHED_FIFO priority 20``, ``nice -10``, ...)."""
-        self.start()
+        try:
+            self.start()
+        except BaseException:
+            self.close()  # a failed start leaves no process and no /tmp/virtual-rhino-* directory behind
+            raise
 
     def start(self) -> None:
         """Start the process (again, if it was stopped) and wait for its PTY line."""
         if self.proc is not None and self.proc.poll() is None:
             return
-        with open(self.log_path, "ab") as log:
+        try:
+            log = open(self.log_path, "ab")  # noqa: SIM115 - closed below, after the child has its copy
+        except OSError as exc:
+            raise TransportError(f"cannot write the device log {self.log_path}: {exc.strerror or exc}") from exc
+        with log:
             offset = log.tell()
             try:
                 self.proc = subprocess.Popen(

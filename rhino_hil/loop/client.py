@@ -52,7 +52,8 @@ class LoopClient:
         ``"module:Class"`` of the :class:`~rhino_hil.loop.contract.CycleHandler`, built there
         with ``handler_args`` as keyword arguments.
     rate_hz
-        Telemetry rate to CONFIGURE (one of the device's rates).
+        Telemetry rate to CONFIGURE (one of the device's rates); by default the best it offers
+        (:func:`rhino_hil.loop.ipc.choose_rate`: the highest up to 1 kHz).
     watchdog_ms
         Device watchdog; default the device's own, raised to the SPEC minimum.
     realtime
@@ -69,7 +70,7 @@ class LoopClient:
         self,
         url: str = "spawn:",
         handler: str = DEFAULT_HANDLER,
-        rate_hz: int = 1000,
+        rate_hz: int | None = None,
         handler_args: dict[str, Any] | None = None,
         *,
         watchdog_ms: int | None = None,
@@ -125,6 +126,11 @@ class LoopClient:
     def alive(self) -> bool:
         """Whether the loop process is running."""
         return self._proc.is_alive()
+
+    @property
+    def exitcode(self) -> int | None:
+        """The loop process's exit code once it has ended (negative: killed by that signal), else None."""
+        return self._proc.exitcode
 
     def _call(self, kind: str, name: str, args: dict[str, Any], timeout_s: float | None = None) -> Any:
         if self._closed:

@@ -14,15 +14,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rhino_hil import errors as _errors
-from rhino_hil.errors import NakError, RhinoHilError, SafetyTrip
+from rhino_hil.errors import HandshakeError, NakError, RhinoHilError, SafetyTrip
 from rhino_hil.loop.contract import CycleHandler
 
 __all__ = [
     "DEFAULT_HANDLER",
+    "DESIGN_RATE_HZ",
     "NICE_FALLBACK",
     "RT_PRIORITY",
     "LoopConfig",
     "SnapshotSlot",
+    "choose_rate",
     "error_tuple",
     "load_handler",
     "rebuild_error",
@@ -41,10 +43,36 @@ class LoopConfig:
     url: str
     handler: str = DEFAULT_HANDLER
     handler_args: dict[str, Any] = field(default_factory=dict)
-    rate_hz: int = 1000
+    rate_hz: int | None = None
     watchdog_ms: int | None = None
     realtime: bool = True
     link_timeout_s: float | None = None
+
+
+DESIGN_RATE_HZ = 1000
+"""The loop's design rate: "a background procedure ran every 1.0 millisecond" (thesis §4.5)."""
+
+
+def choose_rate(wanted_hz: int | None, offered_hz: tuple[int, ...]) -> int:
+    """The telemetry rate to configure: ``wanted_hz`` if the device offers it, else the best offered.
+
+    Best is the highest offered rate not above :data:`DESIGN_RATE_HZ` (a board that offers only up to
+    500 Hz, as SPEC 4.2 allows, is run at 500 Hz), or the lowest offered if all are above it.
+
+    Raises
+    ------
+    HandshakeError
+        ``wanted_hz`` is given and the device does not offer it, or it offers no rate.
+    """
+    if not offered_hz:
+        raise HandshakeError("the device offers no telemetry rate")
+    if wanted_hz is not None:
+        if wanted_hz not in offered_hz:
+            offered = ", ".join(map(str, offered_hz))
+            raise HandshakeError(f"{wanted_hz} Hz is not a rate this device offers ({offered} Hz)")
+        return wanted_hz
+    slow = [r for r in offered_hz if r <= DESIGN_RATE_HZ]
+    return max(slow) if slow else min(offered_hz)
 
 
 def load_handler(path: str, args: dict[str, Any]) -> CycleHandler:

@@ -37,7 +37,15 @@ from rhino_hil.errors import (
 from rhino_hil.link.session import REPLY_TIMEOUT_S, SampleRing, Session, TelemetrySample, link_timeout_s
 from rhino_hil.link.transport import open_transport
 from rhino_hil.loop.contract import LoopEvent, state_from_telemetry
-from rhino_hil.loop.ipc import LoopConfig, SnapshotSlot, error_tuple, load_handler, request_realtime
+from rhino_hil.loop.ipc import (
+    DESIGN_RATE_HZ,
+    LoopConfig,
+    SnapshotSlot,
+    choose_rate,
+    error_tuple,
+    load_handler,
+    request_realtime,
+)
 from rhino_hil.vocabulary import DeviceCommand
 
 __all__ = ["SNAPSHOT_HZ", "run_loop"]
@@ -94,8 +102,10 @@ class _LoopProcess:
         self.step_us = SampleRing(1 << 15)
         self.last_sample: TelemetrySample | None = None
         self.zeros = np.zeros(0)
-        self.period_s = 1.0 / cfg.rate_hz
-        self.timeout_s = link_timeout_s(cfg.rate_hz)
+        self.rate_hz = cfg.rate_hz or DESIGN_RATE_HZ
+        """The configured telemetry rate: the client's, or the device's best offer (set at the handshake)."""
+        self.period_s = 1.0 / self.rate_hz
+        self.timeout_s = link_timeout_s(self.rate_hz)
         self.realtime = (False, "not requested")
         self.next_attempt = 0.0
         self.attempts = 0
@@ -170,6 +180,8 @@ class _LoopProcess:
         s = self.session
         assert s is not None
         device = s.handshake(timeout_s, attempts)
+        self.rate_hz = choose_rate(self.cfg.rate_hz, device.rates_hz)
+        self.period_s = 1.0 / self.rate_hz
         if self.device is not None and device.to_dict() != self.device.to_dict() and not first:
             self.emit("warning", "link", f"a different device answered: {device.serial}", kind="device_changed")
             self.handler.start(device, self.period_s)
@@ -197,7 +209,7 @@ class _LoopProcess:
     def configure_now(self) -> None:
         s = self.session
         assert s is not None
-        s.configure(self.cfg.rate_hz, self.cfg.watchdog_ms)
+        s.configure(self.rate_hz, self.cfg.watchdog_ms)
         self.needs_configure = False
         self.timeout_s = self.link_timeout(s.rate_hz)
 
@@ -356,7 +368,7 @@ class _LoopProcess:
         s = self.session
         assert s is not None
         message: Message
-        message = Configure(self.cfg.rate_hz, s.watchdog_ms) if name == "configure" else _DEVICE_MESSAGES[name]()
+        message = Configure(self.rate_hz, s.watchdog_ms) if name == "configure" else _DEVICE_MESSAGES[name]()
         self.pending[s.send(message)] = (req_id, name, time.monotonic())
 
     def check_replies(self) -> None:
@@ -377,7 +389,7 @@ class _LoopProcess:
                 continue
             assert isinstance(reply, Ack)
             if name == "configure":
-                s.rate_hz = self.cfg.rate_hz
+                s.rate_hz = self.rate_hz
                 self.needs_configure = False
                 self.timeout_s = self.link_timeout(s.rate_hz)
                 continue

@@ -28,6 +28,7 @@ import numpy as np
 
 from rhino_hil.control import defaults as td
 from rhino_hil.control import kinematics as kin
+from rhino_hil.control.following import FollowingLimits, MotionWatch
 from rhino_hil.control.forces import ForceReading, ForceSensor, task_force
 from rhino_hil.control.impedance import ImpedanceController
 from rhino_hil.control.regulator import GainError
@@ -80,6 +81,8 @@ class ImpedanceApp:
         Rows per log flush.
     auto_tare
         Null the load cells during the first cycles and when an object is gripped.
+    following
+        Overrides of :class:`~rhino_hil.control.following.FollowingLimits` (``stall_volts`` ...).
     supervisor
         Overrides of :class:`~rhino_hil.control.supervisor.SupervisorLimits`
         (``cond_limit``, ``tool_force_limit_g`` ...).
@@ -95,6 +98,7 @@ class ImpedanceApp:
         log_block_rows: int = 250,
         auto_tare: bool = True,
         supervisor: dict[str, Any] | None = None,
+        following: dict[str, Any] | None = None,
     ) -> None:
         self._frame0, self._preset0, self._impedance0 = frame, preset, impedance
         self.program: Program | None = None
@@ -106,6 +110,7 @@ class ImpedanceApp:
         self._log_block_rows = log_block_rows
         self._auto_tare = auto_tare
         self._supervisor_overrides = dict(supervisor or {})
+        self._following_overrides = dict(following or {})
         self.log: CsvLog | None = None
         self.device: DeviceDescription | None = None
         self.period_s = td.LOOP_PERIOD_S
@@ -129,6 +134,7 @@ class ImpedanceApp:
         )
         self.forces = forces
         self.supervisor = Supervisor(limits)
+        self.watch = MotionWatch(FollowingLimits(**self._following_overrides))
         self.motion = Motion(self.ctrl, limits.cond_limit, self._emit)
         self.motion.preset = self._preset0
 
@@ -200,6 +206,7 @@ class ImpedanceApp:
             if self._driving or (self.motion.kind != "hold" and self._enable_wait <= 0):
                 self.motion.halt("device not enabled" if self.trip is None else "stopped")
             self._driving = False
+            self.watch.reset()
             ctrl.reset(theta, f_task)  # hold the measured pose, so that enabling is bumpless
             self._volts = np.zeros(len(theta))
             self._log_row(state, reading)
@@ -215,6 +222,7 @@ class ImpedanceApp:
             task = ctrl.mode == "task"
             self.supervisor.check(theta, reading.cell_g, reading.tool_g, ctrl.cond if task else None)
             out = self.supervisor.filter_volts(volts, theta)
+            self.watch.check(t, ctrl.e_theta_rad, state.joint_counts, out)
         except SafetyTrip as exc:
             if self.trip is None:
                 self.trip = exc
@@ -262,6 +270,7 @@ class ImpedanceApp:
 
     def _cmd_clear(self) -> None:
         self.supervisor.reset()
+        self.watch.reset()
         if self.trip is not None:
             self._emit("info", "supervisor", "trip cleared")
         self.trip = None

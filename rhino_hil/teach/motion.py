@@ -60,6 +60,32 @@ APPROACH_SPEED_RAD_S = 0.3
 APPROACH_ACCEL_RAD_S2 = 0.6
 """Joint-space approach: acceleration limit (design choice)."""
 
+REACH_TOLERANCE_M = 0.015
+"""A waypoint is reached when the measured tool is this close on each linear axis. Design choice, coarse
+on purpose: the thesis PI's dominant pole at -1.45 rad/s and the joints' Coulomb friction leave 10 mm of
+tracking error for a second after a 40 mm/s free-air move (measured on the virtual XR-1); what it must
+catch is a tool nowhere near its target (a joint held at a limit, a blocked arm: tens of centimetres)."""
+REACH_TOLERANCE_RAD = 0.05
+"""... and this close in rotation psi (15 mm at a 0.3 m radius)."""
+REACH_SETTLE_S = 1.0
+"""The tool may come within the tolerance up to this long after the segment ended (the PI's tracking lag;
+the program moves on meanwhile, and only the last waypoint is waited for)."""
+COMPLIANT_AXIS_N_M = 200.0
+"""An axis softer than this yields more than 5 mm to 100 g of contact: its target is a force setting."""
+
+APPROACH_CLEARANCE_M = 0.02
+"""Joint-space approach from above: it ends this far above the first waypoint and comes down in a straight
+line, because the PI's tracking overshoot at the end of a fast joint move (measured 5-8 mm) would otherwise
+reach below the waypoint, into a surface that may lie just under it (letters.toml, seed 2)."""
+APPROACH_DESCENT_MM_S = 10.0
+"""Speed of that straight descent at most (design choice: overshoot at its end stays under a millimetre)."""
+APPROACH_LIFT_STEP_M = 0.005
+"""Joint-space approach: how much higher above the waypoint each retry ends (design choice: 5 mm)."""
+APPROACH_MAX_LIFTS = 30
+"""Joint-space approach: at most this many retries (15 cm above the waypoint)."""
+APPROACH_HEIGHT_TOLERANCE_M = 0.001
+"""Joint-space approach: the tool may pass this far below the lower end height (one encoder count is ~0.5 mm)."""
+
 JOG_RELEASE_TIMEOUT_S = 0.3
 """A continuous jog stops when no repeat arrived within this much device time (the dead-man)."""
 
@@ -105,6 +131,10 @@ class Motion:
         self.state = "idle"
         self.next_index = 0
         self._segment = -1
+        self._t = 0.0
+        self._final_judged = False
+        self._arrivals: list[tuple[int, float, Program]] = []
+        """Waypoints whose segment ended with the tool not yet within tolerance: (index, deadline_s, program)."""
 
     @property
     def moving_program(self) -> bool:
@@ -116,6 +146,9 @@ class Motion:
     def advance(self, t: float, dt: float, program: Program | None) -> None:
         """Move the reference on by ``dt`` seconds of device time (called every cycle while driving)."""
         ctrl = self.ctrl
+        self._t = t
+        if self._arrivals:
+            self._settle_arrivals(t)
         if self.kind == "jog" and self.jog is not None:
             pos = self.jog.advance(dt, t)
             if self.jog_info["space"] == "joint":
@@ -160,7 +193,58 @@ class Motion:
             self.apply_waypoint(program.waypoints[seg.index])
             prev = self.playback.segments[k - 1].index if self.playback is not None and k > 0 else -1
             if prev >= 0 and prev != seg.index:
-                self.emit("info", "program", f"reached waypoint {prev} ({program.waypoints[prev].name})", index=prev)
+                self._expect_arrival(program, prev)
+
+    def _expect_arrival(self, program: Program, idx: int) -> None:
+        """A segment ended at waypoint ``idx``: judge the arrival now, or within :data:`REACH_SETTLE_S`."""
+        if self._arrival_error(program, idx) is None:
+            self.emit("info", "program", f"reached waypoint {idx} ({program.waypoints[idx].name})", index=idx)
+        else:
+            self._arrivals.append((idx, self._t + REACH_SETTLE_S, program))
+
+    def _settle_arrivals(self, t: float) -> None:
+        keep: list[tuple[int, float, Program]] = []
+        for idx, deadline, program in self._arrivals:
+            miss = self._arrival_error(program, idx)
+            label = f"waypoint {idx} ({program.waypoints[idx].name})"
+            if miss is None:
+                self.emit("info", "program", f"reached {label}", index=idx)
+            elif t >= deadline:
+                self.emit("warning", "program", f"missed {label}: {miss}", index=idx, missed=True)
+            else:
+                keep.append((idx, deadline, program))
+        self._arrivals = keep
+
+    def _arrival_error(self, program: Program, idx: int) -> str | None:
+        """None if the tool is within the reach tolerance of waypoint ``idx``, else how far off it is.
+
+        "Reached" means the measured tool pose, not the end of the segment: within
+        :data:`REACH_TOLERANCE_M` on each linear axis and :data:`REACH_TOLERANCE_RAD` in rotation.
+        A contact waypoint's height, and the target on any axis softer than
+        :data:`COMPLIANT_AXIS_N_M` while impedance is on, is a force setting below the surface,
+        so those axes are not compared.
+        """
+        wp = program.waypoints[idx]
+        ctrl = self.ctrl
+        x = kin.forward(ctrl.theta_rad, program.frame)
+        axes = kin.AXIS_NAMES[program.frame]
+        worst, worst_axis, ok = 0.0, "", True
+        gains = ctrl.gains
+        for i, name in enumerate(axes):
+            if (wp.contact and name == "z") or (ctrl.impedance and gains[i].stiffness < COMPLIANT_AXIS_N_M):
+                continue  # a force setting, not a place: the tool stops where the surface is
+            err = abs(float(x[i]) - wp.pose[i])
+            tol = REACH_TOLERANCE_RAD if name == "psi" else REACH_TOLERANCE_M
+            if err > tol:
+                ok = False
+            if err / tol > worst:
+                worst, worst_axis = err / tol, name
+        if ok:
+            return None
+        err = abs(float(x[axes.index(worst_axis)]) - wp.pose[axes.index(worst_axis)])
+        unit = "rad" if worst_axis == "psi" else "m"
+        tol = REACH_TOLERANCE_RAD if unit == "rad" else REACH_TOLERANCE_M
+        return f"{worst_axis} off by {err:.4f} {unit} {REACH_SETTLE_S} s after its segment ended (tolerance {tol})"
 
     def apply_waypoint(self, wp: Waypoint) -> None:
         """Apply a segment's preset, per-axis gains and impedance switch (bumpless in the controller)."""
@@ -186,6 +270,11 @@ class Motion:
             return
         if pb.done:
             idx = pb.segment.index
+            if program is not None and 0 <= idx < len(program) and not self._final_judged:
+                self._expect_arrival(program, idx)
+                self._final_judged = True  # the last arrival is being judged: hold the end pose until it is
+            if self._arrivals:
+                return
             if self.kind == "run":
                 self.emit("info", "program", "program finished", index=idx)
                 self.state, self.next_index = "done", 0
@@ -211,6 +300,7 @@ class Motion:
             self.state = "aborted"
         self.kind = "hold"
         self.playback = None
+        self._arrivals = []
         self.jog = None
         self.jog_info["active"] = False
 
@@ -236,12 +326,17 @@ class Motion:
         first = program.waypoints[indices[0]]
         start = self.task_pose(frame)
         if self.ctrl.mode != "task" or self.near_singularity():
+            q_start = np.array(self.ctrl.theta_rad[:3], dtype=float)
             try:
-                q_goal = kin.inverse(first.pose, frame)
+                via, q_via = self._approach_via(q_start, first.pose, frame)
             except kin.KinematicsError as exc:
                 raise CommandError(f"waypoint {first.name!r} is out of reach: {exc}") from exc
-            segs.append(Segment.line("joint", self.ctrl.theta_rad[:3], q_goal, APPROACH_SPEED_RAD_S * self.override,
+            segs.append(Segment.line("joint", q_start, q_via, APPROACH_SPEED_RAD_S * self.override,
                                      APPROACH_ACCEL_RAD_S2, index=indices[0]))
+            if via is not None:  # the joint move ends above the waypoint; come down to it in a straight line
+                descent_m_s = min(first.speed_mm_s, APPROACH_DESCENT_MM_S) * 1e-3
+                segs.append(Segment.line(frame, via, first.pose, descent_m_s, first.accel_mm_s2 * 1e-3,
+                                         index=indices[0]))
             start = np.array(first.pose)
         for i in indices:
             wp = program.waypoints[i]
@@ -253,6 +348,36 @@ class Motion:
             start = np.array(wp.pose)
         return segs
 
+    def _approach_via(
+        self, q_start: np.ndarray, goal: tuple[float, float, float], frame: str
+    ) -> tuple[np.ndarray | None, np.ndarray]:
+        """The joint-space approach's end: the waypoint itself, or a point above it.
+
+        A straight line in joint space does not keep the tool's height: with the forearm
+        pointing down it sags below both ends, and the PI overshoots where the move stops.  The
+        approach must never pass below the lower of its start and end heights: coming from
+        above, it ends :data:`APPROACH_CLEARANCE_M` above the waypoint (plus
+        :data:`APPROACH_LIFT_STEP_M` steps until the sampled joint line keeps that floor) and a
+        slow straight task-space descent follows.  Returns ``(via pose or None, joint target)``.
+        """
+        z_axis = 1 if frame == "cylindrical" else 2
+        z_start = float(kin.forward(np.concatenate([q_start, np.zeros(3)]), frame)[z_axis])
+        floor = min(z_start, goal[z_axis]) - APPROACH_HEIGHT_TOLERANCE_M
+        clearance = min(APPROACH_CLEARANCE_M, max(0.0, z_start - goal[z_axis]))
+        for k in range(APPROACH_MAX_LIFTS + 1):
+            via = list(goal)
+            via[z_axis] += clearance + k * APPROACH_LIFT_STEP_M
+            if via[z_axis] == goal[z_axis]:
+                via = list(goal)
+            q_via = kin.inverse(via, frame)
+            lowest = min(
+                float(kin.forward(np.concatenate([q_start + (q_via - q_start) * s, np.zeros(3)]), frame)[z_axis])
+                for s in np.linspace(0.0, 1.0, 41)
+            )
+            if lowest >= floor:
+                return (np.array(via) if via[z_axis] != goal[z_axis] else None), q_via
+        raise kin.KinematicsError(f"no joint-space approach keeps the tool above {floor:.3f} m")
+
     def start(self, program: Program, indices: list[int], *, manual: bool, step_mode: bool = False) -> dict[str, Any]:
         """Start playing ``indices`` of ``program`` (``manual``: a go-to at the capped speed)."""
         if not indices:
@@ -261,6 +386,8 @@ class Motion:
         self.jog = None
         self.playback = Playback(segs, override=self.override, stop_after_each=step_mode)
         self._segment = -1
+        self._final_judged = False
+        self._arrivals = []
         self.kind = "goto" if manual else "run"
         self.state = "goto" if manual else "running"
         what = f"go to waypoint {indices[0]}" if manual else f"run from waypoint {indices[0]}"

@@ -44,8 +44,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from protocol.errors import line_of
+from protocol.errors import FileFormatError, line_of, read_user_file
 from rhino_hil.errors import ProgramError
+from rhino_hil.teach.plan_check import check_plan
 from rhino_hil.vocabulary import DEFAULT_ACCEL_MM_S2, DEFAULT_SPEED_MM_S
 
 __all__ = [
@@ -317,6 +318,21 @@ class _Checker:
         return out
 
 
+def _check_gains(chk: _Checker, fld: str, wp: Waypoint, frame: str) -> None:
+    """Refuse K = B = M = 0 on an axis (eq. 2-29 then leaves x_d undefined) where the file fixes all three."""
+    from rhino_hil.control import defaults as td
+
+    preset = td.PRESETS[wp.preset][frame] if wp.preset is not None and wp.preset in td.PRESETS else None
+    for axis in range(3):
+        k = wp.stiffness[axis] if wp.stiffness is not None else (preset[axis].stiffness if preset else None)
+        b = wp.damping[axis] if wp.damping is not None else (preset[axis].damping if preset else None)
+        m = preset[axis].mass if preset else 0.0 if wp.stiffness is not None and wp.damping is not None else None
+        if k == 0.0 and b == 0.0 and m == 0.0 and wp.impedance:
+            key = "stiffness" if wp.stiffness is not None else "damping"
+            raise chk.fail(f"{fld}.{key}", f"axis {axis}: stiffness K = damping B = mass M = 0 leaves the reference "
+                           "model without spring, damper or mass (eq. 2-29): give K or B")  # fmt: skip
+
+
 def _kind(value: Any) -> str:
     if isinstance(value, bool):
         return "a boolean"
@@ -401,6 +417,10 @@ def program_from_dict(data: Any, source: str = "<program>", lines: dict[str, int
                 p_gain=s["p_gain"],
             )
         )
+    for i, wp in enumerate(wps):  # gains that would leave the reference model undefined mid-motion
+        _check_gains(chk, f"waypoints[{i}]", wp, frame)
+    # joint limits and singularities, before anything moves
+    check_plan([wp.pose for wp in wps], frame, chk.fail, contact=[wp.contact for wp in wps])
     return Program(
         name=name, frame=frame, waypoints=tuple(wps), description=description, version=version, defaults=defaults
     )
@@ -421,6 +441,8 @@ def loads_program(text: str, source: str = "<string>") -> Program:
         raise ProgramError(source, 0, "", "contains NUL bytes: not a text file")
     try:
         data = tomllib.loads(text)
+    except RecursionError as exc:  # arrays or inline tables nested hundreds deep
+        raise ProgramError(source, 0, "", "TOML nested too deeply to be a program") from exc
     except tomllib.TOMLDecodeError as exc:
         msg = str(exc)
         m = _TOML_POS_RE.search(msg)
@@ -445,12 +467,9 @@ def load_program(path: str | os.PathLike[str]) -> Program:
     """
     p = Path(path)
     try:
-        with p.open("rb") as fh:
-            blob = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ProgramError(str(p), 0, "", f"cannot read: {exc.strerror or exc}") from exc
-    if len(blob) > MAX_FILE_BYTES:
-        raise ProgramError(str(p), 0, "", f"larger than {MAX_FILE_BYTES} bytes: not a program file")
+        blob = read_user_file(str(p), MAX_FILE_BYTES, "program file")  # no FIFOs, devices or giants
+    except FileFormatError as exc:
+        raise ProgramError(str(p), 0, "", exc.problem) from exc
     try:
         text = blob.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -47,7 +47,8 @@ def test_run_prints_a_summary_and_logs(tmp_path: Path, capsys: pytest.CaptureFix
 
 
 def test_run_exits_non_zero_on_a_safety_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    prog = Program("crush", "cylindrical", (Waypoint("down", (0.26, 0.0, 0.0), speed_mm_s=40.0),))
+    """A waypoint 4 cm below the table with impedance off: the tool force trips the supervisor."""
+    prog = Program("crush", "cylindrical", (Waypoint("down", (0.26, 0.01, 0.0), speed_mm_s=40.0),))
     path = tmp_path / "crush.toml"
     save_program(prog, path)
     assert main(["run", str(path), "--port", SIM, "--impedance", "off", "-q"]) == 1

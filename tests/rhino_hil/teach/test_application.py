@@ -161,7 +161,9 @@ def test_run_pauses_resumes_and_plays_every_waypoint(rig: Rig) -> None:
     rig.run(12.0, until=lambda r: not _running(r))
     assert rig.snap()["playback"]["state"] == "done"
     assert "program finished" in rig.texts()
-    assert [t for t in rig.texts() if t.startswith("reached")] == ["reached waypoint 0 (a)", "reached waypoint 1 (b)"]
+    assert [t for t in rig.texts() if t.startswith("reached")] == [
+        "reached waypoint 0 (a)", "reached waypoint 1 (b)", "reached waypoint 2 (c)",  # the last is judged too
+    ]
     rig.run(2.0)  # the PI's integral works the last millimetres through the joints' Coulomb friction
     pose = rig.snap()["pose"]
     assert (pose["r"], pose["z"], pose["psi"]) == pytest.approx((0.23, 0.145, 0.0), abs=0.003)

@@ -177,9 +177,9 @@ def test_save_into_missing_directory_is_a_program_error(tmp_path: Path) -> None:
 
 
 def test_cartesian_programs_use_xyz_keys() -> None:
-    text = 'version = 1\nframe = "cartesian"\n[[waypoints]]\nx_m = 0.2\ny_m = -0.1\nz_m = 0.05\n'
+    text = 'version = 1\nframe = "cartesian"\n[[waypoints]]\nx_m = 0.2\ny_m = -0.1\nz_m = 0.08\n'
     prog = loads_program(text)
-    assert prog.waypoints[0].pose == (0.2, -0.1, 0.05) and prog.waypoints[0].name == "p1"
+    assert prog.waypoints[0].pose == (0.2, -0.1, 0.08) and prog.waypoints[0].name == "p1"
     with pytest.raises(ProgramError) as info:
         loads_program(text.replace("x_m", "r_m"))
     assert info.value.field == "waypoints[0].r_m" and info.value.line == 4

@@ -1,0 +1,40 @@
+"""A loop process killed with SIGKILL is noticed at once by `rhino-hil run` (issue 19)."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+
+PROGRAM = Path(__file__).resolve().parents[3] / "rhino_hil" / "programs" / "letters.toml"
+
+
+def test_run_notices_a_killed_loop_process_at_once() -> None:
+    cli = subprocess.Popen(
+        [sys.executable, "-m", "rhino_hil", "run", str(PROGRAM), "--port", "spawn:?scene=table&seed=1&lockstep=1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        loop = None
+        deadline = time.monotonic() + 60.0
+        while loop is None and time.monotonic() < deadline:
+            for child in psutil.Process(cli.pid).children():
+                if "spawn_main" in " ".join(child.cmdline()):
+                    loop = child
+            time.sleep(0.2)
+        assert loop is not None, "no loop process appeared"
+        time.sleep(2.0)  # the run is under way
+        loop.send_signal(signal.SIGKILL)
+        t_kill = time.monotonic()
+        _, err = cli.communicate(timeout=20)
+        noticed_s = time.monotonic() - t_kill
+    finally:
+        if cli.poll() is None:
+            cli.kill()
+    assert cli.returncode == 1
+    assert "loop process died" in err and "Traceback" not in err, err[-2000:]
+    assert noticed_s < 5.0, f"noticed after {noticed_s:.1f} s"
