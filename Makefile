@@ -16,7 +16,7 @@ run: $(STAMP)
 	$(VENV)/bin/rhino-hil
 
 test: $(STAMP)
-	$(VENV)/bin/pytest -q
+	$(VENV)/bin/pytest -q -rs
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -34,12 +34,12 @@ from rhino_hil.control.impedance import ImpedanceController
 from rhino_hil.control.regulator import GainError
 from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
 from rhino_hil.device import DeviceDescription
-from rhino_hil.errors import ProgramError, SafetyTrip
+from rhino_hil.errors import HandshakeError, ProgramError, SafetyTrip
 from rhino_hil.loop.contract import LoopEvent, RobotState
 from rhino_hil.teach.datalog import CsvLog
 from rhino_hil.teach.motion import MOTIONS, CommandError, Motion
 from rhino_hil.teach.program import Program, Waypoint, load_program, program_from_dict
-from rhino_hil.vocabulary import DEFAULT_ACCEL_MM_S2, DEFAULT_SPEED_MM_S, G_TO_N
+from rhino_hil.vocabulary import DEFAULT_ACCEL_MM_S2, DEFAULT_SPEED_MM_S, G_TO_N, JOINT_NAMES
 
 __all__ = ["ENABLE_WAIT_CYCLES", "LOG_COLUMNS", "CommandError", "ImpedanceApp"]
 
@@ -141,7 +141,25 @@ class ImpedanceApp:
     # ------------------------------------------------------------------ lifecycle
 
     def start(self, device: DeviceDescription, period_s: float) -> None:
-        """Adopt the device's scales and limits; open the log; tare during the first cycles."""
+        """Adopt the device's scales and limits; open the log; tare during the first cycles.
+
+        Raises
+        ------
+        HandshakeError
+            The device is not an XR-1 as this controller drives it: six motors in the order of
+            DESIGN.md 1 and six load-cell channels, every scale positive (refused here, at the
+            handshake, not discovered as an ``IndexError`` or a wait after ENABLE).
+        """
+        problems = []
+        if device.n_motors != td.N_JOINTS:
+            problems.append(f"{device.n_motors} motors (it needs {td.N_JOINTS}: {', '.join(JOINT_NAMES)})")
+        if device.n_cells != len(td.CELL_NAMES):
+            problems.append(f"{device.n_cells} load-cell channels (it needs {len(td.CELL_NAMES)}: "
+                            f"{', '.join(td.CELL_NAMES)})")
+        if not (np.all(device.counts_per_rad > 0) and np.all(device.counts_per_gram > 0)):
+            problems.append("a zero or negative encoder or load-cell scale")
+        if problems:
+            raise HandshakeError(f"device {device.serial} cannot be driven by ImpedanceApp: {'; '.join(problems)}")
         self.device = device
         self.period_s = float(period_s)
         forces = ForceSensor.from_device(device, auto_tare=self._auto_tare)

@@ -80,3 +80,19 @@ def test_virtual_rhino_refuses_a_watchdog_outside_the_spec() -> None:
                           capture_output=True, text=True, timeout=30)  # fmt: skip
     assert proc.returncode == 2
     assert "outside SPEC 4.3" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("n_motors", [3, 11])
+def test_the_xr1_controller_refuses_a_device_of_another_shape(n_motors: int) -> None:
+    """3 or 11 motors decode fine, but the XR-1 controller says so at the handshake, not as an IndexError."""
+    from protocol import MotorInfo
+    from rhino_hil.device import DeviceDescription
+    from rhino_hil.errors import HandshakeError
+    from rhino_hil.teach.application import ImpedanceApp
+
+    info = dataclasses.replace(make_info(), motors=tuple(MotorInfo(f"m{i}", 500_400) for i in range(n_motors)))
+    with pytest.raises(HandshakeError, match=f"{n_motors} motors"):
+        ImpedanceApp().start(DeviceDescription.from_info(info), 1e-3)
+    zero = dataclasses.replace(make_info(), motors=(*make_info().motors[:5], MotorInfo("gripper", 0)))
+    with pytest.raises(HandshakeError, match="zero or negative"):
+        ImpedanceApp().start(DeviceDescription.from_info(zero), 1e-3)
