@@ -42,7 +42,7 @@ def test_a_huge_scene_is_refused_by_its_size_not_after_reading_it(tmp_path: Path
     big = tmp_path / "big.toml"
     with open(big, "wb") as fh:
         fh.truncate(100 * 1024 * 1024)  # sparse: 100 MB that costs nothing to make
-    with pytest.raises(FileFormatError, match="limit of a scene file"):
+    with pytest.raises(FileFormatError, match="larger than the"):
         load_scene(str(big))
 
 
