@@ -98,7 +98,8 @@ def read_user_file(path: str, limit_bytes: int | None, what: str) -> bytes:
             kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode) else "not a file"
             raise FileFormatError(path, 0, "", f"{kind}, not a regular file: cannot be a {what}")
         if limit_bytes is not None and st.st_size > limit_bytes:
-            raise FileFormatError(path, 0, "", f"{st.st_size} bytes: larger than the {limit_bytes}-byte limit of a {what}")
+            size = st.st_size
+            raise FileFormatError(path, 0, "", f"{size} bytes: larger than the {limit_bytes}-byte limit of a {what}")
         chunks: list[bytes] = []
         budget = (limit_bytes + 1) if limit_bytes is not None else None
         while True:
