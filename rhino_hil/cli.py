@@ -28,6 +28,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rhino_hil.pendant.cli",
     "rhino_hil.linkcli",
     "rhino_hil.analysis.cli",
+    "rhino_hil.report.cli",
 )
 """Modules that contribute commands. Each helper adds its own line."""
 

@@ -12,6 +12,7 @@ __all__ = [
     "NakError",
     "ProgramError",
     "ProtocolError",
+    "ReportError",
     "RhinoHilError",
     "SafetyTrip",
     "TransportError",
@@ -58,3 +59,7 @@ class SafetyTrip(RhinoHilError):
 
 class ProgramError(FileFormatError):
     """A teach-and-playback program file that cannot be accepted."""
+
+
+class ReportError(RhinoHilError):
+    """A run report cannot be written (the output directory cannot be created or written)."""

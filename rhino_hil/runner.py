@@ -228,19 +228,25 @@ def _print_summary(summary: RunSummary, prog: Program, stream: IO[str]) -> None:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .loop import LoopClient
+    from .report.cli import finish_run, log_for_report
+    from .report.runinfo import RunRecorder
 
     prog = load_program(args.program)
     data = program_with_impedance(prog.to_dict(), args.impedance == "on")
     handler_args: dict[str, Any] = {"frame": prog.frame}
-    if args.log:
-        handler_args["log_path"] = args.log
     progress = Progress(None if args.quiet else sys.stderr)
-    with LoopClient(args.port, handler_args=handler_args) as client:
-        if args.speed is not None:
-            client.command("speed_override", percent=args.speed)
-        summary = execute_program(client, data, max_device_s=args.timeout, progress=progress)
-        if args.log:
-            client.command("log", path=None)
+    with log_for_report(args.log, args.report) as log:  # a temporary log when only --report is given
+        if log:
+            handler_args["log_path"] = log
+        recorder = RunRecorder(args.port)
+        with LoopClient(args.port, handler_args=handler_args) as client:
+            if args.speed is not None:
+                client.command("speed_override", percent=args.speed)
+            summary = execute_program(client, data, max_device_s=args.timeout, progress=progress,
+                                      on_snapshot=recorder.on_snapshot)
+            if log:
+                client.command("log", path=None)
+        finish_run(log, args.report, recorder.to_dict(data, [summary.to_dict()]))
     if args.json:
         print(json.dumps(summary.to_dict(), indent=2))
     else:
@@ -262,5 +268,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--speed", type=float, metavar="PERCENT", help="speed override in percent (1-100)")
     p.add_argument("--timeout", type=float, default=600.0, metavar="S", help="give up after S s of device time")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    from .report.cli import add_report_option
+
+    add_report_option(p)
     p.set_defaults(func=_cmd_run)
 

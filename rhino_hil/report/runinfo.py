@@ -1,0 +1,190 @@
+"""The run's side file ``<log>.run.json``: what a report needs that the per-cycle CSV does not hold.
+
+The CSV (:mod:`rhino_hil.datalog`) holds numbers per cycle and its ``<log>.meta.json`` the device
+description, written when the log opens (before any program is loaded).  A report also wants the
+program that ran (the letters to draw the pen's path over), the gains each segment used, the trip's
+reason, the scenario's metrics and targets, and, on a virtual Rhino, the scene and seed that fix the
+true surface.  ``rhino-hil run`` and ``rhino-hil scenario run`` know these at the end of the run, so
+they write them beside the log with :func:`write_run_info`; nothing changes in the 1 kHz process or
+in the CSV, and a log without the side file (an old one, or one the pendant wrote) still renders:
+the plots that need a missing fact say so.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+from urllib.parse import parse_qsl
+
+__all__ = ["RUN_INFO_SUFFIX", "RunRecorder", "SceneInfo", "read_run_info", "run_info_path", "write_run_info"]
+
+RUN_INFO_SUFFIX = ".run.json"
+"""Appended to the log's file name (``run.csv`` -> ``run.csv.run.json``), like ``.meta.json``."""
+
+RUN_INFO_VERSION = 1
+
+
+def run_info_path(log_path: str | os.PathLike[str]) -> Path:
+    """Where the side file of ``log_path`` lives."""
+    p = Path(log_path)
+    return p.with_name(p.name + RUN_INFO_SUFFIX)
+
+
+@dataclass(frozen=True)
+class SceneInfo:
+    """The scene a virtual Rhino ran, as TOML text, and its seed (together they fix the true surfaces).
+
+    Attributes
+    ----------
+    name
+        Built-in scene name or the file it was loaded from.
+    seed
+        Device seed (draws the hidden surface offsets).
+    text
+        The scene file's TOML text ("" when it could not be read).
+    """
+
+    name: str
+    seed: int
+    text: str
+
+    @classmethod
+    def from_url(cls, url: str) -> SceneInfo | None:
+        """The scene of a ``spawn:`` or ``sim:`` URL (None for a real port or a scene that cannot be read)."""
+        inner = url.removeprefix("spy:")
+        if not inner.startswith(("spawn:", "sim:")):
+            return None
+        _, _, query = inner.partition("?")
+        params = dict(parse_qsl(query, keep_blank_values=True))
+        name = params.get("scene", "free")  # the default of virtual-rhino and of sim:
+        try:
+            seed = int(params.get("seed", "0"))
+        except ValueError:
+            return None
+        return cls.from_name(name, seed)
+
+    @classmethod
+    def from_name(cls, name: str, seed: int) -> SceneInfo | None:
+        """A built-in scene name or a scene file path with its seed (None when it cannot be read)."""
+        try:
+            from virtual_rhino.scene import BUILTIN_SCENES
+        except ImportError:
+            return None
+        try:
+            if name in BUILTIN_SCENES:
+                text = (resources.files("virtual_rhino") / "scenes" / f"{name}.toml").read_text(encoding="utf-8")
+            else:
+                text = Path(name).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            return None
+        return cls(name=name, seed=int(seed), text=text)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {"name": self.name, "seed": self.seed, "text": self.text}
+
+
+@dataclass
+class RunRecorder:
+    """Collects, from the snapshots a run polls anyway, what the side file records.
+
+    Pass :meth:`on_snapshot` as ``on_snapshot`` of :func:`rhino_hil.runner.execute_program`; it
+    keeps the gains the host reports for each waypoint the playback reaches (the first snapshot of
+    each), the supervisor's force limit and the frame.
+
+    Parameters
+    ----------
+    port
+        The device URL of the run.
+    kind
+        ``run`` or ``scenario``.
+    """
+
+    port: str
+    kind: str = "run"
+    gains_by_waypoint: dict[str, dict[str, Any]] = field(default_factory=dict)
+    force_limit_g: float = math.nan
+    frame: str = ""
+
+    def on_snapshot(self, snap: dict[str, Any]) -> None:
+        """Record the gains of a waypoint the first time the playback is on it."""
+        limit = snap.get("force_limit_g")
+        if isinstance(limit, int | float) and math.isfinite(limit):
+            self.force_limit_g = float(limit)
+        self.frame = str(snap.get("frame", self.frame))
+        pb = snap.get("playback") or {}
+        name = pb.get("waypoint")
+        if pb.get("state") == "running" and name and name not in self.gains_by_waypoint:
+            self.gains_by_waypoint[str(name)] = {
+                "gains": snap.get("gains", {}), "impedance": bool(snap.get("impedance", False)),
+                "preset": snap.get("preset"), "compliant_axes": list(snap.get("compliant_axes", [])),
+            }
+
+    def to_dict(
+        self,
+        program: dict[str, Any],
+        summaries: list[dict[str, Any]],
+        *,
+        scene: SceneInfo | None = None,
+        scenario: dict[str, Any] | None = None,
+        normal_axis: str = "tool_z_g",
+        normal_sign: float = 1.0,
+    ) -> dict[str, Any]:
+        """The side file's content.
+
+        Parameters
+        ----------
+        program
+            The program dict that ran (after ``--impedance off`` was applied).
+        summaries
+            :meth:`rhino_hil.runner.RunSummary.to_dict` of each playback (a scenario may repeat).
+        scene
+            The virtual Rhino's scene; default: from :attr:`port`.
+        scenario
+            A scenario's result (metrics, ``targets_met``, ``target_misses``).
+        normal_axis, normal_sign
+            Log column and sign of the pen force along the surface normal.
+        """
+        sc = scene if scene is not None else SceneInfo.from_url(self.port)
+        return {
+            "version": RUN_INFO_VERSION, "kind": self.kind, "port": self.port,
+            "program": program, "runs": summaries, "gains_by_waypoint": self.gains_by_waypoint,
+            "force_limit_g": self.force_limit_g if math.isfinite(self.force_limit_g) else None,
+            "frame": self.frame, "scene": sc.to_dict() if sc else None, "scenario": scenario,
+            "normal_axis": normal_axis, "normal_sign": normal_sign,
+        }
+
+
+def write_run_info(log_path: str | os.PathLike[str], info: dict[str, Any]) -> Path:
+    """Write ``info`` (from :meth:`RunRecorder.to_dict`) beside the log; returns the file written."""
+    path = run_info_path(log_path)
+    path.write_text(json.dumps(_finite(info), indent=2, default=str, allow_nan=False) + "\n", encoding="utf-8")
+    return path
+
+
+def _finite(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (JSON has no NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def read_run_info(log_path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The side file of ``log_path`` as a dict, or {} when there is none or it cannot be read."""
+    path = run_info_path(log_path)
+    try:
+        if not path.is_file():
+            return {}
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
