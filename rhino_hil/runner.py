@@ -246,7 +246,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                       on_snapshot=recorder.on_snapshot)
             if log:
                 client.command("log", path=None)
-        finish_run(log, args.report, recorder.to_dict(data, [summary.to_dict()]))
+        recorder.attach(data, [summary.to_dict()])
+        finish_run(log, args.report, recorder.to_dict())
     if args.json:
         print(json.dumps(summary.to_dict(), indent=2))
     else:

@@ -258,7 +258,7 @@ def _estimate_duration_s(program: dict[str, Any]) -> float:
 
 def run_scenario(
     name: str, *, impedance: bool = True, seed: int = 1, options: dict[str, Any] | None = None,
-    log_path: str | None = None, progress: Progress | None = None,
+    log_path: str | None = None, progress: Progress | None = None, recorder: Any = None,
 ) -> dict[str, Any]:
     """Run scenario ``name`` on a freshly spawned lockstep virtual Rhino and return its metrics.
 
@@ -275,6 +275,8 @@ def run_scenario(
         and ``force_g``.
     log_path
         Keep the CSV log here (default: a temporary file, deleted).
+    recorder
+        A :class:`rhino_hil.report.runinfo.RunRecorder` to fill for the run's side file, or None.
     """
     from .loop import LoopClient
 
@@ -300,12 +302,17 @@ def run_scenario(
                 if rep > 0 and math.isfinite(pad_at):
                     _wait_until(client, pad_at + 0.5)
                 summary = execute_program(client, program, max_device_s=sc.max_device_s, progress=progress,
-                                          enable=rep == 0)
+                                          enable=rep == 0, on_snapshot=recorder.on_snapshot if recorder else None)
                 runs.append(summary)
                 if summary.trip or not summary.finished:
                     break
             client.command("log", path=None)
         data = read_log(log)
+        if recorder is not None:  # now, while a scene file written for this run still exists
+            from .report.runinfo import SceneInfo
+
+            recorder.attach(program, [r.to_dict() for r in runs], scene=SceneInfo.from_name(scene_arg, seed),
+                            normal_axis=sc.normal_axis, normal_sign=sc.normal_sign)
     result: dict[str, Any] = {
         "scenario": name, "scene": sc.scene, "seed": seed, "impedance": "on" if impedance else "off",
         "description": program.get("description", ""),
@@ -372,10 +379,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
         nominal, _ = _load_nominal(SCENARIOS[args.name].scene)
         designed = program_with_impedance(SCENARIOS[args.name].build(nominal, options), args.impedance == "on")
         save_program(program_from_dict(designed, args.name), args.save_program)
-    result = run_scenario(args.name, impedance=args.impedance == "on", seed=args.seed, options=options,
-                          log_path=args.log, progress=progress)
-    misses = check_targets(result)
-    result["targets_met"] = not misses
+    from .report.cli import finish_run, log_for_report
+    from .report.runinfo import RunRecorder
+
+    with log_for_report(args.log, args.report) as log:  # a temporary log when only --report is given
+        recorder = RunRecorder(f"spawn:?scene={SCENARIOS[args.name].scene}&lockstep=1&seed={args.seed}", "scenario")
+        result = run_scenario(args.name, impedance=args.impedance == "on", seed=args.seed, options=options,
+                              log_path=log, progress=progress, recorder=recorder)
+        misses = check_targets(result)
+        result["targets_met"] = not misses
+        finish_run(log, args.report, recorder.to_dict(scenario=dict(result, target_misses=misses)))
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -406,4 +419,7 @@ def register(subparsers: Any) -> None:
     run.add_argument("--save-program", metavar="TOML", help="also write the designed program to this file")
     run.add_argument("--check", action="store_true", help="exit 1 when a writing target is missed")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    from .report.cli import add_report_option
+
+    add_report_option(run)
     run.set_defaults(func=_cmd_run)

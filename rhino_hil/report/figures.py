@@ -129,8 +129,11 @@ def draw_force(run: RunData, fig: Figure) -> None:
     limit = run.force_limit_g
     top = float(np.nanmax(run.force_mag_g if run.force_mag_g is not None else run.normal_g))
     if math.isfinite(limit):
-        ax.axhline(limit, color=TRIP_COLOUR, lw=1.0, label=f"supervisor limit {limit:g} g")
-        top = max(top, limit)
+        if limit <= 1.5 * top:  # near the data: draw it; far above: say so, do not squash the force
+            ax.axhline(limit, color=TRIP_COLOUR, lw=1.0, label=f"supervisor limit {limit:g} g")
+            top = max(top, limit)
+        else:
+            ax.plot([], [], color=TRIP_COLOUR, lw=1.0, label=f"supervisor limit {limit:g} g (above the plot)")
     ax.axhline(CONTACT_THRESHOLD_G, color="#546e7a", lw=0.6, ls=":", label=f"touch threshold {CONTACT_THRESHOLD_G:g} g")
     _mark_trips(ax, run)
     bottom = min(0.0, float(np.nanmin(run.normal_g)))
@@ -157,11 +160,11 @@ def draw_height(run: RunData, fig: Figure) -> None:
         ax.plot(*_decimate(t, run.ref_m[:, axis] * mm), color="#78909c", lw=1.0, ls="--", label=f"reference r ({name})")
     if run.xd_m is not None:
         ax.plot(*_decimate(t, run.xd_m[:, axis] * mm), color="#7e57c2", lw=1.0, label=f"reference model x_d ({name})")
-    ax.plot(*_decimate(t, run.pen_m[:, axis] * mm), color="#0d47a1", lw=1.5, label=f"pen {name} (measured)")
+    ax.plot(*_decimate(t, run.pen_m[:, axis] * mm), color="#0d47a1", lw=1.3, zorder=4, label=f"pen {name} (measured)")
     for k, surf in enumerate(run.surfaces):
         if surf.axis != axis:
             continue
-        ax.plot(surf.t_s, surf.position_m * mm, color="#2e7d32", lw=2.2, alpha=0.85,
+        ax.plot(surf.t_s, surf.position_m * mm, color="#2e7d32", lw=3.5, alpha=0.6, zorder=2,
                 label=f"surface '{surf.name}' (true, virtual)" if k < 4 else None)
     fig.text(0.99, 0.955, run.surface_note, ha="right", va="center", fontsize=8, color="#555555")
     _mark_trips(ax, run, text=False)

@@ -125,17 +125,22 @@ class RunRecorder:
                 "preset": snap.get("preset"), "compliant_axes": list(snap.get("compliant_axes", [])),
             }
 
-    def to_dict(
+    program: dict[str, Any] = field(default_factory=dict)
+    summaries: list[dict[str, Any]] = field(default_factory=list)
+    scene: SceneInfo | None = None
+    normal_axis: str = "tool_z_g"
+    normal_sign: float = 1.0
+
+    def attach(
         self,
         program: dict[str, Any],
         summaries: list[dict[str, Any]],
         *,
         scene: SceneInfo | None = None,
-        scenario: dict[str, Any] | None = None,
         normal_axis: str = "tool_z_g",
         normal_sign: float = 1.0,
-    ) -> dict[str, Any]:
-        """The side file's content.
+    ) -> None:
+        """Record what ran, at the end of the run (while a scene file written for it still exists).
 
         Parameters
         ----------
@@ -145,18 +150,24 @@ class RunRecorder:
             :meth:`rhino_hil.runner.RunSummary.to_dict` of each playback (a scenario may repeat).
         scene
             The virtual Rhino's scene; default: from :attr:`port`.
-        scenario
-            A scenario's result (metrics, ``targets_met``, ``target_misses``).
         normal_axis, normal_sign
             Log column and sign of the pen force along the surface normal.
         """
-        sc = scene if scene is not None else SceneInfo.from_url(self.port)
+        self.program = program
+        self.summaries = summaries
+        self.scene = scene if scene is not None else SceneInfo.from_url(self.port)
+        self.normal_axis = normal_axis
+        self.normal_sign = normal_sign
+
+    def to_dict(self, scenario: dict[str, Any] | None = None) -> dict[str, Any]:
+        """The side file's content; ``scenario`` is a scenario's result (metrics, ``targets_met`` ...)."""
+        sc = self.scene
         return {
             "version": RUN_INFO_VERSION, "kind": self.kind, "port": self.port,
-            "program": program, "runs": summaries, "gains_by_waypoint": self.gains_by_waypoint,
+            "program": self.program, "runs": self.summaries, "gains_by_waypoint": self.gains_by_waypoint,
             "force_limit_g": self.force_limit_g if math.isfinite(self.force_limit_g) else None,
             "frame": self.frame, "scene": sc.to_dict() if sc else None, "scenario": scenario,
-            "normal_axis": normal_axis, "normal_sign": normal_sign,
+            "normal_axis": self.normal_axis, "normal_sign": self.normal_sign,
         }
 
 
