@@ -26,6 +26,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rhino_hil.runner",
     "rhino_hil.scenarios",
     "rhino_hil.pendant.cli",
+    "rhino_hil.pendant.serve",
     "rhino_hil.linkcli",
     "rhino_hil.analysis.cli",
     "rhino_hil.report.cli",

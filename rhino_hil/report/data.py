@@ -156,7 +156,7 @@ def _check_file(p: Path) -> None:
     if stat.S_ISDIR(st.st_mode):
         raise FileFormatError(str(p), 0, "", "is a directory, not a CSV log")
     if not stat.S_ISREG(st.st_mode):
-        raise FileFormatError(str(p), 0, "", "not a regular file (a FIFO, socket or device): give the CSV log a run wrote")
+        raise FileFormatError(str(p), 0, "", "not a regular file (a FIFO, socket or device): give a run's CSV log")
     try:
         with open(p, "rb") as fh:
             head = fh.read(HEADER_PROBE_BYTES)

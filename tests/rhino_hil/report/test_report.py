@@ -56,7 +56,7 @@ def _decoded(path: Path) -> np.ndarray:
 
 
 def test_run_report_writes_real_pngs_with_content(dab_run: tuple[Path, Path, int]) -> None:
-    log, out, rc = dab_run
+    _log, out, rc = dab_run
     assert rc == 0
     for spec in FIGURES:
         path = out / f"{spec.name}.png"
