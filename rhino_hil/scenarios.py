@@ -311,8 +311,9 @@ def run_scenario(
         if recorder is not None:  # now, while a scene file written for this run still exists
             from .report.runinfo import SceneInfo
 
-            recorder.attach(program, [r.to_dict() for r in runs], scene=SceneInfo.from_name(scene_arg, seed),
-                            normal_axis=sc.normal_axis, normal_sign=sc.normal_sign)
+            scene = SceneInfo.from_name(scene_arg, seed, label=sc.scene)
+            recorder.attach(program, [r.to_dict() for r in runs], scene=scene, normal_axis=sc.normal_axis,
+                            normal_sign=sc.normal_sign)
     result: dict[str, Any] = {
         "scenario": name, "scene": sc.scene, "seed": seed, "impedance": "on" if impedance else "off",
         "description": program.get("description", ""),

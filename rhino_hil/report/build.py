@@ -102,7 +102,10 @@ def summary_rows(run: RunData) -> list[tuple[str, str]]:
                 rows.append((key, _fmt(scen[key])))
         met = scen.get("targets_met")
         misses = scen.get("target_misses") or []
-        rows.append(("targets met", _fmt(met) + (f" (missed: {'; '.join(misses)})" if misses else "")))
+        note = f" (missed: {'; '.join(misses)})" if misses else ""
+        if not str(scen.get("scenario", "")).startswith("writing"):
+            note = " (this scenario sets no targets: it reports, see rhino_hil.scenario_metrics.check_targets)"
+        rows.append(("targets met", _fmt(met) + note))
     elif info.get("runs"):
         ok = all(r.get("finished") and not r.get("trip") for r in info["runs"])
         rows.append(("targets met", f"{_fmt(ok)} (a program run: finished without a trip)"))

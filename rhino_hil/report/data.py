@@ -45,6 +45,9 @@ HEADER_PROBE_BYTES = 1 << 16
 MAX_SURFACE_SAMPLES = 4000
 """The true surface is evaluated at most this many times along the run (it changes slowly)."""
 
+FAULT_MERGE_S = 0.05
+"""A fault event this close to a supervisor trip in the log is that trip (the event carries its text)."""
+
 _TOOL_AXES = {"tool_x_g": 0, "tool_y_g": 1, "tool_z_g": 2}
 """Tool-force column -> the Cartesian axis it points along with the pen held vertical."""
 
@@ -244,6 +247,14 @@ def _trips(log: LogData, info: dict[str, Any]) -> list[Trip]:
             inside = state == int(st)
             for i in np.flatnonzero(inside[1:] & ~inside[:-1]) + 1:
                 out.append(Trip(float(t[i]), st.name.lower(), f"device {st.name}"))
+    # faults the log's columns do not show (a lost link, a device fault event): from the run's events
+    for run in info.get("runs") or []:
+        for ev in run.get("events") or []:
+            if ev.get("level") != "fault" or not isinstance(ev.get("t_s"), int | float):
+                continue
+            t_ev = float(ev["t_s"])
+            if not any(abs(tr.t_s - t_ev) < FAULT_MERGE_S and tr.kind == "supervisor" for tr in out):
+                out.append(Trip(t_ev, "fault", str(ev.get("text", "fault"))))
     return sorted(out, key=lambda tr: tr.t_s)
 
 

@@ -168,9 +168,15 @@ def draw_height(run: RunData, fig: Figure) -> None:
                 label=f"surface '{surf.name}' (true, virtual)" if k < 4 else None)
     fig.text(0.99, 0.955, run.surface_note, ha="right", va="center", fontsize=8, color="#555555")
     _mark_trips(ax, run, text=False)
+    # the range of the pen, its reference and the surfaces; x_d may swing far out when the contact bounces
+    shown = [run.pen_m[:, axis]] + ([run.ref_m[:, axis]] if run.ref_m is not None else [])
+    shown += [surf.position_m for surf in run.surfaces if surf.axis == axis]
+    lo, hi = (float(f(np.concatenate(shown))) * mm for f in (np.nanmin, np.nanmax))
+    pad = max(0.08 * (hi - lo), 2.0)
+    ax.set_ylim(lo - pad, hi + 2.5 * pad)  # room for the legend above the data
     ax.set_ylabel(f"{name} (mm)")
     _time_axis(ax, run)
-    ax.legend(loc="upper right", fontsize=8, ncol=2, framealpha=0.9)
+    ax.legend(loc="upper right", fontsize=8, ncol=3, framealpha=0.9)
     fig.subplots_adjust(left=0.07, right=0.985, top=0.88, bottom=0.13)
 
 
@@ -194,8 +200,10 @@ def draw_path(run: RunData, fig: Figure) -> None:
         s = stroke[:, plane] * mm
         ax.plot(s[:, 0], s[:, 1], color="#e53935", lw=1.0, ls="--", label="programmed letters" if k == 0 else None)
         ax.annotate("", xy=s[-1], xytext=s[-2], arrowprops={"arrowstyle": "->", "color": "#e53935", "lw": 1.0})
-    ax.plot(*pen[0], "o", color="#455a64", ms=5, label="start")
-    ax.plot(*pen[-1], "s", color="#455a64", ms=5, label="end")
+    if touching.any():
+        first, last = np.flatnonzero(touching)[[0, -1]]
+        ax.plot(*pen[first], "o", color="#2e7d32", ms=6, label="first touch", zorder=5)
+        ax.plot(*pen[last], "s", color="#6a1b9a", ms=6, label="last touch", zorder=5)
     # zoom on the writing: the letters, or the inked path, with a margin
     focus = [s[:, plane] * mm for s in run.strokes_m] or ([pen[touching]] if touching.any() else [pen])
     pts = np.vstack(focus)

@@ -69,8 +69,11 @@ class SceneInfo:
         return cls.from_name(name, seed)
 
     @classmethod
-    def from_name(cls, name: str, seed: int) -> SceneInfo | None:
-        """A built-in scene name or a scene file path with its seed (None when it cannot be read)."""
+    def from_name(cls, name: str, seed: int, label: str | None = None) -> SceneInfo | None:
+        """A built-in scene name or a scene file path with its seed (None when it cannot be read).
+
+        ``label`` names it in the report instead of ``name`` (a temporary copy of a built-in scene).
+        """
         try:
             from virtual_rhino.scene import BUILTIN_SCENES
         except ImportError:
@@ -82,7 +85,7 @@ class SceneInfo:
                 text = Path(name).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError):
             return None
-        return cls(name=name, seed=int(seed), text=text)
+        return cls(name=label or name, seed=int(seed), text=text)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""

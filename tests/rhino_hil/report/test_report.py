@@ -187,3 +187,59 @@ def test_side_file_is_json_without_nan(dab_run: tuple[Path, Path, int]) -> None:
     text = run_info_path(log).read_text(encoding="utf-8")
     json.loads(text)  # strict JSON
     assert "NaN" not in text and "Infinity" not in text
+
+
+def _synthetic_log(path: Path, n: int = 2000, trip_at: int = 1500) -> None:
+    """A log in the application's columns: 2 s, a press from 0.5 s, the supervisor trips at 1.5 s."""
+    from rhino_hil.app import LOG_COLUMNS
+    from rhino_hil.datalog import CsvLog
+
+    col = {c: i for i, c in enumerate(LOG_COLUMNS)}
+    with CsvLog(path, LOG_COLUMNS, meta={"device": {"voltage_limit_mv": 12000}}) as log:
+        for k in range(n):
+            row = [0.0] * len(LOG_COLUMNS)
+            t = k * 1e-3
+            row[col["t_s"]], row[col["state"]] = t, 2.0 if k < trip_at else 3.0
+            row[col["x0"]], row[col["x1"]] = 0.26 + 0.01 * t, 0.05 - 0.01 * min(t, 0.5)
+            row[col["r0"]], row[col["r1"]], row[col["xd0"]], row[col["xd1"]] = 0.26 + 0.01 * t, 0.04, 0.26, 0.045
+            row[col["tool_z_g"]] = 0.0 if t < 0.5 else 300.0 * (t - 0.5)
+            row[col["contact_expected"]] = float(t >= 0.5)
+            row[col["cmd1_v"]] = 3.0 * np.sin(6.0 * t)
+            row[col["tripped"]] = float(k >= trip_at - 2)
+            row[col["mode_task"]] = 1.0
+            log.append(row)
+
+
+def test_trips_come_from_the_log_and_the_run_events(tmp_path: Path) -> None:
+    from rhino_hil.report.build import build_report
+    from rhino_hil.report.data import load_run
+
+    log = tmp_path / "trip.csv"
+    _synthetic_log(log)
+    run_info_path(log).write_text(json.dumps({"runs": [{
+        "state": "tripped", "trip": "tool_force", "trip_detail": "tool force z_g 450 g", "events": [
+            {"t_s": 1.498, "level": "fault", "text": "safety trip: tool_force"},
+            {"t_s": 1.9, "level": "fault", "text": "link lost: no valid TELEMETRY for 30 ms"},
+        ]}]}))  # fmt: skip
+    run = load_run(log)
+    assert [(round(tr.t_s, 3), tr.kind) for tr in run.trips] == [
+        (1.498, "supervisor"), (1.5, "stopped"), (1.9, "fault")]  # the trip's own event is not listed twice
+    assert "tool_force (tool force z_g 450 g)" in run.trips[0].text
+    assert [(round(s.t0_s, 3), round(s.t1_s, 3)) for s in run.contact_spans] == [(0.5, 1.999)]
+    report = build_report(log, tmp_path / "r")
+    page = report.html.read_text(encoding="utf-8")
+    assert "1.498 s trip: tool_force" in page and "link lost" in page and "device STOPPED" in page
+    force = (_decoded(tmp_path / "r" / "force.png")[:, :, :3] * 255).round().astype(int)
+    assert np.all(np.abs(force - (0xC6, 0x28, 0x28)) <= 12, axis=2).sum() > 200  # the trip lines and their text
+
+
+def test_a_log_with_few_columns_still_gives_every_picture(tmp_path: Path) -> None:
+    from rhino_hil.report.build import build_report
+
+    log = tmp_path / "few.csv"
+    t = np.arange(500) * 1e-3
+    log.write_text("t_s,tool_z_g\n" + "".join(f"{a:.3f},{50 * np.sin(9 * a):.3f}\n" for a in t))
+    report = build_report(log, tmp_path / "r")
+    assert len(report.pngs) == len(FIGURES)
+    for spec in FIGURES:
+        assert _decoded(tmp_path / "r" / f"{spec.name}.png").shape[:2] == (spec.height_px, spec.width_px)
