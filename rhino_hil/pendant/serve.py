@@ -129,6 +129,7 @@ def make_server(settings: ServeSettings, command: str | None = None) -> Any:
 
     try:
         import aiohttp_jinja2
+        import jinja2
         from aiohttp import web
         from textual_serve.server import Server
     except ImportError as exc:
@@ -144,7 +145,7 @@ def make_server(settings: ServeSettings, command: str | None = None) -> Any:
 
         async def _make_app(self) -> web.Application:
             app = web.Application(middlewares=[self._guard])
-            aiohttp_jinja2.setup(app, loader=__import__("jinja2").FileSystemLoader(self.templates_path))
+            aiohttp_jinja2.setup(app, loader=jinja2.FileSystemLoader(self.templates_path))
             app.add_routes([
                 web.get("/", self.handle_index, name="index"),
                 web.get(ws_path, self.handle_websocket, name="websocket"),
