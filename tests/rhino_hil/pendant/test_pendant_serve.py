@@ -21,7 +21,7 @@ import tempfile
 import time
 import urllib.error
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import psutil
@@ -167,11 +167,12 @@ def _states(record: Path) -> list[int]:
         return [int(row["state"]) for row in csv.DictReader(fh) if row.get("state", "").isdigit()]
 
 
-def _wait(cond: object, timeout_s: float, what: str) -> None:
+def _wait(cond: Callable[[], bool], timeout_s: float, what: str, seen: Callable[[], str] = str) -> None:
+    """Poll ``cond`` (a generous wall-clock bound on a loaded machine, not a timing assert)."""
     deadline = time.monotonic() + timeout_s
-    while not cond():  # type: ignore[operator]
+    while not cond():
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+            raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}; seen: {seen()}")
         time.sleep(0.25)
 
 
@@ -184,7 +185,7 @@ def _browser_or_skip() -> None:
 
 
 @pytest.mark.browser
-@pytest.mark.timeout(300)  # measured 108 s at load average 10 on 2 cores: Chromium, pendant, loop and device
+@pytest.mark.timeout(480)  # measured 108-156 s at load average 10-15 on 2 cores: Chromium, pendant, loop, device
 def test_pendant_in_headless_chromium_stops_the_device_and_leaves_nothing(tmp_path: Path) -> None:
     _browser_or_skip()
     from selenium import webdriver
@@ -193,7 +194,8 @@ def test_pendant_in_headless_chromium_stops_the_device_and_leaves_nothing(tmp_pa
     from selenium.webdriver.common.by import By
 
     record = tmp_path / "device.csv"
-    served = Served("--port-url", f"spawn:?scene=table&seed=1&record={record}")
+    # lockstep: the device advances only when the loop answers, so a loaded machine cannot lose the link
+    served = Served("--port-url", f"spawn:?scene=table&seed=1&lockstep=1&record={record}")
     profile = tempfile.mkdtemp(prefix="rhino-chromium-")
     opts = webdriver.ChromeOptions()
     opts.binary_location = CHROMIUM
@@ -208,9 +210,16 @@ def test_pendant_in_headless_chromium_stops_the_device_and_leaves_nothing(tmp_pa
         def screen() -> list[str]:
             return list(driver.execute_script(SCREEN_TEXT) or [])
 
-        _wait(lambda: any(" CONNECTED " in line for line in screen()), 90, "the status line to show CONNECTED")
-        _wait(lambda: DeviceState.DISABLED in _states(record), 30, "the device's record to show DISABLED")
+        def status() -> str:
+            lines = screen()
+            states = sorted(set(_states(record)))
+            return f"status line {lines[0] if lines else None!r}, device states recorded {states}"
+
+        _wait(lambda: any(" CONNECTED " in line for line in screen()), 120, "the status line to show CONNECTED", status)
+        _wait(lambda: DeviceState.DISABLED in _states(record), 60, "the device's record to show DISABLED", status)
         assert DeviceState.STOPPED not in _states(record)
+        origin = {"Origin": f"http://{LOCAL_HOST}:{served.port}"}
+        assert served.get("/ws", origin) == 409  # one session drives the robot: a second tab is refused
         pendant = psutil.Process(served.proc.pid).children(recursive=True)
         names = " ".join(" ".join(p.cmdline()) for p in pendant)
         assert "rhino_hil tui" in names and "virtual_rhino" in names, names
@@ -225,14 +234,14 @@ def test_pendant_in_headless_chromium_stops_the_device_and_leaves_nothing(tmp_pa
         dx = int((col + 0.5) * cell_w - term.size["width"] / 2)
         dy = int((row + 0.5) * cell_h - term.size["height"] / 2)
         ActionChains(driver).move_to_element_with_offset(term, dx, dy).click().perform()
-        _wait(lambda: DeviceState.STOPPED in _states(record), 30, "the device's record to show STOPPED after the click")
-        _wait(lambda: any(" STOPPED " in line for line in screen()), 15, "the status line to show STOPPED")
+        _wait(lambda: DeviceState.STOPPED in _states(record), 60, "the device's record to show STOPPED", status)
+        _wait(lambda: any(" STOPPED " in line for line in screen()), 30, "the status line to show STOPPED", status)
         shot = Path(os.environ.get("RHINO_SERVE_SCREENSHOT", str(tmp_path / "pendant.png")))
         driver.save_screenshot(str(shot))
         assert shot.stat().st_size > 10_000
 
         driver.get("about:blank")  # close the page: its WebSocket closes, the pendant quits
-        _gone, alive = psutil.wait_procs(pendant, timeout=45)
+        _gone, alive = psutil.wait_procs(pendant, timeout=90)
         assert not alive, f"left behind: {[' '.join(p.cmdline()) for p in alive if p.is_running()]}"
         assert served.proc.poll() is None  # the server itself keeps serving
         assert psutil.Process(served.proc.pid).children(recursive=True) == []
