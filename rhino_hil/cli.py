@@ -28,8 +28,10 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rhino_hil.headless.playback",
     "rhino_hil.headless.scenarios",
     "rhino_hil.pendant.cli",
+    "rhino_hil.pendant.serve",
     "rhino_hil.link.cli",
     "rhino_hil.analysis.cli",
+    "rhino_hil.report.cli",
 )
 """Modules that contribute commands. Each helper adds its own line."""
 

@@ -17,6 +17,7 @@ __all__ = [
     "NakError",
     "ProgramError",
     "ProtocolError",
+    "ReportError",
     "RhinoHilError",
     "SafetyTrip",
     "TransportError",
@@ -83,3 +84,7 @@ class AnalysisError(RhinoHilError, ValueError):
 
 class CheckFailed(RhinoHilError):
     """A conformance check observed behaviour that contradicts its SPEC statement."""
+
+
+class ReportError(RhinoHilError):
+    """A run report cannot be written (the output directory cannot be created or written)."""

@@ -13,7 +13,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-__all__ = ["builtin_scenes", "scene_nominal", "scene_text", "validate_scene_file"]
+__all__ = ["builtin_scenes", "scene_nominal", "scene_text", "validate_scene_file", "virtual_plant"]
 
 
 def builtin_scenes() -> tuple[str, ...]:
@@ -42,3 +42,12 @@ def validate_scene_file(path: str) -> list[float]:
     from virtual_rhino.scene import load_scene
 
     return [st.at_s for plane in load_scene(path).planes for st in plane.steps]
+
+
+def virtual_plant(text: str, name: str, seed: int) -> Any:
+    """The virtual device's own physics for a scene text and seed, offline (a run report draws the true
+    surfaces under the pen from it); a ``virtual_rhino.physics.Plant``."""
+    from virtual_rhino.physics import Plant
+    from virtual_rhino.scene import loads_scene
+
+    return Plant(loads_scene(text, name), seed)
