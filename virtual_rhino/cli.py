@@ -116,6 +116,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME|FILE",
         help="built-in scene (free table pad frame wall crank) or a scene TOML file (default free)",
     )
+    parser.add_argument(
+        "--scene-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE[,...]",
+        help="override scene fields for this run, e.g. plane.table.damping_n_s_m=0,pen.rigid=true or ideal=true "
+        "(repeatable; keys in docs/PHYSICS_INTERFACE.md)",
+    )
     parser.add_argument("--seed", type=int, default=0, metavar="N", help="seed of every random draw (default 0)")
     parser.add_argument(
         "--lockstep",
@@ -165,14 +173,17 @@ def serve(args: argparse.Namespace) -> int:
     from .faults import FaultInjector
     from .model import DeviceModel
     from .physics import Plant
-    from .scene import load_scene
+    from .scene import load_scene, override_scene, parse_scene_sets
     from .server import PtyServer
 
     # Until the server installs its own handlers, SIGTERM ends start-up like SIGINT (exit code 0).
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     faults = parse_faults(args.faults)
     violation = check_violation(args.violate)
-    plant = Plant(load_scene(args.scene), args.seed)
+    scene = load_scene(args.scene)
+    for text in args.scene_set:
+        scene = override_scene(scene, parse_scene_sets(text))
+    plant = Plant(scene, args.seed)
     recorder = None
     if args.record:  # the true contact force (task frame, DESIGN section 1) rides along for the scene checks
         names = [mt.name for mt in plant.motor_table()]

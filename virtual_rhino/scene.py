@@ -66,20 +66,28 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from protocol.errors import FileFormatError, line_of
 
+from .physics import constants as pc
 from .physics.constants import GRAVITY_M_S2, GRIPPER, MOTORS, N_MOTORS, NOMINAL_POSE_RAD
 
 __all__ = [
     "BUILTIN_SCENES",
     "FORMAT_VERSION",
     "ArmSpec",
+    "CellSpec",
     "CrankSpec",
+    "DeviceSpec",
+    "DriveSpec",
+    "FrictionSpec",
+    "PenSpec",
+    "PhysicsSpec",
     "MotionSpec",
     "PlaneSpec",
     "Scene",
@@ -87,11 +95,13 @@ __all__ = [
     "ToolSpec",
     "load_scene",
     "loads_scene",
+    "override_scene",
+    "parse_scene_sets",
     "scene_from_dict",
 ]
 
 FORMAT_VERSION = 1
-BUILTIN_SCENES = ("free", "table", "pad", "frame", "wall", "crank")
+BUILTIN_SCENES = ("free", "table", "pad", "frame", "wall", "crank", "plate")
 MAX_FILE_BYTES = 1 << 20
 _NAME_RE = re.compile(r"^[A-Za-z0-9_\-]{1,40}$")
 DEFAULT_INITIAL_RAD: tuple[float, ...] = (*NOMINAL_POSE_RAD, 0.0, 0.0, 0.0)
@@ -169,6 +179,78 @@ class ToolSpec:
 
 
 @dataclass(frozen=True)
+class PenSpec:
+    """The held pen's tip: a spring and damper in series with every surface (issue 13).
+
+    ``rigid`` makes the tip rigid: the contact force is then exactly ``K_E delta + B_E delta'``.
+    """
+
+    stiffness_n_m: float = pc.PEN_STIFFNESS_N_M
+    damping_n_s_m: float = pc.PEN_DAMPING_N_S_M
+    rigid: bool = False
+
+
+@dataclass(frozen=True)
+class DriveSpec:
+    """Transmission between motor (encoder) and link of elbow, shoulder, waist; ``rigid``: one body."""
+
+    backlash_rad: tuple[float, float, float] = pc.DRIVE_BACKLASH_RAD
+    stiffness_nm_per_rad: tuple[float, float, float] = pc.DRIVE_STIFFNESS_NM_PER_RAD
+    damping_nm_s_per_rad: tuple[float, float, float] = pc.DRIVE_DAMPING_NM_S_PER_RAD
+    rigid: bool = False
+
+
+@dataclass(frozen=True)
+class FrictionSpec:
+    """Gear-train friction of the arm joints: breakaway above sliding, sliding growing with load."""
+
+    static_ratio: float = pc.FRICTION_STATIC_RATIO
+    load_coefficient: float = pc.FRICTION_LOAD_COEFFICIENT
+
+
+@dataclass(frozen=True)
+class CellSpec:
+    """Load-cell flexure mode and the held mass's inertia in the sensed force (eq. 2-2)."""
+
+    natural_hz: float = pc.CELL_NATURAL_HZ
+    damping_ratio: float = pc.CELL_DAMPING_RATIO
+    inertia: bool = True
+    outboard_mass_g: float = pc.CELL_OUTBOARD_MASS_G
+    ideal: bool = False
+
+
+@dataclass(frozen=True)
+class DeviceSpec:
+    """When new voltages reach the motors: a compute delay and a multiplexed output's per-motor slot."""
+
+    compute_delay_us: float = float(pc.DEVICE_COMPUTE_DELAY_US)
+    mux_slot_us: float = float(pc.DEVICE_MUX_SLOT_US)
+
+
+@dataclass(frozen=True)
+class PhysicsSpec:
+    """Every non-ideality of the device; ``PhysicsSpec.ideal()`` has each at its ideal value."""
+
+    pen: PenSpec = PenSpec()
+    drive: DriveSpec = DriveSpec()
+    friction: FrictionSpec = FrictionSpec()
+    cell: CellSpec = CellSpec()
+    device: DeviceSpec = DeviceSpec()
+
+    @staticmethod
+    def ideal() -> PhysicsSpec:
+        """Rigid pen and drive, equal static and sliding friction independent of load, cells without
+        dynamics or inertia, no compute delay: the plant of issue 3."""
+        return PhysicsSpec(
+            pen=PenSpec(rigid=True),
+            drive=DriveSpec(backlash_rad=(0.0, 0.0, 0.0), rigid=True),
+            friction=FrictionSpec(static_ratio=1.0, load_coefficient=0.0),
+            cell=CellSpec(inertia=False, ideal=True),
+            device=DeviceSpec(compute_delay_us=0.0, mux_slot_us=0.0),
+        )
+
+
+@dataclass(frozen=True)
 class Scene:
     """A loaded, validated scene; the seeded truths (offsets, radius) are drawn by the plant."""
 
@@ -180,6 +262,7 @@ class Scene:
     tool: ToolSpec = ToolSpec()
     planes: tuple[PlaneSpec, ...] = ()
     crank: CrankSpec | None = None
+    physics: PhysicsSpec = PhysicsSpec()
 
 
 # --- line numbers ----------------------------------------------------------------------
@@ -264,7 +347,67 @@ class _Checker:
         return tuple(out)
 
 
-_TOP = ("version", "name", "description", "nominal", "arm", "tool", "plane", "crank")
+# The non-ideality tables: field -> (kind, lo, hi); kind "num", "vec3" (elbow shoulder waist) or "bool".
+_PHYSICS_FIELDS: dict[str, dict[str, tuple[str, float, float]]] = {
+    "pen": {"stiffness_n_m": ("num", 1.0, 1e7), "damping_n_s_m": ("num", 0.0, 1e5), "rigid": ("bool", 0, 1)},
+    "drive": {
+        "backlash_rad": ("vec3", 0.0, 0.1),
+        "stiffness_nm_per_rad": ("vec3", 1.0, 1e6),
+        "damping_nm_s_per_rad": ("vec3", 0.0, 1e3),
+        "rigid": ("bool", 0, 1),
+    },
+    "friction": {"static_ratio": ("num", 1.0, 5.0), "load_coefficient": ("num", 0.0, 1.0)},
+    "cell": {
+        "natural_hz": ("num", 1.0, 1e4),
+        "damping_ratio": ("num", 0.0, 10.0),
+        "inertia": ("bool", 0, 1),
+        "outboard_mass_g": ("num", 0.0, 500.0),
+        "ideal": ("bool", 0, 1),
+    },
+    "device": {"compute_delay_us": ("num", 0.0, 1e4), "mux_slot_us": ("num", 0.0, 1e3)},
+}
+_PHYSICS_TABLES = tuple(_PHYSICS_FIELDS)
+_PHYSICS_CLASSES: dict[str, type] = {
+    "pen": PenSpec,
+    "drive": DriveSpec,
+    "friction": FrictionSpec,
+    "cell": CellSpec,
+    "device": DeviceSpec,
+}
+
+
+def _check_value(err: Any, name: str, kind: str, lo: float, hi: float, value: Any) -> Any:
+    """Validate one physics value (``err(field, problem)`` builds the exception)."""
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise err(name, f"must be true or false, got {value!r}")
+        return value
+    if kind == "vec3":
+        if not isinstance(value, list | tuple) or len(value) != 3:
+            raise err(name, "must be a list of 3 numbers (elbow, shoulder, waist)")
+        return tuple(_check_value(err, f"{name}[{i}]", "num", lo, hi, v) for i, v in enumerate(value))
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise err(name, f"must be a number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v) or not lo <= v <= hi:
+        raise err(name, f"{v!r} is outside [{lo:g}, {hi:g}]")
+    return v
+
+
+def _physics(chk: _Checker, d: dict[str, Any]) -> PhysicsSpec:
+    parts: dict[str, Any] = {}
+    for table, fields in _PHYSICS_FIELDS.items():
+        if table not in d:
+            continue
+        td = chk.table(d[table], table, tuple(fields))
+        values = {
+            key: _check_value(chk.error, f"{table}.{key}", *fields[key], raw) for key, raw in td.items()
+        }
+        parts[table] = _PHYSICS_CLASSES[table](**values)
+    return PhysicsSpec(**parts)
+
+
+_TOP = ("version", "name", "description", "nominal", "arm", "tool", "plane", "crank", *_PHYSICS_TABLES)
 _PLANE = (
     "name",
     "point_m",
@@ -444,6 +587,7 @@ def scene_from_dict(data: Any, source: str = "<scene>", lines: dict[str, int] | 
         raise chk.error("plane", "must be an array of tables ([[plane]])")
     planes = tuple(_plane(chk, p, f"plane[{i}]") for i, p in enumerate(planes_raw))
     crank = _crank(chk, d["crank"]) if "crank" in d else None
+    physics = _physics(chk, d)
     return Scene(
         name=name,
         source=source,
@@ -453,6 +597,7 @@ def scene_from_dict(data: Any, source: str = "<scene>", lines: dict[str, int] | 
         tool=tool,
         planes=planes,
         crank=crank,
+        physics=physics,
     )
 
 
@@ -524,3 +669,151 @@ def load_scene(name_or_path: str | Path) -> Scene:
         line = blob[: exc.start].count(b"\n") + 1
         raise FileFormatError(str(path), line, "", f"not UTF-8 text (byte 0x{blob[exc.start]:02x})") from exc
     return loads_scene(text, str(path))
+
+
+# --- per-run overrides (--scene-set; docs/PHYSICS_INTERFACE.md) --------------------------
+OVERRIDE_SOURCE = "--scene-set"
+_TRUE_WORDS = ("true", "1", "yes", "on")
+_FALSE_WORDS = ("false", "0", "no", "off")
+_PLANE_FIELDS: dict[str, tuple[str, float, float]] = {
+    "stiffness_n_m": ("num", 1.0, 1e7),
+    "damping_n_s_m": ("num", 0.0, 1e5),
+    "friction": ("num", 0.0, 2.0),
+    "offset_range_m": ("num", 0.0, 0.5),
+}
+_WORLD_FIELDS: dict[str, tuple[str, float, float]] = {
+    "tool.mass_g": ("num", 0.0, 500.0),
+    "arm.gravity_m_s2": ("num", 0.0, 30.0),
+}
+_ELEMENT_RE = re.compile(r"^(?P<name>[a-z_]+)\[(?P<index>[0-2])\]$")
+
+
+def _override_error(key: str, problem: str) -> FileFormatError:
+    return FileFormatError(OVERRIDE_SOURCE, 0, key, problem)
+
+
+def parse_scene_sets(text: str) -> dict[str, str]:
+    """Parse ``KEY=VALUE[,KEY=VALUE...]`` (the ``--scene-set`` option) into an ordered dict.
+
+    Parameters
+    ----------
+    text
+        The option's value; empty items are ignored.
+
+    Returns
+    -------
+    dict
+        Keys to value strings, in the order given (a key given twice keeps its last value).
+
+    Raises
+    ------
+    FileFormatError
+        For an item without ``=`` or with an empty key.
+    """
+    out: dict[str, str] = {}
+    for item in text.split(","):
+        item = item.strip()
+        if not item:
+            continue
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise _override_error(item, "expected KEY=VALUE")
+        out.pop(key, None)
+        out[key] = value.strip()
+    return out
+
+
+def _coerce(key: str, kind: str, lo: float, hi: float, raw: object) -> Any:
+    """A value from the command line (string) or Python (number/bool), checked like the file's."""
+    value: Any = raw
+    if isinstance(raw, str):
+        word = raw.strip().lower()
+        if kind == "bool":
+            if word not in _TRUE_WORDS + _FALSE_WORDS:
+                raise _override_error(key, f"must be true or false, got {raw!r}")
+            value = word in _TRUE_WORDS
+        else:
+            try:
+                value = float(word)
+            except ValueError:
+                raise _override_error(key, f"must be a number, got {raw!r}") from None
+    elif kind == "bool" and isinstance(raw, int | float) and not isinstance(raw, bool) and raw in (0, 1):
+        value = bool(raw)
+    if kind == "vec3" and not isinstance(value, list | tuple):
+        value = [value] * 3
+    return _check_value(_override_error, key, kind, lo, hi, value)
+
+
+def override_scene(scene: Scene, sets: Mapping[str, object]) -> Scene:
+    """A copy of a scene with fields replaced (``--scene-set``; keys in docs/PHYSICS_INTERFACE.md).
+
+    Parameters
+    ----------
+    scene
+        The loaded scene.
+    sets
+        Keys such as ``plane.table.damping_n_s_m``, ``plane.*.stiffness_n_m``, ``pen.rigid``,
+        ``drive.backlash_rad`` (a scalar sets all three joints) or ``drive.backlash_rad[2]``,
+        ``friction.static_ratio``, ``cell.natural_hz``, ``device.compute_delay_us``,
+        ``tool.mass_g``, ``arm.gravity_m_s2`` and ``ideal`` (every non-ideality off; applied
+        first).  Values are strings (parsed) or numbers/booleans.
+
+    Returns
+    -------
+    Scene
+        The new scene (the argument is not changed).
+
+    Raises
+    ------
+    FileFormatError
+        With ``--scene-set`` as the file and the key as the field, for an unknown key, a value
+        of the wrong kind or one outside the field's range.
+    """
+    items = list(sets.items())
+    for key, raw in items:
+        if key == "ideal" and _coerce(key, "bool", 0, 1, raw):
+            scene = replace(scene, physics=PhysicsSpec.ideal())
+    for key, raw in items:
+        if key == "ideal":
+            continue
+        head, _, rest = key.partition(".")
+        if head in _PHYSICS_FIELDS:
+            m = _ELEMENT_RE.match(rest)
+            fname = m.group("name") if m else rest
+            fields = _PHYSICS_FIELDS[head]
+            if fname not in fields:
+                raise _override_error(key, f"unknown field (allowed: {', '.join(fields)})")
+            kind, lo, hi = fields[fname]
+            part = getattr(scene.physics, head)
+            if m is not None:
+                if kind != "vec3":
+                    raise _override_error(key, "only list fields take an index")
+                elems = list(getattr(part, fname))
+                elems[int(m.group("index"))] = _coerce(key, "num", lo, hi, raw)
+                value: Any = tuple(elems)
+            else:
+                value = _coerce(key, kind, lo, hi, raw)
+            scene = replace(scene, physics=replace(scene.physics, **{head: replace(part, **{fname: value})}))
+        elif head == "plane":
+            pname, _, fname = rest.partition(".")
+            if fname not in _PLANE_FIELDS:
+                raise _override_error(key, f"unknown plane field (allowed: {', '.join(_PLANE_FIELDS)})")
+            names = [p.name for p in scene.planes]
+            if pname != "*" and pname not in names:
+                raise _override_error(key, f"scene {scene.name!r} has no plane {pname!r} (planes: {names or 'none'})")
+            value = _coerce(key, *_PLANE_FIELDS[fname], raw)
+            planes = tuple(
+                replace(p, **{fname: value}) if pname in ("*", p.name) else p for p in scene.planes
+            )
+            scene = replace(scene, planes=planes)
+        elif key in _WORLD_FIELDS:
+            value = _coerce(key, *_WORLD_FIELDS[key], raw)
+            if key == "tool.mass_g":
+                scene = replace(scene, tool=replace(scene.tool, mass_g=value))
+            else:
+                scene = replace(scene, arm=replace(scene.arm, gravity_m_s2=value))
+        else:
+            known = ", ".join(("ideal", *(f"{t}.*" for t in _PHYSICS_FIELDS), "plane.NAME.*", *_WORLD_FIELDS))
+            raise _override_error(key, f"unknown key (known: {known})")
+    return scene

@@ -6,8 +6,13 @@ start from the same three facts,
 
 * the thesis motor model ``g(s) = k / (s (0.1 s + 1))`` (Grunberg 1983, eq. 4-4: "a
   mechanical time constant of 0.10 sec was measured"),
-* the plant gain fixed by DESIGN §1: joint speed per volt ``k = 0.1 rad/(V s)``,
-* the XR-1 gear reductions and encoder resolutions of ``shared/reference/field-notes.md``.
+* the plant gain fixed by DESIGN §1: joint speed per volt ``k = 0.1 rad/(V s)``: **our choice**
+  (assumed, because eq. 4-4 leaves ``k`` free: "the actual value of k here is unimportant as it
+  depends on where the input signal is defined"; 0.1 rad/(V s) makes 12 V a free joint speed of
+  1.2 rad/s, about a revolution in 5 s, which is how fast a 1980s XR-1 moves),
+* the XR-1 encoder resolutions of ``shared/reference/field-notes.md`` (the 1983 demo software)
+  and the thesis's 6 pulses per motor revolution (§4.2), which together fix the gear ratios
+  (:data:`ENCODER_COUNTS_PER_MOTOR_REV`).
 
 Where a number is not in any source it is marked **assumed** and chosen to be realistic
 for a 1980s educational arm driven by 12 V permanent-magnet gear motors.
@@ -89,7 +94,31 @@ GRAVITY_M_S2 = 9.80665
 TAU_MECH_S = 0.10
 """Mechanical time constant, thesis §4.4 / eq. 4-4."""
 PLANT_GAIN_RAD_PER_V_S = 0.1
-"""Free joint speed per volt (the k of eq. 4-4 in rad/(V s)), DESIGN §1."""
+"""Free joint speed per volt (the k of eq. 4-4 in rad/(V s)), DESIGN §1: assumed, because eq. 4-4
+leaves k free ("the actual value of k here is unimportant", §4.4); 12 V then turns a free joint at
+1.2 rad/s."""
+
+ENCODER_COUNTS_PER_MOTOR_REV = 6
+"""Encoder counts per motor revolution: "one revolution of the motor (and chopper plate) causes 6
+pulses of position information" (thesis §4.2); the demo software's 500.4 counts/rad for the 524:1
+elbow and shoulder (field notes) is exactly 6 counts per motor revolution, so one count per pulse."""
+
+
+def gear_ratio_from_counts(counts_per_rad: float) -> float:
+    """Motor-to-joint reduction implied by a joint's encoder scale at 6 counts per motor revolution.
+
+    Parameters
+    ----------
+    counts_per_rad
+        Encoder counts per joint radian (field notes, XR-1 demo software).
+
+    Returns
+    -------
+    float
+        ``N = 2 pi counts_per_rad / 6``: 524.0 for elbow and shoulder (500.4 counts/rad), 436.3 for
+        the waist (416.67), 758.8 for the wrist (724.6), 240.0 for wrist rotate (4 counts/deg).
+    """
+    return 2.0 * math.pi * counts_per_rad / ENCODER_COUNTS_PER_MOTOR_REV
 VOLTAGE_LIMIT_V = 12.0
 """Drive saturation: 12 V DC gear motors (field notes, XR-1)."""
 
@@ -301,35 +330,52 @@ LIMIT_SWITCH_MARGIN_RAD = 0.05
 
 _D_ELBOW, _D_SHOULDER, _D_WAIST = _link_inertias(ARM_MASS)
 
+# Gear ratios: from the XR-1's encoder scales at 6 counts per motor revolution
+# (:func:`gear_ratio_from_counts`).  The field notes' 524:1 / 262:1 / 384:1 are the later XR-3/XR-4's
+# totals (rhinorobotics.com); the XR-1 demo software's scales agree with 524:1 for elbow and shoulder
+# but imply 436.3:1 for the waist, 758.8:1 for the wrist and 240:1 for wrist rotate, and the thesis's
+# arm is an XR-1, so the XR-1 figures are used.  (Only Kt and Jm depend on N: k, tau, the reflected
+# rotor inertia N^2 Jm and therefore the dynamics are fixed by eq. 4-4 whatever N is.)
 # Armature resistance 8 ohm (assumed: a small 12 V PM motor, 1.5 A stall) for every joint.
 # Viscous friction b = 0.3 N m s/rad at the joint (assumed; 2.5 % of the back-EMF damping).
-# Deadbands 0.8 V on the arm joints (524:1 and 262:1 spur trains are stiff to back-drive) and
-# 0.5 V on wrist, wrist rotate and gripper (assumed).  Printed by describe_motors(); k and tau
-# are exact by construction, the rest follows:
-#   joint     N    Kt [V s/rad]  K_u [N m/V]  B [N m s]  J_tot [kg m^2]  Jm [kg m^2]  D_nom    f_c [N m]
-#   elbow     524  0.01861       1.219        12.19      1.219           4.33e-06     0.0296   0.975
-#   shoulder  524  0.01861       1.219        12.19      1.219           4.26e-06     0.0505   0.975
-#   waist     262  0.03723       1.219        12.19      1.219           1.70e-05     0.0500   0.975
-#   wrist     524  0.01861       1.219        12.19      1.219           4.44e-06     0.0002   0.610
-#   wristrot  384  0.02540       1.219        12.19      1.219           8.27e-06     0.0001   0.610
-#   gripper   524  0.01861       1.219        12.19      1.219           4.44e-06     0.0000   0.610
-# Check against a real motor: no-load speed at 12 V is 12 / Kt = 645 rad/s = 6200 rpm at the
-# shaft, stall torque Kt * 12 / R = 28 mN m, rotor inertia ~4e-6 kg m^2: a typical 30 mm
-# 12 V can motor.  The reflected rotor (N^2 Jm ~ 1.17 kg m^2) is 20-40x the link inertia,
+# Deadbands 0.8 V on the arm joints (high-ratio spur trains are stiff to back-drive) and
+# 0.5 V on wrist, wrist rotate and gripper (assumed): the *sliding* level; breakaway is
+# FRICTION_STATIC_RATIO times more and the sliding level grows with the gear load.  Printed by
+# describe_motors(); k and tau are exact by construction, the rest follows:
+#   joint     N      Kt [V s/rad]  K_u [N m/V]  B [N m s]  J_tot [kg m^2]  Jm [kg m^2]  D_nom    f_c [N m]
+#   elbow     524.0  0.01861       1.219        12.19      1.219           4.33e-06     0.0296   0.975
+#   shoulder  524.0  0.01861       1.219        12.19      1.219           4.26e-06     0.0505   0.975
+#   waist     436.3  0.02235       1.219        12.19      1.219           6.14e-06     0.0500   0.975
+#   wrist     758.8  0.01285       1.219        12.19      1.219           2.12e-06     0.0002   0.610
+#   wristrot  240.0  0.04064       1.219        12.19      1.219           2.12e-05     0.0001   0.610
+#   gripper   524.0  0.01861       1.219        12.19      1.219           4.44e-06     0.0000   0.610
+# Check against a real motor: no-load speed at 12 V is 12 / Kt = 300..930 rad/s = 2800..8900 rpm
+# at the shaft, stall torque Kt * 12 / R = 19..61 mN m, rotor inertia 2e-6..2e-5 kg m^2: typical
+# 30 mm 12 V can motors.  The reflected rotor (N^2 Jm ~ 1.17 kg m^2) is 20-40x the link inertia,
 # which is why the thesis found "any coupling between joints insignificant" (§4.4).
 # Gravity against friction: shoulder torque is b1 g sin(phi1) = 2.36 sin(phi1) N m, so with the
 # motors off (0 V: the H-bridge shorts the winding, back-EMF braking) the arm holds below
 # phi1 = 24 deg and sinks slowly (at (G - f_c) / B, ~0.1 rad/s) when stretched further out.
+_WAIST_COUNTS_PER_RAD = 416.67
+_WRIST_COUNTS_PER_RAD = 724.6
+_ARM_COUNTS_PER_RAD = 500.4
+_WRISTROT_COUNTS_PER_RAD = COUNTS_PER_DEG_WRISTROT * 180.0 / math.pi
 MOTORS: tuple[MotorConstants, ...] = (
-    derive_motor("elbow", 524, 500.4, 8.0, 0.3, 0.8, _D_ELBOW, -0.30, 3.05),
-    derive_motor("shoulder", 524, 500.4, 8.0, 0.3, 0.8, _D_SHOULDER, -0.60, 1.90),
-    derive_motor("waist", 262, 416.67, 8.0, 0.3, 0.8, _D_WAIST, -2.60, 2.60),
-    derive_motor("wrist", 524, 724.6, 8.0, 0.3, 0.5, 2.0e-4, -1.60, 1.60),
-    derive_motor("wristrot", 384, COUNTS_PER_DEG_WRISTROT * 180.0 / math.pi, 8.0, 0.3, 0.5, 5.0e-5, -3.10, 3.10),
+    derive_motor("elbow", gear_ratio_from_counts(_ARM_COUNTS_PER_RAD), _ARM_COUNTS_PER_RAD, 8.0, 0.3, 0.8,
+                 _D_ELBOW, -0.30, 3.05),
+    derive_motor("shoulder", gear_ratio_from_counts(_ARM_COUNTS_PER_RAD), _ARM_COUNTS_PER_RAD, 8.0, 0.3, 0.8,
+                 _D_SHOULDER, -0.60, 1.90),
+    derive_motor("waist", gear_ratio_from_counts(_WAIST_COUNTS_PER_RAD), _WAIST_COUNTS_PER_RAD, 8.0, 0.3, 0.8,
+                 _D_WAIST, -2.60, 2.60),
+    derive_motor("wrist", gear_ratio_from_counts(_WRIST_COUNTS_PER_RAD), _WRIST_COUNTS_PER_RAD, 8.0, 0.3, 0.5,
+                 2.0e-4, -1.60, 1.60),
+    derive_motor("wristrot", gear_ratio_from_counts(_WRISTROT_COUNTS_PER_RAD), _WRISTROT_COUNTS_PER_RAD, 8.0, 0.3,
+                 0.5, 5.0e-5, -3.10, 3.10),
     # Gripper: assumed the same 524:1 motor and 6-count disc as elbow/shoulder (500.4 counts/rad);
     # angle 0 is the power-up jaw position, positive closes.  Travel limits come from the jaw gap.
-    derive_motor("gripper", 524, 500.4, 8.0, 0.3, 0.5, 1.0e-5, -10.0, 10.0),
-)
+    derive_motor("gripper", gear_ratio_from_counts(_ARM_COUNTS_PER_RAD), _ARM_COUNTS_PER_RAD, 8.0, 0.3, 0.5,
+                 1.0e-5, -10.0, 10.0),
+)  # fmt: skip
 
 # --- gripper and load cells ---------------------------------------------------------------
 JAW_LEAD_M_PER_RAD = 0.05
@@ -361,6 +407,59 @@ GRIP_OFFSET_PER_N = 0.02
 (thesis §4.3: jaws not parallel, object not square; a new draw every time an object is gripped)."""
 
 GRAMS_PER_N = 1000.0 / GRAVITY_M_S2
+
+# --- non-idealities (issue 13): each has its scene table and can be switched off (``ideal``) --------
+# The pen (thesis §4.5: "a plotter pen").
+PEN_STIFFNESS_N_M = 3000.0
+"""Tip stiffness of the held pen along the contact normal (assumed, because no figure is published:
+a fibre-tip plotter pen's nib and its seat in the pen body give about 0.3 mm under a 1 N writing
+force, the middle of the 0.5-2 N people write with).  In series with the surface's K_E."""
+PEN_DAMPING_N_S_M = 5.0
+"""Tip damping (assumed, because a felted-fibre nib is a viscoelastic polymer: a loss factor of
+about 0.2 at the 20 Hz where a contact loop crosses over, ``c = 0.2 k / (2 pi 20 Hz)``)."""
+
+# The drive between the motor (where the encoder is, §4.2) and the link: gears and the steel chain
+# that replaced the belt (§4.2).  Motor order elbow, shoulder, waist.
+DRIVE_BACKLASH_RAD: tuple[float, float, float] = (0.004, 0.004, 0.004)
+"""Total play at each arm joint (assumed, because no figure is published: the motor gearhead's
+~1 deg of play divided by a final reduction of ~5.5, plus the final spur stage or chain slack:
+about 0.25 deg, 2 encoder counts, 1 mm at the pen)."""
+DRIVE_STIFFNESS_NM_PER_RAD: tuple[float, float, float] = (500.0, 500.0, 500.0)
+"""Torsional stiffness of the transmission at the joint (assumed, because no figure is published:
+a #25 steel roller chain has EA ~ 3e5 N; a 0.2 m span on a 20 mm sprocket gives k r^2 / L ~ 600 N m/rad,
+in series with the gear meshes; the shoulder sags 4.7 mrad (1 mm at the pen) under gravity)."""
+DRIVE_DAMPING_NM_S_PER_RAD: tuple[float, float, float] = (0.4, 0.5, 0.5)
+"""Structural damping of the transmission (assumed, because steel chain and gear meshes have damping
+ratios of a few percent: 5 % of critical against the link inertia, ``2 0.05 sqrt(k D)``)."""
+
+FRICTION_STATIC_RATIO = 1.3
+"""Breakaway over sliding friction of the arm joints' gear trains (assumed, because lubricated
+steel-on-brass/plastic spur gears have static coefficients 20-50 % above sliding)."""
+FRICTION_LOAD_COEFFICIENT = 0.10
+"""Sliding friction grows by this fraction of the torque transmitted through the gears (assumed,
+because a multi-stage spur train of ~90 % efficiency loses ~10 % of the torque it carries)."""
+
+CELL_NATURAL_HZ = 200.0
+"""Flexure mode of a load cell with its jaw and the held object (assumed, because no figure is
+published: a 500 g cell deflecting ~0.1 mm at full scale is ~5e4 N/m; ~30 g on it rings at ~200 Hz)."""
+CELL_DAMPING_RATIO = 0.03
+"""Damping ratio of that mode (assumed, because a metal strain-gauge flexure has little damping: 1-5 %)."""
+CELL_OUTBOARD_MASS_G = 5.0
+"""Jaw parts outboard of the cells, added to the held object for eq. 2-2 (assumed)."""
+
+DEVICE_COMPUTE_DELAY_US = 100
+"""New voltages reach the motors this long after the period starts (assumed, because the
+replacement board parses the SET_VOLTAGES frame and loads its PWM registers, which take effect at
+the next PWM period: tens of microseconds each).  The thesis's device is :data:`THESIS_DEVICE`."""
+DEVICE_MUX_SLOT_US = 0
+"""Per-motor skew of the voltage update: 0 for a board with one PWM per motor."""
+THESIS_DEVICE: dict[str, float] = {"device.compute_delay_us": 1000.0, "device.mux_slot_us": 20.0}
+"""The thesis's device as scene overrides (thesis §4.5): "a background procedure ran every 1.0
+millisecond and updated the positions of the motors and output the desired voltages via a
+multiplexed analog line", so a voltage computed from the positions of one tick goes out at the next
+tick (1000 us; inferred: the foreground computed, the background only did I/O, Fig. 4-8), one motor
+after the other on the multiplexed line (20 us per channel: assumed, an 8086 OUT plus the
+sample-and-hold's acquisition).  Only for a host that does not itself add the thesis's period delay."""
 
 
 def describe_motors() -> str:

@@ -68,6 +68,7 @@ class Surface:
         "motion",
         "n0",
         "name",
+        "pen_x",
         "q0",
         "static",
         "steps",
@@ -94,6 +95,8 @@ class Surface:
         self.static = not self.steps and (self.motion is None)
         self.gated = self.half is not None or self.depth is not None
         self.behind = False
+        self.pen_x = 0.0
+        """Compression of the held pen's tip against this surface, m (the plant's contact state)."""
         # in-plane axes for bounded sheets: e1 horizontal where possible
         ref = (0.0, 0.0, 1.0) if abs(n[2]) < 0.9 else (1.0, 0.0, 0.0)
         e2 = (n[1] * ref[2] - n[2] * ref[1], n[2] * ref[0] - n[0] * ref[2], n[0] * ref[1] - n[1] * ref[0])

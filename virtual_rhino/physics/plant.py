@@ -46,6 +46,7 @@ same order as the full path, so the outputs are bit-identical to it (a zero's si
 
 from __future__ import annotations
 
+import cmath
 import math
 import random
 from collections.abc import Sequence
@@ -91,6 +92,59 @@ MAX_SUBSTEP_S = 1.0e-3
 OMEGA_H_MAX = 0.2
 """Largest contact-mode phase advance per substep: trapezoidal frequency error (omega h)^2/12 < 0.4 %."""
 _NO_FORCE = (0.0, 0.0, 0.0)
+
+
+def _gear(dq: float, dw0: float, dwp: float, gap: float, k: float, c: float, h: float, mob: float) -> float:
+    """Mean gear torque over a substep: a spring-damper engaged beyond half the backlash on either side.
+
+    Parameters
+    ----------
+    dq
+        Motor minus link angle at the start, rad (joint units).
+    dw0, dwp
+        Their speed difference at the start and predicted at the end without the gear torque, rad/s.
+    gap
+        Total backlash, rad.
+    k, c
+        Gear stiffness (N m/rad) and damping (N m s/rad).
+    h
+        Substep, s.
+    mob
+        Mobility of the relative coordinate, ``1/J_motor + (M^-1)_ii``, 1/(kg m^2).
+
+    Returns
+    -------
+    float
+        The torque the motor passes to the link, N m (trapezoidal, implicit; a flank only pushes).
+    """
+    half = 0.5 * gap
+    end = dq + 0.5 * h * (dw0 + dwp)
+    if dq > half or end > half:
+        side, pen = 1.0, dq - half
+    elif dq < -half or end < -half:
+        side, pen = -1.0, dq + half
+    else:
+        return 0.0  # inside the play at both ends of the step
+    a = 0.25 * k * h + 0.5 * c
+    tau = (k * pen + a * (dw0 + dwp)) / (1.0 + a * h * mob)
+    if gap > 0.0 and side * tau <= 0.0:
+        return 0.0  # the flank separates
+    return tau
+
+
+def _oscillator_zoh(w_rad_s: float, zeta: float, dt_s: float) -> tuple[float, float, float, float]:
+    """Exact step of ``y''/w^2 + 2 zeta y'/w + y = f`` with ``f`` held: ``(p11, p12, p21, p22)`` such that
+    ``y1 = f + p11 (y0 - f) + p12 y0'`` and ``y1' = p21 (y0 - f) + p22 y0'``."""
+    z = zeta if abs(zeta - 1.0) > 1e-9 else 1.0 + 1e-9
+    wd = w_rad_s * cmath.sqrt(1.0 - z * z)
+    e = math.exp(-z * w_rad_s * dt_s)
+    c, s = cmath.cos(wd * dt_s), cmath.sin(wd * dt_s)
+    sw = s / wd
+    p11 = e * (c + z * w_rad_s * sw)
+    p12 = e * sw
+    p21 = -w_rad_s * w_rad_s * e * sw
+    p22 = e * (c - z * w_rad_s * sw)
+    return p11.real, p12.real, p21.real, p22.real
 
 
 class Plant:
@@ -157,6 +211,43 @@ class Plant:
         if scene.crank is not None:
             lo, hi = scene.crank.radius_range_m
             self.crank = Crank(scene.crank, rng.uniform(lo, hi))
+        # the non-idealities of issue 13 (scene [pen] [drive] [friction] [cell] [device])
+        ph = scene.physics
+        self._pen: tuple[float, float] | None = (
+            None if ph.pen.rigid else (ph.pen.stiffness_n_m, ph.pen.damping_n_s_m)
+        )
+        self._rigid = ph.drive.rigid
+        self._gap = ph.drive.backlash_rad
+        self._kg = ph.drive.stiffness_nm_per_rad
+        self._cg = ph.drive.damping_nm_s_per_rad
+        self._static = ph.friction.static_ratio
+        self._load = ph.friction.load_coefficient
+        self._plain_friction = self._static == 1.0 and self._load == 0.0
+        self._fch = (0.0, 0.0, 0.0)
+        self._jm: tuple[float, ...] = (0.0, 0.0, 0.0)
+        # motor side (joint units) of a compliant drive: at rest, holding the link against gravity
+        self._qm = list(self._q)
+        self._wm = [0.0, 0.0, 0.0]
+        if not self._rigid:
+            s1, c1, s2, c2 = math.sin(self._q[1]), math.cos(self._q[1]), math.sin(self._q[0]), math.cos(self._q[0])
+            _, _, _, _, h1, h2, _ = self.arm.terms(s1, c1, s2, c2, 0.0, 0.0, 0.0)
+            for j, tau in ((ELBOW, h2), (SHOULDER, h1)):
+                if tau != 0.0:
+                    self._qm[j] = self._q[j] + tau / self._kg[j] + math.copysign(0.5 * self._gap[j], tau)
+        self._delay_s = ph.device.compute_delay_us * 1e-6
+        self._slot_s = ph.device.mux_slot_us * 1e-6
+        self._pending: list[tuple[float, list[float]]] = []
+        self._applied: list[float] = [0.0] * N_MOTORS
+        cell = ph.cell
+        self._cell_ideal = cell.ideal
+        self._m_e_kg = (scene.tool.mass_g + cell.outboard_mass_g) * 1e-3 if cell.inertia else 0.0
+        self._cell_live = not cell.ideal or self._m_e_kg > 0.0
+        self._cell_w = 2.0 * math.pi * cell.natural_hz
+        self._cell_zeta = cell.damping_ratio
+        self._cell_phi = (0.0, 0.0, 0.0, 0.0)
+        self._cell_state = [0.0] * 6
+        self._tool_v = (0.0, 0.0, 0.0)
+        self._sensed = (0.0, 0.0, 0.0)
         self._h_max = min(self.max_substep_s, self._stable_substep_s())
         self._dt_cached, self._n_h = math.nan, (1, 0.0)
         self._res = tuple(mc.counts_per_rad for mc in MOTORS)
@@ -179,6 +270,10 @@ class Plant:
     def step(self, volts: Sequence[float] | Any, dt_s: float) -> None:
         """Advance the physics by ``dt_s`` with the motor voltages held (zero-order hold).
 
+        A voltage set that differs from the previous one reaches motor i only
+        ``compute_delay + i * mux_slot`` after the step starts (scene ``[device]``); until then
+        the previous set drives it.
+
         Parameters
         ----------
         volts
@@ -199,13 +294,21 @@ class Plant:
             self._set_dt(dt_s)
         n, h = self._n_h
         t0 = self.time_s
-        u = self._u
-        for i in range(n):
-            self._t = t0 + i * h
-            self._substep(u, h)
+        sub = self._substep if self._rigid else self._substep_drive
+        if self._pending:
+            for i in range(n):
+                self._t = t0 + i * h
+                sub(self._delayed_volts(self._t, h), h)
+        else:
+            u = self._u
+            for i in range(n):
+                self._t = t0 + i * h
+                sub(u, h)
         self._steps += 1
         self.time_s = t0 + dt_s
         self._cell_cache = None
+        if self._cell_live:
+            self._sense(dt_s)
 
     def _set_volts(self, volts: Sequence[float] | Any) -> None:
         """Clip and check a new set of voltages; remember a tuple so that it is not checked again."""
@@ -217,11 +320,46 @@ class Plant:
         total = sum(u)
         if total != total:
             raise ValueError(f"step needs finite voltages, got {u!r}")
-        self._u = u
         self._u_src = volts if type(volts) is tuple else None  # immutable: safe to recognise by identity
+        if self._delay_s > 0.0 or self._slot_s > 0.0:
+            if u == self._u:
+                return
+            self._pending.append((self.time_s, u))  # reaches the motors later (_delayed_volts)
+        self._u = u
         # a geared joint at rest whose drive is inside its friction band stays at rest (GearMotor.step)
         w, r = self.wrist, self.wristrot
         self._held = (w.fc >= abs(w.ku * u[WRIST]), r.fc >= abs(r.ku * u[WRISTROT]))
+
+    def _delayed_volts(self, ta: float, h: float) -> list[float]:
+        """Voltages over the substep ``[ta, ta + h]``: each motor's time average under the compute delay.
+
+        Motor i switches to a pending set at ``t_set + delay + i * slot``; the average is exact for the
+        velocity impulse of the substep.  Sets every motor has reached are dropped from the queue.
+        """
+        tb = ta + h
+        applied = self._applied
+        out = [0.0] * N_MOTORS
+        pend = self._pending
+        d, slot = self._delay_s, self._slot_s
+        for i in range(N_MOTORS):
+            cur = applied[i]
+            t = ta
+            acc = 0.0
+            for t_set, cmd in pend:
+                ts = t_set + d + i * slot
+                if ts >= tb:
+                    break
+                if ts > t:
+                    acc += cur * (ts - t)
+                    t = ts
+                cur = cmd[i]
+            out[i] = (acc + cur * (tb - t)) / h if t > ta else cur
+            applied[i] = cur
+        last = d + (N_MOTORS - 1) * slot
+        while pend and pend[0][0] + last < tb:
+            pend.pop(0)
+        self._held = (False, False)  # voltages change inside this step: no shortcut for the geared joints
+        return out
 
     def _set_dt(self, dt_s: float) -> None:
         """Substep count and length for a caller step, and the substep constants that depend on them."""
@@ -241,6 +379,21 @@ class Plant:
             fc[1] * h,
             fc[2] * h,
         )
+        # motor side of a compliant drive: rotor plus half-step damping, and its friction impulse
+        self._jm = tuple(jr[i] + hb * b[i] for i in range(3))
+        self._fch = (fc[0] * h, fc[1] * h, fc[2] * h)
+        if self._cell_live:
+            self._cell_phi = _oscillator_zoh(self._cell_w, self._cell_zeta, dt_s)
+
+    def _friction(self, w1: float, w0: float, inertia: float, level_h: float) -> float:
+        """Gear-train friction on an end-of-step speed: breakaway from rest above the static level."""
+        if w0 == 0.0:
+            lim = level_h * self._static
+            if -lim <= inertia * w1 <= lim:
+                return 0.0
+        if -level_h <= inertia * w1 <= level_h:
+            return 0.0
+        return w1 - math.copysign(level_h, w1) / inertia
 
     def _substep(self, u: list[float], h: float) -> None:
         q, v = self._q, self._v
@@ -257,106 +410,33 @@ class Plant:
         t1 = ku[1] * u[SHOULDER] - b[1] * vs - h1  # drive - damping - (C + G), N m
         t2 = ku[0] * u[ELBOW] - b[0] * ve - h2
         tp = ku[2] * u[WAIST] - b[2] * vw - hp
+        text = (0.0, 0.0, 0.0)
         if self._free:  # no crank, no surface: no external force, no Jacobian needed
             ns = vs + h * (m22 * t1 - d12 * t2) / det
             ne = ve + h * (m11 * t2 - d12 * t1) / det
             nw = vw + h * tp / mp
             self._force = _NO_FORCE
         else:
-            # steps 1 to 3 with the world in it: crank, then contact and surface friction
-            d = LINK_M
-            r = d * (s1 + s2)
-            # Jacobian columns of the tool point: shoulder, elbow, waist
-            j1x, j1y, j1z = d * c1 * cp, d * c1 * sp, -d * s1
-            j2x, j2y, j2z = d * c2 * cp, d * c2 * sp, -d * s2
-            jwx, jwy = -r * sp, r * cp
-            # explicit external forces: the crank (moderately stiff, stable explicitly)
-            fx = fy = fz = 0.0
-            crank, surfaces = self.crank, self.surfaces
-            if crank is not None:
-                px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
-                tvx = j1x * vs + j2x * ve + jwx * vw
-                tvy = j1y * vs + j2y * ve + jwy * vw
-                fx, fy = crank.step(px, py, pz, tvx, tvy, h)
-                t1 = t1 + j1x * fx + j1y * fy  # J^T f, summed in this order (no regrouping)
-                t2 = t2 + j2x * fx + j2y * fy
-                tp = tp + jwx * fx + jwy * fy
-            ns = vs + h * (m22 * t1 - d12 * t2) / det
-            ne = ve + h * (m11 * t2 - d12 * t1) / det
-            nw = vw + h * tp / mp
-            if surfaces:
-                px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
-                t = self._t
-                for surf in surfaces:
-                    pr = surf.probe(px, py, pz, t)
-                    if pr is None:
-                        continue
-                    nx, ny, nz, dist, svx, svy, svz = pr
-                    jn1 = nx * j1x + ny * j1y + nz * j1z
-                    jn2 = nx * j2x + ny * j2y + nz * j2z
-                    jnw = nx * jwx + ny * jwy
-                    sv = nx * svx + ny * svy + nz * svz
-                    s0 = jn1 * vs + jn2 * ve + jnw * vw - sv
-                    sst = jn1 * ns + jn2 * ne + jnw * nw - sv
-                    if dist > 0.0 and dist + hb * (s0 + sst) > 0.0:
-                        continue  # apart at both ends of the step
-                    w1 = (m22 * jn1 - d12 * jn2) / det
-                    w2 = (m11 * jn2 - d12 * jn1) / det
-                    ww = jnw / mp
-                    wn = jn1 * w1 + jn2 * w2 + jnw * ww
-                    k = surf.stiffness
-                    a = 0.25 * k * h + 0.5 * surf.damping
-                    fn = (-k * dist - a * (s0 + sst)) / (1.0 + a * h * wn)
-                    if fn <= 0.0:
-                        continue
-                    ns += h * fn * w1
-                    ne += h * fn * w2
-                    nw += h * fn * ww
-                    fx += fn * nx
-                    fy += fn * ny
-                    fz += fn * nz
-                    mu = surf.friction
-                    if mu > 0.0:
-                        ux = j1x * ns + j2x * ne + jwx * nw - svx
-                        uy = j1y * ns + j2y * ne + jwy * nw - svy
-                        uz = j1z * ns + j2z * ne - svz
-                        un = ux * nx + uy * ny + uz * nz
-                        ux, uy, uz = ux - un * nx, uy - un * ny, uz - un * nz
-                        speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-                        if speed > 1e-12:
-                            tx, ty, tz = ux / speed, uy / speed, uz / speed
-                            jt1 = tx * j1x + ty * j1y + tz * j1z
-                            jt2 = tx * j2x + ty * j2y + tz * j2z
-                            jtw = tx * jwx + ty * jwy
-                            v1 = (m22 * jt1 - d12 * jt2) / det
-                            v2 = (m11 * jt2 - d12 * jt1) / det
-                            vw_ = jtw / mp
-                            wt = jt1 * v1 + jt2 * v2 + jtw * vw_
-                            lam = speed / wt if wt > 0.0 else 0.0
-                            cap = mu * fn * h
-                            if lam > cap:
-                                lam = cap
-                            ns -= lam * v1
-                            ne -= lam * v2
-                            nw -= lam * vw_
-                            ft = lam / h
-                            fx -= ft * tx
-                            fy -= ft * ty
-                            fz -= ft * tz
-            self._force = (fx, fy, fz)
-        # joint Coulomb friction: motor.coulomb_step written out (stick inside the impulse band, else slip)
-        if -ie <= m22 * ne <= ie:
-            ne = 0.0
-        else:
-            ne -= math.copysign(ie, ne) / m22
-        if -is_ <= m11 * ns <= is_:
-            ns = 0.0
-        else:
-            ns -= math.copysign(is_, ns) / m11
-        if -iw <= mp * nw <= iw:
-            nw = 0.0
-        else:
-            nw -= math.copysign(iw, nw) / mp
+            ns, ne, nw, text = self._world(s1, c1, s2, c2, sp, cp, vs, ve, vw, t1, t2, tp, m11, m22, d12, det, mp, h)
+        if self._plain_friction:
+            # joint Coulomb friction: motor.coulomb_step written out (stick inside the impulse band, else slip)
+            if -ie <= m22 * ne <= ie:
+                ne = 0.0
+            else:
+                ne -= math.copysign(ie, ne) / m22
+            if -is_ <= m11 * ns <= is_:
+                ns = 0.0
+            else:
+                ns -= math.copysign(is_, ns) / m11
+            if -iw <= mp * nw <= iw:
+                nw = 0.0
+            else:
+                nw -= math.copysign(iw, nw) / mp
+        else:  # the joint's load through the gears: gravity, Coriolis and the contact torque
+            ld = self._load * h
+            ne = self._friction(ne, ve, m22, ie + ld * abs(h2 - text[1]))
+            ns = self._friction(ns, vs, m11, is_ + ld * abs(h1 - text[0]))
+            nw = self._friction(nw, vw, mp, iw + ld * abs(hp - text[2]))
         qe += hb * (ve + ne)
         qs += hb * (vs + ns)
         qw += hb * (vw + nw)
@@ -375,6 +455,81 @@ class Plant:
             qw, nw = lo[2], max(nw, 0.0)
         q[0], q[1], q[2] = qe, qs, qw
         v[0], v[1], v[2] = ne, ns, nw
+        self._simple_joints(u, h)
+
+    def _substep_drive(self, u: list[float], h: float) -> None:
+        """One substep with a compliant, backlashed drive: motor side and link side apart.
+
+        Motor side (joint units): ``N^2 Jm w' = K_u u - B w - tau_g - friction``; link side:
+        ``M(q) q'' = tau_g - C - G + J^T f``; ``tau_g`` the gear torque (two-sided unilateral spring
+        with gap = backlash, trapezoidal and implicit per joint through ``1/Jm + (M^-1)_ii``).
+        """
+        q, v, qm, wm = self._q, self._v, self._qm, self._wm
+        qe, qs, qw = q
+        ve, vs, vw = v
+        sin, cos = math.sin, math.cos
+        s1, c1, s2, c2 = sin(qs), cos(qs), sin(qe), cos(qe)
+        sp, cp = sin(qw), cos(qw)
+        m11, d12, m22, iz, h1, h2, hp = self.arm.terms(s1, c1, s2, c2, vs, ve, vw)
+        b, ku = self._b, self._ku
+        hb = 0.5 * h
+        jme, jms, jmw = self._jm
+        mp = iz
+        det = m11 * m22 - d12 * d12
+        wme, wms, wmw = wm
+        # motor speeds and link speeds without the gear torque
+        pe = wme + h * (ku[0] * u[ELBOW] - b[0] * wme) / jme
+        ps = wms + h * (ku[1] * u[SHOULDER] - b[1] * wms) / jms
+        pw = wmw + h * (ku[2] * u[WAIST] - b[2] * wmw) / jmw
+        ls = vs + h * (m22 * -h1 - d12 * -h2) / det
+        le = ve + h * (m11 * -h2 - d12 * -h1) / det
+        lw = vw + h * -hp / mp
+        gap, kg, cg = self._gap, self._kg, self._cg
+        ge = _gear(qm[0] - qe, wme - ve, pe - le, gap[0], kg[0], cg[0], h, 1.0 / jme + m11 / det)
+        gs = _gear(qm[1] - qs, wms - vs, ps - ls, gap[1], kg[1], cg[1], h, 1.0 / jms + m22 / det)
+        gw = _gear(qm[2] - qw, wmw - vw, pw - lw, gap[2], kg[2], cg[2], h, 1.0 / jmw + 1.0 / mp)
+        pe -= h * ge / jme
+        ps -= h * gs / jms
+        pw -= h * gw / jmw
+        ns = ls + h * (m22 * gs - d12 * ge) / det
+        ne = le + h * (m11 * ge - d12 * gs) / det
+        nw = lw + h * gw / mp
+        if self._free:
+            self._force = _NO_FORCE
+        else:
+            ns, ne, nw, _ = self._world(
+                s1, c1, s2, c2, sp, cp, vs, ve, vw, 0.0, 0.0, 0.0, m11, m22, d12, det, mp, h, (ns, ne, nw)
+            )
+        # gear-train friction on the motor side, growing with the torque the gears carry
+        fh, ld = self._fch, self._load * h
+        pe = self._friction(pe, wme, jme, fh[0] + ld * abs(ge))
+        ps = self._friction(ps, wms, jms, fh[1] + ld * abs(gs))
+        pw = self._friction(pw, wmw, jmw, fh[2] + ld * abs(gw))
+        qm[0] += hb * (wme + pe)
+        qm[1] += hb * (wms + ps)
+        qm[2] += hb * (wmw + pw)
+        wm[0], wm[1], wm[2] = pe, ps, pw
+        qe += hb * (ve + ne)
+        qs += hb * (vs + ns)
+        qw += hb * (vw + nw)
+        lo, hi = self._lo, self._hi
+        if qe > hi[0]:
+            qe, ne = hi[0], min(ne, 0.0)
+        elif qe < lo[0]:
+            qe, ne = lo[0], max(ne, 0.0)
+        if qs > hi[1]:
+            qs, ns = hi[1], min(ns, 0.0)
+        elif qs < lo[1]:
+            qs, ns = lo[1], max(ns, 0.0)
+        if qw > hi[2]:
+            qw, nw = hi[2], min(nw, 0.0)
+        elif qw < lo[2]:
+            qw, nw = lo[2], max(nw, 0.0)
+        q[0], q[1], q[2] = qe, qs, qw
+        v[0], v[1], v[2] = ne, ns, nw
+        self._simple_joints(u, h)
+
+    def _simple_joints(self, u: list[float], h: float) -> None:
         # the simple geared joints; one at rest inside its friction band is skipped (GearMotor.step's own test)
         held_w, held_r = self._held
         if not held_w or self.wrist.v != 0.0:
@@ -389,18 +544,189 @@ class Plant:
         else:
             g.step(u[GRIPPER], 0.0, h)
 
+    def _world(
+        self,
+        s1: float, c1: float, s2: float, c2: float, sp: float, cp: float,
+        vs: float, ve: float, vw: float, t1: float, t2: float, tp: float,
+        m11: float, m22: float, d12: float, det: float, mp: float, h: float,
+        pred: tuple[float, float, float] | None = None,
+    ) -> tuple[float, float, float, tuple[float, float, float]]:
+        """Steps 1 to 3 with the world in it: crank, then contact and surface friction.
+
+        Returns the end-of-step speeds (shoulder, elbow, waist) and the external joint torque
+        ``J^T f`` (shoulder, elbow, waist) of the forces found.  ``pred`` are speeds already
+        advanced without the world (compliant drive); otherwise ``t1 t2 tp`` are the joint torques
+        to advance with.
+        """  # fmt: skip
+        d = LINK_M
+        r = d * (s1 + s2)
+        hb = 0.5 * h
+        # Jacobian columns of the tool point: shoulder, elbow, waist
+        j1x, j1y, j1z = d * c1 * cp, d * c1 * sp, -d * s1
+        j2x, j2y, j2z = d * c2 * cp, d * c2 * sp, -d * s2
+        jwx, jwy = -r * sp, r * cp
+        # explicit external forces: the crank (moderately stiff, stable explicitly)
+        fx = fy = fz = 0.0
+        crank, surfaces = self.crank, self.surfaces
+        if crank is not None:
+            px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
+            tvx = j1x * vs + j2x * ve + jwx * vw
+            tvy = j1y * vs + j2y * ve + jwy * vw
+            fx, fy = crank.step(px, py, pz, tvx, tvy, h)
+            t1 = t1 + j1x * fx + j1y * fy  # J^T f, summed in this order (no regrouping)
+            t2 = t2 + j2x * fx + j2y * fy
+            tp = tp + jwx * fx + jwy * fy
+        if pred is None:
+            ns = vs + h * (m22 * t1 - d12 * t2) / det
+            ne = ve + h * (m11 * t2 - d12 * t1) / det
+            nw = vw + h * tp / mp
+        else:
+            ns = pred[0] + h * (m22 * t1 - d12 * t2) / det
+            ne = pred[1] + h * (m11 * t2 - d12 * t1) / det
+            nw = pred[2] + h * tp / mp
+        if surfaces:
+            px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
+            t = self._t
+            pen = self._pen
+            for surf in surfaces:
+                pr = surf.probe(px, py, pz, t)
+                if pr is None:
+                    surf.pen_x = 0.0
+                    continue
+                nx, ny, nz, dist, svx, svy, svz = pr
+                jn1 = nx * j1x + ny * j1y + nz * j1z
+                jn2 = nx * j2x + ny * j2y + nz * j2z
+                jnw = nx * jwx + ny * jwy
+                sv = nx * svx + ny * svy + nz * svz
+                s0 = jn1 * vs + jn2 * ve + jnw * vw - sv
+                sst = jn1 * ns + jn2 * ne + jnw * nw - sv
+                if dist > 0.0 and dist + hb * (s0 + sst) > 0.0:
+                    surf.pen_x = 0.0
+                    continue  # apart at both ends of the step
+                w1 = (m22 * jn1 - d12 * jn2) / det
+                w2 = (m11 * jn2 - d12 * jn1) / det
+                ww = jnw / mp
+                wn = jn1 * w1 + jn2 * w2 + jnw * ww
+                k = surf.stiffness
+                a = 0.25 * k * h + 0.5 * surf.damping
+                if pen is None:
+                    fn = (-k * dist - a * (s0 + sst)) / (1.0 + a * h * wn)
+                else:  # pen tip (kp, cp) in series with the surface (k, c): trapezoidal, massless node
+                    kp, cpen = pen
+                    x0 = surf.pen_x
+                    stiff = kp + k
+                    qq = stiff * hb + cpen + surf.damping
+                    rr = kp * hb + cpen
+                    a1 = rr * a / qq
+                    a0 = kp * x0 + rr * (-k * dist - a * s0 - stiff * x0) / qq
+                    fn = (a0 - a1 * sst) / (1.0 + a1 * h * wn)
+                    if fn > 0.0:
+                        w_end = -sst - h * wn * fn  # penetration rate at the end of the step
+                        surf.pen_x = x0 + h * (-k * dist + a * (-s0 + w_end) - stiff * x0) / qq
+                    else:
+                        surf.pen_x = 0.0
+                if fn <= 0.0:
+                    continue
+                ns += h * fn * w1
+                ne += h * fn * w2
+                nw += h * fn * ww
+                fx += fn * nx
+                fy += fn * ny
+                fz += fn * nz
+                mu = surf.friction
+                if mu > 0.0:
+                    ux = j1x * ns + j2x * ne + jwx * nw - svx
+                    uy = j1y * ns + j2y * ne + jwy * nw - svy
+                    uz = j1z * ns + j2z * ne - svz
+                    un = ux * nx + uy * ny + uz * nz
+                    ux, uy, uz = ux - un * nx, uy - un * ny, uz - un * nz
+                    speed = math.sqrt(ux * ux + uy * uy + uz * uz)
+                    if speed > 1e-12:
+                        tx, ty, tz = ux / speed, uy / speed, uz / speed
+                        jt1 = tx * j1x + ty * j1y + tz * j1z
+                        jt2 = tx * j2x + ty * j2y + tz * j2z
+                        jtw = tx * jwx + ty * jwy
+                        v1 = (m22 * jt1 - d12 * jt2) / det
+                        v2 = (m11 * jt2 - d12 * jt1) / det
+                        vw_ = jtw / mp
+                        wt = jt1 * v1 + jt2 * v2 + jtw * vw_
+                        lam = speed / wt if wt > 0.0 else 0.0
+                        cap = mu * fn * h
+                        if lam > cap:
+                            lam = cap
+                        ns -= lam * v1
+                        ne -= lam * v2
+                        nw -= lam * vw_
+                        ft = lam / h
+                        fx -= ft * tx
+                        fy -= ft * ty
+                        fz -= ft * tz
+        self._force = (fx, fy, fz)
+        if self._plain_friction:
+            return ns, ne, nw, _NO_FORCE
+        return ns, ne, nw, (j1x * fx + j1y * fy + j1z * fz, j2x * fx + j2y * fy + j2z * fz, jwx * fx + jwy * fy)
+
+    def _sense(self, dt_s: float) -> None:
+        """The force the cells sense: contact force minus the held mass's ``m_E a`` (eq. 2-2), through
+        the cells' flexure mode (exact discretisation over the step; input held over the step)."""
+        qe, qs, qw = self._q
+        ve, vs, vw = self._v
+        d = LINK_M
+        s1, c1, s2, c2 = math.sin(qs), math.cos(qs), math.sin(qe), math.cos(qe)
+        sp, cp = math.sin(qw), math.cos(qw)
+        r = d * (s1 + s2)
+        vr = d * (c1 * vs + c2 * ve)
+        vt = (vr * cp - r * sp * vw, vr * sp + r * cp * vw, -d * (s1 * vs + s2 * ve))
+        pv = self._tool_v
+        self._tool_v = vt
+        fx, fy, fz = self._force
+        m = self._m_e_kg
+        if m > 0.0:
+            inv = m / dt_s
+            fx -= inv * (vt[0] - pv[0])
+            fy -= inv * (vt[1] - pv[1])
+            fz -= inv * (vt[2] - pv[2])
+        if self._cell_ideal:
+            self._sensed = (fx, fy, fz)
+            return
+        p11, p12, p21, p22 = self._cell_phi
+        st = self._cell_state
+        out = []
+        for i, f in enumerate((fx, fy, fz)):
+            y, yd = st[2 * i], st[2 * i + 1]
+            e = y - f
+            if yd == 0.0 and e == 0.0:
+                out.append(y)
+                continue
+            y1 = f + p11 * e + p12 * yd
+            yd1 = p21 * e + p22 * yd
+            if abs(y1 - f) < 1e-9 and abs(yd1) < 1e-6:
+                y1, yd1 = f, 0.0  # settled: exactly the input, so a steady reading stays steady
+            st[2 * i], st[2 * i + 1] = y1, yd1
+            out.append(y1)
+        self._sensed = (out[0], out[1], out[2])
+
     def _stable_substep_s(self) -> float:
         """Substep that keeps the stiffest contact mode at ``omega h <= OMEGA_H_MAX``.
 
         The lightest the arm can appear at the tool is its smallest joint inertia over the
-        largest squared lever arm (2 d: arm stretched); the contact mode of a spring ``k``
-        against it has ``omega = sqrt(k / m)``.  For the scenes' 1e5 N/m that allows 1.5 ms,
-        so a 1 ms caller step is one substep; stiffer user scenes get more.
+        largest squared lever arm (2 d: arm stretched): the reflected rotor with a rigid drive,
+        the link alone with a compliant one.  The contact mode of a spring ``k`` (the surface in
+        series with the pen tip, if the pen is not rigid) against it has ``omega = sqrt(k / m)``.
+        For a rigid drive and the scenes' 1e5 N/m that allows 1.5 ms, so a 1 ms caller step is
+        one substep; stiffer user scenes get more.
         """
-        k = max([s.stiffness for s in self.surfaces] + [self.scene.crank.stiffness_n_m if self.scene.crank else 0.0])
+        ks = [s.stiffness for s in self.surfaces]
+        if self._pen is not None:
+            kp = self._pen[0]
+            ks = [kp * k / (kp + k) for k in ks]
+        k = max(ks + [self.scene.crank.stiffness_n_m if self.scene.crank else 0.0])
         if k <= 0.0:
             return self.max_substep_s
-        m_min = min(self._jr[i] for i in range(3)) / (2.0 * LINK_M) ** 2
+        if self._rigid:
+            m_min = min(self._jr[i] for i in range(3)) / (2.0 * LINK_M) ** 2
+        else:
+            m_min = min(self.arm.a1, self.arm.a2) / (2.0 * LINK_M) ** 2
         return OMEGA_H_MAX / math.sqrt(k / m_min)
 
     def _update_grip(self, h: float) -> None:
@@ -422,6 +748,16 @@ class Plant:
         """True joint angles in motor order (elbow phi2, shoulder phi1, waist psi, wrist, wristrot, gripper)."""
         return (self._q[0], self._q[1], self._q[2], self.wrist.q, self.wristrot.q, self.gripper.q)
 
+    def motor_angles_rad(self) -> tuple[float, ...]:
+        """Motor-side angles in joint units (what the encoders count), motor order; the link's with a rigid drive."""
+        m = self._qm if not self._rigid else self._q
+        return (m[0], m[1], m[2], self.wrist.q, self.wristrot.q, self.gripper.q)
+
+    def sensed_force_xyz_n(self) -> tuple[float, float, float]:
+        """The tool force the load cells sense, base frame, N: the contact force through the cells' mode,
+        minus the held mass's inertia (eq. 2-2); the contact force itself with ideal cells."""
+        return self._sensed if self._cell_live else self._force
+
     def joint_speeds_rad_s(self) -> tuple[float, ...]:
         """True joint speeds in motor order, rad/s."""
         return (self._v[0], self._v[1], self._v[2], self.wrist.v, self.wristrot.v, self.gripper.v)
@@ -432,7 +768,7 @@ class Plant:
         Each count is :func:`~.motor.encoder_count` of the true angle (nearest integer),
         written out here because the device reads it every period.
         """
-        q, r, fl = self._q, self._res, math.floor
+        q, r, fl = self._qm if not self._rigid else self._q, self._res, math.floor
         return (
             fl(q[0] * r[0] + 0.5), fl(q[1] * r[1] + 0.5), fl(q[2] * r[2] + 0.5),
             fl(self.wrist.q * r[3] + 0.5), fl(self.wristrot.q * r[4] + 0.5), fl(self.gripper.q * r[5] + 0.5),
@@ -514,7 +850,7 @@ class Plant:
     def cell_raw(self) -> tuple[int, ...]:
         """Raw i16 load-cell counts ``Lz Lx Ly Rz Rx Ry`` (one noise sample per step, cached)."""
         if self._cell_cache is None:
-            fx, fy, fz = self._force
+            fx, fy, fz = self._sensed if self._cell_live else self._force
             a = self._q[2] + self.wristrot.q  # gripper x axis direction in the xy plane
             ca, sa = math.cos(a), math.sin(a)
             self._cell_cache = self.cells.raw(fz, fx * ca + fy * sa, -fx * sa + fy * ca, self._grip_n, self._weight_g)

@@ -10,7 +10,7 @@ import numpy as np
 
 from virtual_rhino.physics import Plant
 from virtual_rhino.physics.constants import LINK_M, MOTORS, SHOULDER_HEIGHT_M, TOOL_LENGTH_M
-from virtual_rhino.scene import Scene, load_scene
+from virtual_rhino.scene import Scene, load_scene, override_scene
 
 NO_TOOL_ZERO_G = """
 version = 1
@@ -27,9 +27,20 @@ def write_scene(tmp_path: Path, text: str, name: str = "scene.toml") -> Path:
     return path
 
 
-def scene_from_text(tmp_path: Path, text: str) -> Scene:
-    """Load a scene from TOML text through a real file."""
-    return load_scene(write_scene(tmp_path, text))
+def scene_from_text(tmp_path: Path, text: str, ideal: bool = True) -> Scene:
+    """Load a scene from TOML text through a real file; ``ideal``: every non-ideality of issue 13 off.
+
+    The tests of the base laws (motor, arm, contact, cells) use ideal physics; the tests of
+    each non-ideality turn on just the one they test.
+    """
+    scene = load_scene(write_scene(tmp_path, text))
+    return override_scene(scene, {"ideal": True}) if ideal else scene
+
+
+def ideal_scene(name: str, **sets: object) -> Scene:
+    """A built-in scene with every non-ideality off, then ``sets`` (``--scene-set`` keys, dots as ``__``)."""
+    scene = override_scene(load_scene(name), {"ideal": True})
+    return override_scene(scene, {k.replace("__", "."): v for k, v in sets.items()})
 
 
 def ik(r_m: float, z_m: float) -> tuple[float, float]:

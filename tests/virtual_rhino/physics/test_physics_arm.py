@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from plantkit import run, scene_from_text
+from plantkit import ideal_scene, run, scene_from_text
 
 from virtual_rhino.physics import Plant
 from virtual_rhino.physics.arm import ArmModel, tool_jacobian, tool_point_m
@@ -98,7 +98,7 @@ def test_gravity_sag_with_motors_off(tmp_path: Path) -> None:
 
 
 def test_no_sag_where_friction_holds_and_none_without_gravity(tmp_path: Path) -> None:
-    held = Plant("free", seed=0)  # nominal pose: gravity torques below the gear friction
+    held = Plant(ideal_scene("free"), seed=0)  # nominal pose: gravity torques below the gear friction
     start = held.encoder_counts()
     run(held, np.zeros(6), 1.0)
     assert held.encoder_counts() == start

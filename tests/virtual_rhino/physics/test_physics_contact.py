@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from plantkit import ik, run, scene_from_text, servo
+from plantkit import ideal_scene, ik, run, scene_from_text, servo
 
 from virtual_rhino.physics import Plant
 from virtual_rhino.physics.constants import ELBOW, MOTORS, SHOULDER, WAIST
@@ -29,7 +29,7 @@ def test_free_space_never_touches() -> None:
 
 
 def test_table_height_is_seeded_within_an_inch_and_the_spring_pushes_back() -> None:
-    scene = load_scene("table")
+    scene = ideal_scene("table")
     nominal = scene.nominal["table_height_m"]
     heights = [Plant(scene, seed=s).surfaces[0].q0[2] for s in range(40)]
     assert all(abs(h - nominal) <= scene.nominal["height_uncertainty_m"] for h in heights)
@@ -47,7 +47,7 @@ def test_table_height_is_seeded_within_an_inch_and_the_spring_pushes_back() -> N
 
 
 def test_pad_slipped_under_the_paper_raises_the_surface_half_an_inch() -> None:
-    shipped = load_scene("pad")
+    shipped = ideal_scene("pad")
     step = shipped.planes[0].steps[0]
     assert step.at_s == shipped.nominal["pad_at_s"] and step.rise_m == shipped.nominal["pad_thickness_m"]
     # the shipped pad, slipped in at 2 s instead of 20 s to keep the test short
@@ -67,7 +67,7 @@ def test_pad_slipped_under_the_paper_raises_the_surface_half_an_inch() -> None:
 
 
 def test_frame_heaves_and_tilts_under_the_pen() -> None:
-    scene = load_scene("frame")
+    scene = ideal_scene("frame")
     spec = scene.planes[0]
     motion = spec.motion
     assert motion is not None
@@ -98,7 +98,7 @@ def test_frame_heaves_and_tilts_under_the_pen() -> None:
 
 
 def test_wall_pushes_back_with_its_stiffness() -> None:
-    scene = load_scene("wall")
+    scene = ideal_scene("wall")
     plant = Plant(scene, seed=0)
     run(plant, _press(plant, 0.31, 0.10), 2.0)
     fx, fy, fz = plant.tool_force_xyz_n()
@@ -109,7 +109,7 @@ def test_wall_pushes_back_with_its_stiffness() -> None:
 
 
 def test_crank_turns_and_its_unknown_radius_shows_in_the_force() -> None:
-    scene = load_scene("crank")
+    scene = ideal_scene("crank")
     assert scene.crank is not None
     plant = Plant(scene, seed=11)
     crank = plant.crank
@@ -227,7 +227,7 @@ def test_closed_loop_on_a_stiff_wall_matches_a_finer_integration(tmp_path: Path)
 
 def test_a_sheet_does_not_touch_a_tool_that_came_round_behind_it(tmp_path: Path) -> None:
     """The frame's sheet is bounded: a pen brought under it round the edge is not shot up through it."""
-    plant = Plant("frame", seed=0)
+    plant = Plant(ideal_scene("frame"), seed=0)
     sheet = plant.surfaces[0]
     phi1, phi2 = ik(0.40, 0.055)  # beyond the sheet's far edge (x 0.15..0.35), 5 mm below its plane
     run(plant, servo({ELBOW: phi2, SHOULDER: phi1}), 1.5)

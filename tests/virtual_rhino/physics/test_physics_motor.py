@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from plantkit import NO_TOOL_ZERO_G, run, scene_from_text
+from plantkit import NO_TOOL_ZERO_G, ideal_scene, run, scene_from_text
 
 from virtual_rhino.physics import Plant
 from virtual_rhino.physics.constants import (
@@ -50,7 +50,7 @@ def test_step_response_time_constant_and_gain_from_encoder_counts(zero_g: Scene,
 
 def test_time_constant_from_true_speed_63_percent() -> None:
     """The waist in the normal (gravity) scene: 63.2 % of the final speed after one time constant."""
-    plant = Plant("free", seed=1)
+    plant = Plant(ideal_scene("free"), seed=1)
     volts = np.array([0.0, 0.0, 6.0, 0.0, 0.0, 0.0])
     w = []
     for _ in range(800):
@@ -132,5 +132,9 @@ def test_derived_constants_reproduce_eq_4_4_and_the_field_notes() -> None:
         assert m.gain_rad_per_v_s == pytest.approx(PLANT_GAIN_RAD_PER_V_S, rel=1e-12)
         assert m.tau_s == pytest.approx(TAU_MECH_S, rel=1e-12)
         assert m.rotor_inertia_kg_m2 > 0 and m.kt_nm_per_a > 0
-    assert [m.gear_ratio for m in MOTORS[:5]] == [524, 524, 262, 524, 384]  # field notes: total reductions
+    # gear ratios: the XR-1 encoder scales (field notes) at 6 counts per motor revolution (thesis §4.2)
+    ratios = [m.gear_ratio for m in MOTORS[:5]]
+    assert ratios == pytest.approx([524.0, 524.0, 436.3, 758.8, 240.0], abs=0.1)
+    for m in MOTORS:
+        assert m.counts_per_rad * 2 * math.pi / m.gear_ratio == pytest.approx(6.0, rel=1e-12)
     assert describe_motors().count("\n") == len(MOTORS) - 1
