@@ -152,6 +152,18 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     return 0 if all(v.proven_safe for v in res.verdicts.values()) or not args.strict else 3
 
 
+def _pose(theta_rad: Any) -> dict[str, float]:
+    """Tool pose (cylindrical r, z, psi) at the map's configuration."""
+    import numpy as np
+
+    from .. import kinematics as kin
+
+    th = np.zeros(6)
+    th[:3] = np.asarray(theta_rad, dtype=float)
+    r, z, psi = (float(v) for v in kin.forward(th, "cylindrical"))
+    return {"r_m": r, "z_m": z, "psi_rad": psi}
+
+
 def _cmd_stability(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -204,7 +216,10 @@ def _cmd_stability(args: argparse.Namespace) -> int:
     out: dict[str, Any] = {
         "axis": "rz"[spec.axis] if spec.axis < 2 else "psi",
         "theta_rad": spec.theta_rad.tolist(),
+        "pose": _pose(spec.theta_rad),
         "cond_j": smap.cond_j,
+        "cond_j_basis": "r-z arm block of the cylindrical Jacobian (psi apart; unit-consistent)",
+        "cond_j_full_3x3_mixed_units": float(np.linalg.cond(spec.jacobian)),
         "scaled_cond_j": smap.scaled_cond_j,
         "period_s": spec.loop.period_s,
         "latency_s": latency_s,
@@ -263,6 +278,35 @@ def _cmd_stability(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_port(args: argparse.Namespace) -> int:
+    from .port import PortSpec, port_report
+
+    spec = PortSpec(args.k, args.b, args.m, args.p, args.latency_ms)
+    rep = port_report(spec)
+    if args.plots:
+        from .plots import fig_port
+
+        rep["plots"] = [str(fig_port(_path(args.plots), spec))]
+    if args.json:
+        json.dump(_finite(rep), sys.stdout, indent=1, default=_json_default)
+        print()
+        return 0
+    print(f"{rep['controller']}: commanded K = {spec.k_n_m:g} N/m, B = {spec.b_n_s_m:g} N s/m, M = {spec.m_kg:g} kg,"
+          f" P = {spec.p_gain:g}, latency {spec.latency_ms:g} ms")
+    for name in ("continuous", "sampled"):
+        r = rep[name]
+        print(f"  {name:10s} Z_port within 10 % of the command up to {r['band_10pct_rad_s']} rad/s; "
+              f"min Re Z_v {r['min_re_zv_n_s_m']:.4g} N s/m at {r['min_re_zv_at_rad_s']:.4g} rad/s "
+              f"({'passive' if r['passive'] else 'not passive from %.4g rad/s' % r['non_passive_from_rad_s']})")
+    for row in rep.get("z_width", []):
+        print(f"  Z-width: B_E = {row['b_env_n_s_m']:5g} N s/m -> K_E < {row['max_k_env_n_m']} N/m")
+    if "singular_value_test" in rep:
+        print(f"  singular value test (sampled, P inside): K_E < {rep['singular_value_test']['max_k_env_n_m']} N/m")
+    for p in rep.get("plots", []):
+        print(f"wrote {p}")
+    return 0
+
+
 def _path(text: str) -> Any:
     from pathlib import Path
 
@@ -270,7 +314,7 @@ def _path(text: str) -> Any:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``analyze`` with ``thesis``, ``robustness`` and ``stability``."""
+    """Add ``analyze`` with ``thesis``, ``robustness``, ``stability`` and ``port``."""
     parser = subparsers.add_parser(
         "analyze", help="chapter 3/4 analysis: thesis claims, robustness test, stability map"
     )
@@ -320,3 +364,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--plots", metavar="DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_stability)
+
+    p = sub.add_parser("port", help="the impedance the pen presents (admittance control) vs the commanded K, B, M")
+    p.add_argument("--k", type=float, default=20.0, help="commanded stiffness [N/m]")
+    p.add_argument("--b", type=float, default=0.0, help="commanded damping [N s/m]")
+    p.add_argument("--m", type=float, default=0.0, help="commanded mass [kg]")
+    p.add_argument("--p", type=float, default=1.0, help="workspace gain P of the axis")
+    p.add_argument("--latency-ms", type=float, default=0.0, help="sample-to-command latency of the sampled port")
+    p.add_argument("--plots", metavar="DIR", help="write port.png")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_port)

@@ -23,7 +23,9 @@ from .robustness import curve_a, curve_b, frequency_grid_rad_s, refined_bound
 from .stability import StabilityMap
 from .thesis import NEAR_ORIGIN_COND_PRINTED, closed_loop_poles, motor_tf, pi_tf, sigma_closed_form_printed
 
-__all__ = ["ILLUSTRATIVE", "fig_3_8", "fig_3_9", "fig_3_11", "fig_4_9", "fig_bode", "fig_root_locus", "write_all"]
+__all__ = [
+    "ILLUSTRATIVE", "fig_3_8", "fig_3_9", "fig_3_11", "fig_4_9", "fig_bode", "fig_port", "fig_root_locus", "write_all",
+]
 
 ILLUSTRATIVE: dict[str, float] = {
     "m_kg": 1.0,
@@ -253,3 +255,48 @@ def write_all(out_dir: str | Path, smap: StabilityMap, near_origin_cond: float) 
         fig_4_9(out, smap),
         fig_4_10(out, smap),
     ]
+
+
+def fig_port(out: Path, spec: Any) -> Path:
+    """The interaction port (:mod:`.port`): |Z_port| and phase against the command, Re Z_v, the Z-width."""
+    from .port import port_response, z_width
+
+    w = frequency_grid_rad_s(1e-2, 3e3, 500)
+    resp = port_response(spec, w)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    ax = axes[0, 0]
+    for name, style in (("commanded", "k--"), ("continuous", "b-"), ("sampled", "r-")):
+        ax.loglog(w, np.abs(resp[name]), style, label=name)
+    ax.set_xlabel("omega (rad/s)")
+    ax.set_ylabel("|Z| = |f / x| (N/m)")
+    ax.set_title(f"port vs command: K = {spec.k_n_m:g} N/m, P = {spec.p_gain:g}, latency {spec.latency_ms:g} ms",
+                 fontsize=9)
+    ax.legend(fontsize=8)
+    ax = axes[0, 1]
+    for name, style in (("continuous", "b-"), ("sampled", "r-")):
+        ax.semilogx(w, np.degrees(np.angle(resp[name] / resp["commanded"])), style, label=name)
+    ax.set_xlabel("omega (rad/s)")
+    ax.set_ylabel("phase of Z_port / Z_cmd (deg)")
+    ax.legend(fontsize=8)
+    ax = axes[1, 0]
+    for name, style in (("continuous", "b-"), ("sampled", "r-")):
+        zv = resp[name] / (1j * w)
+        ax.semilogx(w, np.sign(zv.real) * np.log10(1.0 + np.abs(zv.real)), style, label=name)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("omega (rad/s)")
+    ax.set_ylabel("sign(Re Z_v) log10(1 + |Re Z_v| / (N s/m))")
+    ax.set_title("passivity: Re Z_v >= 0 is passive", fontsize=9)
+    ax.legend(fontsize=8)
+    ax = axes[1, 1]
+    if spec.b_n_s_m == 0 and spec.m_kg == 0:
+        b = np.concatenate([[0.0], np.logspace(-1, 2, 40)])
+        kmax = z_width(spec, b)
+        ax.plot(b, kmax, "r-", label="exact sampled loop: largest stable K_E")
+        ax.set_xlabel("B_E (N s/m)")
+        ax.set_ylabel("K_E (N/m)")
+        ax.set_yscale("log")
+        ax.set_title("Z-width of the sampled port (stable below the line)", fontsize=9)
+        ax.legend(fontsize=8)
+    else:
+        ax.axis("off")
+    return _save(fig, out, "port.png")

@@ -13,10 +13,21 @@ curve B) and refines it by ``|lambda - 1| + cond(J) sigma_max[B(s)]`` with ``H =
 (eq. 3-27).  This module evaluates every curve over frequency and over a set of
 configurations at once, and gives a verdict per form of the test.
 
-Curve A is computed as ``1 / sigma_max[(Z P^-1 + F)^-1 F]`` with ``Z = M s^2 + B s + K``, which
-is algebraically ``sigma_min[I + (P Z^-1 F)^-1]`` but stays finite when ``K_E`` is singular
-(a smooth surface, §2.3): the free directions then impose no constraint.  ``P`` is the
-work-space gain of Fig. 4-2 (§4.5; identity by default).
+``P`` (the work-space gain of Fig. 4-2) sits *inside* the loop: the host computes
+``e_theta = J^-1 P (x_d - x)``, so with ``x_d = r - M F x`` the loop's return difference is
+``I + J q J^-1 P (I + M F)`` (``q = g k`` per joint).  Factoring out ``I + J q J^-1`` exactly as
+the thesis does for ``P = I`` gives ``det(I + J q J^-1) det(I + J H J^-1 E)`` with
+``E = P (I + M F) - I`` (per channel ``mu - 1``, ``mu = p (1 + k_E / k)``, the multiplier of
+:mod:`.sampled`), so the test is a proof for any positive diagonal ``P``::
+
+    sigma_max[J H J^-1 - I] < sigma_min[I + E^-1] = 1 / sigma_max[I - (Z + F)^-1 Z P^-1]
+
+(``Z = M s^2 + B s + K``).  For ``P = I`` this is the thesis's ``sigma_min[I + (M F)^-1]``;
+§4.5's ``sigma_min[I + (P M F)^-1]`` (P applied to the force path only) is not the loop the
+host runs when ``P != I``: it misses the ``p`` on the position feedback and is at best a
+heuristic.  The right-hand form stays finite when ``K_E`` is singular (a smooth surface,
+§2.3); a free direction (``F = 0``) constrains the loop only when its ``p != 1``
+(``|p / (p - 1)|``: the free-space loop with gain ``p`` must be stable too).
 """
 
 from __future__ import annotations
@@ -131,8 +142,9 @@ def curve_a(
     omega_rad_s: ArrayLike,
     p_task: ArrayLike | None = None,
     b_e: ArrayLike | None = None,
+    p_nominal: float = 1.0,
 ) -> FloatArray:
-    """Curve A: ``sigma_min[I + (P M(jw) F(jw))^-1]`` (eq. 3-11, right side; §4.5 with ``P``).
+    """Curve A: ``sigma_min[I + E^-1]``, ``E = P (I + M(jw) F(jw)) - I`` (eq. 3-11 with ``P`` inside the loop).
 
     Parameters
     ----------
@@ -147,6 +159,10 @@ def curve_a(
         Work-space gain ``P`` of Fig. 4-2 (diagonal, invertible); identity if None.
     b_e
         Environment damping [N s/m] (``F = K_E + s B_E + s^2 M_E``; the thesis has none), optional.
+    p_nominal
+        Scalar gain ``p0`` factored into the tracking loop on the left side of the test: the
+        curve is for ``E = P (I + M F) / p0 - I`` and the left side must use
+        ``H = p0 q / (1 + p0 q)`` (``p0 = 1``: the thesis's ``H``).
 
     Returns
     -------
@@ -168,25 +184,26 @@ def curve_a(
         smax = np.zeros((*shape, w.size))
         for i in range(n):
             mi, bi, ki, kei, mei, bei = (np.broadcast_to(x[..., i, i], shape) for x in (*mats, be))
-            if not np.any(kei) and not np.any(mei) and not np.any(bei):
-                continue  # no environment on this channel: no constraint
+            if not np.any(kei) and not np.any(mei) and not np.any(bei) and pd[i] == p_nominal:
+                continue  # no environment and p = p0 on this channel: no constraint
+            # |E / (1 + E)| = |1 - p0 Z / ((Z + F) p)|; a rigid axis (K = inf) has Z / (Z + F) = 1
             if not (np.any(mi) or np.any(bi) or np.any(mei) or np.any(bei)):
                 with np.errstate(divide="ignore", invalid="ignore"):
-                    ti = np.where(kei == 0, 0.0, np.abs(kei / (ki / pd[i] + kei)))
+                    ratio = np.where(np.isinf(ki), 1.0, ki / (ki + kei))
+                    ti = np.abs(1.0 - p_nominal * ratio / pd[i])
                 smax = np.maximum(smax, ti[..., None])
                 continue
             z = mi[..., None] * sd**2 + bi[..., None] * sd + ki[..., None]
             f = kei[..., None] + sd * bei[..., None] + sd**2 * mei[..., None]
             with np.errstate(divide="ignore", invalid="ignore"):
-                ti = np.where(f == 0, 0.0, np.abs(f / (z / pd[i] + f)))
+                ti = np.abs(1.0 - p_nominal * z / ((z + f) * pd[i]))
             smax = np.maximum(smax, ti)
     else:
         mm, bb, kk, ke, me, bbe = (x[..., None, :, :] for x in (*mats, be))  # add the frequency axis
         s = (1j * w)[:, None, None]
         z = mm * s**2 + bb * s + kk
         f = ke + s * bbe + s**2 * me
-        lhs = z @ np.linalg.inv(p) + f
-        t = np.linalg.solve(lhs, f + 0j)
+        t = np.asarray(np.eye(n) - p_nominal * np.linalg.solve(z + f + 0j, z @ np.linalg.inv(p)), dtype=complex)
         smax = _sigma_max(t)
     with np.errstate(divide="ignore"):
         return np.where(smax == 0, np.inf, 1.0 / smax)
@@ -374,16 +391,20 @@ class RobustnessResult:
 def nominal_poles(
     m: ArrayLike, b: ArrayLike, k: ArrayLike, k_e: ArrayLike, m_e: ArrayLike, p_task: ArrayLike | None = None
 ) -> ComplexArray:
-    """Finite roots of ``det[(M P^-1 + M_E) s^2 + B P^-1 s + K P^-1 + K_E] = 0`` (Fig. 3-6, ``H = I``).
+    """Finite roots of ``det[(M + M_E) s^2 + (B + B_E) s + K + K_E] = 0`` (Fig. 3-6, ``H = I``).
 
-    A stiffness-only model (``M = B = M_E = 0``, chapter 4) has no dynamics and no poles.
+    With ``P`` inside the loop (module docstring) the nominal loop's return difference is
+    ``I + E = P Z^-1 (Z + F)``: its zeros do not depend on ``P`` (``p_task`` is accepted and
+    only checked to be invertible).  A stiffness-only model (``M = B = M_E = 0``, chapter 4)
+    has no dynamics and no poles.
     """
     from scipy.linalg import eigvals
 
     mm, bb, kk, ke, me = (np.asarray(x, dtype=float) for x in (m, b, k, k_e, m_e))
     n = kk.shape[-1]
-    pinv = np.eye(n) if p_task is None else np.linalg.inv(np.asarray(p_task, dtype=float))
-    a2, a1, a0 = mm @ pinv + me, bb @ pinv, kk @ pinv + ke
+    if p_task is not None and np.linalg.matrix_rank(np.asarray(p_task, dtype=float)) < n:
+        raise AnalysisError("P must be invertible")
+    a2, a1, a0 = mm + me, bb, kk + ke
     # companion linearisation: [[0, I], [-a0, -a1]] v = s [[I, 0], [0, a2]] v
     lhs = np.block([[np.zeros((n, n)), np.eye(n)], [-a0, -a1]])
     rhs = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), a2]])

@@ -126,6 +126,12 @@ class SampledLoop:
         B theta' + tau_ext`` with ``K_u = a B`` and ``J_tot = tau B`` (so free motion is still
         eq. 4-4) and the environment pushing back through ``tau_ext = -J^T (K_E J theta +
         B_E J theta')``: see :meth:`backdrive_radius`.
+    latency_model
+        ``"delay"``: the command takes effect ``latency_s`` after the sample (a true delay).
+        ``"blend"``: the fraction ``eps`` of a period is applied as the blend
+        ``(1 - eps/T) u_k + (eps/T) u_{k-1}`` held over the whole period (whole periods are
+        still true delays): what a host emulates when the device applies each command at the
+        sample (lockstep), :class:`rhino_hil.analysis.contact.ContactApp`.
     """
 
     period_s: float = td.LOOP_PERIOD_S
@@ -136,6 +142,7 @@ class SampledLoop:
     ki_v_per_rad_s: float = td.PI_KI_V_PER_RAD_S
     n_joints: int = 3
     joint_damping_nms_per_rad: float | None = None
+    latency_model: str = "delay"
 
     def _scalar_parts(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``A0, A1, A2`` with ``A(mu, nu) = A0 + mu A1 + nu A2`` for one joint.
@@ -144,6 +151,13 @@ class SampledLoop:
         ``e_k = -mu theta_k - nu omega_k`` (``nu`` [s] from environment damping).
         """
         phi, g0, g1, m = zoh_delay(self.plant_gain_rad_per_vs, self.motor_tau_s, self.period_s, self.latency_s)
+        if self.latency_model == "blend":
+            whole = m * self.period_s
+            frac = (self.latency_s - whole) / self.period_s
+            phi, g_full, _, m = zoh_delay(self.plant_gain_rad_per_vs, self.motor_tau_s, self.period_s, whole)
+            g0, g1 = (1.0 - frac) * g_full, frac * g_full
+        elif self.latency_model != "delay":
+            raise AnalysisError(f"latency_model must be 'delay' or 'blend', got {self.latency_model!r}")
         kp, ki, t = self.kp_v_per_rad, self.ki_v_per_rad_s, self.period_s
         ns = 3 + m + 1
         a0 = np.zeros((ns, ns))
@@ -232,6 +246,30 @@ class SampledLoop:
                 lo = mid
         return hi
 
+    def critical_gain_at_damping(self, nu_s: float = 0.0, mu_max: float = 1e6) -> float:
+        """Smallest ``mu >= 1`` at which one joint's loop loses stability with the damping multiplier fixed.
+
+        ``nu_s = p B_E / K`` [s] stays constant while ``K_E`` (so ``mu = p (1 + K_E / K)``) grows:
+        the boundary of a stiffness sweep at a given environment damping. ``inf`` if stable up to
+        ``mu_max``.
+        """
+        grid = np.logspace(0.0, math.log10(mu_max), 300)
+        rad = self.scalar_radius(grid, np.full_like(grid, nu_s))
+        bad = np.flatnonzero(rad >= 1.0)
+        if bad.size == 0:
+            return math.inf
+        i = int(bad[0])
+        if i == 0:
+            return float(grid[0])
+        lo, hi = float(grid[i - 1]), float(grid[i])
+        for _ in range(50):
+            mid = math.sqrt(lo * hi)
+            if float(self.scalar_radius(np.array([mid]), np.array([nu_s]))[0]) >= 1.0:
+                hi = mid
+            else:
+                lo = mid
+        return 0.5 * (lo + hi)
+
     def continuous_poles(self, mu: ArrayLike, nu: ArrayLike = 0.0) -> NDArray[np.complex128]:
         """Poles of the loop without sampling or delay, shape ``broadcast(mu, nu) + (3,)``.
 
@@ -251,19 +289,19 @@ class SampledLoop:
         comp[:, 2, 1] = 1.0
         return np.asarray(np.linalg.eigvals(comp).reshape(*shape, 3), dtype=complex)
 
-    def tracking_response(self, omega_rad_s: ArrayLike) -> NDArray[np.complex128]:
-        """Discrete tracking closed loop ``h(e^{j w T}) = q / (1 + q)`` per joint (latency and ZOH included).
+    def tracking_response(self, omega_rad_s: ArrayLike, gain: float = 1.0) -> NDArray[np.complex128]:
+        """Discrete tracking closed loop ``h(e^{j w T}) = p q / (1 + p q)`` per joint (latency and ZOH included).
 
-        This is the ``H`` of Fig. 3-5 for the sampled loop (``mu = 1``), usable in the
-        singular value test so that the test is valid for the sampled system.
+        This is the ``H`` of Fig. 3-5 for the sampled loop (``mu = p = gain``, 1 by default),
+        usable in the singular value test so that the test is valid for the sampled system.
         """
         a0, a1, _ = self._scalar_parts()
         w = np.asarray(omega_rad_s, dtype=float)
         z = np.exp(1j * w * self.period_s)
         # open loop from e to theta: state matrix a0, input through the -a1 column scaled: use transfer of the
         # closed loop with reference r: e = r - theta, so A_cl = a0 + a1 (mu = 1) and input b = -a1[:, 0]
-        acl = a0 + a1
-        bvec = -a1[:, 0]
+        acl = a0 + gain * a1
+        bvec = -gain * a1[:, 0]
         eye = np.eye(a0.shape[0])
         x = np.linalg.solve(z[:, None, None] * eye - acl, np.broadcast_to(bvec, (w.size, bvec.size))[..., None])
         return np.asarray(x[:, 0, 0], dtype=complex)

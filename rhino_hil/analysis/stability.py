@@ -40,7 +40,7 @@ from .robustness import (
 from .robustness import cond as cond_of
 from .sampled import SampledLoop, coupling_matrices
 
-__all__ = ["REGIONS", "MapSpec", "StabilityMap", "boundary_slopes", "default_theta", "stability_map"]
+__all__ = ["REGIONS", "MapSpec", "StabilityMap", "arm_block_cond", "boundary_slopes", "default_theta", "stability_map"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -71,7 +71,9 @@ class MapSpec:
     other_k
         Stiffness of the other axes (``preset``'s values).
     p_task
-        Diagonal of the work-space gain ``P`` (Fig. 4-2), from the preset.
+        Diagonal of the work-space gain ``P`` (Fig. 4-2), from the preset.  The singular value
+        tests put it inside the loop (:func:`~rhino_hil.analysis.robustness.curve_a` with
+        ``p0 = p_task[axis]``), so their regions are proofs for this ``P``.
     env_damping_n_s_m
         Damping of the environment along ``axis`` (the virtual scenes have one; the thesis none).
     loop
@@ -146,11 +148,30 @@ def _largest(values: FloatArray, mask: BoolArray) -> float:
     return float(values[mask].max()) if np.any(mask) else 0.0
 
 
-def _tracking_h(loop: SampledLoop, w: FloatArray) -> NDArray[np.complex128]:
-    """Continuous tracking loop h = q/(1+q), q = g k (eq. 3-4 with the §3.4 sign), per frequency."""
+def _tracking_h(loop: SampledLoop, w: FloatArray, gain: float = 1.0) -> NDArray[np.complex128]:
+    """Continuous tracking loop h = p q/(1 + p q), q = g k (eq. 3-4 with the §3.4 sign), per frequency.
+
+    ``gain`` is the scalar ``p0`` of :func:`~rhino_hil.analysis.robustness.curve_a` (the mapped axis's P).
+    """
     s = 1j * w
-    q = loop.plant_gain_rad_per_vs / (s * (loop.motor_tau_s * s + 1)) * (loop.kp_v_per_rad + loop.ki_v_per_rad_s / s)
+    q = gain * loop.plant_gain_rad_per_vs / (s * (loop.motor_tau_s * s + 1)) * (
+        loop.kp_v_per_rad + loop.ki_v_per_rad_s / s
+    )
     return q / (1 + q)
+
+
+def arm_block_cond(jac: FloatArray) -> float:
+    """cond of the r-z arm block of the cylindrical Jacobian (elbow, shoulder columns), psi apart.
+
+    ``J = blockdiag(J_arm, 1)`` (the waist moves psi only), so ``sigma_max[J (H - I) J^-1] =
+    max(sigma_max[J_arm (H_arm - I) J_arm^-1], |h_psi - 1|) <= cond(J_arm) sigma_max[H - I]``:
+    a unit-consistent bound (each block's rows share a unit), unlike cond of the full 3x3 that
+    mixes m/rad and rad/rad rows (:func:`rhino_hil.kinematics.task_condition`).
+    """
+    j = np.asarray(jac, dtype=float)
+    if np.any(j[:2, 2] != 0.0) or np.any(j[2, :2] != 0.0):
+        raise AnalysisError("the Jacobian is not block diagonal (r, z | psi): use the full cond")
+    return float(max(1.0, float(cond_of(j[:2, :2]))))
 
 
 def _test_regions(
@@ -158,9 +179,10 @@ def _test_regions(
 ) -> dict[str, BoolArray]:
     kk, ke, be = spec.gain_stacks()
     zero = np.zeros_like(kk)
-    a = curve_a(zero, zero, kk, ke, zero, w, np.diag(spec.p_task), b_e=be)  # (n_k, n_e, n_w)
-    cj = float(cond_of(jac))
-    cs = float(min_scaled_cond(jac))
+    p0 = spec.p_task[spec.axis]
+    a = curve_a(zero, zero, kk, ke, zero, w, np.diag(spec.p_task), b_e=be, p_nominal=p0)  # (n_k, n_e, n_w)
+    cj = arm_block_cond(jac)
+    cs = float(max(1.0, float(min_scaled_cond(jac[:2, :2]))))
     lhs = {
         "cond": cj * curve_b(hw),
         "refined": refined_bound(hw, cj)[0],
@@ -168,7 +190,9 @@ def _test_regions(
         "scaled": cs * curve_b(hw),
     }
     out = {k: np.all(a > v, axis=-1) for k, v in lhs.items()}
-    a_d = curve_a(zero, zero, kk, ke, zero, w[w < math.pi / spec.loop.period_s], np.diag(spec.p_task), b_e=be)
+    a_d = curve_a(
+        zero, zero, kk, ke, zero, w[w < math.pi / spec.loop.period_s], np.diag(spec.p_task), b_e=be, p_nominal=p0
+    )
     lhs_d = direct_norm(hw_d, jac[None])[0]
     out["direct_sampled"] = np.all(a_d > lhs_d, axis=-1)
     return out
@@ -199,10 +223,11 @@ def stability_map(spec: MapSpec, omega_rad_s: FloatArray | None = None, mimo: bo
     w = frequency_grid_rad_s(1e-2, 3e3, 400) if omega_rad_s is None else np.asarray(omega_rad_s, dtype=float)
     jac = spec.jacobian
     t0 = time.perf_counter()
-    h = _tracking_h(spec.loop, w)
+    p0 = spec.p_task[spec.axis]
+    h = _tracking_h(spec.loop, w, p0)
     hw = h[:, None, None] * np.eye(3)
     w_d = w[w < math.pi / spec.loop.period_s]
-    hw_d = spec.loop.tracking_response(w_d)[:, None, None] * np.eye(3)
+    hw_d = spec.loop.tracking_response(w_d, p0)[:, None, None] * np.eye(3)
     regions = _test_regions(spec, w, jac, hw, hw_d)
     t1 = time.perf_counter()
     kk, ke, be = spec.gain_stacks()
@@ -226,8 +251,8 @@ def stability_map(spec: MapSpec, omega_rad_s: FloatArray | None = None, mimo: bo
         spec,
         regions,
         rad,
-        float(cond_of(jac)),
-        float(min_scaled_cond(jac)),
+        arm_block_cond(jac),
+        float(max(1.0, float(min_scaled_cond(jac[:2, :2])))),
         {"singular_value_tests_s": t1 - t0, "exact_sampled_s": t2 - t1},
     )
 
@@ -235,27 +260,34 @@ def stability_map(spec: MapSpec, omega_rad_s: FloatArray | None = None, mimo: bo
 def boundary_slopes(spec: MapSpec, omega_rad_s: FloatArray | None = None) -> dict[str, float]:
     """The largest ``k_Ez / k_z`` each region allows (the slope of its wedge), in closed form.
 
-    For the tests on the z axis (``M = B = 0``, no environment damping) curve A is
-    ``1 + k_z / (p k_Ez)`` at every frequency, so the test holds iff
-    ``k_Ez / k_z < 1 / (p (peak(lhs) - 1))``; the sampled loop is stable iff
-    ``p (1 + k_Ez / k_z) < mu_crit`` (:meth:`SampledLoop.critical_gain`).
+    For the tests (``M = B = 0``, no environment damping) the left side uses the tracking loop
+    with the axis's gain ``p`` factored in (``p0 = p``, :func:`~rhino_hil.analysis.robustness.curve_a`),
+    so on the mapped axis curve A is ``1 + k_z / k_Ez`` at every frequency and the test holds iff
+    ``k_Ez / k_z < 1 / (peak(lhs) - 1)``, provided every other axis ``i`` (no environment) has
+    ``|p_i / (p_i - p)| > peak(lhs)`` (else nothing is proven: slope 0); the sampled loop is
+    stable iff ``p (1 + k_Ez / k_z) < mu_crit`` (:meth:`SampledLoop.critical_gain`).
     """
     w = frequency_grid_rad_s(1e-2, 3e3, 4000) if omega_rad_s is None else np.asarray(omega_rad_s, dtype=float)
     loop = spec.loop
     jac = spec.jacobian
-    h = _tracking_h(loop, w)
+    p = spec.p_task[spec.axis]
+    h = _tracking_h(loop, w, p)
     hw = h[:, None, None] * np.eye(3)
     w_d = w[w < math.pi / loop.period_s]
-    hw_d = loop.tracking_response(w_d)[:, None, None] * np.eye(3)
-    p = spec.p_task[spec.axis]
+    hw_d = loop.tracking_response(w_d, p)[:, None, None] * np.eye(3)
+    cj = arm_block_cond(jac)
+    cs = float(max(1.0, float(min_scaled_cond(jac[:2, :2]))))
     peaks = {
-        "cond": float(cond_of(jac)) * float(np.max(curve_b(hw))),
-        "refined": float(np.max(refined_bound(hw, float(cond_of(jac))))),
+        "cond": cj * float(np.max(curve_b(hw))),
+        "refined": float(np.max(refined_bound(hw, cj))),
         "direct": float(np.max(direct_norm(hw, jac[None]))),
-        "scaled": float(min_scaled_cond(jac)) * float(np.max(curve_b(hw))),
+        "scaled": cs * float(np.max(curve_b(hw))),
         "direct_sampled": float(np.max(direct_norm(hw_d, jac[None]))),
     }
-    out = {k: (math.inf if v <= 1 else 1.0 / (p * (v - 1.0))) for k, v in peaks.items()}
+    others = [abs(pi / (pi - p)) if pi != p else math.inf for i, pi in enumerate(spec.p_task) if i != spec.axis]
+    out = {
+        k: (0.0 if min(others) <= v else (math.inf if v <= 1 else 1.0 / (v - 1.0))) for k, v in peaks.items()
+    }
     nu = spec.env_damping_n_s_m
     mu_c = loop.critical_gain(nu_per_mu_s=0.0) if nu == 0 else math.nan
     out["exact_sampled"] = mu_c / p - 1.0 if math.isfinite(mu_c) else (math.inf if nu == 0 else math.nan)

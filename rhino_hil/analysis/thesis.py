@@ -358,10 +358,119 @@ def _chapter2_3() -> dict[str, Any]:
     }
 
 
+def _inertia_absolute(phi1: float, phi2: float, m1: float, m2: float, d: float) -> np.ndarray:
+    """``D`` of Fig. 2-2 from its own kinematics (eq. 2-8, absolute link angles), point masses at the link ends.
+
+    ``D = sum_i m_i J_i^T J_i`` with ``J_i`` the Jacobian of mass ``i``'s position (kinetic energy
+    ``T = 1/2 phi'^T D phi'``), evaluated by central differences: an independent recomputation.
+    """
+
+    def pos(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p1 = d * np.array([math.sin(a[0]), math.cos(a[0])])
+        return p1, p1 + d * np.array([math.sin(a[1]), math.cos(a[1])])
+
+    h = 1e-6
+    phi = np.array([phi1, phi2])
+    j1 = np.zeros((2, 2))
+    j2 = np.zeros((2, 2))
+    for k in range(2):
+        e = np.zeros(2)
+        e[k] = h
+        (a1, a2), (b1, b2) = pos(phi + e), pos(phi - e)
+        j1[:, k], j2[:, k] = (a1 - b1) / (2 * h), (a2 - b2) / (2 * h)
+    return m1 * j1.T @ j1 + m2 * j2.T @ j2
+
+
+def _corrections_2_14_3_30_3_34() -> dict[str, Any]:
+    """Eq. 2-14 (relative vs absolute angles), eq. 3-30 (a missing ``1 -``) and eq. 3-34 (``tau_1`` for ``tau``)."""
+    rng = np.random.default_rng(1)
+    m1, m2, d = 0.7, 0.4, td.LINK_LENGTH_M
+    err_printed = err_abs = err_rel = 0.0
+    for phi1, phi2 in rng.uniform(-math.pi, math.pi, size=(200, 2)):
+        dd = _inertia_absolute(float(phi1), float(phi2), m1, m2, d)
+        printed = d * d * np.array([[m1 + 2 * m2 + 2 * m2 * math.cos(phi2), m2 * (1 + math.cos(phi2))],
+                                    [m2 * (1 + math.cos(phi2)), m2]])
+        absolute = d * d * np.array([[m1 + m2, m2 * math.cos(phi1 - phi2)], [m2 * math.cos(phi1 - phi2), m2]])
+        q2 = float(phi2 - phi1)  # the elbow's angle relative to link 1
+        t = np.array([[1.0, 0.0], [1.0, 1.0]])  # (phi1, phi2) = T (q1, q2)
+        rel_from_abs = t.T @ dd @ t
+        rel_printed = d * d * np.array([[m1 + 2 * m2 + 2 * m2 * math.cos(q2), m2 * (1 + math.cos(q2))],
+                                        [m2 * (1 + math.cos(q2)), m2]])
+        scale = float(np.max(np.abs(dd)))
+        err_printed = max(err_printed, float(np.max(np.abs(printed - dd))) / scale)
+        err_abs = max(err_abs, float(np.max(np.abs(absolute - dd))) / scale)
+        err_rel = max(err_rel, float(np.max(np.abs(rel_printed - rel_from_abs))) / scale)
+    eq_2_14 = {
+        "printed": "D11 = d^2 (m1 + 2 m2 + 2 m2 cos phi2), D12 = d^2 m2 (1 + cos phi2), D22 = d^2 m2",
+        "computed": "D11 = d^2 (m1 + m2), D12 = d^2 m2 cos(phi1 - phi2), D22 = d^2 m2 (absolute angles)",
+        "max_rel_err_printed_in_fig_2_2_angles": err_printed,
+        "max_rel_err_absolute_form": err_abs,
+        "max_rel_err_printed_in_relative_angles": err_rel,
+        "note": (
+            "Eq. 2-14's D terms are those of the relative elbow angle q2 = phi2 - phi1 (the usual textbook "
+            "form), but Fig. 2-2 and eq. 2-8 measure both links from the vertical (absolute angles). In those "
+            "angles the inertia matrix is D11 = d^2 (m1 + m2), D12 = d^2 m2 cos(phi1 - phi2), D22 = d^2 m2 "
+            "(recomputed from eq. 2-8 with point masses at the link ends); the printed form is right only "
+            "after the change of variables (phi1, phi2) = (q1, q1 + q2)."
+        ),
+    }
+    w = np.logspace(-3, 3, 20001)
+    s = 1j * w
+    h1, h2 = 1.0 / (2.0 * s + 1.0), 1.0 / (s + 1.0)  # eq. 3-33, tau = 1
+    lhs = np.abs(0.5 * (1 - h1) + 0.5 * (1 - h2))
+    printed_rhs = (h1 + h2) / 2.0
+    eq_3_30 = {
+        "printed": "|1/2 (1 - h1) + 1/2 (1 - h2)| = (h1 + h2) / 2",
+        "computed": "|1/2 (1 - h1) + 1/2 (1 - h2)| = |1 - (h1 + h2) / 2| = |lambda - 1|",
+        "max_err_printed": float(np.max(np.abs(lhs - printed_rhs))),
+        "max_err_computed": float(np.max(np.abs(lhs - np.abs(1 - (h1 + h2) / 2.0)))),
+        "note": "Eq. 3-30 drops the '1 -' (and the bars) of its right side: the left side is |lambda - 1| of eq. 3-29.",
+    }
+    tau = 1.0
+    tau1 = 2.0 * tau  # eq. 3-32 with eq. 3-33: h1 = 1/(tau1 s + 1) = 1/(2 tau s + 1)
+    diff = np.abs(h1 - h2)
+    printed_34 = np.abs(tau1 * s / ((tau1 * s + 1) * (2 * tau1 * s + 1)))
+    fixed_34 = np.abs(tau * s / ((tau * s + 1) * (2 * tau * s + 1)))
+    eq_3_34 = {
+        "printed": "tau1 j w / ((tau1 j w + 1)(2 tau1 j w + 1))",
+        "computed": "tau j w / ((tau j w + 1)(2 tau j w + 1)), tau = tau2 = tau1 / 2",
+        "max_err_printed": float(np.max(np.abs(printed_34 - diff))),
+        "max_err_computed": float(np.max(np.abs(fixed_34 - diff))),
+        "omega_tau_at_max_printed_form": float(w[int(np.argmax(printed_34))]),
+        "omega_tau_at_max_difference": float(w[int(np.argmax(diff))]),
+        "note": (
+            "Eq. 3-34's last form uses tau1, which eq. 3-32/3-33 define as 2 tau; with it the maximum "
+            "(still 1/3) falls at omega = 1/(2 sqrt(2) tau), not at the 1/(sqrt(2) tau) of eq. 3-35. The "
+            "subscript must go (tau = tau2). The middle form also subtracts h1 from h2 (harmless in magnitude)."
+        ),
+    }
+    return {"eq_2_14": eq_2_14, "eq_3_30": eq_3_30, "eq_3_34": eq_3_34}
+
+
+THESIS_CORRECTIONS: tuple[tuple[str, str], ...] = (
+    ("eq. 2-10", "det J = d sin(phi1 - phi2) should be d^2 sin(phi1 - phi2) (and the intermediate's cos/sin pairs)"),
+    ("eq. 2-14", "the D terms are printed in the relative elbow angle against the absolute angles of Fig. 2-2"),
+    ("eq. 3-2", "M s^2 - B s + K: the sign of B s (eq. 3-9 and eq. 4-1 have + B s)"),
+    ("eq. 3-4", "H = GK (I - GK)^-1: the sign (§3.4 uses I + GK)"),
+    ("eq. 3-7", "s and s^2 swapped in the text copy of curve A"),
+    ("eqs. 3-20/3-21", "sigma_max,min drop the 4 of 4ac (3 + c^2 for 4 c^2)"),
+    ("Table 3-1", "follows eqs. 3-20/3-21: cond(J) about 2x too large, 3.73 instead of 1 at 90 deg"),
+    ("§3.4", "'0.17 units from the origin gives cond(J) = 23': 11.7 (same cause)"),
+    ("eq. 3-30", "the right side lacks '1 -': |1 - (h1 + h2)/2| = |lambda - 1|"),
+    ("eq. 3-34", "tau1 where tau (= tau2 = tau1/2) is meant: the maximum then falls at the wrong frequency"),
+    ("eq. 3-37", "sqrt(2) + cond/6 holds but is loose: 1 + cond/6 (the 1/6 is exact)"),
+    ("§4.5", "curve A 'really sigma_min[I + (P M F)^-1]': P sits inside the loop, curve A is sigma_min[I + E^-1], "
+             "E = P (I + M F) - I (mu = p (1 + k_E/k)); the printed form is a heuristic for P != I"),
+)
+"""Every place where the thesis text and a recomputation disagree (README "Thesis corrections")."""
+
+
 def thesis_report() -> dict[str, Any]:
     """All claims, printed beside recomputed, as a JSON-ready dict (keys per the issue)."""
     out = _chapter2_3()
     out.update(_chapter4())
+    out.update(_corrections_2_14_3_30_3_34())
+    out["corrections"] = [{"where": a, "what": b} for a, b in THESIS_CORRECTIONS]
     return out
 
 
@@ -440,4 +549,13 @@ def format_report(rep: dict[str, Any]) -> str:
     lines.append(rep["eq_3_4_sign"]["note"])
     lines.append(rep["eq_3_7"]["note"])
     lines.append(rep["eq_3_37"]["note"])
+    for key in ("eq_2_14", "eq_3_30", "eq_3_34"):
+        c = rep[key]
+        name = key.replace("_", " ", 1).replace("_", "-")
+        lines.append(f"{name}: printed {c['printed']}; recomputed {c['computed']}")
+        lines.append(c["note"])
+    lines.append("")
+    lines.append(f"thesis corrections ({len(rep['corrections'])}):")
+    for c in rep["corrections"]:
+        lines.append(f"  {c['where']:15s} {c['what']}")
     return "\n".join(lines)
