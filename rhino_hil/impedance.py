@@ -102,6 +102,9 @@ class ImpedanceController:
         self.e_x = np.zeros(3)
         self.e_theta_rad = np.zeros(n)
         self.volts = np.zeros(n)
+        self.arithmetic = "float"
+        """``float``, or ``thesis`` (§4.5: 16-bit integers, 1-degree sine table; :meth:`set_arithmetic`)."""
+        self._resolve = kin.resolve_task_error
         self.cond = 1.0
         """cond(J) at the last step's pose in the active frame (:func:`rhino_hil.kinematics.task_condition`);
         the supervisor's limit applies in task mode only."""
@@ -135,12 +138,24 @@ class ImpedanceController:
 
     # --------------------------------------------------------------- errors
 
+    def set_arithmetic(self, name: str) -> None:
+        """``float`` (default) or ``thesis``: the task error and PI in :mod:`rhino_hil.thesis_arith` (bumpless)."""
+        from . import thesis_arith
+
+        if name not in ("float", "thesis"):
+            raise GainError(f"unknown arithmetic {name!r}; expected float or thesis")
+        self._resolve = thesis_arith.resolve_task_error_int16 if name == "thesis" else kin.resolve_task_error
+        if name == "thesis" and not isinstance(self.regulator, thesis_arith.Int16PIRegulator):
+            self.regulator = thesis_arith.thesis_regulator(self.regulator)
+        self.arithmetic = name
+        self._retune()
+
     def _joint_error(self, theta: np.ndarray, x_d: np.ndarray) -> np.ndarray:
         """e_theta for the current mode at ``theta`` (no state change)."""
         e = self.joint_targets_rad - theta
         if self._mode == "task":
             try:
-                _, _, e_arm, _ = kin.resolve_task_error(
+                _, _, e_arm, _ = self._resolve(
                     theta.tolist(), x_d.tolist(), self._p_list, self._frame, self.geometry
                 )
             except kin.KinematicsError as exc:
@@ -338,7 +353,7 @@ class ImpedanceController:
         if self._mode == "task":
             x_d = self.reference_model.advance(self.r.tolist(), f.tolist())
             try:
-                x, e_x, e_arm, self.cond = kin.resolve_task_error(th, x_d, self._p_list, self._frame, self.geometry)
+                x, e_x, e_arm, self.cond = self._resolve(th, x_d, self._p_list, self._frame, self.geometry)
             except kin.KinematicsError as exc:
                 raise SafetyTrip("singular_jacobian", str(exc)) from exc
             e[0], e[1], e[2] = e_arm

@@ -79,6 +79,13 @@ class Scenario:
     lateral_dims: tuple[int, int] = (0, 1)
     repetitions: int = 1
     max_device_s: float = 60.0
+    scene_text: Callable[[dict[str, Any]], str] | None = None
+    """Writes the scene per run from the options (then ``scene`` is only its name)."""
+    handler: str | None = None
+    """Loop handler (default :class:`~rhino_hil.app.ImpedanceApp`); it gets ``handler_args(options)`` too."""
+    handler_args: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+    report: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+    """Extra result keys from the options (the experiment's parameters and predictions)."""
 
 
 def compliance_for_band(range_m: float, band_g: tuple[float, float] = FORCE_BAND_G) -> tuple[float, float]:
@@ -158,41 +165,43 @@ def _writing_frame(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str
     return _letter_program("writing-frame", r0, psi0, h - swing, h + swing, _LETTER_W, options)
 
 
+def _surface_experiment(options: dict[str, Any]) -> Any:
+    """The :class:`~rhino_hil.analysis.contact.SurfaceExperiment` of the ``stiff-surface`` options."""
+    from .analysis.contact import SurfaceExperiment
+
+    keys = ("k_env_n_m", "b_env_n_s_m", "k_desired_n_m", "latency_ms", "p_gain", "force_g", "hold_s", "arithmetic")
+    return SurfaceExperiment(**{k: options[k] for k in keys if options.get(k) is not None})
+
+
 def _stiff_surface(nominal: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
-    """Press radially on the wall with the writing compliance, K_r = 20 N/m, and workspace gain P_r.
+    """Thesis §4.5 / Fig. 4-9: press vertically on a hard undamped plate at the design gains (P = 1).
 
-    Measured on the virtual Rhino (seed 1, wall 1e5 N/m, in-process lockstep): the contact is
-    steady for P_r = 1 to 8.5; at P_r = 10 it broke into a growing 71 Hz oscillation after 2 s
-    of pressing, and at 15 and 20 (the default here) at the first touch, until the supervisor's
-    force limit tripped.  ``p_gain = 1`` (thesis §4.5: "P small" in the stiff direction) presses
-    steadily.
+    See :mod:`rhino_hil.analysis.contact` (program, scene, latency, prediction).
     """
-    wall = float(nominal["wall_x_m"])
-    k_r = float(options.get("stiffness", td.PRESETS["writing"]["cylindrical"][1].stiffness))
-    force_g = float(options.get("force_g", 100.0))
-    depth = force_g * G_TO_N / k_r
-    lateral = td.PRESETS["writing"]["cylindrical"][0]
-    stiff = [k_r, lateral.stiffness, lateral.stiffness * td.WRITING_RADIUS_M**2]
-    p_gain = [float(options.get("p_gain", 20.0)), lateral.p_gain, lateral.p_gain]
-    z = 0.10
+    from .analysis.contact import surface_program
 
-    def wp(name: str, r: float, speed: float, **extra: Any) -> dict[str, Any]:
-        return {"name": name, "r_m": r, "z_m": z, "psi_rad": 0.0, "speed_mm_s": speed, "impedance": True,
-                "stiffness": stiff, "p_gain": p_gain, **extra}
+    return surface_program(_surface_experiment(options))
 
+
+def _stiff_surface_scene(options: dict[str, Any]) -> str:
+    from .analysis.contact import surface_scene_text
+
+    return surface_scene_text(_surface_experiment(options))
+
+
+def _stiff_surface_handler_args(options: dict[str, Any]) -> dict[str, Any]:
+    exp = _surface_experiment(options)
+    return {"latency_ms": exp.latency_ms, "arithmetic": exp.arithmetic}
+
+
+def _stiff_surface_report(options: dict[str, Any]) -> dict[str, Any]:
+    from .analysis.contact import predicted_critical_mu
+
+    exp = _surface_experiment(options)
     return {
-        "version": 1, "name": "stiff-surface", "frame": "cylindrical",
-        "description": f"press on the wall at x = {wall} m with K_r = {k_r:g} N/m and P_r = {p_gain[0]:g} "
-        f"towards {force_g:g} g",
-        "waypoints": [
-            {"name": "clear", "r_m": wall - 0.03, "z_m": z, "psi_rad": 0.0, "speed_mm_s": 30.0,
-             "impedance": False, "preset": "stiff"},
-            wp("near", wall - 0.002, 20.0, dwell_s=0.2),
-            wp("touch", wall + 0.001, 2.0, accel_mm_s2=20.0, contact=True),
-            wp("press", wall + depth, 20.0, accel_mm_s2=100.0, contact=True),
-            wp("hold", wall + depth, 20.0, dwell_s=1.5, contact=True),
-            wp("back", wall - 0.03, 30.0),
-        ],
+        "axis": "z", "p_gain": exp.p_gain, "k_desired_n_m": exp.k_desired_n_m, "k_env_n_m": exp.k_env_n_m,
+        "b_env_n_s_m": exp.b_env_n_s_m, "latency_ms": exp.latency_ms, "mu": exp.mu,
+        "predicted_critical_mu": predicted_critical_mu(exp),
     }
 
 
@@ -204,8 +213,11 @@ SCENARIOS: dict[str, Scenario] = {
                  _writing_uncertain, repetitions=2),
         Scenario("writing-frame", "frame", "write a W on a sheet in a space frame that heaves and tilts",
                  _writing_frame),
-        Scenario("stiff-surface", "wall", "press on a stiff wall: does the contact oscillate (thesis Fig. 4-9)?",
-                 _stiff_surface, normal_axis="tool_x_g", normal_sign=-1.0, lateral_dims=(1, 2)),
+        Scenario("stiff-surface", "stiff_surface",
+                 "press vertically on a hard undamped plate at P = 1: does the contact oscillate (thesis Fig. 4-9)?",
+                 _stiff_surface, scene_text=_stiff_surface_scene,
+                 handler="rhino_hil.analysis.contact:ContactApp", handler_args=_stiff_surface_handler_args,
+                 report=_stiff_surface_report, max_device_s=30.0),
     )
 }
 """The scenarios by name."""
@@ -271,8 +283,9 @@ def run_scenario(
     seed
         Device seed (draws the hidden true surface offset).
     options
-        Scenario knobs: ``p_gain`` (compliant axis), and for ``stiff-surface`` ``stiffness`` (N/m)
-        and ``force_g``.
+        Scenario knobs: ``p_gain`` (compliant axis), and for ``stiff-surface`` the fields of
+        :class:`~rhino_hil.analysis.contact.SurfaceExperiment` (``k_env_n_m``, ``b_env_n_s_m``,
+        ``k_desired_n_m``, ``latency_ms``, ``p_gain``, ``force_g``, ``hold_s``, ``arithmetic``).
     log_path
         Keep the CSV log here (default: a temporary file, deleted).
     """
@@ -282,10 +295,13 @@ def run_scenario(
     if sc is None:
         raise LinkError(f"unknown scenario {name!r}; try: {', '.join(SCENARIOS)}")
     opts = dict(options or {})
-    nominal, scene_text = _load_nominal(sc.scene)
-    program = program_with_impedance(sc.build(nominal, opts), impedance)
     with tempfile.TemporaryDirectory(prefix="rhino-scenario-") as tmp:
         scene_arg = sc.scene
+        if sc.scene_text is not None:
+            scene_arg = os.path.join(tmp, f"{sc.scene}.toml")
+            Path(scene_arg).write_text(sc.scene_text(opts), encoding="utf-8")
+        nominal, scene_text = _load_nominal(scene_arg)
+        program = program_with_impedance(sc.build(nominal, opts), impedance)
         pad_at = math.nan
         if sc.repetitions > 1 and "pad_at_s" in nominal:
             # after the last stroke of the first repetition: the estimate covers the start-up and the
@@ -294,8 +310,16 @@ def run_scenario(
             scene_arg = _pad_scene(scene_text, pad_at, tmp)
         log = log_path or os.path.join(tmp, f"{name}.csv")
         url = f"spawn:?scene={scene_arg}&lockstep=1&seed={int(seed)}"
+        if sc.scene_text is not None:
+            from .analysis.contact import device_url
+
+            url = device_url(scene_arg, seed)
         runs: list[RunSummary] = []
-        with LoopClient(url, handler_args={"frame": "cylindrical", "log_path": log}) as client:
+        hargs: dict[str, Any] = {"frame": "cylindrical", "log_path": log}
+        if sc.handler_args is not None:
+            hargs.update(sc.handler_args(opts))
+        kw: dict[str, Any] = {} if sc.handler is None else {"handler": sc.handler}
+        with LoopClient(url, handler_args=hargs, **kw) as client:
             for rep in range(sc.repetitions):
                 if rep > 0 and math.isfinite(pad_at):
                     _wait_until(client, pad_at + 0.5)
@@ -310,6 +334,8 @@ def run_scenario(
         "scenario": name, "scene": sc.scene, "seed": seed, "impedance": "on" if impedance else "off",
         "description": program.get("description", ""),
     }
+    if sc.report is not None:
+        result.update(sc.report(opts))
     trip = next((r.trip for r in runs if r.trip), "")
     metrics = compute_metrics(data, program, normal_axis=sc.normal_axis, normal_sign=sc.normal_sign,
                               lateral_dims=sc.lateral_dims)
@@ -363,13 +389,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     options: dict[str, Any] = {}
     if args.p_gain is not None:
         options["p_gain"] = args.p_gain
-    if args.stiffness is not None:
-        options["stiffness"] = args.stiffness
+    for key, dest in (("env_stiffness", "k_env_n_m"), ("env_damping", "b_env_n_s_m"), ("latency_ms", "latency_ms"),
+                      ("k_desired", "k_desired_n_m"), ("arithmetic", "arithmetic"), ("hold_s", "hold_s")):
+        if getattr(args, key, None) is not None:
+            options[dest] = getattr(args, key)
     progress = Progress(None if args.quiet else sys.stderr)
     if args.save_program:
         from .program import program_from_dict, save_program
 
-        nominal, _ = _load_nominal(SCENARIOS[args.name].scene)
+        sc = SCENARIOS[args.name]
+        nominal = {} if sc.scene_text is not None else _load_nominal(sc.scene)[0]
         designed = program_with_impedance(SCENARIOS[args.name].build(nominal, options), args.impedance == "on")
         save_program(program_from_dict(designed, args.name), args.save_program)
     result = run_scenario(args.name, impedance=args.impedance == "on", seed=args.seed, options=options,
@@ -401,7 +430,13 @@ def register(subparsers: Any) -> None:
     run.add_argument("--json", action="store_true", help="print the metrics as JSON")
     run.add_argument("--seed", type=int, default=1, help="device seed: draws the hidden surface offset")
     run.add_argument("--p-gain", type=float, help="workspace gain P on the compliant axis (thesis Fig. 4-2)")
-    run.add_argument("--stiffness", type=float, help="stiff-surface: desired stiffness K_r in N/m")
+    run.add_argument("--env-stiffness", type=float, metavar="N/m", help="stiff-surface: plate stiffness K_E")
+    run.add_argument("--env-damping", type=float, metavar="N s/m", help="stiff-surface: plate damping B_E (default 0)")
+    run.add_argument("--latency-ms", type=float, metavar="X", help="stiff-surface: sample-to-command latency")
+    run.add_argument("--k-desired", type=float, metavar="N/m", help="stiff-surface: desired vertical stiffness K_z")
+    run.add_argument("--arithmetic", choices=("float", "thesis"),
+                     help="stiff-surface: host controller arithmetic (thesis: 16-bit integers, 1-degree sine table)")
+    run.add_argument("--hold-s", type=float, help="stiff-surface: time pressing")
     run.add_argument("--log", metavar="CSV", help="keep the per-cycle log here")
     run.add_argument("--save-program", metavar="TOML", help="also write the designed program to this file")
     run.add_argument("--check", action="store_true", help="exit 1 when a writing target is missed")

@@ -57,7 +57,7 @@ DEFAULT_BAUD = 1_000_000
 """SPEC 1: a UART link runs at >= 1 Mbaud 8N1 (irrelevant on ptys and USB CDC)."""
 
 
-_SPAWN_VALUE_KEYS = ("scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link")
+_SPAWN_VALUE_KEYS = ("scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link", "scene-set")
 _SPAWN_FLAG_KEYS = ("lockstep",)
 _TRUE = ("1", "true", "yes", "on", "")  # a flag given without a value (``?lockstep``) is on
 

@@ -253,21 +253,24 @@ class SampledLoop:
         the boundary of a stiffness sweep at a given environment damping. ``inf`` if stable up to
         ``mu_max``.
         """
+        a0, a1, a2 = self._scalar_parts()
+        base = a0 + nu_s * a2
+
+        def radius(mu: FloatArray) -> FloatArray:
+            return np.max(np.abs(np.linalg.eigvals(base + mu[:, None, None] * a1)), axis=-1)
+
         grid = np.logspace(0.0, math.log10(mu_max), 300)
-        rad = self.scalar_radius(grid, np.full_like(grid, nu_s))
-        bad = np.flatnonzero(rad >= 1.0)
+        bad = np.flatnonzero(radius(grid) >= 1.0)
         if bad.size == 0:
             return math.inf
         i = int(bad[0])
         if i == 0:
             return float(grid[0])
         lo, hi = float(grid[i - 1]), float(grid[i])
-        for _ in range(50):
-            mid = math.sqrt(lo * hi)
-            if float(self.scalar_radius(np.array([mid]), np.array([nu_s]))[0]) >= 1.0:
-                hi = mid
-            else:
-                lo = mid
+        for _ in range(4):  # 4 rounds of a 32-point grid: relative width 31^-4 ~ 1e-6 of the bracket
+            pts = np.geomspace(lo, hi, 32)
+            j = int(np.flatnonzero(radius(pts) >= 1.0)[0])
+            lo, hi = float(pts[max(j - 1, 0)]), float(pts[j])
         return 0.5 * (lo + hi)
 
     def continuous_poles(self, mu: ArrayLike, nu: ArrayLike = 0.0) -> NDArray[np.complex128]:

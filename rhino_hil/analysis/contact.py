@@ -1,0 +1,399 @@
+"""The thesis's stiff-surface experiment (§4.5, Fig. 4-9) on the virtual Rhino: one cell, its prediction, a map.
+
+The experiment of ``rhino-hil scenario run stiff-surface``: the pen presses *vertically* on a
+hard, undamped horizontal plate (the thesis's environment, eqs. 3-3, 3-10, 4-8: ``F = K_E``;
+``B_E`` settable, 0 by default) with the thesis's design gains: stiffness-only reference model
+``x_d = r + K^-1 f`` (eq. 4-2) with ``K_z = k_desired``, workspace gain ``P = I`` (Fig. 4-2),
+joint PI ``40 (s + 1)/s`` (eq. 4-6).  The loop multiplier of the contact axis is
+``mu = P (1 + K_E / K)`` (:mod:`.sampled`); :func:`predicted_critical_mu` is the ``mu`` at which the
+exact linearised sampled loop with the same period, latency and environment damping loses
+stability, and the run says whether the contact oscillates.
+
+Latency.  In lockstep the device applies each command at the sample (latency 0 in device
+time).  :class:`ContactApp` adds a latency ``L = m T + eps`` on the host: whole periods as a
+true delay line, the fraction ``eps`` as the blend ``(1 - eps/T) u_k + (eps/T) u_{k-1}`` held
+over the period, which the exact analysis models as such
+(:attr:`~rhino_hil.analysis.sampled.SampledLoop.latency_model` ``"blend"``; it moves the
+boundary by 0.1 % against a true delay at 0.5 ms: 225.6 vs 225.3).
+
+Quantisation (encoder counts, load-cell counts, the thesis's 16-bit arithmetic) does not move
+the boundary of a linear loop; it sets the floor of what "steady" can mean, which the
+oscillation metric's thresholds (:mod:`rhino_hil.scenario_metrics`) stand above.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .. import kinematics as kin
+from .. import thesis_defaults as td
+from ..app import ImpedanceApp
+from ..errors import LinkError
+from ..state import G_TO_N, RobotState
+from .robustness import AnalysisError
+from .sampled import SampledLoop
+
+__all__ = [
+    "SURFACE_HEIGHT_M",
+    "SURFACE_RADIUS_M",
+    "ContactApp",
+    "SurfaceExperiment",
+    "device_url",
+    "predicted_critical_mu",
+    "simulate_cell",
+    "simulate_map",
+    "surface_program",
+    "surface_scene_text",
+]
+
+SURFACE_HEIGHT_M = 0.05
+"""Plate height: the table height of the writing scenes (the same pose as the stability map's, r = 0.30 m)."""
+SURFACE_RADIUS_M = 0.27
+"""Radius of the press: inside the writing range (0.24-0.30 m) with the elbow clear of its stop."""
+START_GAP_M = 0.015
+"""The arm powers up with the pen this far above the plate (it sags a few mm under gravity before the
+PI's integral takes the load)."""
+ABOVE_M = 0.008
+"""Stiff position hold this far above the plate before the impedance approach."""
+TOUCH_MM_S = 2.0
+"""Speed of the reference through the plate's surface: the touch is no impact."""
+KICK_MAX_G = 150.0
+"""The kick's force step ``K dz`` is capped at this (a stiff K would otherwise reach the 450 g supervisor limit)."""
+SETTLE_S = 0.4
+"""Pressing at the static force before the kick."""
+KICK_V = 3.0
+"""At the ``kick`` waypoint the reference steps down by what makes the proportional term jump by this
+many volts: well above the arm motors' 0.8 V friction deadband, so that stiction (which holds a
+pressing pen still below about 0.8 V) does not hide a linear instability (measured: without it the
+contact stays still at mu = 1500, three times the predicted boundary), and small against the
+force range (a 3 V step is ``K * 17 mm``: 35 g at K = 20 N/m)."""
+
+
+@dataclass(frozen=True)
+class SurfaceExperiment:
+    """One stiff-surface run: the surface, the desired stiffness, the latency.
+
+    Attributes
+    ----------
+    k_env_n_m
+        Plate stiffness ``K_E`` [N/m].
+    b_env_n_s_m
+        Plate damping ``B_E`` [N s/m] (the thesis's environment has none).
+    k_desired_n_m
+        Desired vertical stiffness ``K_z`` of the reference model [N/m].
+    latency_ms
+        Sample-to-command latency [ms] (host side, :class:`ContactApp`).
+    p_gain
+        Workspace gain ``P`` on every task axis (the thesis's design value 1).
+    force_g
+        Static pen force the reference asks for [g]: the reference goes ``f / K`` below the plate.
+    hold_s
+        Time pressing at that force.
+    arithmetic
+        Host controller arithmetic: ``float`` or ``thesis`` (16-bit integers, 1-degree sine table).
+    """
+
+    k_env_n_m: float = 1.0e4
+    b_env_n_s_m: float = 0.0
+    k_desired_n_m: float = 20.0
+    latency_ms: float = 0.0
+    p_gain: float = 1.0
+    force_g: float = 100.0
+    hold_s: float = 1.5
+    arithmetic: str = "float"
+
+    def __post_init__(self) -> None:
+        if not (self.k_env_n_m > 0 and math.isfinite(self.k_env_n_m)):
+            raise AnalysisError(f"env stiffness must be > 0 N/m, got {self.k_env_n_m}")
+        if not (self.b_env_n_s_m >= 0 and math.isfinite(self.b_env_n_s_m)):
+            raise AnalysisError(f"env damping must be >= 0 N s/m, got {self.b_env_n_s_m}")
+        if not (self.k_desired_n_m > 0 and math.isfinite(self.k_desired_n_m)):
+            raise AnalysisError(f"desired stiffness must be > 0 N/m, got {self.k_desired_n_m}")
+        if not (0.0 <= self.latency_ms <= 20.0):
+            raise AnalysisError(f"latency must lie in 0..20 ms, got {self.latency_ms}")
+        if not (self.p_gain > 0 and math.isfinite(self.p_gain)):
+            raise AnalysisError(f"p_gain must be > 0, got {self.p_gain}")
+        if self.arithmetic not in ("float", "thesis"):
+            raise AnalysisError(f"arithmetic must be 'float' or 'thesis', got {self.arithmetic!r}")
+
+    @property
+    def mu(self) -> float:
+        """Loop multiplier of the contact axis, ``P (1 + K_E / K)``."""
+        return self.p_gain * (1.0 + self.k_env_n_m / self.k_desired_n_m)
+
+    @property
+    def depth_m(self) -> float:
+        """How far below the plate the reference presses (``f / K``, eq. 4-2)."""
+        return self.force_g * G_TO_N / self.k_desired_n_m
+
+    def loop(self) -> SampledLoop:
+        """The sampled loop of this run (thesis timing, host-emulated latency)."""
+        return SampledLoop(latency_s=self.latency_ms * 1e-3, latency_model="blend")
+
+
+def predicted_critical_mu(exp: SurfaceExperiment, mu_max: float = 1e5) -> float:
+    """``mu`` at which the exact sampled loop of ``exp`` (its latency, its ``B_E``) loses stability.
+
+    ``K_E`` varies, everything else is kept: the damping multiplier ``nu = P B_E / K`` [s] is
+    fixed, ``mu = P (1 + K_E / K)`` grows.  Computed on one joint's loop
+    (:meth:`SampledLoop.scalar_radius`), which is exact for the Rhino's identical joints.
+    ``inf`` if the loop is stable up to ``mu_max``.
+    """
+    nu = exp.p_gain * exp.b_env_n_s_m / exp.k_desired_n_m
+    return exp.loop().critical_gain_at_damping(nu, mu_max)
+
+
+def _physics_overrides_supported() -> bool:
+    """Whether the device's scene schema has the issue-13 non-ideality tables (docs/PHYSICS_INTERFACE.md)."""
+    try:
+        from virtual_rhino import scene as vscene
+    except ImportError:  # pragma: no cover - the device package ships with the host
+        return False
+    return hasattr(vscene, "override_scene") and hasattr(vscene, "parse_scene_sets")
+
+
+def surface_scene_text(exp: SurfaceExperiment) -> str:
+    """Scene file: a frictionless horizontal plate (``K_E``, ``B_E``) at :data:`SURFACE_HEIGHT_M`, pen above it.
+
+    The non-idealities of the device are switched off by :func:`device_url` (``ideal=true``).
+    """
+    theta = kin.inverse([SURFACE_RADIUS_M, SURFACE_HEIGHT_M + START_GAP_M, 0.0], "cylindrical")
+    init = [float(theta[0]), float(theta[1]), 0.0, 0.0, 0.0, 0.0]
+    return (
+        "version = 1\n"
+        'name = "stiff_surface"\n'
+        f'description = "thesis Fig. 4-9 cell: plate K_E = {exp.k_env_n_m:g} N/m, B_E = {exp.b_env_n_s_m:g} N s/m"\n'
+        "\n[nominal]\n"
+        f"plate_height_m = {SURFACE_HEIGHT_M}\n"
+        f"stiffness_n_m = {exp.k_env_n_m:.9g}\n"
+        f"damping_n_s_m = {exp.b_env_n_s_m:.9g}\n\n"
+        "[arm]\n"
+        f"initial_rad = [{', '.join(f'{v:.9f}' for v in init)}]\n\n"
+        "[tool]\nmass_g = 10.0\nwidth_m = 0.010\npreload_n = 8.0\n\n"
+        "[[plane]]\n"
+        'name = "plate"\n'
+        f"point_m = [0.0, 0.0, {SURFACE_HEIGHT_M}]\n"
+        "normal = [0.0, 0.0, 1.0]\n"
+        f"stiffness_n_m = {exp.k_env_n_m:.9g}\n"
+        f"damping_n_s_m = {exp.b_env_n_s_m:.9g}\n"
+        "friction = 0.0\n"
+    )
+
+
+def device_url(scene_path: str, seed: int = 1) -> str:
+    """``spawn:`` URL of a lockstep virtual Rhino serving ``scene_path``.
+
+    Where the device has the issue-13 physics (docs/PHYSICS_INTERFACE.md) everything but the
+    plate is made ideal (``scene-set=ideal=true``: rigid pen and drive, ideal cells, no
+    device compute delay, no stick-slip), so that the loop is the thesis's linear one plus the
+    arm's own dynamics, and the latency is the host's alone.
+    """
+    from urllib.parse import urlencode
+
+    query: dict[str, str] = {"scene": scene_path, "lockstep": "1", "seed": str(int(seed))}
+    if _physics_overrides_supported():
+        query["scene-set"] = "ideal=true"
+    return "spawn:?" + urlencode(query, safe="/=,")
+
+
+def surface_program(exp: SurfaceExperiment) -> dict[str, Any]:
+    """The press as a program: down to the plate, through it slowly, to ``f / K`` below it, hold, lift.
+
+    Every impedance segment has ``K = (2000, k_desired, 180)`` (writing preset laterally) and
+    ``P = p_gain`` on all three axes.
+    """
+    z_s = SURFACE_HEIGHT_M
+    writing = td.PRESETS["writing"]["cylindrical"]
+    stiff = [writing[0].stiffness, exp.k_desired_n_m, writing[2].stiffness]
+    p = [exp.p_gain] * 3
+    r = SURFACE_RADIUS_M
+
+    def wp(name: str, z: float, speed: float, **extra: Any) -> dict[str, Any]:
+        return {"name": name, "r_m": r, "z_m": z, "psi_rad": 0.0, "speed_mm_s": speed, "impedance": True,
+                "preset": "writing", "stiffness": stiff, "p_gain": p, **extra}
+
+    return {
+        "version": 1, "name": "stiff-surface", "frame": "cylindrical",
+        "description": (
+            f"press vertically on a plate K_E = {exp.k_env_n_m:g} N/m, B_E = {exp.b_env_n_s_m:g} N s/m with "
+            f"K_z = {exp.k_desired_n_m:g} N/m, P = {exp.p_gain:g}: mu = {exp.mu:.4g}"
+        ),
+        "waypoints": [
+            {"name": "above", "r_m": r, "z_m": z_s + ABOVE_M, "psi_rad": 0.0, "speed_mm_s": 20.0,
+             "impedance": False, "preset": "stiff", "dwell_s": 0.5},
+            wp("near", z_s + 0.001, 10.0, accel_mm_s2=50.0, dwell_s=0.1),
+            wp("touch", z_s - 0.0005, TOUCH_MM_S, accel_mm_s2=20.0, contact=True),
+            wp("press", z_s - exp.depth_m, 40.0, accel_mm_s2=200.0, contact=True),
+            wp("hold", z_s - exp.depth_m, 40.0, dwell_s=SETTLE_S, contact=True),
+            wp("kick", z_s - exp.depth_m, 40.0, dwell_s=exp.hold_s, contact=True),
+            wp("lift", z_s + 0.004, 40.0, accel_mm_s2=200.0),
+        ],
+    }
+
+
+class ContactApp(ImpedanceApp):
+    """:class:`~rhino_hil.app.ImpedanceApp` with a host-side command latency and the controller's arithmetic switch.
+
+    Parameters
+    ----------
+    latency_ms
+        ``m T + eps``: the commands leave ``m`` periods late, blended with the previous one for
+        the fraction ``eps / T`` (module docstring).  The log shows the controller's output.
+    arithmetic
+        ``float`` or ``thesis`` (:meth:`rhino_hil.impedance.ImpedanceController.set_arithmetic`).
+    **kwargs
+        As for :class:`~rhino_hil.app.ImpedanceApp`.
+    """
+
+    def __init__(
+        self, latency_ms: float = 0.0, arithmetic: str = "float", kick_v: float = KICK_V, **kwargs: Any
+    ) -> None:
+        self.latency_ms = float(latency_ms)
+        self.arithmetic = arithmetic
+        self.kick_v = float(kick_v)
+        self._line: deque[np.ndarray] = deque()
+        self._kick = np.zeros(3)
+        super().__init__(**kwargs)
+
+    def _build(self, voltage_limit_v: float, limits: Any, forces: Any) -> None:
+        super()._build(voltage_limit_v, limits, forces)
+        if self.arithmetic != "float":
+            from ..thesis_arith import enable_thesis_arithmetic
+
+            enable_thesis_arithmetic(self.ctrl)
+        ctrl = self.ctrl
+        plain = ctrl.set_reference
+
+        def set_reference(r_task: Any) -> None:  # the program's reference plus the kick's step
+            plain(np.asarray(r_task, dtype=float) + self._kick)
+
+        ctrl.set_reference = set_reference  # type: ignore[method-assign]
+
+    def _update_kick(self, theta: np.ndarray) -> None:
+        """Step the reference down at the waypoint named ``kick``; take the step back after it."""
+        prog = self.program
+        idx, _ = self.motion.contact_expected(prog)
+        at_kick = prog is not None and 0 <= idx < len(prog) and prog.waypoints[idx].name == "kick"
+        if at_kick and not self._kick.any() and self.kick_v > 0.0:
+            th = np.zeros(6)
+            th[:3] = theta[:3]
+            jac = kin.jacobian(th, "cylindrical")
+            per_m = float(np.linalg.norm(np.linalg.solve(jac, np.array([0.0, 1.0, 0.0]))))
+            p_z = float(self.ctrl.gains[1].p_gain)
+            dz = self.kick_v / (td.PI_KP_V_PER_RAD * max(p_z, 1e-6) * per_m)
+            k_z = float(self.ctrl.gains[1].stiffness)
+            if math.isfinite(k_z) and k_z > 0:
+                dz = min(dz, KICK_MAX_G * G_TO_N / k_z)
+            self._kick = np.array([0.0, -dz, 0.0])
+        elif not at_kick and self._kick.any():
+            self._kick = np.zeros(3)
+
+    def step(self, state: RobotState) -> np.ndarray:
+        """The app's cycle, then the latency: the output is the command of ``m`` (and ``m + 1``) periods ago."""
+        self._update_kick(np.asarray(state.joint_rad, dtype=float))
+        volts = np.asarray(super().step(state), dtype=float)
+        if self.latency_ms <= 0.0:
+            return volts
+        ratio = self.latency_ms * 1e-3 / self.period_s
+        m = math.floor(ratio + 1e-9)
+        frac = max(0.0, ratio - m)
+        self._line.append(volts)
+        while len(self._line) > m + 2:
+            self._line.popleft()
+        hist = list(self._line)
+        zero = np.zeros_like(volts)
+        cur = hist[-1 - m] if len(hist) > m else zero
+        prev = hist[-2 - m] if len(hist) > m + 1 else zero
+        if not state.enabled:
+            self._line.clear()
+            return volts
+        return np.asarray((1.0 - frac) * cur + frac * prev, dtype=float)
+
+
+def simulate_cell(
+    k_desired_n_m: float,
+    k_env_n_m: float,
+    *,
+    latency_ms: float = 0.0,
+    b_env_n_s_m: float = 0.0,
+    hold_s: float = 1.0,
+    seed: int = 1,
+    arithmetic: str = "float",
+) -> dict[str, Any]:
+    """One cell of the simulated Fig. 4-9: ``rhino-hil scenario run stiff-surface`` with these parameters.
+
+    Returns the scenario's result (``mu``, ``predicted_critical_mu``, ``oscillating`` ...) plus
+    ``stable`` (finished, no supervisor trip, not oscillating) and ``predicted_stable``
+    (``mu < predicted_critical_mu``).  Callable per cell, so a parallel sweep can farm cells out.
+    """
+    from ..scenarios import run_scenario
+
+    opts = {"k_desired_n_m": float(k_desired_n_m), "k_env_n_m": float(k_env_n_m), "latency_ms": float(latency_ms),
+            "b_env_n_s_m": float(b_env_n_s_m), "hold_s": float(hold_s), "arithmetic": arithmetic}
+    try:
+        res = run_scenario("stiff-surface", seed=seed, options=opts)
+    except LinkError:  # a loaded machine can miss the 30 s handshake once; the run itself is deterministic
+        res = run_scenario("stiff-surface", seed=seed, options=opts)
+    res["stable"] = bool(res["finished"] and not res["supervisor_tripped"] and not res["oscillating"])
+    res["predicted_stable"] = bool(res["mu"] < res["predicted_critical_mu"])
+    return res
+
+
+def simulate_map(
+    k_desired_n_m: Any,
+    k_env_n_m: Any,
+    *,
+    latency_ms: float = 0.0,
+    b_env_n_s_m: float = 0.0,
+    hold_s: float = 1.0,
+    seed: int = 1,
+    cache_dir: str | None = None,
+) -> dict[str, Any]:
+    """:func:`simulate_cell` over a grid (cached per cell as JSON), against the exact sampled analysis.
+
+    Returns
+    -------
+    dict
+        ``cells`` (row-major over ``k_desired``), ``agreement`` (share of cells where the run and
+        the prediction agree) and ``disagreements`` (the cells that do not, with their ``mu``).
+    """
+    import hashlib
+    import json
+    import os
+    from pathlib import Path
+
+    base = Path(cache_dir) if cache_dir else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    cdir = base / "rhino-hil" / "stiff-surface-map" if not cache_dir else base
+    cdir.mkdir(parents=True, exist_ok=True)
+    cells = []
+    for k in np.asarray(k_desired_n_m, dtype=float):
+        for ke in np.asarray(k_env_n_m, dtype=float):
+            key = json.dumps([MAP_VERSION, float(k), float(ke), latency_ms, b_env_n_s_m, hold_s, seed])
+            fn = cdir / (hashlib.sha256(key.encode()).hexdigest()[:20] + ".json")
+            if fn.exists():
+                cells.append(json.loads(fn.read_text(encoding="utf-8")))
+                continue
+            res = simulate_cell(float(k), float(ke), latency_ms=latency_ms, b_env_n_s_m=b_env_n_s_m, hold_s=hold_s,
+                                seed=seed)
+            fn.write_text(json.dumps(res, default=float), encoding="utf-8")
+            cells.append(res)
+    agree = [c["stable"] == c["predicted_stable"] for c in cells]
+    return {
+        "cells": cells,
+        "agreement": float(np.mean(agree)) if cells else math.nan,
+        "disagreements": [
+            {"k_desired_n_m": c["k_desired_n_m"], "k_env_n_m": c["k_env_n_m"], "mu": c["mu"],
+             "predicted_critical_mu": c["predicted_critical_mu"], "stable": c["stable"],
+             "oscillation_rms_g": c.get("oscillation_rms_g")}
+            for c, ok in zip(cells, agree, strict=True) if not ok
+        ],
+    }
+
+
+MAP_VERSION = 1
+"""Bump when the experiment changes: cached cells of older versions are ignored."""
