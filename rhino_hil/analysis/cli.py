@@ -297,7 +297,7 @@ def _cmd_port(args: argparse.Namespace) -> int:
         r = rep[name]
         print(f"  {name:10s} Z_port within 10 % of the command up to {r['band_10pct_rad_s']} rad/s; "
               f"min Re Z_v {r['min_re_zv_n_s_m']:.4g} N s/m at {r['min_re_zv_at_rad_s']:.4g} rad/s "
-              f"({'passive' if r['passive'] else 'not passive from %.4g rad/s' % r['non_passive_from_rad_s']})")
+              f"({'passive' if r['passive'] else 'not passive from {:.4g} rad/s'.format(r['non_passive_from_rad_s'])})")
     for row in rep.get("z_width", []):
         print(f"  Z-width: B_E = {row['b_env_n_s_m']:5g} N s/m -> K_E < {row['max_k_env_n_m']} N/m")
     if "singular_value_test" in rep:
