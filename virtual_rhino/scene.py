@@ -1,6 +1,6 @@
 """Scenes: what the virtual Rhino's tool can touch, as TOML files.
 
-The built-in scenes live in ``virtual_rhino/scenes/`` (``free table pad frame wall crank``);
+The built-in scenes live in ``virtual_rhino/scenes/`` (``free table pad frame wall crank plate``);
 any other file is loaded by path.  Files are data only (:mod:`tomllib`); every problem raises
 :class:`protocol.errors.FileFormatError` naming the file, the line and the field.
 
@@ -30,7 +30,7 @@ Schema (version 1; all lengths in metres, angles in radians unless the key says 
     normal = [0.0, 0.0, 1.0]          # outward (towards the tool); normalised on load
     offset_range_m = 0.0254           # true surface = nominal + U(-a, a) along the normal (seeded)
     stiffness_n_m = 2.0e4             # normal spring, 1 .. 1e7
-    damping_n_s_m = 30.0              # normal damper
+    damping_n_s_m = 0.0               # normal damper B_E (0 in every built-in scene: the pen damps)
     friction = 0.3                    # Coulomb coefficient along the surface
     half_size_m = [0.15, 0.10]        # optional: a bounded sheet (half extents in its plane)
     depth_m = 0.03                    # optional: no contact beyond this penetration (thin sheets)
@@ -47,6 +47,34 @@ Schema (version 1; all lengths in metres, angles in radians unless the key says 
     tilt_period_s = 12.0
     tilt_axis_rad = 0.0               # direction of that axis in the xy plane
     start_s = 5.0
+
+    [pen]                             # optional (issue 13; defaults and sources: physics/constants.py)
+    stiffness_n_m = 3000.0            # tip spring, in series with every surface
+    damping_n_s_m = 5.0
+    rigid = false                     # true: f = K_E delta + B_E delta' exactly
+
+    [drive]                           # optional: motor (encoder) to link of elbow, shoulder, waist
+    backlash_rad = [0.004, 0.004, 0.004]
+    stiffness_nm_per_rad = [2000.0, 2000.0, 2000.0]
+    damping_nm_s_per_rad = [4.6, 6.0, 6.0]
+    rigid = false
+
+    [friction]                        # optional: the arm joints' gear trains
+    static_ratio = 1.3                # breakaway / sliding
+    load_coefficient = 0.1            # sliding grows by this fraction of the gear torque
+
+    [cell]                            # optional: the load cells
+    natural_hz = 200.0                # flexure mode with jaw and object
+    damping_ratio = 0.03
+    inertia = true                    # eq. 2-2: m_E a in the sensed force
+    outboard_mass_g = 5.0
+    ideal = false                     # true: no flexure mode
+
+    [device]                          # optional: when new voltages reach the motors
+    compute_delay_us = 100.0
+    mux_slot_us = 0.0                 # multiplexed output: motor i is i slots later
+
+    Any field can be overridden per run: :func:`override_scene` (``--scene-set KEY=VALUE``).
 
     [crank]                           # optional: a crank with a vertical axis the tool can turn
     center_m = [0.25, 0.0, 0.02]      # axis position; z = bottom of the handle socket
@@ -86,9 +114,9 @@ __all__ = [
     "DeviceSpec",
     "DriveSpec",
     "FrictionSpec",
+    "MotionSpec",
     "PenSpec",
     "PhysicsSpec",
-    "MotionSpec",
     "PlaneSpec",
     "Scene",
     "StepSpec",
@@ -400,9 +428,7 @@ def _physics(chk: _Checker, d: dict[str, Any]) -> PhysicsSpec:
         if table not in d:
             continue
         td = chk.table(d[table], table, tuple(fields))
-        values = {
-            key: _check_value(chk.error, f"{table}.{key}", *fields[key], raw) for key, raw in td.items()
-        }
+        values = {key: _check_value(chk.error, f"{table}.{key}", *fields[key], raw) for key, raw in td.items()}
         parts[table] = _PHYSICS_CLASSES[table](**values)
     return PhysicsSpec(**parts)
 
@@ -803,9 +829,7 @@ def override_scene(scene: Scene, sets: Mapping[str, object]) -> Scene:
             if pname != "*" and pname not in names:
                 raise _override_error(key, f"scene {scene.name!r} has no plane {pname!r} (planes: {names or 'none'})")
             value = _coerce(key, *_PLANE_FIELDS[fname], raw)
-            planes = tuple(
-                replace(p, **{fname: value}) if pname in ("*", p.name) else p for p in scene.planes
-            )
+            planes = tuple(replace(p, **{fname: value}) if pname in ("*", p.name) else p for p in scene.planes)
             scene = replace(scene, planes=planes)
         elif key in _WORLD_FIELDS:
             value = _coerce(key, *_WORLD_FIELDS[key], raw)

@@ -119,6 +119,8 @@ def gear_ratio_from_counts(counts_per_rad: float) -> float:
         the waist (416.67), 758.8 for the wrist (724.6), 240.0 for wrist rotate (4 counts/deg).
     """
     return 2.0 * math.pi * counts_per_rad / ENCODER_COUNTS_PER_MOTOR_REV
+
+
 VOLTAGE_LIMIT_V = 12.0
 """Drive saturation: 12 V DC gear motors (field notes, XR-1)."""
 
@@ -424,13 +426,17 @@ DRIVE_BACKLASH_RAD: tuple[float, float, float] = (0.004, 0.004, 0.004)
 """Total play at each arm joint (assumed, because no figure is published: the motor gearhead's
 ~1 deg of play divided by a final reduction of ~5.5, plus the final spur stage or chain slack:
 about 0.25 deg, 2 encoder counts, 1 mm at the pen)."""
-DRIVE_STIFFNESS_NM_PER_RAD: tuple[float, float, float] = (500.0, 500.0, 500.0)
-"""Torsional stiffness of the transmission at the joint (assumed, because no figure is published:
-a #25 steel roller chain has EA ~ 3e5 N; a 0.2 m span on a 20 mm sprocket gives k r^2 / L ~ 600 N m/rad,
-in series with the gear meshes; the shoulder sags 4.7 mrad (1 mm at the pen) under gravity)."""
-DRIVE_DAMPING_NM_S_PER_RAD: tuple[float, float, float] = (0.4, 0.5, 0.5)
-"""Structural damping of the transmission (assumed, because steel chain and gear meshes have damping
-ratios of a few percent: 5 % of critical against the link inertia, ``2 0.05 sqrt(k D)``)."""
+DRIVE_STIFFNESS_NM_PER_RAD: tuple[float, float, float] = (2000.0, 2000.0, 2000.0)
+"""Torsional stiffness of the transmission at the joint (assumed, because no XR-1 figure is published:
+2000 N m/rad is 2.7e4 N/m at the pen per joint (a 5 N push moves it 0.2 mm), typical of small geared
+arms; the shoulder sags 0.4 mrad (0.1 mm at the pen) under gravity.  Measured: at 500 N m/rad
+(7e3 N/m at the pen, what one strand of #25 chain on a 20 mm sprocket would give alone) the
+writing demo's contact oscillates at 13.5 Hz: the encoder on the motor makes the force loop
+non-collocated across the link mode)."""
+DRIVE_DAMPING_NM_S_PER_RAD: tuple[float, float, float] = (4.6, 6.0, 6.0)
+"""Damping of the transmission (assumed, because a tooth or roller hitting its flank in a lubricated
+gear mesh or chain is strongly inelastic, restitution ~0.3-0.4: 30 % of critical against the link
+inertia, ``2 0.3 sqrt(k D)``; with a few percent the link rattles in its play for seconds)."""
 
 FRICTION_STATIC_RATIO = 1.3
 """Breakaway over sliding friction of the arm joints' gear trains (assumed, because lubricated

@@ -23,13 +23,31 @@ methods read it (DESIGN §2).  One substep of length ``h`` (at most :data:`MAX_S
 4. **Joint Coulomb friction** (thesis Fig. 4-3), the same set-valued law per joint.
 5. **Positions** by the trapezoidal rule; inelastic hard end stops.
 
+Non-idealities (issue 13; each set in the scene, docs/PHYSICS_INTERFACE.md, and all off with
+``ideal``, which runs exactly the issue-3 plant above):
+
+* **Drive** (``[drive]``): with ``rigid = false`` each arm joint is two bodies, the motor side
+  (reflected rotor, back-EMF damping, drive torque, gear friction; what the encoder counts,
+  thesis §4.2) and the link side (the Lagrangian arm, the joint's viscous bearing friction,
+  the contact), joined by a spring-damper with a dead zone (backlash), solved implicitly
+  (:func:`_gear`; elbow and shoulder together through D12).  ``_substep_drive``.
+* **Friction** (``[friction]``): breakaway from rest at ``static_ratio`` times the sliding level,
+  and a sliding level that grows by ``load_coefficient`` times the torque through the gears.
+* **Pen** (``[pen]``): the tip's spring and damper in series with every surface (massless node,
+  trapezoidal; ``Surface.pen_x`` holds the tip's compression).
+* **Cells** (``[cell]``): the sensed force is the contact force minus the held mass's ``m_E a``
+  (eq. 2-2) through the cells' flexure mode (:meth:`_sense`, exact per step).
+* **Device** (``[device]``): a new voltage set reaches motor i ``compute_delay + i mux_slot``
+  after the step starts (:meth:`_delayed_volts`; inside a substep the time average).
+
 Simplifications, stated: armature inductance is neglected (L/R ~ 1 ms against tau = 0.1 s);
-static and sliding friction are equal; the wrist holds the tool vertical whatever the wrist
-motor does (DESIGN §1), so wrist, wrist rotate and gripper are geared motors only (wrist rotate
-turns the load cells' frame, the gripper squeezes the held object); the tool is rigid; contact
-and friction impulses are resolved in one sequential pass per substep (joint friction uses each
-joint's own inertia, the shoulder-elbow coupling D12 being 1.5 % of it); only absolute end
-stops exist (the forearm could be driven through the upper arm: no real program does that).
+the wrist holds the tool vertical whatever the wrist motor does (DESIGN §1), so wrist, wrist
+rotate and gripper are geared motors only, with equal static and sliding friction (wrist rotate
+turns the load cells' frame, the gripper squeezes the held object); the tool and the cells'
+deflection (< 0.1 mm) do not enter the contact geometry; contact and friction impulses are
+resolved in one sequential pass per substep (joint friction uses each joint's own inertia, the
+shoulder-elbow coupling D12 being 1.5 % of it); only absolute end stops exist, on the link (the
+forearm could be driven through the upper arm: no real program does that).
 Zero volts is the H-bridge shorting the winding (sign-magnitude drive at zero duty): back-EMF
 braking, through which gravity slowly back-drives a stretched arm.
 
@@ -213,9 +231,7 @@ class Plant:
             self.crank = Crank(scene.crank, rng.uniform(lo, hi))
         # the non-idealities of issue 13 (scene [pen] [drive] [friction] [cell] [device])
         ph = scene.physics
-        self._pen: tuple[float, float] | None = (
-            None if ph.pen.rigid else (ph.pen.stiffness_n_m, ph.pen.damping_n_s_m)
-        )
+        self._pen: tuple[float, float] | None = None if ph.pen.rigid else (ph.pen.stiffness_n_m, ph.pen.damping_n_s_m)
         self._rigid = ph.drive.rigid
         self._gap = ph.drive.backlash_rad
         self._kg = ph.drive.stiffness_nm_per_rad
@@ -225,6 +241,9 @@ class Plant:
         self._plain_friction = self._static == 1.0 and self._load == 0.0
         self._fch = (0.0, 0.0, 0.0)
         self._jm: tuple[float, ...] = (0.0, 0.0, 0.0)
+        # a compliant drive puts the joint's viscous friction on the link (bearings), the rest on the motor
+        self._bv = [m[i].viscous_nm_s for i in (ELBOW, SHOULDER, WAIST)]
+        self._bm = [m[i].damping_nm_s - m[i].viscous_nm_s for i in (ELBOW, SHOULDER, WAIST)]
         # motor side (joint units) of a compliant drive: at rest, holding the link against gravity
         self._qm = list(self._q)
         self._wm = [0.0, 0.0, 0.0]
@@ -380,7 +399,7 @@ class Plant:
             fc[2] * h,
         )
         # motor side of a compliant drive: rotor plus half-step damping, and its friction impulse
-        self._jm = tuple(jr[i] + hb * b[i] for i in range(3))
+        self._jm = tuple(jr[i] + hb * self._bm[i] for i in range(3))
         self._fch = (fc[0] * h, fc[1] * h, fc[2] * h)
         if self._cell_live:
             self._cell_phi = _oscillator_zoh(self._cell_w, self._cell_zeta, dt_s)
@@ -471,22 +490,42 @@ class Plant:
         s1, c1, s2, c2 = sin(qs), cos(qs), sin(qe), cos(qe)
         sp, cp = sin(qw), cos(qw)
         m11, d12, m22, iz, h1, h2, hp = self.arm.terms(s1, c1, s2, c2, vs, ve, vw)
-        b, ku = self._b, self._ku
+        b, bv, ku = self._bm, self._bv, self._ku
         hb = 0.5 * h
         jme, jms, jmw = self._jm
-        mp = iz
+        # link side: the joint's viscous (bearing) friction, trapezoidal like the motor's damping
+        m11 += hb * bv[1]
+        m22 += hb * bv[0]
+        mp = iz + hb * bv[2]
         det = m11 * m22 - d12 * d12
         wme, wms, wmw = wm
         # motor speeds and link speeds without the gear torque
         pe = wme + h * (ku[0] * u[ELBOW] - b[0] * wme) / jme
         ps = wms + h * (ku[1] * u[SHOULDER] - b[1] * wms) / jms
         pw = wmw + h * (ku[2] * u[WAIST] - b[2] * wmw) / jmw
-        ls = vs + h * (m22 * -h1 - d12 * -h2) / det
-        le = ve + h * (m11 * -h2 - d12 * -h1) / det
-        lw = vw + h * -hp / mp
+        t1, t2, tp = -h1 - bv[1] * vs, -h2 - bv[0] * ve, -hp - bv[2] * vw
+        ls = vs + h * (m22 * t1 - d12 * t2) / det
+        le = ve + h * (m11 * t2 - d12 * t1) / det
+        lw = vw + h * tp / mp
         gap, kg, cg = self._gap, self._kg, self._cg
-        ge = _gear(qm[0] - qe, wme - ve, pe - le, gap[0], kg[0], cg[0], h, 1.0 / jme + m11 / det)
-        gs = _gear(qm[1] - qs, wms - vs, ps - ls, gap[1], kg[1], cg[1], h, 1.0 / jms + m22 / det)
+        ge_mob, gs_mob = 1.0 / jme + m11 / det, 1.0 / jms + m22 / det
+        ge = _gear(qm[0] - qe, wme - ve, pe - le, gap[0], kg[0], cg[0], h, ge_mob)
+        gs = _gear(qm[1] - qs, wms - vs, ps - ls, gap[1], kg[1], cg[1], h, gs_mob)
+        if ge != 0.0 and gs != 0.0:  # both meshes engaged: solve them together through the coupling D12
+            # _gear_pair written out: (I + A h G) tau = r with G the 2x2 mobility, A = diag(k h/4 + c/2)
+            ae = 0.25 * kg[0] * h + 0.5 * cg[0]
+            as_ = 0.25 * kg[1] * h + 0.5 * cg[1]
+            he, hs = 0.5 * gap[0], 0.5 * gap[1]
+            re = kg[0] * (qm[0] - qe - (he if ge > 0.0 else -he)) + ae * (wme - ve + pe - le)
+            rs = kg[1] * (qm[1] - qs - (hs if gs > 0.0 else -hs)) + as_ * (wms - vs + ps - ls)
+            g12 = -d12 / det
+            a11, a12 = 1.0 + ae * h * ge_mob, ae * h * g12
+            a21, a22 = as_ * h * g12, 1.0 + as_ * h * gs_mob
+            dd = a11 * a22 - a12 * a21
+            xe = (a22 * re - a12 * rs) / dd
+            xs = (a11 * rs - a21 * re) / dd
+            if not ((he > 0.0 and xe * ge <= 0.0) or (hs > 0.0 and xs * gs <= 0.0)):
+                ge, gs = xe, xs  # else a flank separates: keep the one-at-a-time answer
         gw = _gear(qm[2] - qw, wmw - vw, pw - lw, gap[2], kg[2], cg[2], h, 1.0 / jmw + 1.0 / mp)
         pe -= h * ge / jme
         ps -= h * gs / jms
@@ -501,10 +540,25 @@ class Plant:
                 s1, c1, s2, c2, sp, cp, vs, ve, vw, 0.0, 0.0, 0.0, m11, m22, d12, det, mp, h, (ns, ne, nw)
             )
         # gear-train friction on the motor side, growing with the torque the gears carry
-        fh, ld = self._fch, self._load * h
-        pe = self._friction(pe, wme, jme, fh[0] + ld * abs(ge))
-        ps = self._friction(ps, wms, jms, fh[1] + ld * abs(gs))
-        pw = self._friction(pw, wmw, jmw, fh[2] + ld * abs(gw))
+        fh, ld, st = self._fch, self._load * h, self._static
+        lim = fh[0] + ld * (ge if ge > 0.0 else -ge)  # _friction written out, per joint
+        p = jme * pe
+        if ((-lim * st <= p <= lim * st) if wme == 0.0 else (-lim <= p <= lim)) or -lim <= p <= lim:
+            pe = 0.0
+        else:
+            pe -= (lim if pe > 0.0 else -lim) / jme
+        lim = fh[1] + ld * (gs if gs > 0.0 else -gs)
+        p = jms * ps
+        if ((-lim * st <= p <= lim * st) if wms == 0.0 else (-lim <= p <= lim)) or -lim <= p <= lim:
+            ps = 0.0
+        else:
+            ps -= (lim if ps > 0.0 else -lim) / jms
+        lim = fh[2] + ld * (gw if gw > 0.0 else -gw)
+        p = jmw * pw
+        if ((-lim * st <= p <= lim * st) if wmw == 0.0 else (-lim <= p <= lim)) or -lim <= p <= lim:
+            pw = 0.0
+        else:
+            pw -= (lim if pw > 0.0 else -lim) / jmw
         qm[0] += hb * (wme + pe)
         qm[1] += hb * (wms + ps)
         qm[2] += hb * (wmw + pw)
@@ -546,9 +600,24 @@ class Plant:
 
     def _world(
         self,
-        s1: float, c1: float, s2: float, c2: float, sp: float, cp: float,
-        vs: float, ve: float, vw: float, t1: float, t2: float, tp: float,
-        m11: float, m22: float, d12: float, det: float, mp: float, h: float,
+        s1: float,
+        c1: float,
+        s2: float,
+        c2: float,
+        sp: float,
+        cp: float,
+        vs: float,
+        ve: float,
+        vw: float,
+        t1: float,
+        t2: float,
+        tp: float,
+        m11: float,
+        m22: float,
+        d12: float,
+        det: float,
+        mp: float,
+        h: float,
         pred: tuple[float, float, float] | None = None,
     ) -> tuple[float, float, float, tuple[float, float, float]]:
         """Steps 1 to 3 with the world in it: crank, then contact and surface friction.
@@ -691,20 +760,24 @@ class Plant:
             return
         p11, p12, p21, p22 = self._cell_phi
         st = self._cell_state
-        out = []
-        for i, f in enumerate((fx, fy, fz)):
-            y, yd = st[2 * i], st[2 * i + 1]
-            e = y - f
-            if yd == 0.0 and e == 0.0:
-                out.append(y)
-                continue
-            y1 = f + p11 * e + p12 * yd
-            yd1 = p21 * e + p22 * yd
-            if abs(y1 - f) < 1e-9 and abs(yd1) < 1e-6:
-                y1, yd1 = f, 0.0  # settled: exactly the input, so a steady reading stays steady
-            st[2 * i], st[2 * i + 1] = y1, yd1
-            out.append(y1)
-        self._sensed = (out[0], out[1], out[2])
+        y0, d0, y1, d1, y2, d2 = st
+        if d0 != 0.0 or y0 != fx:
+            e = y0 - fx
+            y0, d0 = fx + p11 * e + p12 * d0, p21 * e + p22 * d0
+            if -1e-9 < y0 - fx < 1e-9 and -1e-6 < d0 < 1e-6:
+                y0, d0 = fx, 0.0  # settled: exactly the input, so a steady reading stays steady
+        if d1 != 0.0 or y1 != fy:
+            e = y1 - fy
+            y1, d1 = fy + p11 * e + p12 * d1, p21 * e + p22 * d1
+            if -1e-9 < y1 - fy < 1e-9 and -1e-6 < d1 < 1e-6:
+                y1, d1 = fy, 0.0
+        if d2 != 0.0 or y2 != fz:
+            e = y2 - fz
+            y2, d2 = fz + p11 * e + p12 * d2, p21 * e + p22 * d2
+            if -1e-9 < y2 - fz < 1e-9 and -1e-6 < d2 < 1e-6:
+                y2, d2 = fz, 0.0
+        self._cell_state = [y0, d0, y1, d1, y2, d2]
+        self._sensed = (y0, y1, y2)
 
     def _stable_substep_s(self) -> float:
         """Substep that keeps the stiffest contact mode at ``omega h <= OMEGA_H_MAX``.
@@ -720,7 +793,7 @@ class Plant:
         if self._pen is not None:
             kp = self._pen[0]
             ks = [kp * k / (kp + k) for k in ks]
-        k = max(ks + [self.scene.crank.stiffness_n_m if self.scene.crank else 0.0])
+        k = max([*ks, self.scene.crank.stiffness_n_m if self.scene.crank else 0.0])
         if k <= 0.0:
             return self.max_substep_s
         if self._rigid:

@@ -13,7 +13,7 @@ from plantkit import ideal_scene, ik, run, scene_from_text, servo
 
 from virtual_rhino.physics import Plant
 from virtual_rhino.physics.constants import ELBOW, MOTORS, SHOULDER, WAIST
-from virtual_rhino.scene import Scene, load_scene
+from virtual_rhino.scene import Scene
 
 
 def _press(plant: Plant, r_m: float, z_m: float, psi: float = 0.0) -> Callable[[Plant], np.ndarray]:
