@@ -194,7 +194,18 @@ def _cmd_stability(args: argparse.Namespace) -> int:
     )
     smap = stability_map(spec)
     slopes = boundary_slopes(spec)
-    if args.simulate:
+    if args.simulate and spec.axis == 1:
+        from .contact import simulate_map
+
+        ks = np.geomspace(args.sim_k_range[0], args.sim_k_range[1], args.simulate)
+        kes = np.geomspace(args.sim_k_env_range[0], args.sim_k_env_range[1], args.simulate)
+        sim = simulate_map(ks, kes, latency_ms=latency_s * 1e3, b_env_n_s_m=spec.env_damping_n_s_m,
+                           hold_s=args.sim_duration, seed=args.seed, cache_dir=args.cache)
+        for c in sim["cells"]:
+            c["k_task_n_m"] = c["k_desired_n_m"]
+        sim.update(scene="stiff-surface plate (scenario per cell)", agreement_with_exact=sim["agreement"])
+        smap.simulated = sim
+    elif args.simulate:
         from .lockstep import simulate_grid
 
         smap.simulated = simulate_grid(
@@ -352,7 +363,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--latency-ms", type=float, default=0.0, help="link latency (0 = lockstep)")
     p.add_argument("--measure-latency", metavar="URL", help="measure the turnaround on this device URL first")
     p.add_argument("--env-damping", type=float, default=0.0, help="environment damping [N s/m]")
-    p.add_argument("--simulate", type=int, default=0, metavar="N", help="N x N lockstep simulations (wall scene)")
+    p.add_argument("--simulate", type=int, default=0, metavar="N",
+                   help="N x N lockstep simulations (z: the stiff-surface scenario per cell; r: the wall scene)")
     p.add_argument("--sim-duration", type=float, default=1.5, help="seconds of device time per simulation")
     p.add_argument("--sim-k-range", type=_floats, default=[10.0, 300.0], help="desired stiffness range simulated [N/m]")
     p.add_argument("--sim-k-env-range", type=_floats, default=[1e3, 1e6], help="wall stiffness range simulated [N/m]")

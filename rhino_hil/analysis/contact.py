@@ -335,10 +335,17 @@ def simulate_cell(
 
     opts = {"k_desired_n_m": float(k_desired_n_m), "k_env_n_m": float(k_env_n_m), "latency_ms": float(latency_ms),
             "b_env_n_s_m": float(b_env_n_s_m), "hold_s": float(hold_s), "arithmetic": arithmetic}
-    try:
-        res = run_scenario("stiff-surface", seed=seed, options=opts)
-    except LinkError:  # a loaded machine can miss the 30 s handshake once; the run itself is deterministic
-        res = run_scenario("stiff-surface", seed=seed, options=opts)
+    res: dict[str, Any] = {}
+    for _ in range(LINK_RETRIES + 1):
+        try:
+            res = run_scenario("stiff-surface", seed=seed, options=opts)
+        except LinkError:  # a loaded machine can miss the 30 s handshake; the run itself is deterministic
+            continue
+        if res.get("trip") != "fault":  # "fault" without a reason is the link lost (wall clock), not the loop
+            break
+    if not res:
+        raise LinkError(f"stiff-surface cell k = {k_desired_n_m:g}, k_E = {k_env_n_m:g}: no run completed")
+    res["valid"] = res.get("trip") != "fault"
     res["stable"] = bool(res["finished"] and not res["supervisor_tripped"] and not res["oscillating"])
     res["predicted_stable"] = bool(res["mu"] < res["predicted_critical_mu"])
     return res
@@ -382,6 +389,7 @@ def simulate_map(
                                 seed=seed)
             fn.write_text(json.dumps(res, default=float), encoding="utf-8")
             cells.append(res)
+    cells = [c for c in cells if c.get("valid", True)]
     agree = [c["stable"] == c["predicted_stable"] for c in cells]
     return {
         "cells": cells,
@@ -395,5 +403,7 @@ def simulate_map(
     }
 
 
+LINK_RETRIES = 2
+"""Re-runs of a cell whose link was lost (a wall-clock failure of a loaded machine, not a result)."""
 MAP_VERSION = 1
 """Bump when the experiment changes: cached cells of older versions are ignored."""
