@@ -24,7 +24,8 @@ methods read it (DESIGN §2).  One substep of length ``h`` (at most :data:`MAX_S
 5. **Positions** by the trapezoidal rule; inelastic hard end stops.
 
 Non-idealities (issue 13; each set in the scene, docs/PHYSICS_INTERFACE.md, and all off with
-``ideal``, which runs exactly the issue-3 plant above):
+``ideal``, which runs the issue-3 plant above: bit-identical for elbow and shoulder, the waist within the
+last bit of N^2 Jm, whose N changed with the XR-1 gear ratios):
 
 * **Drive** (``[drive]``): with ``rigid = false`` each arm joint is two bodies, the motor side
   (reflected rotor, back-EMF damping, drive torque, gear friction; what the encoder counts,

@@ -216,3 +216,19 @@ def test_virtual_rhino_scene_set_option(capsys: pytest.CaptureFixture[str]) -> N
     assert args.scene_set == ["pen.rigid=true", "ideal=1"]
     assert main(["--scene", "plate", "--scene-set", "plane.plate.colour=1"]) == 1  # before any pty is opened
     assert "--scene-set: plane.plate.colour" in capsys.readouterr().err
+
+
+def test_every_non_ideality_on_is_still_bit_reproducible() -> None:
+    scene = override_scene(load_scene("pad"), parse_scene_sets("device.mux_slot_us=20,friction.static_ratio=1.5"))
+
+    def trace() -> list[tuple[object, ...]]:
+        plant = Plant(scene, seed=5)
+        out: list[tuple[object, ...]] = []
+        for i in range(800):
+            t = i * 1e-3
+            volts = (3 * math.sin(5 * t), 4 * math.sin(3 * t) + 3, math.cos(t), 1.0, -1.0, 0.0)
+            plant.step(volts, 1e-3)
+            out.append((plant.encoder_counts(), plant.cell_raw(), plant.tool_force_xyz_n()))
+        return out
+
+    assert trace() == trace()
