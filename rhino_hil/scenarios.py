@@ -169,7 +169,8 @@ def _surface_experiment(options: dict[str, Any]) -> Any:
     """The :class:`~rhino_hil.analysis.contact.SurfaceExperiment` of the ``stiff-surface`` options."""
     from .analysis.contact import SurfaceExperiment
 
-    keys = ("k_env_n_m", "b_env_n_s_m", "k_desired_n_m", "latency_ms", "p_gain", "force_g", "hold_s", "arithmetic")
+    keys = ("k_env_n_m", "b_env_n_s_m", "k_desired_n_m", "latency_ms", "p_gain", "force_g", "hold_s", "arithmetic",
+            "kick_v")
     return SurfaceExperiment(**{k: options[k] for k in keys if options.get(k) is not None})
 
 
@@ -191,7 +192,7 @@ def _stiff_surface_scene(options: dict[str, Any]) -> str:
 
 def _stiff_surface_handler_args(options: dict[str, Any]) -> dict[str, Any]:
     exp = _surface_experiment(options)
-    return {"latency_ms": exp.latency_ms, "arithmetic": exp.arithmetic}
+    return {"latency_ms": exp.latency_ms, "arithmetic": exp.arithmetic, "kick_v": exp.kick_v}
 
 
 def _stiff_surface_report(options: dict[str, Any]) -> dict[str, Any]:

@@ -96,6 +96,8 @@ class SurfaceExperiment:
         Time pressing at that force.
     arithmetic
         Host controller arithmetic: ``float`` or ``thesis`` (16-bit integers, 1-degree sine table).
+    kick_v
+        Size of the reference step at the ``kick`` waypoint, as the jump of the P term [V] (:data:`KICK_V`).
     """
 
     k_env_n_m: float = 1.0e4
@@ -106,6 +108,7 @@ class SurfaceExperiment:
     force_g: float = 100.0
     hold_s: float = 1.5
     arithmetic: str = "float"
+    kick_v: float = 3.0
 
     def __post_init__(self) -> None:
         if not (self.k_env_n_m > 0 and math.isfinite(self.k_env_n_m)):
@@ -118,6 +121,8 @@ class SurfaceExperiment:
             raise AnalysisError(f"latency must lie in 0..20 ms, got {self.latency_ms}")
         if not (self.p_gain > 0 and math.isfinite(self.p_gain)):
             raise AnalysisError(f"p_gain must be > 0, got {self.p_gain}")
+        if not (0.0 <= self.kick_v <= 12.0):
+            raise AnalysisError(f"kick must lie in 0..12 V, got {self.kick_v}")
         if self.arithmetic not in ("float", "thesis"):
             raise AnalysisError(f"arithmetic must be 'float' or 'thesis', got {self.arithmetic!r}")
 

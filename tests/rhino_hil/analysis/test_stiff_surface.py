@@ -101,12 +101,20 @@ def test_below_the_predicted_boundary_the_press_is_steady() -> None:
     assert 80.0 < res["force_max_g"] < 300.0
 
 
+@pytest.mark.soak
+def test_far_above_the_predicted_boundary_the_press_oscillates() -> None:
+    """mu = 20001 (44x the predicted 450.5): the contact breaks into a growing oscillation (125 Hz measured)."""
+    res = _run(4e5)
+    assert res["mu"] > 40 * res["predicted_critical_mu"]
+    assert res["oscillating"] is True and res["oscillation_frequency_hz"] > 20.0
+
+
 @pytest.mark.skip(reason=(
-    "NOT reproduced: on the virtual Rhino the arm's Coulomb friction (0.8 V deadband, about 430 g at the pen) "
-    "holds the pressing pen still; after a 3 V kick the contact settles in ~30 ms even at mu = 1500, 3.3x the "
-    "predicted 450 (measured, seed 1). Without friction (in-process plant, true angles) the boundary lies "
-    "between mu = 200 and 300 on the analysis's own 10-17 Hz mode: see README 'stiff-surface'."
+    "NOT reproduced: just above the predicted boundary (mu = 1.5 x 450.5) the virtual Rhino presses steadily. "
+    "The arm's Coulomb friction (0.8 V deadband, about 430 g at the pen) holds the pressing pen; measured (seed 1, "
+    "lockstep) the simulated boundary is mu = 4400 +- 200 at 0 ms, 1380 +- 130 at 0.5 ms, 880 +- 130 at 1 ms "
+    "(predicted 450.5, 225.6, 150.3): README 'The stiff-surface experiment'."
 ))
-def test_above_the_predicted_boundary_the_press_oscillates() -> None:
-    res = _run(3e4)
-    assert res["mu"] > 3 * res["predicted_critical_mu"] and res["oscillating"]
+def test_just_above_the_predicted_boundary_the_press_oscillates() -> None:
+    res = _run(20.0 * (1.5 * 450.5 - 1.0))
+    assert res["oscillating"]
