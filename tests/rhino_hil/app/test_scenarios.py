@@ -77,9 +77,12 @@ def test_impedance_off_crushes_the_pen_or_trips() -> None:
     assert not m["finished"]
 
 
-def test_stiff_surface_oscillates_with_a_large_workspace_gain(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["scenario", "run", "stiff-surface", "--json", "-q"]) == 0
+def test_stiff_surface_oscillates_on_a_very_stiff_plate(capsys: pytest.CaptureFixture[str]) -> None:
+    """The thesis's experiment (P = 1, vertical, undamped plate) far above its predicted boundary (mu = 20001)."""
+    assert main(["scenario", "run", "stiff-surface", "--json", "-q", "--env-stiffness", "4e5", "--hold-s", "0.8"]) == 0
     m = json.loads(capsys.readouterr().out)
+    assert m["axis"] == "z" and m["p_gain"] == 1.0 and m["b_env_n_s_m"] == 0.0
+    assert m["mu"] == pytest.approx(1 + 4e5 / 20.0) and m["mu"] > 40 * m["predicted_critical_mu"]
     assert m["oscillating"]
     assert m["oscillation_amplitude_g"] > 20.0
     assert 5.0 < m["oscillation_frequency_hz"] < 250.0
