@@ -49,7 +49,9 @@ def _set_pdeathsig() -> None:  # pragma: no cover - runs in the child between fo
         ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
 
 
-SPAWN_VALUE_KEYS: tuple[str, ...] = ("scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link")
+SPAWN_VALUE_KEYS: tuple[str, ...] = (
+    "scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link", "scene-set",
+)
 """``spawn:`` URL keys passed on to ``virtual-rhino`` as ``--key value``."""
 SPAWN_FLAG_KEYS: tuple[str, ...] = ("lockstep",)
 """``spawn:`` URL keys passed on as ``--key`` when true."""
