@@ -184,8 +184,8 @@ def surface_scene_text(exp: SurfaceExperiment) -> str:
 def device_url(scene_path: str, seed: int = 1) -> str:
     """``spawn:`` URL of a lockstep virtual Rhino serving ``scene_path``.
 
-    Everything but the plate is made ideal (docs/PHYSICS_INTERFACE.md) (``scene-set=ideal=true``: rigid pen and drive, ideal cells, no
-    device compute delay, no stick-slip), so that the loop is the thesis's linear one plus the
+    Everything but the plate is made ideal (docs/PHYSICS_INTERFACE.md; ``scene-set=ideal=true``: rigid pen and drive,
+    ideal cells, no device compute delay, no stick-slip), so that the loop is the thesis's linear one plus the
     arm's own dynamics, and the latency is the host's alone.
     """
     from urllib.parse import urlencode

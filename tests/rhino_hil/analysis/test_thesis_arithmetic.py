@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from rhino_hil.control import thesis_arith as ta
 from rhino_hil.control import kinematics as kin
+from rhino_hil.control import thesis_arith as ta
 from rhino_hil.control.impedance import ImpedanceController
 from rhino_hil.control.regulator import GainError
 
