@@ -1,7 +1,7 @@
 """``rhino-hil``: the host's command line.
 
-Each command lives in the module that owns its subject and exposes
-``register(subparsers)``, which adds its parser and sets ``func`` (a callable
+Each room that has commands has a ``cli`` module (argument parsing stays out of the domain
+modules) exposing ``register(subparsers)``, which adds its parser and sets ``func`` (a callable
 taking the parsed namespace and returning the exit code).  Heavy imports stay
 inside those functions, so ``rhino-hil --help`` is quick.  With no command,
 ``rhino-hil`` opens the teach pendant on a freshly spawned virtual Rhino.
@@ -24,9 +24,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     # module providing register(subparsers); listed in --help order
     "rhino_hil.benchmarks",
     "rhino_hil.conformance.suite",
-    "rhino_hil.teach.datalog",
-    "rhino_hil.headless.playback",
-    "rhino_hil.headless.scenarios",
+    "rhino_hil.teach.cli",
+    "rhino_hil.headless.cli",
     "rhino_hil.pendant.cli",
     "rhino_hil.pendant.serve",
     "rhino_hil.link.cli",

@@ -15,19 +15,15 @@ or off, as desired".  ``on`` plays the program as written.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import IO, Any
 
 from rhino_hil.errors import LinkError
-from rhino_hil.teach.program import Program, load_program
 
-__all__ = ["RunSummary", "execute_program", "program_with_impedance", "register"]
+__all__ = ["RunSummary", "execute_program", "program_with_impedance"]
 
 TARE_WAIT_S = 0.3
 """Device time to wait after start-up for the initial tare to finish (it averages 0.1 s)."""
@@ -221,68 +217,3 @@ def execute_program(
     if progress is not None:
         progress.show(f"t={last_t:7.2f} s  {summary.state}", final=True)
     return summary
-
-
-def _print_summary(summary: RunSummary, prog: Program, stream: IO[str]) -> None:
-    names = [prog.waypoints[i].name for i in summary.waypoints_reached if 0 <= i < len(prog)]
-    stream.write(f"program {summary.program!r}: {summary.state}")
-    stream.write(f" after {summary.duration_s:.2f} s of device time\n")
-    stream.write(f"  waypoints reached: {len(names)}/{len(prog)} ({', '.join(names) or 'none'})\n")
-    stream.write(f"  peak tool force (UI-rate samples): {summary.peak_force_g:.1f} g\n")
-    if summary.waypoints_missed:
-        missed = [prog.waypoints[i].name for i in summary.waypoints_missed if 0 <= i < len(prog)]
-        stream.write(f"  MISSED (segment ended with the tool off target): {', '.join(missed)}\n")
-    if summary.trip:
-        stream.write(f"  SAFETY TRIP: {summary.trip} {summary.trip_detail}\n")
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    from rhino_hil.loop import LoopClient
-    from rhino_hil.report.cli import finish_run, log_for_report
-    from rhino_hil.report.runinfo import RunRecorder
-
-    prog = load_program(args.program)
-    data = program_with_impedance(prog.to_dict(), args.impedance == "on")
-    handler_args: dict[str, Any] = {"frame": prog.frame}
-    progress = Progress(None if args.quiet else sys.stderr)
-    with log_for_report(args.log, args.report) as log:  # a temporary log when only --report is given
-        if log:
-            handler_args["log_path"] = log
-        recorder = RunRecorder(args.port)
-        with LoopClient(args.port, handler_args=handler_args, rate_hz=args.rate) as client:
-            if args.speed is not None:
-                client.command("speed_override", percent=args.speed)
-            summary = execute_program(client, data, max_device_s=args.timeout, progress=progress,
-                                      on_snapshot=recorder.on_snapshot)
-            if log:
-                client.command("log", path=None)
-        recorder.attach(data, [summary.to_dict()])
-        finish_run(log, args.report, recorder.to_dict())
-    if args.json:
-        print(json.dumps(summary.to_dict(), indent=2))
-    else:
-        _print_summary(summary, prog, sys.stdout)
-    if summary.state == "timeout":
-        return 2
-    return 0 if summary.finished and not summary.trip and not summary.waypoints_missed else 1
-
-
-def register(subparsers: Any) -> None:
-    """Add ``rhino-hil run PROGRAM``."""
-    p = subparsers.add_parser("run", help="play a taught program headless and print a summary")
-    p.add_argument("program", help="program file (TOML, see rhino_hil.teach.program)")
-    p.add_argument("--port", default="spawn:?scene=table&lockstep=1", help="device URL (default: %(default)s)")
-    p.add_argument("--impedance", choices=("on", "off"), default="on",
-                   help="on: as programmed; off: every segment stiff position control")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--log", metavar="CSV", help="write every cycle to this CSV log")
-    p.add_argument("--speed", type=float, metavar="PERCENT", help="speed override in percent (1-100)")
-    p.add_argument("--rate", type=int, metavar="HZ",
-                   help="telemetry rate (default: the best the device offers, up to 1000 Hz)")
-    p.add_argument("--timeout", type=float, default=600.0, metavar="S", help="give up after S s of device time")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress display")
-    from rhino_hil.report.cli import add_report_option
-
-    add_report_option(p)
-    p.set_defaults(func=_cmd_run)
-

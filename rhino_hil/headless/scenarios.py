@@ -20,13 +20,10 @@ The metrics are computed by :mod:`rhino_hil.headless.metrics` from the run's CSV
 
 from __future__ import annotations
 
-import argparse
 import itertools
-import json
 import math
 import os
 import re
-import sys
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -48,7 +45,6 @@ __all__ = [
     "check_targets",
     "compliance_for_band",
     "compute_metrics",
-    "register",
     "run_scenario",
 ]
 
@@ -370,86 +366,3 @@ def _wait_until(client: Any, t_s: float) -> None:
         if time.monotonic() > deadline:
             raise LinkError(f"device time did not reach {t_s:.1f} s")
         time.sleep(0.02)
-
-
-# -- command line -------------------------------------------------------------------------------
-
-
-def _cmd_list(args: argparse.Namespace) -> int:
-    for sc in SCENARIOS.values():
-        print(f"{sc.name:18s} scene {sc.scene:6s} {sc.description}")
-    return 0
-
-
-def _fmt(value: Any) -> str:
-    if isinstance(value, float):
-        return f"{value:.3f}"
-    return str(value)
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    options: dict[str, Any] = {}
-    if args.p_gain is not None:
-        options["p_gain"] = args.p_gain
-    for key, dest in (("env_stiffness", "k_env_n_m"), ("env_damping", "b_env_n_s_m"), ("latency_ms", "latency_ms"),
-                      ("k_desired", "k_desired_n_m"), ("arithmetic", "arithmetic"), ("hold_s", "hold_s")):
-        if getattr(args, key, None) is not None:
-            options[dest] = getattr(args, key)
-    progress = Progress(None if args.quiet else sys.stderr)
-    if args.save_program:
-        from rhino_hil.teach.program import program_from_dict, save_program
-
-        sc = SCENARIOS[args.name]
-        nominal = {} if sc.scene_text is not None else _load_nominal(sc.scene)[0]
-        designed = program_with_impedance(SCENARIOS[args.name].build(nominal, options), args.impedance == "on")
-        save_program(program_from_dict(designed, args.name), args.save_program)
-    from rhino_hil.report.cli import finish_run, log_for_report
-    from rhino_hil.report.runinfo import RunRecorder
-
-    with log_for_report(args.log, args.report) as log:  # a temporary log when only --report is given
-        recorder = RunRecorder(f"spawn:?scene={SCENARIOS[args.name].scene}&lockstep=1&seed={args.seed}", "scenario")
-        result = run_scenario(args.name, impedance=args.impedance == "on", seed=args.seed, options=options,
-                              log_path=log, progress=progress, recorder=recorder)
-        misses = check_targets(result)
-        result["targets_met"] = not misses
-        finish_run(log, args.report, recorder.to_dict(scenario=dict(result, target_misses=misses)))
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        for key, value in result.items():
-            if key != "runs":
-                print(f"{key:26s} {_fmt(value)}")
-        for i, rep in enumerate(result.get("runs", [])):
-            print(f"run {i + 1}: " + ", ".join(f"{k}={_fmt(v)}" for k, v in rep.items()))
-    for miss in misses:
-        print(f"target missed: {miss}", file=sys.stderr)
-    return 1 if args.check and misses else 0
-
-
-def register(subparsers: Any) -> None:
-    """Add ``rhino-hil scenario list|run``."""
-    p = subparsers.add_parser("scenario", help="the thesis demonstrations on a virtual Rhino")
-    sub = p.add_subparsers(dest="scenario_command", metavar="ACTION")
-    lst = sub.add_parser("list", help="list the scenarios")
-    lst.set_defaults(func=_cmd_list)
-    run = sub.add_parser("run", help="run one scenario and print its metrics")
-    run.add_argument("name", choices=sorted(SCENARIOS))
-    run.add_argument("--impedance", choices=("on", "off"), default="on")
-    run.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    run.add_argument("--seed", type=int, default=1, help="device seed: draws the hidden surface offset")
-    run.add_argument("--p-gain", type=float, help="workspace gain P on the compliant axis (thesis Fig. 4-2)")
-    run.add_argument("--env-stiffness", type=float, metavar="N/m", help="stiff-surface: plate stiffness K_E")
-    run.add_argument("--env-damping", type=float, metavar="N s/m", help="stiff-surface: plate damping B_E (default 0)")
-    run.add_argument("--latency-ms", type=float, metavar="X", help="stiff-surface: sample-to-command latency")
-    run.add_argument("--k-desired", type=float, metavar="N/m", help="stiff-surface: desired vertical stiffness K_z")
-    run.add_argument("--arithmetic", choices=("float", "thesis"),
-                     help="stiff-surface: host controller arithmetic (thesis: 16-bit integers, 1-degree sine table)")
-    run.add_argument("--hold-s", type=float, help="stiff-surface: time pressing")
-    run.add_argument("--log", metavar="CSV", help="keep the per-cycle log here")
-    run.add_argument("--save-program", metavar="TOML", help="also write the designed program to this file")
-    run.add_argument("--check", action="store_true", help="exit 1 when a writing target is missed")
-    run.add_argument("-q", "--quiet", action="store_true", help="no progress display")
-    from rhino_hil.report.cli import add_report_option
-
-    add_report_option(run)
-    run.set_defaults(func=_cmd_run)

@@ -27,12 +27,10 @@ description, settings, program name).
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
 import os
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,7 +41,7 @@ import numpy as np
 
 from protocol.errors import FileFormatError
 
-__all__ = ["EXPORT_FORMATS", "CsvLog", "LogData", "export_log", "read_log", "register"]
+__all__ = ["EXPORT_FORMATS", "CsvLog", "LogData", "export_log", "read_log"]
 
 EXPORT_FORMATS = ("mat", "npz", "jsonl", "mcap")
 """Targets of ``rhino-hil log export``."""
@@ -283,23 +281,3 @@ def _export_mcap(log: LogData, out: Path) -> None:
             data = json.dumps(_row_dict(log.columns, row)).encode()
             writer.add_message(channel, log_time=t_ns, data=data, publish_time=t_ns, sequence=i)
         writer.finish()
-
-
-def _cmd_export(args: argparse.Namespace) -> int:
-    src = Path(args.log)
-    fmt = args.format or (Path(args.output).suffix.lstrip(".") if args.output else "mat")
-    dst = Path(args.output) if args.output else src.with_suffix(f".{fmt}")
-    n = export_log(src, dst, fmt)
-    print(f"{dst}: {n} rows ({fmt})", file=sys.stderr)
-    return 0
-
-
-def register(subparsers: Any) -> None:
-    """Add ``rhino-hil log export``."""
-    parser = subparsers.add_parser("log", help="work with per-cycle CSV logs")
-    sub = parser.add_subparsers(dest="log_command", metavar="ACTION")
-    exp = sub.add_parser("export", help="convert a CSV log to .mat, .npz, .jsonl or .mcap")
-    exp.add_argument("log", help="the CSV log written by a run")
-    exp.add_argument("-o", "--output", help="output file (default: the log's name with the format's suffix)")
-    exp.add_argument("-f", "--format", choices=EXPORT_FORMATS, help="target format (default: from --output, else mat)")
-    exp.set_defaults(func=_cmd_export)
