@@ -22,11 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from protocol import Ack, Clear, Configure, DeviceState, Disable, Enable, Fault, Message, Nak, NakCode, Stop
+from protocol import Ack, Clear, Configure, DeviceState, Disable, Enable, Fault, Message, Nak, NakCode, Ping, Stop
 from protocol import EventCode as _EC
 
 from .device import DeviceDescription
 from .errors import HandshakeError, LinkError, LinkLostError, NakError, RhinoHilError, SafetyTrip, VersionMismatchError
+from .keepalive import KEEPALIVE_TOKEN, answers_telemetry, keepalive_due
 from .loop import LoopConfig, SnapshotSlot, error_tuple, load_handler, request_realtime
 from .session import REPLY_TIMEOUT_S, SampleRing, Session, TelemetrySample, link_timeout_s
 from .state import LoopEvent, state_from_telemetry
@@ -43,7 +44,6 @@ _DEVICE_MESSAGES: dict[str, type[Enable | Disable | Stop | Clear]] = {
     "clear": Clear,
 }
 _ENABLED = int(DeviceState.ENABLED)
-_LOCKSTEP_BIT = 0x0080  # Status.LOCKSTEP
 _SEVERITY = {0: "info", 1: "warning", 2: "fault"}
 FULL_GC_EVERY = 300
 """Housekeeping rounds (at SNAPSHOT_HZ) between full collections; the others collect generation 0."""
@@ -275,13 +275,15 @@ class _Runner:
             volts = self.zeros
         s = self.session
         assert s is not None
-        if tlm.state == _ENABLED or tlm.status & _LOCKSTEP_BIT:  # answer in ENABLED, and always in lockstep
+        if answers_telemetry(tlm.state, tlm.status):  # SPEC 5.2: in ENABLED, and always in lockstep
             try:
                 s.send_voltages(tlm.telemetry_seq, volts)
             except (ValueError, TypeError) as exc:  # wrong length or type from the handler: a handler bug
                 self.handler_errors += 1
                 s.send_voltages(tlm.telemetry_seq, self.zeros)
                 trip = trip or ("handler_error", f"bad voltages from the handler: {exc}")
+        elif keepalive_due(t0, s.last_tx_s):  # SPEC 5.2: no SET_VOLTAGES here, so keep the stream alive
+            s.send(Ping(KEEPALIVE_TOKEN))
         t1 = time.monotonic()
         self.step_us.add((t1 - t0) * 1e6)
         if t1 - sample.received_s > self.period_s:

@@ -225,6 +225,8 @@ class Session:
         """Device EVENTs not yet taken."""
         self.last_rx_s = 0.0
         """Host time of the last valid TELEMETRY."""
+        self.last_tx_s = 0.0
+        """Host time of the last frame written to the device (the keep-alive of SPEC 5.2 runs from it)."""
         self._enc = Encoder()
         self._dec = Decoder(accept="host")
         self._tlm: deque[TelemetrySample] = deque(maxlen=256)
@@ -265,6 +267,7 @@ class Session:
         """Write one message now; return the header sequence number it carried."""
         seq = self._enc.seq
         self.transport.write(self._enc.encode(message))
+        self.last_tx_s = time.monotonic()
         return seq
 
     def _pump(self, timeout_s: float) -> bool:
@@ -522,6 +525,7 @@ class Session:
         self.transport.write(frame(raw))
         enc.seq = (hseq + 1) & 0xFFFF
         now = time.monotonic()
+        self.last_tx_s = now
         i = telemetry_seq & 255
         self._sent_seq[i] = telemetry_seq
         self._sent_s[i] = now

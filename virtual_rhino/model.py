@@ -259,15 +259,19 @@ class DeviceModel:
             data = self._crc_blind.feed(data)
         if not data:
             return
-        msgs = (dec := self._dec).feed_with_seq(data)
+        dec = self._dec
+        rej = dec.rejected
+        seq_drops = rej["duplicate"] + rej["stale"]
+        msgs = dec.feed_with_seq(data)
+        rejects = dec.rejects
+        if msgs or rej["duplicate"] + rej["stale"] != seq_drops or any(r.reason != "version" for r in rejects):
+            self._last_rx_us = now_us  # a valid frame (SPEC 5.2): CRC and version right, whatever the answer
         if msgs:
-            self._last_rx_us = now_us
             for seq, msg in msgs:
                 if msg.TYPE == _SV:
                     self._on_set_voltages(seq, msg, now_us)  # type: ignore[arg-type]
                 else:
                     self._on_command(seq, msg, now_us)
-        rejects = dec.rejects
         while rejects:
             r = rejects.popleft()
             self._nak(r.msg_type, r.seq, _NAK_FOR_REJECT[r.reason], count=False)

@@ -91,21 +91,15 @@ def side_value(screen: str, label: str) -> float:
     return float(m.group(1))
 
 
-def enable(pane: Pane, attempts: int = 3) -> None:
-    """F2 until the status bar says ENABLED.
+def enable(pane: Pane) -> None:
+    """Press F2 once; the status bar must say ENABLED.
 
-    The loop treats 20 ms without telemetry as a lost link (SPEC 6.4) and never re-enables
-    after reconnecting; on this shared 2-core machine that happens now and then, so a user
-    (and this test) presses F2 again.  The log line shows it when it does.
+    An idle pendant keeps its link (SPEC 1.1, 5.2: the loop sends a keep-alive PING while the
+    device is not ENABLED), so one press is enough.  Before issue 12 the link dropped once a
+    second while disabled and this test pressed F2 up to three times to get past it.
     """
-    for _ in range(attempts):
-        pane.keys("F2")
-        try:
-            pane.wait_for(lambda s: " ENABLED " in s, 5.0, "ENABLED")
-            return
-        except AssertionError:
-            continue
-    raise AssertionError(f"could not enable in {attempts} attempts:\n{pane.screen()}")
+    pane.keys("F2")
+    pane.wait_for(lambda s: " ENABLED " in s, 5.0, "ENABLED after one F2")
 
 
 def device_processes(root_pid: int) -> list[psutil.Process]:

@@ -1,0 +1,105 @@
+"""``rhino-hil bench idle``: an idle host never loses the link (issue 12, SPEC 1.1 section 5.2).
+
+The loop runs against a spawned real-time virtual Rhino and does nothing: the first
+half of the time the device stays DISABLED, then the benchmark sends one ENABLE and
+the second half the handler holds the arm.  It counts the loop's ``link_lost``
+events in each half, its reconnections, and the ENABLE attempts and failures.  An
+honest host and device give zeros everywhere except one enable attempt.  Before
+SPEC 1.1 the disabled half lost the link once a second: a real-time device pauses
+its stream 1 s after the last valid frame (5.2), and the loop sent nothing outside
+ENABLED.
+
+The numbers are counts of events, not timings, so there is no baseline to divide by:
+the expected value of every one of them is known (0, or 1 enable attempt).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any
+
+__all__ = ["IDLE_KEYS", "register", "run", "run_idle"]
+
+IDLE_KEYS = ("link_losses_disabled", "link_losses_enabled", "reconnects", "enable_attempts", "enable_failures")
+"""The keys ``--json`` prints, in order (named by issue 12)."""
+_POLL_S = 0.25
+"""How often the benchmark drains the loop's events (they queue in a bounded pipe meanwhile)."""
+
+
+def _wait(client: Any, seconds: float, kinds: list[str]) -> None:
+    """Sleep ``seconds`` while draining the client's events; append each event's ``kind``."""
+    end = time.monotonic() + seconds
+    while True:
+        kinds.extend(str(e.data.get("kind", "")) for e in client.events())
+        left = end - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(min(_POLL_S, left))
+
+
+def run_idle(seconds: float, url: str, handler: str, rate_hz: int = 1000) -> dict[str, int]:
+    """Run the idle benchmark and return the five counts of :data:`IDLE_KEYS`.
+
+    Parameters
+    ----------
+    seconds
+        Total duration in seconds: half DISABLED, then half ENABLED.
+    url
+        Device URL (a real-time ``spawn:`` device by default).
+    handler
+        ``module:Class`` of the loop's handler.
+    rate_hz
+        Telemetry rate the loop configures, Hz.
+    """
+    from ..errors import RhinoHilError
+    from ..loop import LoopClient
+
+    disabled: list[str] = []
+    enabled: list[str] = []
+    attempts = failures = 0
+    with LoopClient(url, handler=handler, rate_hz=rate_hz) as client:
+        _wait(client, seconds / 2, disabled)
+        attempts += 1
+        try:
+            client.enable()
+        except RhinoHilError:
+            failures += 1
+        _wait(client, seconds / 2, enabled)
+        stats = client.stats()
+        client.disable()
+    return {
+        "link_losses_disabled": disabled.count("link_lost"),
+        "link_losses_enabled": enabled.count("link_lost"),
+        "reconnects": int(stats["reconnects"]),
+        "enable_attempts": attempts,
+        "enable_failures": failures,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``rhino-hil bench idle``; exit 1 if any count is not its expected value."""
+    result = run_idle(args.seconds, args.url, args.handler, args.rate)
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        print()
+    else:
+        for key in IDLE_KEYS:
+            print(f"{key:<22} {result[key]}")
+    expected = dict.fromkeys(IDLE_KEYS, 0) | {"enable_attempts": 1}
+    return 0 if result == expected else 1
+
+
+def register(subparsers: Any) -> None:
+    """Add ``bench idle``."""
+    from ..loop import DEFAULT_HANDLER
+
+    p = subparsers.add_parser("idle", help="idle loop on a real-time device: half disabled, half enabled; link losses")
+    p.add_argument("--seconds", type=float, default=60.0, metavar="S", help="total duration (default 60)")
+    p.add_argument("--url", default="spawn:", help="device URL (default: a spawned real-time virtual Rhino)")
+    p.add_argument("--handler", default=DEFAULT_HANDLER, help=f"loop handler (default {DEFAULT_HANDLER})")
+    p.add_argument("--rate", type=int, default=1000, metavar="HZ", help="telemetry rate (default 1000)")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=run)
