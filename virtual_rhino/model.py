@@ -56,6 +56,7 @@ from .violations import RATE_VIOLATION_FACTOR, CrcBlindFilter, check_violation
 
 __all__ = [
     "DEFAULT_WATCHDOG_MS",
+    "DEVICE_REASONS",
     "IDLE_BATCH_US",
     "RATES_HZ",
     "RESEND_AFTER_US",
@@ -83,6 +84,12 @@ _MAX_CATCH_UP_US = 10_000_000
 
 _NAK_FOR_REJECT = {"version": NakCode.BAD_VERSION, "unknown": NakCode.UNKNOWN_TYPE,
                    "direction": NakCode.UNKNOWN_TYPE, "length": NakCode.BAD_LENGTH}  # fmt: skip
+DEVICE_REASONS = ("version", "length", "bad_state", "bad_value", "stale_command", "throttled")
+"""SPEC 6.6 (1.1): reasons under which the device itself (after the decoder) refuses a frame it decoded."""
+_REASON_FOR_NAK = {NakCode.BAD_VERSION: "version", NakCode.BAD_LENGTH: "length", NakCode.BAD_STATE: "bad_state",
+                   NakCode.BAD_VALUE: "bad_value", NakCode.STALE: "stale_command"}  # fmt: skip
+_U32 = 0xFFFFFFFF
+_HALF_U32 = 1 << 31
 _SV = int(MsgType.SET_VOLTAGES)
 # Enum members as module constants: ``DeviceState.ENABLED`` costs ~0.4 us a lookup on 3.11 (1 kHz path).
 _DISABLED, _ENABLED, _STOPPED, _FAULTED = (
@@ -219,6 +226,9 @@ class DeviceModel:
         self._tlm_seq = self._applied_seq = self._turnaround_us = self._last_feed_us = 0
         self._unsent_tlm: list[int] = []  # TELEMETRY seqs produced but not yet taken by take_output()
         self._own_rejects = self._limits = self._sat_mask = 0
+        self.refused: dict[str, int] = dict.fromkeys(DEVICE_REASONS, 0)
+        """Frames the device decoded and refused, by the reasons of SPEC 6.6 (they count in ``rx_errors``)."""
+        self._enable_anchor = 1  # SPEC 4.6: the first telemetry_seq a command may answer since ENABLE
         self._bad_state_nak_seq = -1
         self._last_tlm_raw = b""
         self._sent_at = [(-1, 0)] * 256  # (telemetry_seq, device time sent) by seq mod 256
@@ -426,6 +436,8 @@ class DeviceModel:
     # ------------------------------------------------------------------ telemetry
     def _send_telemetry(self, t_us: int, now_us: int) -> None:
         seq = self._tlm_seq + 1
+        if seq > _U32:  # SPEC 4.10: telemetry_seq wraps from 2^32 - 1 to 1; 0 is never sent
+            seq = 1
         self._tlm_seq = seq
         state = self.state
         plant = self.plant
@@ -487,6 +499,7 @@ class DeviceModel:
     def _nak(self, mtype: int, seq: int, code: NakCode, count: bool = True) -> None:
         if count:
             self._own_rejects += 1
+            self.refused[_REASON_FOR_NAK[code]] += 1
         self._send(m.Nak(mtype, seq, int(code)))
 
     def _event(self, code: EventCode, severity: Severity, arg: int, value: int = 0, t_us: int | None = None) -> None:
@@ -512,11 +525,23 @@ class DeviceModel:
                 return
             if self._bad_state_nak_seq == self._tlm_seq:
                 self._own_rejects += 1  # refused, but at most one NAK per period (SPEC 4.6)
+                self.refused["throttled"] += 1
             else:
                 self._bad_state_nak_seq = self._tlm_seq
                 self._nak(_SV, seq, NakCode.BAD_STATE)
             return
-        if (ts < self._applied_seq or ts > self._tlm_seq) and self.violation != "stale":
+        last = self._tlm_seq
+        if self.violation != "stale-enable" and (ts == 0 or (ts - self._enable_anchor) & _U32 >= _HALF_U32):
+            # SPEC 4.6 (1.1): it answers a TELEMETRY sent before the ENABLE was acted on (or names none)
+            if self.lockstep and answers_latest:
+                self._lockstep_step(now_us)  # SPEC 5.5: still the clock tick, but never applied
+            else:
+                self._nak(_SV, seq, NakCode.STALE)
+            return
+        applied = self._applied_seq
+        if self.violation != "stale" and (
+            (last - ts) & _U32 >= _HALF_U32 or (applied and (ts - applied) & _U32 >= _HALF_U32)
+        ):  # SPEC 4.6: newer than the last TELEMETRY sent, or older than the command applied
             self._nak(_SV, seq, NakCode.STALE)
             return
         if self.lockstep:
@@ -576,6 +601,7 @@ class DeviceModel:
                 self._clamped = False
                 self._applied_seq = 0
                 self._turnaround_us = 0
+                self._enable_anchor = self._tlm_seq + 1 if self._tlm_seq < _U32 else 1
                 self._prev_tlm_enabled = False
                 self._last_feed_us = dev
                 self._update_outputs()

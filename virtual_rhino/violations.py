@@ -64,7 +64,10 @@ VIOLATIONS: dict[str, Violation] = {
         Violation("crc", "2.4", "frames with a bad CRC are accepted and acted on instead of dropped and counted"),
         Violation("rate", "5.2", "telemetry runs at 0.9 x the configured rate"),
         Violation("stop-latch", "4.7", "ENABLE leaves STOPPED without CLEAR (the stop does not latch)"),
-        Violation("stale", "4.6", "SET_VOLTAGES answering a wrong telemetry_seq is applied instead of NAK STALE"),
+        Violation("stale", "4.6", "SET_VOLTAGES answering a TELEMETRY not yet sent, or older than the command "
+                  "applied, is applied instead of NAK STALE"),
+        Violation("stale-enable", "4.6", "SET_VOLTAGES answering a TELEMETRY sent before the ENABLE (or "
+                  "telemetry_seq 0) is applied after it instead of NAK STALE"),
         Violation("version", "4.1", "HELLO with proto_major != 1 is answered with INFO instead of NAK BAD_VERSION"),
     )
 }
@@ -100,7 +103,7 @@ def check_violation(name: str | None) -> str | None:
 
 def help_text() -> str:
     """One line per rule, for ``virtual-rhino --help``."""
-    return "\n".join(f"  {v.name:<11} breaks SPEC {v.section}: {v.behaviour}" for v in VIOLATIONS.values())
+    return "\n".join(f"  {v.name:<12} breaks SPEC {v.section}: {v.behaviour}" for v in VIOLATIONS.values())
 
 
 class CrcBlindFilter:

@@ -25,6 +25,7 @@ __all__ = ["IDLE_KEYS", "register", "run", "run_idle"]
 
 IDLE_KEYS = ("link_losses_disabled", "link_losses_enabled", "reconnects", "enable_attempts", "enable_failures")
 """The keys ``--json`` prints, in order (named by issue 12)."""
+_LINK_KINDS = frozenset({"link_lost", "reconnecting", "reconnected", "device_restarted", "retry"})
 _POLL_S = 0.25
 """How often the benchmark drains the loop's events (they queue in a bounded pipe meanwhile)."""
 
@@ -33,7 +34,11 @@ def _wait(client: Any, seconds: float, kinds: list[str]) -> None:
     """Sleep ``seconds`` while draining the client's events; append each event's ``kind``."""
     end = time.monotonic() + seconds
     while True:
-        kinds.extend(str(e.data.get("kind", "")) for e in client.events())
+        for e in client.events():
+            kind = str(e.data.get("kind", ""))
+            kinds.append(kind)
+            if kind in _LINK_KINDS:  # the JSON holds only the counts; say what happened on stderr
+                print(f"{e.data.get('host_s', 0.0):.3f} {kind}: {e.text}", file=sys.stderr)
         left = end - time.monotonic()
         if left <= 0:
             return

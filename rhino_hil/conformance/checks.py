@@ -75,6 +75,7 @@ EXPECTED_FAILURES: dict[str, frozenset[str]] = {
     "rate": frozenset({"telemetry.rate"}),
     "stop-latch": frozenset({"stop.latches"}),
     "stale": frozenset({"set_voltages.stale"}),
+    "stale-enable": frozenset({"set_voltages.stale_after_enable"}),
     "version": frozenset({"handshake.version_refused"}),
 }
 """For each ``virtual-rhino --violate`` rule, the checks that must fail (and no others)."""
@@ -492,6 +493,29 @@ def _sv_stale(ctx: Context) -> str:
     applied = [r.msg for r in seen + later if isinstance(r.msg, Telemetry) and r.msg.applied_seq == future]
     _expect(not applied, f"the command for future seq {future} was applied")
     return _expect_nak(reply, NakCode.STALE, f"answer to seq {future} (latest {tlm.telemetry_seq})")
+
+
+@check(
+    "set_voltages.stale_after_enable", "4.6",
+    "SET_VOLTAGES answering a TELEMETRY sent before the ENABLE, or telemetry_seq 0, is NAK STALE and not applied",
+)
+def _sv_stale_after_enable(ctx: Context) -> str:
+    # Real time: nothing is answered between the ENABLE and these commands, so no command has been applied
+    # since the ENABLE and only the ENABLE rule can refuse them (the older-than-applied rule cannot).
+    before = ctx.to_disabled()
+    link = ctx.link
+    reply, _ = link.request(Enable())
+    _expect(isinstance(reply, Ack), f"setup: ENABLE answered {_nak_code(reply)}")
+    cmd = (140,) + (0,) * (ctx.n_motors - 1)
+    out = []
+    for ts, what in ((before.telemetry_seq, f"answer to seq {before.telemetry_seq}, sent before ENABLE"),
+                     (0, "telemetry_seq 0")):  # fmt: skip
+        reply, seen = link.request(SetVoltages(ts, cmd))
+        later = link.collect(0.02, ctx.zero_answer)
+        applied = [r.msg for r in seen + later if isinstance(r.msg, Telemetry) and r.msg.applied_mv == cmd]
+        _expect(not applied, f"{what}: applied after ENABLE (applied_seq {applied[0].applied_seq if applied else 0})")
+        out.append(_expect_nak(reply, NakCode.STALE, what))
+    return "; ".join(out)
 
 
 @check("set_voltages.disabled", "4.6", "SET_VOLTAGES outside ENABLED is NAK BAD_STATE and not applied")

@@ -52,6 +52,18 @@ def rt_host(**kw: object) -> Host:
     return h
 
 
+def pre_enable_answered(h: Host, t: Telemetry, volts_mv: tuple[int, ...] = (1111,) * 6) -> Telemetry:
+    """Answer ``t``, the lockstep TELEMETRY sent before ENABLE: time advances, nothing applied, no NAK (SPEC 4.6, 5.5).
+
+    Returns the first TELEMETRY sent in ENABLED.
+    """
+    got = h.answer(t, volts_mv)
+    nxt = last_tlm(got)
+    assert not of(Nak, got) and nxt.state == DeviceState.ENABLED and nxt.telemetry_seq == t.telemetry_seq + 1
+    assert nxt.applied_seq == 0 and nxt.applied_mv == Z6
+    return nxt
+
+
 def ls_host(**kw: object) -> tuple[Host, Telemetry]:
     """A handshaken host on a lockstep model, with the first TELEMETRY."""
     h = Host(DeviceModel(DoublePlant(), lockstep=True, **kw))  # type: ignore[arg-type]
@@ -241,6 +253,7 @@ def test_silent_drops_are_counted_in_rx_errors() -> None:
 def test_clamp_is_applied_and_reported_never_nakked() -> None:
     h, t = ls_host()
     h.send(Enable())
+    t = pre_enable_answered(h, t)
     got = h.answer(t, (20000, -32768, 12000, -12000, 0, 11999))
     assert not of(Nak, got)
     t = last_tlm(got)
@@ -259,10 +272,11 @@ def test_lockstep_advances_one_period_per_answer_and_applies_in_enabled_only() -
     assert (t.device_time_us, t.telemetry_seq, t.applied_mv) == (1000, 2, Z6)
     h.send(Configure(250, 50))
     h.send(Enable())
+    t = pre_enable_answered(h, t, (3000,) * 6)
     for _ in range(3):
         t = last_tlm(h.answer(t, (3000,) * 6))
         assert t.applied_seq == t.telemetry_seq - 1 and not t.status & Status.CMD_LATE
-    assert t.device_time_us == 1000 + 3 * 4000
+    assert t.device_time_us == 1000 + 4 * 4000
     assert t.applied_mv == (3000,) * 6
     assert h.model.plant.steps[-1] == ((3.0,) * 6, 0.004)  # type: ignore[attr-defined]
 
@@ -308,6 +322,7 @@ def test_limit_rule_zeroes_only_the_command_into_the_limit() -> None:
     plant = h.model.plant
     assert isinstance(plant, DoublePlant)
     h.send(Enable())
+    t = pre_enable_answered(h, t)
     plant.limits = 0b01  # elbow at its lower limit
     got = h.answer(t, (-2000, -2000, 0, 0, 0, 0))
     t = last_tlm(got)

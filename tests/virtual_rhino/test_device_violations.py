@@ -47,7 +47,8 @@ def p_watchdog(v: str | None) -> bool:
 def p_clamp(v: str | None) -> bool:
     h = _host(v, lockstep=True)
     h.send(Enable())
-    t = last_tlm(h.answer(last_tlm(h.received), (20000, -20000, 0, 0, 0, 0)))
+    t = last_tlm(h.answer(last_tlm(h.received)))  # the pre-ENABLE TELEMETRY: advances time, never applied
+    t = last_tlm(h.answer(t, (20000, -20000, 0, 0, 0, 0)))
     return t.applied_mv[:2] == (12000, -12000) and bool(t.status & Status.CLAMPED)
 
 
@@ -76,6 +77,16 @@ def p_stale(v: str | None) -> bool:
     h.send(Enable())
     t = last_tlm(h.received)
     return [n.code for n in of(Nak, h.send(SetVoltages(t.telemetry_seq + 5, (100,) * 6)))] == [NakCode.STALE]
+
+
+def p_stale_enable(v: str | None) -> bool:
+    """SPEC 4.6 (1.1): a command answering a TELEMETRY sent before the ENABLE, or seq 0, is NAK STALE."""
+    h = _host(v)
+    before = last_tlm(h.wait(5000))
+    h.send(Enable())
+    naks = of(Nak, h.send(SetVoltages(before.telemetry_seq, (100,) * 6)) + h.send(SetVoltages(0, (100,) * 6)))
+    later = of(type(before), h.wait(3000))
+    return [n.code for n in naks] == [NakCode.STALE] * 2 and all(t.applied_mv == (0,) * 6 for t in later)
 
 
 def p_version(v: str | None) -> bool:
@@ -112,7 +123,7 @@ def p_lockstep(v: str | None) -> bool:
 
 PROBES: dict[str, Callable[[str | None], bool]] = {
     "watchdog": p_watchdog, "clamp": p_clamp, "crc": p_crc, "rate": p_rate, "stop-latch": p_stop_latch,
-    "stale": p_stale, "version": p_version,
+    "stale": p_stale, "stale-enable": p_stale_enable, "version": p_version,
     "ping": p_ping, "configure": p_configure, "clear": p_clear, "lockstep": p_lockstep,
 }  # fmt: skip
 
