@@ -20,6 +20,8 @@ direction  a known type that the other side sends (e.g. TELEMETRY to a device)
 length     payload size does not fit the type's layout
 duplicate  same sequence number as the previous accepted frame
 stale      sequence number behind the expected one
+range      (host) INFO or TELEMETRY value out of its range (SPEC 6.7)
+layout     (host) TELEMETRY counts differ from :meth:`Decoder.expect_counts`
 ========== ==============================================================
 
 Frames rejected for ``version``, ``unknown``, ``direction`` or ``length`` had a
@@ -50,6 +52,8 @@ from .messages import (
     MESSAGE_CLASSES,
     PROTOCOL_MAJOR,
     TELEMETRY_FIXED_SIZE,
+    TELEMETRY_MAX_FAULT,
+    TELEMETRY_MAX_STATE,
     Message,
     MsgType,
     PayloadError,
@@ -71,6 +75,8 @@ REJECT_REASONS = (
     "length",
     "duplicate",
     "stale",
+    "range",
+    "layout",
 )
 
 STALE_RESYNC_COUNT = 16
@@ -122,12 +128,14 @@ class Decoder:
         "_accept",
         "_buf",
         "_discarding",
+        "_expect",
         "_last_seq",
         "_parsers",
         "_stale_run",
         "_track",
         "accepted",
         "bytes_in",
+        "last_problem",
         "lost",
         "rejected",
         "rejects",
@@ -157,6 +165,9 @@ class Decoder:
         self.lost = 0
         """Frames inferred lost from sequence gaps."""
         self.bytes_in = 0
+        self._expect = -1
+        self.last_problem = ""
+        """What the latest ``range`` or ``layout`` reject found, in words (for the host's error message)."""
 
     @property
     def rejected_total(self) -> int:
@@ -167,6 +178,13 @@ class Decoder:
     def buffered(self) -> int:
         """Bytes held waiting for a delimiter (never more than ``MAX_ENCODED_SIZE``)."""
         return len(self._buf)
+
+    def expect_counts(self, n_motors: int | None, n_cells: int = 0) -> None:
+        """Reject (reason ``layout``) every TELEMETRY whose counts differ from these; None: accept any.
+
+        A host calls this with INFO's counts after the handshake (SPEC 6.7).
+        """
+        self._expect = -1 if n_motors is None else (n_motors << 8) | n_cells
 
     def reset_sequence(self) -> None:
         """Forget the expected sequence number; the next frame re-anchors it."""
@@ -251,13 +269,21 @@ class Decoder:
                     if n < _TLM_MIN_RAW or n != _TLM_MIN_RAW + 6 * raw[28] + 2 * raw[29]:
                         self._reject("length", tlm_type, raw[2] | (raw[3] << 8))
                         continue
+                    key = (raw[28] << 8) | raw[29]
+                    if self._expect >= 0 and key != self._expect:
+                        exp = self._expect
+                        self._drop("layout", f"TELEMETRY with {raw[28]} motors, {raw[29]} cells; "
+                                             f"INFO said {exp >> 8} motors, {exp & 255} cells")  # fmt: skip
+                        continue
                     shape_n, shape_nm, shape_nc = n, raw[28], raw[29]
-                    key = (shape_nm << 8) | shape_nc
                     layout = tlm_layouts.get(key)
                     if layout is None:  # first frame of this shape; bounded by the frame size
                         layout = _tlm_struct(shape_nm, shape_nc).unpack_from
                         tlm_layouts[key] = layout
                     unpack = layout
+                if raw[26] > TELEMETRY_MAX_STATE or raw[27] > TELEMETRY_MAX_FAULT:
+                    self._drop("range", f"TELEMETRY state {raw[26]}, fault {raw[27]}: out of range")
+                    continue
                 mtype = tlm_type
                 seq = raw[2] | (raw[3] << 8)
                 msg: Message = _from_flat(unpack(raw, HEADER_SIZE))
@@ -275,8 +301,11 @@ class Decoder:
                     continue
                 try:
                     msg = parse(raw[HEADER_SIZE:-2])
-                except PayloadError:
-                    self._reject("length", mtype, seq)
+                except PayloadError as exc:
+                    if exc.reason == "value":  # decodes, but makes no sense (SPEC 6.7)
+                        self._drop("range", str(exc))
+                    else:
+                        self._reject("length", mtype, seq)
                     continue
             if track:
                 if last >= 0 and mtype not in reset_types:
@@ -305,3 +334,8 @@ class Decoder:
     def _reject(self, reason: str, mtype: int, seq: int) -> None:
         self.rejected[reason] += 1
         self.rejects.append(Reject(reason, mtype, seq))
+
+    def _drop(self, reason: str, problem: str) -> None:
+        """A host-side reject (SPEC 6.7): counted, remembered in words, never answered."""
+        self.rejected[reason] += 1
+        self.last_problem = problem

@@ -11,7 +11,9 @@ link budget, bad-frame table, worked examples) come from the same data::
 Files (format in SPEC 7.1): ``messages.json`` (fields <-> exact frame bytes for
 every message type), ``bad_frames.json`` (byte strings a receiver must reject,
 with the reason and the NAK a device answers), ``sequence.json`` (header
-sequence-number scenarios of SPEC 3.2).
+sequence-number scenarios of SPEC 3.2), ``tolerated.json`` (frames with reserved
+bits or informative values out of their lists that a host accepts, SPEC 6.7) and
+``stale_rule.json`` (the stale rule of SPEC 4.6, with the u32 wrap).
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ from .messages import (
     encode,
     message_fields,
 )
+from .stale import command_is_current
 
 __all__ = [
     "SPEC_PATH", "VECTOR_DIR", "MessageCase", "build_files", "load_vectors", "main", "message_cases",
@@ -69,6 +72,8 @@ __all__ = [
 VECTOR_DIR = Path(__file__).with_name("vectors")
 SPEC_PATH = Path(__file__).with_name("SPEC.md")
 FORMAT = "rhino-hil-golden-vectors/1"
+PROTOCOL_VERSION = "1.1"
+"""The SPEC version the vectors belong to (major.minor)."""
 BITS_PER_BYTE_8N1 = 10
 """A UART byte at 8N1 costs 10 bit times: start, 8 data, stop (SPEC 1)."""
 SPEC_BLOCK = re.compile(r"(<!-- golden:(\w+) -->\n)(.*?)(<!-- /golden:\2 -->)", re.S)
@@ -99,7 +104,12 @@ def _xr1_info() -> Info:
         for axis in "zxy"
     )
     rates, flags = (100, 200, 250, 500, 1000), InfoFlags.LOCKSTEP
-    return Info(1, 0, DeviceKind.VIRTUAL, flags, (0, 1, 0), "VR1-00000001", 12_000, 50, rates, motors, cells)
+    return Info(1, 1, DeviceKind.VIRTUAL, flags, (0, 1, 0), "VR1-00000001", 12_000, 50, rates, motors, cells)
+
+
+def _minimal_info() -> Info:
+    """A board with one rate, one motor and no load cells."""
+    return Info(1, 1, DeviceKind.BOARD, 0, (2, 3, 4), "S1", 6000, 100, (500,), (MotorInfo("m0", 1000),), ())
 
 
 def message_cases() -> list[MessageCase]:
@@ -110,12 +120,12 @@ def message_cases() -> list[MessageCase]:
     list of MessageCase
         Names are unique; values are examples (an XR-1 with 6 motors and 6 cells).
     """
-    c, on, ds = MessageCase, Status.ENABLED | Status.LOCKSTEP, DeviceState
-    faulted = Status.FAULT_LATCHED | Status.CMD_LATE | Status.LIMIT_ACTIVE
+    c, on, ds = MessageCase, Status.ENABLED, DeviceState
+    faulted = Status.FAULT_LATCHED | Status.LIMIT_ACTIVE  # no CMD_LATE outside ENABLED (4.10)
     zeros = (0,) * 6
-    minimal = Info(1, 0, DeviceKind.BOARD, 0, (2, 3, 4), "S1", 6000, 100, (500,), (MotorInfo("m0", 1000),), ())
+    minimal = _minimal_info()
     return [
-        c("hello", 0, Hello(1, 0), "host opens a session (SPEC 4.1)"),
+        c("hello", 0, Hello(1, 1), "host opens a session (SPEC 4.1); protocol 1.1"),
         c("hello_major_2", 0, Hello(2, 0), "a v2 host; a v1 device answers NAK BAD_VERSION"),
         c("info_virtual_xr1", 0, _xr1_info(), "virtual XR-1 in lockstep answers HELLO"),
         c("info_minimal", 1, minimal, "one rate, one motor, no load cells"),
@@ -127,7 +137,8 @@ def message_cases() -> list[MessageCase]:
         c("set_voltages_clamped", 4, SetVoltages(1043, (-32_768, 32_767, 12_001, -12_001, 0, 0)),
           "valid frame; a device with a 12 V limit clamps motors 0-3 and sets CLAMPED"),
         c("set_voltages_max_size", 0xFFFF, SetVoltages(0xFFFFFFFF, tuple(range(1, 123))),
-          "122 voltages: the largest frame (254 bytes unstuffed, 255 stuffed); seq 0xFFFF"),
+          "framing example: 122 voltages make the largest frame (254 bytes unstuffed, 255 stuffed); seq 0xFFFF; "
+          "no device has 122 motors (at most 8, SPEC 4.2), so every device answers it NAK BAD_LENGTH"),
         c("stop", 5, Stop(), "latching stop from any state"),
         c("clear", 6, Clear(), "STOPPED/FAULTED -> DISABLED"),
         c("ping", 8, Ping(0xDEADBEEF), "liveness probe"),
@@ -135,18 +146,22 @@ def message_cases() -> list[MessageCase]:
         c("telemetry_enabled", 1043, Telemetry(
             1_043_000, 1043, 1042, 412, on, 0, 0, ds.ENABLED, Fault.NONE, (-1234, 5678, 0, 90_000, -7, 123_456),
             (1500, -2200, 0, 12_000, -12_000, 300), (400, -40, 3, -395, 41, -2)),
-          "ENABLED, lockstep, command 1042 applied 412 us after TELEMETRY 1042 was sent"),
-        c("telemetry_faulted", 20, Telemetry(75_000, 21, 17, 655, faulted, 3, 0b100, ds.FAULTED, Fault.WATCHDOG,
+          "ENABLED, real time, command 1042 decoded and applied 412 us after TELEMETRY 1042 was sent"),
+        c("telemetry_faulted", 79, Telemetry(74_000, 74, 23, 655, faulted, 3, 0b100, ds.FAULTED, Fault.WATCHDOG,
                                              zeros, zeros, zeros),
-          "watchdog fault latched, outputs zero, motor 1 at its lower limit; many zero bytes"),
-        c("telemetry_no_cells", 0, Telemetry(1, 1, 0, 0, 0, 0, 0, ds.DISABLED, 0, (100, -100), (0, 0), ()),
-          "first TELEMETRY after power-up of a 2-motor board without cells"),
+          "the watchdog scenario of SPEC 8: the TELEMETRY of the tick that tripped; FAULTED, outputs zero, "
+          "applied_seq and turnaround_us still those of the last command (4.10), motor 1 at its lower limit; "
+          "no CMD_LATE outside ENABLED; many zero bytes"),
+        c("telemetry_no_cells", 2, Telemetry(1, 1, 0, 0, 0, 0, 0, ds.DISABLED, 0, (100, -100), (0, 0), ()),
+          "first TELEMETRY after power-up of a 2-motor board without cells: header seq 2, after EVENT BOOT (0) "
+          "and the INFO answering HELLO (1)"),
         c("ack", 10, Ack(MsgType.ENABLE, 2), "ENABLE with header seq 2 accepted"),
         c("nak_bad_state", 11, Nak(MsgType.SET_VOLTAGES, 3, NakCode.BAD_STATE), "SET_VOLTAGES while DISABLED"),
         c("nak_bad_version", 12, Nak(MsgType.HELLO, 0, NakCode.BAD_VERSION), "answer to hello_major_2"),
         c("event_boot", 0, Event(EventCode.BOOT, Severity.INFO, ds.DISABLED, 0, 1500, 0), "self-test passed"),
-        c("event_watchdog", 13, Event(EventCode.WATCHDOG_TRIPPED, Severity.FAULT, ds.FAULTED, 0, 75_000, 52_000),
-          "no valid SET_VOLTAGES for 52 000 us (value) with watchdog_ms 50"),
+        c("event_watchdog", 78, Event(EventCode.WATCHDOG_TRIPPED, Severity.FAULT, ds.FAULTED, 0, 74_000, 50_345),
+          "the watchdog scenario of SPEC 8: watchdog_ms 50, last command decoded at 23 655 us, tripped at the "
+          "74 000 us tick, 50 345 us (value) later; sent before that tick's TELEMETRY"),
         c("event_limit_hit", 14, Event(EventCode.LIMIT_HIT, Severity.WARNING, ds.ENABLED, 1, 80_000, 0),
           "motor 1 (arg) reached its lower (value 0) travel limit"),
     ]  # fmt: skip
@@ -243,8 +258,56 @@ def _stuffed(raw_without_crc: bytes, crc_xor: int = 0) -> bytes:
     return cobs.encode(raw_without_crc + crc.to_bytes(2, "little")) + b"\x00"
 
 
-def _bad_cases() -> list[tuple[str, str, str, str, bytes, int]]:
-    """(name, receiver, reason, description, bytes, number of frames accepted)."""
+_PAYLOAD_AT = HEADER_SIZE
+"""Offset of the payload in an unstuffed frame."""
+
+
+def _patched(message: Message, seq: int, changes: dict[int, int]) -> bytes:
+    """``message`` framed with payload bytes changed (offset -> value) and a CRC that fits them."""
+    raw = bytearray(encode_raw(message, seq))
+    for offset, value in changes.items():
+        raw[_PAYLOAD_AT + offset] = value
+    return _stuffed(bytes(raw))
+
+
+def encode_raw(message: Message, seq: int) -> bytes:
+    """Header and payload of ``message`` (unstuffed, without CRC)."""
+    return bytes([1, int(message.TYPE)]) + (seq & 0xFFFF).to_bytes(2, "little") + message.pack()
+
+
+def _info_like(**changes: Any) -> Info:
+    return dataclasses.replace(_minimal_info(), **changes)
+
+
+def _range_cases() -> list[tuple[str, str, str, str, bytes, int, str | None]]:
+    """SPEC 6.7: host-side frames that decode but make no sense (reasons ``range`` and ``layout``)."""
+    tlm = next(c for c in message_cases() if c.name == "telemetry_enabled")
+    nine = tuple(MotorInfo(f"m{i}", 1000) for i in range(9))
+    infos = [
+        ("info_no_rates", "INFO with n_rates 0", _info_like(rates_hz=())),
+        ("info_zero_rate", "INFO listing a rate of 0 Hz", _info_like(rates_hz=(0, 500))),
+        ("info_no_motors", "INFO with n_motors 0", _info_like(motors=())),
+        ("info_nine_motors", "INFO with 9 motors: limits has bits for 8 (SPEC 4.2)", _info_like(motors=nine)),
+        ("info_zero_limit", "INFO with voltage_limit_mv 0", _info_like(voltage_limit_mv=0)),
+        ("info_zero_scale", "INFO whose motor has counts_per_rad_milli 0", _info_like(motors=(MotorInfo("m0", 0),))),
+    ]
+    out: list[tuple[str, str, str, str, bytes, int, str | None]] = [
+        (name, "host", "range", text, encode(info, 1), 0, None) for name, text, info in infos
+    ]
+    out += [
+        ("telemetry_bad_state", "host", "range", "TELEMETRY with state 7 (states are 0-4)",
+         _patched(tlm.message, tlm.seq, {22: 7}), 0, None),
+        ("telemetry_bad_fault", "host", "range", "TELEMETRY with fault 9 (faults are 0-3)",
+         _patched(tlm.message, tlm.seq, {23: 9}), 0, None),
+        ("telemetry_other_layout", "host", "layout",
+         "TELEMETRY with 6 motors and 6 cells after INFO info_minimal (1 motor, no cells)",
+         encode(tlm.message, tlm.seq), 0, "info_minimal"),
+    ]  # fmt: skip
+    return out
+
+
+def _bad_cases() -> list[tuple[str, str, str, str, bytes, int, str | None]]:
+    """(name, receiver, reason, description, bytes, number of frames accepted, INFO vector decoded first)."""
     ping = encode(_sequence_message("PING", 0x01020304), 8)
     tlm = next(c for c in message_cases() if c.name == "telemetry_enabled")
     tlm_frame = encode(tlm.message, tlm.seq)
@@ -254,7 +317,7 @@ def _bad_cases() -> list[tuple[str, str, str, str, bytes, int]]:
     ping_body[5] ^= 0x10  # one bit of the payload
     info_raw = cobs.decode(encode(_xr1_info(), 0)[:-1])
     sv = b"\x01\x05\x07\x00"
-    return [
+    cases: list[tuple[str, str, str, str, bytes, int]] = [
         ("empty", "device", "empty", "a lone delimiter: an empty frame", b"\x00", 0),
         ("bad_crc", "device", "crc", "PING with its CRC inverted", _stuffed(ping_raw[:-2], 0xFFFF), 0),
         ("bit_flip", "device", "crc", "PING with one payload bit flipped on the wire", bytes(ping_body) + b"\x00", 0),
@@ -291,6 +354,7 @@ def _bad_cases() -> list[tuple[str, str, str, str, bytes, int]]:
         ),
         ("info_truncated", "host", "length", "INFO cut inside its motor table", _stuffed(info_raw[:60]), 0),
     ]
+    return [(*case, None) for case in cases] + _range_cases()
 
 
 def _cut_inside_block(frame: bytes) -> int:
@@ -307,15 +371,32 @@ _NAK_FOR = {"version": "BAD_VERSION", "unknown": "UNKNOWN_TYPE", "direction": "U
 """Reject reason -> the NAK a device answers (SPEC 6.2); other reasons are never answered."""
 
 
-def _bad_vector(name: str, receiver: str, reason: str, description: str, data: bytes, n_ok: int) -> dict[str, Any]:
+_NOT_VALID_FRAMES = frozenset({"empty", "oversize", "cobs", "short", "crc", "version"})
+"""Reasons whose frame is not a valid frame for the streaming pause (SPEC 5.2): framing, CRC, version."""
+
+
+def _info_vector(name: str) -> Info:
+    case = next(c for c in message_cases() if c.name == name)
+    assert isinstance(case.message, Info)
+    return case.message
+
+
+def _bad_vector(
+    name: str, receiver: str, reason: str, description: str, data: bytes, n_ok: int, info: str | None
+) -> dict[str, Any]:
     dec = Decoder(accept=receiver)
+    if info is not None:
+        described = _info_vector(info)
+        dec.expect_counts(len(described.motors), len(described.cells))
     msgs = dec.feed_with_seq(data)
     rejected = {k: v for k, v in dec.rejected.items() if v}
     if rejected != {reason: 1} or len(msgs) != n_ok:
         raise AssertionError(f"bad-frame case {name}: rejected {rejected}, accepted {len(msgs)}; expected {reason}")
     accepted = [{"type": m.TYPE.name, "seq": s, "fields": message_to_fields(m)} for s, m in msgs]
-    vec: dict[str, Any] = {"name": name, "receiver": receiver, "description": description, "bytes_hex": _hex(data)}
-    vec.update(reason=reason, nak=_NAK_FOR.get(reason), accepted=accepted)
+    vec: dict[str, Any] = {"name": name, "receiver": receiver, "info": info, "description": description}
+    vec["bytes_hex"] = _hex(data)
+    vec.update(reason=reason, nak=_NAK_FOR.get(reason), valid_frame=reason not in _NOT_VALID_FRAMES)
+    vec["accepted"] = accepted
     if reason in _NAK_FOR:
         r = dec.rejects[0]
         vec["rejected_type"], vec["rejected_seq"] = r.msg_type, r.seq
@@ -327,6 +408,11 @@ def _sequence_cases() -> list[tuple[str, str, list[tuple[str, int, str]], int]]:
     """(name, receiver, [(type, header seq, expected outcome)], frames counted lost at the end)."""
     p, ok = "PING", "accepted"
     reanchor = [(p, 5000, ok)] + [(p, i, "stale") for i in range(16)] + [(p, 16, ok), (p, 17, ok)]
+    stale = "stale"
+    dup_in_run = [(p, 5000, ok), *[(p, i, stale) for i in range(8)], (p, 5000, "duplicate"),
+                  *[(p, i, stale) for i in range(8, 16)], (p, 16, ok), (p, 17, ok)]  # fmt: skip
+    hello_in_run = [(p, 5000, ok), *[(p, i, stale) for i in range(10)], ("HELLO", 20, ok),
+                    *[(p, i, stale) for i in range(4, 20)], (p, 3, ok)]  # fmt: skip
     return [
         ("in_order", "device", [(p, 0, ok), (p, 1, ok), (p, 2, ok)], 0),
         ("gap_counts_lost", "device", [(p, 10, ok), (p, 13, ok)], 2),
@@ -336,7 +422,10 @@ def _sequence_cases() -> list[tuple[str, str, list[tuple[str, int, str]], int]]:
         ("ahead_32767_accepted", "device", [(p, 0, ok), (p, 32767, ok)], 32766),
         ("ahead_32768_is_stale", "device", [(p, 0, ok), (p, 32768, "stale")], 0),
         ("re_anchor_after_16_stale", "device", reanchor, 0),
+        ("duplicate_inside_stale_run", "device", dup_in_run, 0),
         ("hello_resets", "device", [(p, 500, ok), ("HELLO", 3, ok), (p, 4, ok)], 0),
+        ("hello_same_seq_resets", "device", [(p, 500, ok), ("HELLO", 500, ok), (p, 501, ok)], 0),
+        ("hello_ends_stale_run", "device", hello_in_run, 0),
         ("info_resets", "host", [("PONG", 900, ok), ("INFO", 0, ok), ("PONG", 1, ok)], 0),
     ]
 
@@ -368,8 +457,73 @@ def _sequence_vector(name: str, receiver: str, frames: list[tuple[str, int, str]
 
 
 # --- files ----------------------------------------------------------------------
+# --- tolerated frames (SPEC 6.7) ------------------------------------------------
+def _tolerated_cases() -> list[tuple[str, str, str, bytes]]:
+    """(name, receiver, description, bytes): frames a host MUST accept although values are unusual."""
+    tlm = next(c for c in message_cases() if c.name == "telemetry_enabled")
+    xr1 = _xr1_info()
+    return [
+        ("info_reserved_set", "host", "INFO with reserved byte 0x5a and flags 0x81 (LOCKSTEP and reserved bit 7)",
+         _patched(xr1, 1, {3: 0x81, 7: 0x5A})),
+        ("info_unknown_kind", "host", "INFO with device_kind 7 (not 0 or 1): treated as a board",
+         _patched(xr1, 1, {2: 7})),
+        ("telemetry_status_reserved", "host", "TELEMETRY with status 0x8001 (ENABLED and reserved bit 15)",
+         _patched(tlm.message, tlm.seq, {17: 0x80})),
+        ("event_unknown_code", "host", "EVENT with code 42 and severity 3: reported as an unknown event",
+         encode(Event(42, 3, DeviceState.DISABLED, 0, 5000, 0), 4)),
+        ("nak_unknown_code", "host", "NAK with code 9: the ENABLE with header seq 2 was refused, reason unknown",
+         encode(Nak(MsgType.ENABLE, 2, 9), 5)),
+    ]  # fmt: skip
+
+
+def _tolerated_vector(name: str, receiver: str, description: str, data: bytes) -> dict[str, Any]:
+    dec = Decoder(accept=receiver)
+    msgs = dec.feed_with_seq(data)
+    if len(msgs) != 1 or dec.rejected_total:
+        raise AssertionError(f"tolerated case {name}: accepted {len(msgs)}, rejected {dict(dec.rejected)}")
+    seq, msg = msgs[0]
+    return {"name": name, "receiver": receiver, "description": description, "bytes_hex": _hex(data),
+            "type": msg.TYPE.name, "seq": seq, "fields": message_to_fields(msg)}  # fmt: skip
+
+
+# --- the stale rule (SPEC 4.6) ---------------------------------------------------
+_TOP = 0xFFFF_FFFF
+
+
+def _stale_rule_cases() -> list[tuple[str, int, int, int, int, bool]]:
+    """(name, anchor, last, applied_seq, telemetry_seq, valid): each case written out, checked against the rule."""
+    return [
+        ("answers_the_latest", 101, 105, 0, 105, True),
+        ("first_after_enable", 101, 101, 0, 101, True),
+        ("sent_before_enable", 101, 105, 0, 100, False),
+        ("seq_zero", 101, 105, 0, 0, False),
+        ("nothing_sent_since_enable", 101, 100, 0, 100, False),
+        ("nothing_sent_since_enable_next", 101, 100, 0, 101, False),
+        ("not_yet_sent", 101, 105, 0, 106, False),
+        ("far_future", 101, 105, 0, 5105, False),
+        ("older_than_applied", 101, 105, 104, 103, False),
+        ("same_as_applied", 101, 105, 104, 104, True),
+        ("late_but_newer_than_applied", 101, 105, 103, 104, True),
+        ("wrap_anchor_before_top", _TOP, 2, 0, 1, True),
+        ("wrap_anchor_itself", _TOP, 2, 0, _TOP, True),
+        ("wrap_before_anchor", _TOP, 2, 0, _TOP - 1, False),
+        ("wrap_zero_inside_window", _TOP, 2, 0, 0, False),
+        ("wrap_applied_before_top", _TOP - 5, 3, _TOP - 1, 2, True),
+        ("wrap_older_than_applied", _TOP - 5, 3, 1, _TOP, False),
+        ("enable_at_the_top", 1, 3, 0, _TOP, False),
+        ("enable_at_the_top_answered", 1, 3, 0, 1, True),
+    ]
+
+
+def _stale_rule_vector(name: str, anchor: int, last: int, applied: int, ts: int, valid: bool) -> dict[str, Any]:
+    if command_is_current(ts, anchor, last, applied) != valid:
+        raise AssertionError(f"stale rule case {name}: the rule says {not valid}, the case {valid}")
+    return {"name": name, "anchor": anchor, "last": last, "applied_seq": applied, "telemetry_seq": ts, "valid": valid}
+
+
 def _document(kind: str, items: list[dict[str, Any]]) -> str:
-    doc = {"format": FORMAT, "protocol": "1.0", "kind": kind, "generator": "python -m protocol.golden --write"}
+    doc = {"format": FORMAT, "protocol": PROTOCOL_VERSION, "kind": kind}
+    doc["generator"] = "python -m protocol.golden --write"
     doc[kind] = items  # type: ignore[assignment]
     return json.dumps(doc, indent=1, ensure_ascii=True) + "\n"
 
@@ -387,6 +541,8 @@ def build_files() -> dict[str, str]:
         "messages.json": _document("messages", [_message_vector(c) for c in cases]),
         "bad_frames.json": _document("bad_frames", [_bad_vector(*c) for c in _bad_cases()]),
         "sequence.json": _document("sequences", [_sequence_vector(*c) for c in _sequence_cases()]),
+        "tolerated.json": _document("tolerated", [_tolerated_vector(*c) for c in _tolerated_cases()]),
+        "stale_rule.json": _document("stale_rule", [_stale_rule_vector(*c) for c in _stale_rule_cases()]),
     }
 
 
@@ -396,7 +552,8 @@ def load_vectors(name: str, directory: Path = VECTOR_DIR) -> list[dict[str, Any]
     Parameters
     ----------
     name
-        ``messages``, ``bad_frames`` or ``sequences`` (file ``sequence.json``).
+        ``messages``, ``bad_frames``, ``sequences`` (file ``sequence.json``), ``tolerated`` or
+        ``stale_rule``.
     directory
         Where the files are.
 
@@ -485,10 +642,11 @@ def _rates_block() -> list[str]:
 
 def _bad_block() -> list[str]:
     rows = [
-        (f"`{v['name']}`", v["receiver"], v["description"], f"`{v['reason']}`", v["nak"] or "none (drop)")
+        (f"`{v['name']}`", v["receiver"] + (f" after `{v['info']}`" if v["info"] else ""), v["description"],
+         f"`{v['reason']}`", v["nak"] or "none (drop)", "yes" if v["valid_frame"] else "no")
         for v in json.loads(build_files()["bad_frames.json"])["bad_frames"]
-    ]
-    return _table(("vector", "receiver", "bytes", "reason", "device answers"), rows)
+    ]  # fmt: skip
+    return _table(("vector", "receiver", "bytes", "reason", "device answers", "valid frame (5.2)"), rows)
 
 
 _ENUM_FIELDS: dict[str, Callable[[int], str]] = {

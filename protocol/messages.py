@@ -22,6 +22,7 @@ from .framing import HEADER_SIZE, MAX_PAYLOAD_SIZE, frame
 __all__ = [
     "DEVICE_TO_HOST",
     "HOST_TO_DEVICE",
+    "MAX_MOTORS",
     "MESSAGE_CLASSES",
     "PROTOCOL_MAJOR",
     "PROTOCOL_MINOR",
@@ -61,8 +62,10 @@ __all__ = [
 # --- 3.1 Header ----------------------------------------------------------------
 PROTOCOL_MAJOR = 1
 """Carried in byte 0 of every header; a receiver rejects any other value (SPEC 3.1)."""
-PROTOCOL_MINOR = 0
-"""Carried in HELLO and INFO only; minor versions are backward compatible."""
+PROTOCOL_MINOR = 1
+"""Carried in HELLO and INFO only; minor versions of one major interoperate (SPEC 4.1, 9)."""
+MAX_MOTORS = 8
+"""SPEC 4.2 (1.1): at most 8 motors, because TELEMETRY ``limits`` (u16) has two bits per motor."""
 
 _HEADER = struct.Struct("<BBH")
 SEQ_MODULUS = 1 << 16
@@ -322,8 +325,32 @@ class Info:
             raise PayloadError("length", f"INFO payload truncated: {exc}") from exc
         if off != len(payload):
             raise PayloadError("length", f"INFO payload has {len(payload) - off} trailing bytes")
+        _check_info_ranges(f[9], rates, motors, cells)
         fw, serial = (f[4], f[5], f[6]), _ascii(f[8])
         return cls(f[0], f[1], f[2], f[3], fw, serial, f[9], f[10], tuple(rates), tuple(motors), tuple(cells))
+
+
+def _check_info_ranges(
+    voltage_limit_mv: int, rates: Sequence[int], motors: Sequence[MotorInfo], cells: Sequence[CellInfo]
+) -> None:
+    """SPEC 6.7: an INFO that decodes but describes no usable device raises ``PayloadError("value")``."""
+    problem = ""
+    if not rates:
+        problem = "n_rates is 0"
+    elif 0 in rates:
+        problem = f"a telemetry rate of 0 Hz in rates_hz {list(rates)}"
+    elif not motors:
+        problem = "n_motors is 0"
+    elif len(motors) > MAX_MOTORS:
+        problem = f"n_motors is {len(motors)}, more than {MAX_MOTORS}"
+    elif voltage_limit_mv == 0:
+        problem = "voltage_limit_mv is 0"
+    elif any(m.counts_per_rad_milli == 0 for m in motors):
+        problem = "a motor's counts_per_rad_milli is 0"
+    elif any(c.counts_per_gram_milli == 0 for c in cells):
+        problem = "a load cell's counts_per_gram_milli is 0"
+    if problem:
+        raise PayloadError("value", f"INFO makes no sense: {problem}")
 
 
 # --- 4.3 CONFIGURE -------------------------------------------------------------
@@ -450,6 +477,12 @@ class Pong(_Fixed):
 # --- 4.10 TELEMETRY ------------------------------------------------------------
 TELEMETRY_FIXED_SIZE = struct.calcsize("<IIIIHHHBBBB")
 """Bytes of TELEMETRY before the arrays (26); ``n_motors`` and ``n_cells`` are its last two."""
+
+
+TELEMETRY_MAX_STATE = max(DeviceState)
+"""Largest TELEMETRY ``state`` a host acts on (SPEC 5.1, 6.7)."""
+TELEMETRY_MAX_FAULT = max(Fault)
+"""Largest TELEMETRY ``fault`` a host acts on (SPEC 4.10, 6.7)."""
 
 
 def telemetry_payload_size(n_motors: int, n_cells: int) -> int:
@@ -634,6 +667,8 @@ class Telemetry:
         nm, nc = payload[24], payload[25]
         if size != telemetry_payload_size(nm, nc):
             raise PayloadError("length", f"TELEMETRY payload of {size} bytes for {nm} motors, {nc} cells")
+        if payload[22] > TELEMETRY_MAX_STATE or payload[23] > TELEMETRY_MAX_FAULT:
+            raise PayloadError("value", f"TELEMETRY state {payload[22]} / fault {payload[23]} out of range")
         return cls.from_flat(_tlm_struct(nm, nc).unpack(payload))
 
 

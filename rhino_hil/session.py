@@ -252,6 +252,7 @@ class Session:
         self._last_tlm_seq = 0
         self._last_applied = 0
         self._dec.reset_sequence()
+        self._dec.expect_counts(None)  # SPEC 6.7: until the INFO of this session says otherwise
 
     @property
     def decoder(self) -> Decoder:
@@ -377,6 +378,7 @@ class Session:
         """
         self._reset_stream()
         version_rejects = self._dec.rejected["version"]
+        range_rejects = self._dec.rejected["range"]
         self.transport.write(b"\x00")  # SPEC 2.4: terminate any partial frame in the device's buffer
         info: Info | None = None
         for _ in range(attempts):
@@ -404,6 +406,8 @@ class Session:
                 raise VersionMismatchError(
                     f"{self.transport.url}: device answers in frames whose version byte is not {PROTOCOL_MAJOR}"
                 )
+            if self._dec.rejected["range"] > range_rejects:  # SPEC 6.7: an INFO that decodes but makes no sense
+                raise HandshakeError(f"{self.transport.url}: refused the device's {self._dec.last_problem}")
             raise HandshakeError(f"{self.transport.url}: no INFO after {attempts} HELLO ({timeout_s:.3g} s each)")
         if info.proto_major != PROTOCOL_MAJOR:
             raise VersionMismatchError(
@@ -413,6 +417,7 @@ class Session:
         if not info.motors or not info.rates_hz or info.voltage_limit_mv <= 0:
             raise HandshakeError(f"{self.transport.url}: INFO without motors, rates or voltage limit: {info}")
         self.device = DeviceDescription.from_info(info)
+        self._dec.expect_counts(len(info.motors), len(info.cells))  # SPEC 6.7: other TELEMETRY layouts are dropped
         self._limit_mv = info.voltage_limit_mv
         self._sv = struct.Struct(f"<BBHI{len(info.motors)}h")
         self.rate_hz = max(info.rates_hz)

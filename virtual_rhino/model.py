@@ -48,6 +48,7 @@ from protocol import (
 )
 from protocol import messages as m
 from protocol.framing import frame as _frame
+from protocol.stale import at_or_after, next_telemetry_seq
 
 from . import __version__
 from .faults import FaultInjector
@@ -88,8 +89,6 @@ DEVICE_REASONS = ("version", "length", "bad_state", "bad_value", "stale_command"
 """SPEC 6.6 (1.1): reasons under which the device itself (after the decoder) refuses a frame it decoded."""
 _REASON_FOR_NAK = {NakCode.BAD_VERSION: "version", NakCode.BAD_LENGTH: "length", NakCode.BAD_STATE: "bad_state",
                    NakCode.BAD_VALUE: "bad_value", NakCode.STALE: "stale_command"}  # fmt: skip
-_U32 = 0xFFFFFFFF
-_HALF_U32 = 1 << 31
 _SV = int(MsgType.SET_VOLTAGES)
 # Enum members as module constants: ``DeviceState.ENABLED`` costs ~0.4 us a lookup on 3.11 (1 kHz path).
 _DISABLED, _ENABLED, _STOPPED, _FAULTED = (
@@ -436,7 +435,7 @@ class DeviceModel:
     # ------------------------------------------------------------------ telemetry
     def _send_telemetry(self, t_us: int, now_us: int) -> None:
         seq = self._tlm_seq + 1
-        if seq > _U32:  # SPEC 4.10: telemetry_seq wraps from 2^32 - 1 to 1; 0 is never sent
+        if seq > 0xFFFFFFFF:  # SPEC 4.10: telemetry_seq wraps from 2^32 - 1 to 1; 0 is never sent
             seq = 1
         self._tlm_seq = seq
         state = self.state
@@ -530,8 +529,9 @@ class DeviceModel:
                 self._bad_state_nak_seq = self._tlm_seq
                 self._nak(_SV, seq, NakCode.BAD_STATE)
             return
-        last = self._tlm_seq
-        if self.violation != "stale-enable" and (ts == 0 or (ts - self._enable_anchor) & _U32 >= _HALF_U32):
+        # The stale rule of SPEC 4.6 (protocol.stale.command_is_current), split in the part about the
+        # ENABLE (conditions 1 and 2) and the rest, because each has a --violate rule of its own.
+        if self.violation != "stale-enable" and (ts == 0 or not at_or_after(ts, self._enable_anchor)):
             # SPEC 4.6 (1.1): it answers a TELEMETRY sent before the ENABLE was acted on (or names none)
             if self.lockstep and answers_latest:
                 self._lockstep_step(now_us)  # SPEC 5.5: still the clock tick, but never applied
@@ -540,8 +540,8 @@ class DeviceModel:
             return
         applied = self._applied_seq
         if self.violation != "stale" and (
-            (last - ts) & _U32 >= _HALF_U32 or (applied and (ts - applied) & _U32 >= _HALF_U32)
-        ):  # SPEC 4.6: newer than the last TELEMETRY sent, or older than the command applied
+            not at_or_after(self._tlm_seq, ts) or (applied and not at_or_after(ts, applied))
+        ):  # SPEC 4.6 conditions 3 and 4: newer than the last TELEMETRY sent, or older than the command applied
             self._nak(_SV, seq, NakCode.STALE)
             return
         if self.lockstep:
@@ -601,7 +601,7 @@ class DeviceModel:
                 self._clamped = False
                 self._applied_seq = 0
                 self._turnaround_us = 0
-                self._enable_anchor = self._tlm_seq + 1 if self._tlm_seq < _U32 else 1
+                self._enable_anchor = next_telemetry_seq(self._tlm_seq)
                 self._prev_tlm_enabled = False
                 self._last_feed_us = dev
                 self._update_outputs()

@@ -49,19 +49,21 @@ def _name(width: int) -> st.SearchStrategy[str]:
     return st.text(st.characters(min_codepoint=0x21, max_codepoint=0x7E), max_size=width)
 
 
-motor = st.builds(MotorInfo, _name(8), u32)
-cell = st.builds(CellInfo, _name(6), u32, u16)
+pos16 = st.integers(1, 0xFFFF)  # SPEC 6.7 (1.1): rates and the voltage limit are never 0
+pos32 = st.integers(1, 0xFFFF_FFFF)  # ... nor the encoder and load-cell scales
+motor = st.builds(MotorInfo, _name(8), pos32)
+cell = st.builds(CellInfo, _name(6), pos32, u16)
 
 
 @st.composite
 def infos(draw: st.DrawFn) -> Info:
-    rates = tuple(draw(st.lists(u16, min_size=1, max_size=8)))
+    rates = tuple(draw(st.lists(pos16, min_size=1, max_size=8)))
     motors = tuple(draw(st.lists(motor, min_size=1, max_size=8)))
     room = (248 - 27 - 2 * len(rates) - 12 * len(motors)) // 12
     cells = tuple(draw(st.lists(cell, max_size=min(8, room))))
     return Info(
         draw(u8), draw(u8), draw(u8), draw(u8), (draw(u8), draw(u8), draw(u8)), draw(_name(12)),
-        draw(u16), draw(u16), rates, motors, cells,
+        draw(pos16), draw(u16), rates, motors, cells,
     )  # fmt: skip
 
 
@@ -70,7 +72,8 @@ def telemetries(draw: st.DrawFn) -> Telemetry:
     nm = draw(st.integers(0, 37))
     nc = draw(st.integers(0, (248 - 26 - 6 * nm) // 2))
     return Telemetry(
-        draw(u32), draw(u32), draw(u32), draw(u32), draw(u16), draw(u16), draw(u16), draw(u8), draw(u8),
+        draw(u32), draw(u32), draw(u32), draw(u32), draw(u16), draw(u16), draw(u16),
+        draw(st.integers(0, 4)), draw(st.integers(0, 3)),  # SPEC 6.7 (1.1): other states and faults are dropped
         tuple(draw(st.lists(i32, min_size=nm, max_size=nm))),
         tuple(draw(st.lists(i16, min_size=nm, max_size=nm))),
         tuple(draw(st.lists(i16, min_size=nc, max_size=nc))),

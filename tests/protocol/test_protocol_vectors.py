@@ -42,7 +42,7 @@ def test_vector_files_follow_the_documented_format() -> None:
     for name in build_files():
         doc = json.loads((VECTOR_DIR / name).read_text(encoding="ascii"))
         assert doc["format"] == FORMAT
-        assert doc["protocol"] == "1.0"
+        assert doc["protocol"] == "1.1"
         assert set(doc) == {"format", "protocol", "kind", "generator", doc["kind"]}
 
 
@@ -92,6 +92,9 @@ def test_bad_frame_is_rejected_for_its_reason(vec: dict[str, Any]) -> None:
     assert data.endswith(b"\x00")
     for chunking in (len(data), 1, 7):
         dec = Decoder(vec["receiver"])
+        if vec["info"] is not None:  # SPEC 7.1: the host decoded this INFO first (6.7 layout check)
+            info = next(v for v in MESSAGES if v["name"] == vec["info"])["fields"]
+            dec.expect_counts(len(info["motors"]), len(info["cells"]))
         got = []
         for i in range(0, len(data), chunking):
             got += dec.feed_with_seq(data[i : i + chunking])
