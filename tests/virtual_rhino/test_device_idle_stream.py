@@ -9,11 +9,14 @@ no TELEMETRY for 20 ms, declared the link lost and reconnected, once a second, f
 from __future__ import annotations
 
 from itertools import pairwise
+from typing import Any
 
+import pytest
 from cobs import cobs
 from vrhost import DoublePlant, Host, of
 
 from protocol import Disable, Enable, MsgType, Ping, SetVoltages, Telemetry, frame
+from protocol.golden import load_vectors
 from rhino_hil.keepalive import KEEPALIVE_INTERVAL_S, answers_telemetry, keepalive_due
 from virtual_rhino.model import SILENCE_PAUSE_US, DeviceModel
 
@@ -87,6 +90,16 @@ def test_the_old_host_loses_the_stream_after_one_second() -> None:
     assert len(tl) <= SILENCE_PAUSE_US // PERIOD_US + 1
 
 
+SLOW_US = 10_000
+"""The pause tests run the model at 100 Hz: the rule is about wall time, and 10x fewer ticks keep them quick."""
+
+
+def _slow_host() -> Host:
+    h = Host(DeviceModel(DoublePlant(), rate_hz=100))
+    h.handshake()
+    return h
+
+
 def _quiet_then(h: Host, data: bytes) -> list[Telemetry]:
     """900 ms of silence, ``data``, then 900 ms more: the TELEMETRY of the second stretch."""
     h.wait(900_000)
@@ -94,30 +107,33 @@ def _quiet_then(h: Host, data: bytes) -> list[Telemetry]:
     return of(Telemetry, h.wait(900_000))
 
 
+def _streams(tl: list[Telemetry]) -> bool:
+    return len(tl) >= 89 and _gaps_us(tl) == {SLOW_US}
+
+
+def _paused(tl: list[Telemetry]) -> bool:
+    return not [t for t in tl if t.device_time_us > SILENCE_PAUSE_US + SLOW_US]
+
+
 def test_a_nakd_frame_is_a_valid_frame_for_the_pause() -> None:
     """SPEC 5.2: valid = framing, CRC and version right, whatever the answer (here NAK BAD_LENGTH)."""
-    h = Host(DeviceModel(DoublePlant()))
-    h.handshake()
+    h = _slow_host()
     bad_length = frame(bytes([1, MsgType.PING, 1, 0, 1, 2, 3]))
-    tl = _quiet_then(h, bad_length)
-    assert len(tl) >= 899 and _gaps_us(tl) == {PERIOD_US}
+    assert _streams(_quiet_then(h, bad_length))
 
 
 def test_a_bad_state_set_voltages_is_a_valid_frame_for_the_pause() -> None:
-    h = Host(DeviceModel(DoublePlant()))
-    h.handshake()
-    tl = _quiet_then(h, h.enc.encode(SetVoltages(5, (0,) * 6)))
-    assert len(tl) >= 899 and _gaps_us(tl) == {PERIOD_US}
+    h = _slow_host()
+    assert _streams(_quiet_then(h, h.enc.encode(SetVoltages(5, (0,) * 6))))
 
 
 def test_a_duplicate_is_a_valid_frame_for_the_pause() -> None:
-    h = Host(DeviceModel(DoublePlant()))
-    h.handshake()
+    h = _slow_host()
     h.send(Ping(1))
     h.enc.seq -= 1
     tl = _quiet_then(h, h.enc.encode(Ping(2)))
     assert h.model.decoder.rejected["duplicate"] == 1
-    assert len(tl) >= 899 and _gaps_us(tl) == {PERIOD_US}
+    assert _streams(tl)
 
 
 def test_a_bad_crc_or_another_version_is_not_a_valid_frame() -> None:
@@ -125,7 +141,15 @@ def test_a_bad_crc_or_another_version_is_not_a_valid_frame() -> None:
         cobs.encode(bytes([1, MsgType.PING, 1, 0, 1, 2, 3, 4, 0, 0])) + b"\x00",
         frame(bytes([2, MsgType.PING, 1, 0, 1, 2, 3, 4])),
     ):
-        h = Host(DeviceModel(DoublePlant()))
-        h.handshake()
-        tl = _quiet_then(h, data)
-        assert max(t.device_time_us for t in tl) <= SILENCE_PAUSE_US + PERIOD_US, data.hex(" ")
+        assert _paused(_quiet_then(_slow_host(), data)), data.hex(" ")
+
+
+DEVICE_BAD_FRAMES = [v for v in load_vectors("bad_frames") if v["receiver"] == "device"]
+
+
+@pytest.mark.parametrize("vec", DEVICE_BAD_FRAMES, ids=[v["name"] for v in DEVICE_BAD_FRAMES])
+def test_the_device_pauses_exactly_as_each_bad_frame_vectors_valid_frame_says(vec: dict[str, Any]) -> None:
+    """SPEC 5.2 and 7.1: ``valid_frame`` (or an accepted frame in the same bytes) keeps the stream going."""
+    tl = _quiet_then(_slow_host(), bytes.fromhex(vec["bytes_hex"]))
+    keeps = vec["valid_frame"] or bool(vec["accepted"])
+    assert _streams(tl) if keeps else _paused(tl)
