@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from typing import Any
@@ -30,22 +31,25 @@ _POLL_S = 0.25
 """How often the benchmark drains the loop's events (they queue in a bounded pipe meanwhile)."""
 
 
-def _wait(client: Any, seconds: float, kinds: list[str]) -> None:
-    """Sleep ``seconds`` while draining the client's events; append each event's ``kind``."""
+def _wait(client: Any, seconds: float, kinds: list[str], t0_s: float) -> None:
+    """Sleep ``seconds`` while draining the client's events; append each event's ``kind``.
+
+    Link events are also printed to stderr, stamped in seconds since ``t0_s`` (host clock).
+    """
     end = time.monotonic() + seconds
     while True:
         for e in client.events():
             kind = str(e.data.get("kind", ""))
             kinds.append(kind)
             if kind in _LINK_KINDS:  # the JSON holds only the counts; say what happened on stderr
-                print(f"{e.data.get('host_s', 0.0):.3f} {kind}: {e.text}", file=sys.stderr)
+                print(f"t={e.data.get('host_s', t0_s) - t0_s:.3f} s {kind}: {e.text}", file=sys.stderr)
         left = end - time.monotonic()
         if left <= 0:
             return
         time.sleep(min(_POLL_S, left))
 
 
-def run_idle(seconds: float, url: str, handler: str, rate_hz: int = 1000) -> dict[str, int]:
+def run_idle(seconds: float, url: str, handler: str, rate_hz: int = 1000, device_rt: bool = False) -> dict[str, int]:
     """Run the idle benchmark and return the five counts of :data:`IDLE_KEYS`.
 
     Parameters
@@ -58,21 +62,33 @@ def run_idle(seconds: float, url: str, handler: str, rate_hz: int = 1000) -> dic
         ``module:Class`` of the loop's handler.
     rate_hz
         Telemetry rate the loop configures, Hz.
+    device_rt
+        Give the spawned device process SCHED_FIFO too (as ``bench soak --device-rt``): on a loaded
+        machine a device process at normal priority can be kept off the CPU for longer than the
+        20 ms link-loss timeout of SPEC 6.4, which this benchmark would count as a loss.
     """
     from ..errors import RhinoHilError
-    from ..loop import LoopClient
+    from ..loop import RT_PRIORITY, LoopClient
 
     disabled: list[str] = []
     enabled: list[str] = []
     attempts = failures = 0
     with LoopClient(url, handler=handler, rate_hz=rate_hz) as client:
-        _wait(client, seconds / 2, disabled)
+        if device_rt:
+            pid = client.stats()["transport"].get("pid")
+            try:
+                os.sched_setscheduler(int(pid), os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+                print(f"device process {pid}: SCHED_FIFO priority {RT_PRIORITY}", file=sys.stderr)
+            except (OSError, TypeError, ValueError) as exc:
+                print(f"device process {pid}: SCHED_FIFO refused ({exc})", file=sys.stderr)
+        t0 = time.monotonic()
+        _wait(client, seconds / 2, disabled, t0)
         attempts += 1
         try:
             client.enable()
         except RhinoHilError:
             failures += 1
-        _wait(client, seconds / 2, enabled)
+        _wait(client, seconds / 2, enabled, t0)
         stats = client.stats()
         client.disable()
     return {
@@ -86,7 +102,7 @@ def run_idle(seconds: float, url: str, handler: str, rate_hz: int = 1000) -> dic
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``rhino-hil bench idle``; exit 1 if any count is not its expected value."""
-    result = run_idle(args.seconds, args.url, args.handler, args.rate)
+    result = run_idle(args.seconds, args.url, args.handler, args.rate, args.device_rt)
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         print()
@@ -106,5 +122,6 @@ def register(subparsers: Any) -> None:
     p.add_argument("--url", default="spawn:", help="device URL (default: a spawned real-time virtual Rhino)")
     p.add_argument("--handler", default=DEFAULT_HANDLER, help=f"loop handler (default {DEFAULT_HANDLER})")
     p.add_argument("--rate", type=int, default=1000, metavar="HZ", help="telemetry rate (default 1000)")
+    p.add_argument("--device-rt", action="store_true", help="give the spawned device process SCHED_FIFO too")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run)
