@@ -273,7 +273,10 @@ class DeviceModel:
         seq_drops = rej["duplicate"] + rej["stale"]
         msgs = dec.feed_with_seq(data)
         rejects = dec.rejects
-        if msgs or rej["duplicate"] + rej["stale"] != seq_drops or any(r.reason != "version" for r in rejects):
+        if msgs or (
+            self.violation != "valid-frame"
+            and (rej["duplicate"] + rej["stale"] != seq_drops or any(r.reason != "version" for r in rejects))
+        ):
             self._last_rx_us = now_us  # a valid frame (SPEC 5.2): CRC and version right, whatever the answer
         if msgs:
             for seq, msg in msgs:

@@ -68,6 +68,8 @@ VIOLATIONS: dict[str, Violation] = {
                   "applied, is applied instead of NAK STALE"),
         Violation("stale-enable", "4.6", "SET_VOLTAGES answering a TELEMETRY sent before the ENABLE (or "
                   "telemetry_seq 0) is applied after it instead of NAK STALE"),
+        Violation("valid-frame", "5.2", "only frames the device accepts restart the 1 s streaming pause; a frame "
+                  "it NAKs does not"),
         Violation("version", "4.1", "HELLO with proto_major != 1 is answered with INFO instead of NAK BAD_VERSION"),
     )
 }

@@ -76,6 +76,7 @@ EXPECTED_FAILURES: dict[str, frozenset[str]] = {
     "stop-latch": frozenset({"stop.latches"}),
     "stale": frozenset({"set_voltages.stale"}),
     "stale-enable": frozenset({"set_voltages.stale_after_enable"}),
+    "valid-frame": frozenset({"stream.nakd_frames_keep_it"}),
     "version": frozenset({"handshake.version_refused"}),
 }
 """For each ``virtual-rhino --violate`` rule, the checks that must fail (and no others)."""
@@ -731,6 +732,29 @@ def _bad_length(ctx: Context) -> str:
     reply = match.msg if match is not None else None
     _expect(not isinstance(reply, Pong), "a 3-byte PING was answered with PONG")
     return _expect_nak(reply if isinstance(reply, Nak) else None, NakCode.BAD_LENGTH, "PING with 3-byte payload")
+
+
+# --- 5.2 Streaming pause: what a valid frame is -----------------------------------
+@check("stream.nakd_frames_keep_it", "5.2",
+       "A frame the device NAKs is a valid frame: with only such frames for 1.5 s, TELEMETRY never pauses")
+def _nakd_frames_keep_streaming(ctx: Context) -> str:
+    link = ctx.link
+    ctx.to_disabled()
+    t0 = time.monotonic()
+    seen: list[Received] = []
+    naks = 0
+    while time.monotonic() - t0 < 1.5:  # past the 1 s pause, with nothing but NAK BAD_LENGTH frames
+        seq = link.send_raw(MsgType.PING, b"\x01\x02\x03")
+        got = link.collect(0.25)
+        naks += sum(1 for r in got if isinstance(r.msg, Nak) and r.msg.rejected_seq == seq)
+        seen += got
+    tl = [r.t_s for r in seen if isinstance(r.msg, Telemetry)]
+    _expect(naks >= 1, "the 3-byte PINGs were not answered NAK BAD_LENGTH, so this cannot be shown")
+    _expect(bool(tl), "no TELEMETRY at all while only NAKed frames arrived")
+    gap = max(b - a for a, b in itertools.pairwise([t0, *tl, time.monotonic()]))
+    _expect(gap < 0.2, f"TELEMETRY paused for {gap * 1e3:.0f} ms while the host sent only NAKed frames "
+                       "(SPEC 5.2: they are valid frames and restart the 1 s)")  # fmt: skip
+    return f"{len(tl)} telemetries in 1.5 s of NAKed frames only ({naks} NAKs); longest gap {gap * 1e3:.0f} ms"
 
 
 # --- 5.2 Reopening the port ------------------------------------------------------

@@ -26,6 +26,7 @@ from protocol import (
     Status,
     Stop,
     crc16,
+    frame,
 )
 from virtual_rhino.model import DeviceModel
 from virtual_rhino.violations import VIOLATIONS, CrcBlindFilter, UnknownViolationError, check_violation
@@ -89,6 +90,16 @@ def p_stale_enable(v: str | None) -> bool:
     return [n.code for n in naks] == [NakCode.STALE] * 2 and all(t.applied_mv == (0,) * 6 for t in later)
 
 
+def p_valid_frame(v: str | None) -> bool:
+    """SPEC 5.2 (1.1): a NAKed frame restarts the 1 s streaming pause like an accepted one."""
+    h = Host(DeviceModel(DoublePlant(), rate_hz=100, violation=v))
+    h.handshake()
+    h.wait(900_000)
+    h.send_bytes(frame(bytes([1, MsgType.PING, 1, 0, 1, 2, 3])))  # NAK BAD_LENGTH
+    tl = of(type(last_tlm(h.received)), h.wait(900_000))
+    return bool(tl) and tl[-1].device_time_us > 1_700_000  # still streaming 1.7 s after the HELLO
+
+
 def p_version(v: str | None) -> bool:
     h = _host(v)
     got = h.send(Hello(2, 0))
@@ -123,7 +134,7 @@ def p_lockstep(v: str | None) -> bool:
 
 PROBES: dict[str, Callable[[str | None], bool]] = {
     "watchdog": p_watchdog, "clamp": p_clamp, "crc": p_crc, "rate": p_rate, "stop-latch": p_stop_latch,
-    "stale": p_stale, "stale-enable": p_stale_enable, "version": p_version,
+    "stale": p_stale, "stale-enable": p_stale_enable, "valid-frame": p_valid_frame, "version": p_version,
     "ping": p_ping, "configure": p_configure, "clear": p_clear, "lockstep": p_lockstep,
 }  # fmt: skip
 
