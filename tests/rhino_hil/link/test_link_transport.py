@@ -67,9 +67,12 @@ def test_sim_transport_speaks_the_same_protocol() -> None:
     with Session(open_transport("sim:?scene=free&seed=1&lockstep=1")) as s:
         dev = s.handshake()
         s.enable()
+        before = s.read_telemetry(1.0)  # sent before the ENABLE was acted on (DISABLED)
+        assert before is not None and before.telemetry.state == 1
+        s.send_voltages(before.telemetry.telemetry_seq, [1.0] * dev.n_motors)  # SPEC 1.1 4.6/5.5: ticks only
         sample = s.read_telemetry(1.0)
-        assert sample is not None
+        assert sample is not None and sample.telemetry.state == 2 and sample.telemetry.applied_mv == (0,) * 6
         s.send_voltages(sample.telemetry.telemetry_seq, [1.0] * dev.n_motors)
         nxt = s.read_telemetry(1.0)
     assert nxt is not None and nxt.telemetry.applied_mv == (1000,) * 6
-    assert nxt.t_s > sample.t_s
+    assert nxt.t_s > sample.t_s > before.t_s
