@@ -1,4 +1,4 @@
-"""The rhino-hil serial protocol, version 1.0: framing, messages and a streaming decoder.
+"""The rhino-hil serial protocol, version 1.1: framing, messages and a streaming decoder.
 
 The normative text is ``protocol/SPEC.md``; golden vectors are in ``protocol/vectors/``.
 Host (:mod:`rhino_hil`) and device (:mod:`virtual_rhino`) both use this package.
