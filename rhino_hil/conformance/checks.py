@@ -162,7 +162,16 @@ class Context:
         self.to_disabled()
         self.enabled()
         cmd = (mv,) + (0,) * (self.n_motors - 1)
-        self.link.collect(duration_s, lambda t: SetVoltages(t.telemetry_seq, cmd))
+
+        def answer(t: Telemetry) -> SetVoltages:
+            return SetVoltages(t.telemetry_seq, cmd)
+
+        self.link.collect(duration_s, answer)
+        last = self.link.last_telemetry
+        if last is None or last.applied_mv != cmd:
+            # A host or device slowed down by a loaded machine may not have seen a report of the command
+            # within duration_s yet: keep answering until one arrives (the checks then test the device).
+            self.link.wait_for(lambda m: isinstance(m, Telemetry) and m.applied_mv == cmd, 0.5, answer)
         return cmd
 
 
