@@ -71,6 +71,8 @@ EXPECTED_FAILURES: dict[str, frozenset[str]] = {
     "rate": frozenset({"telemetry.rate"}),
     "stop-latch": frozenset({"stop.latches"}),
     "stale": frozenset({"set_voltages.stale"}),
+    "stale-enable": frozenset({"set_voltages.stale_after_enable"}),
+    "valid-frame": frozenset({"stream.nakd_frames_keep_it"}),
     "version": frozenset({"handshake.version_refused"}),
 }
 """For each ``virtual-rhino --violate`` rule, the checks that must fail (and no others)."""
@@ -156,7 +158,16 @@ class Context:
         self.to_disabled()
         self.enabled()
         cmd = (mv,) + (0,) * (self.n_motors - 1)
-        self.link.collect(duration_s, lambda t: SetVoltages(t.telemetry_seq, cmd))
+
+        def answer(t: Telemetry) -> SetVoltages:
+            return SetVoltages(t.telemetry_seq, cmd)
+
+        self.link.collect(duration_s, answer)
+        last = self.link.last_telemetry
+        if last is None or last.applied_mv != cmd:
+            # A host or device slowed down by a loaded machine may not have seen a report of the command
+            # within duration_s yet: keep answering until one arrives (the checks then test the device).
+            self.link.wait_for(lambda m: isinstance(m, Telemetry) and m.applied_mv == cmd, 0.5, answer)
         return cmd
 
 
@@ -490,6 +501,29 @@ def _sv_stale(ctx: Context) -> str:
     return _expect_nak(reply, NakCode.STALE, f"answer to seq {future} (latest {tlm.telemetry_seq})")
 
 
+@check(
+    "set_voltages.stale_after_enable", "4.6",
+    "SET_VOLTAGES answering a TELEMETRY sent before the ENABLE, or telemetry_seq 0, is NAK STALE and not applied",
+)
+def _sv_stale_after_enable(ctx: Context) -> str:
+    # Real time: nothing is answered between the ENABLE and these commands, so no command has been applied
+    # since the ENABLE and only the ENABLE rule can refuse them (the older-than-applied rule cannot).
+    before = ctx.to_disabled()
+    link = ctx.link
+    reply, _ = link.request(Enable())
+    _expect(isinstance(reply, Ack), f"setup: ENABLE answered {_nak_code(reply)}")
+    cmd = (140,) + (0,) * (ctx.n_motors - 1)
+    out = []
+    for ts, what in ((before.telemetry_seq, f"answer to seq {before.telemetry_seq}, sent before ENABLE"),
+                     (0, "telemetry_seq 0")):  # fmt: skip
+        reply, seen = link.request(SetVoltages(ts, cmd))
+        later = link.collect(0.02, ctx.zero_answer)
+        applied = [r.msg for r in seen + later if isinstance(r.msg, Telemetry) and r.msg.applied_mv == cmd]
+        _expect(not applied, f"{what}: applied after ENABLE (applied_seq {applied[0].applied_seq if applied else 0})")
+        out.append(_expect_nak(reply, NakCode.STALE, what))
+    return "; ".join(out)
+
+
 @check("set_voltages.disabled", "4.6", "SET_VOLTAGES outside ENABLED is NAK BAD_STATE and not applied")
 def _sv_disabled(ctx: Context) -> str:
     tlm = ctx.to_disabled()
@@ -703,6 +737,29 @@ def _bad_length(ctx: Context) -> str:
     reply = match.msg if match is not None else None
     _expect(not isinstance(reply, Pong), "a 3-byte PING was answered with PONG")
     return _expect_nak(reply if isinstance(reply, Nak) else None, NakCode.BAD_LENGTH, "PING with 3-byte payload")
+
+
+# --- 5.2 Streaming pause: what a valid frame is -----------------------------------
+@check("stream.nakd_frames_keep_it", "5.2",
+       "A frame the device NAKs is a valid frame: with only such frames for 1.5 s, TELEMETRY never pauses")
+def _nakd_frames_keep_streaming(ctx: Context) -> str:
+    link = ctx.link
+    ctx.to_disabled()
+    t0 = time.monotonic()
+    seen: list[Received] = []
+    naks = 0
+    while time.monotonic() - t0 < 1.5:  # past the 1 s pause, with nothing but NAK BAD_LENGTH frames
+        seq = link.send_raw(MsgType.PING, b"\x01\x02\x03")
+        got = link.collect(0.25)
+        naks += sum(1 for r in got if isinstance(r.msg, Nak) and r.msg.rejected_seq == seq)
+        seen += got
+    tl = [r.t_s for r in seen if isinstance(r.msg, Telemetry)]
+    _expect(naks >= 1, "the 3-byte PINGs were not answered NAK BAD_LENGTH, so this cannot be shown")
+    _expect(bool(tl), "no TELEMETRY at all while only NAKed frames arrived")
+    gap = max(b - a for a, b in itertools.pairwise([t0, *tl, time.monotonic()]))
+    _expect(gap < 0.2, f"TELEMETRY paused for {gap * 1e3:.0f} ms while the host sent only NAKed frames "
+                       "(SPEC 5.2: they are valid frames and restart the 1 s)")  # fmt: skip
+    return f"{len(tl)} telemetries in 1.5 s of NAKed frames only ({naks} NAKs); longest gap {gap * 1e3:.0f} ms"
 
 
 # --- 5.2 Reopening the port ------------------------------------------------------

@@ -223,6 +223,8 @@ class Session:
         """Device EVENTs not yet taken."""
         self.last_rx_s = 0.0
         """Host time of the last valid TELEMETRY."""
+        self.last_tx_s = 0.0
+        """Host time of the last frame written to the device (the keep-alive of SPEC 5.2 runs from it)."""
         self._enc = Encoder()
         self._dec = Decoder(accept="host")
         self._tlm: deque[TelemetrySample] = deque(maxlen=256)
@@ -248,6 +250,7 @@ class Session:
         self._last_tlm_seq = 0
         self._last_applied = 0
         self._dec.reset_sequence()
+        self._dec.expect_counts(None)  # SPEC 6.7: until the INFO of this session says otherwise
 
     @property
     def decoder(self) -> Decoder:
@@ -263,6 +266,7 @@ class Session:
         """Write one message now; return the header sequence number it carried."""
         seq = self._enc.seq
         self.transport.write(self._enc.encode(message))
+        self.last_tx_s = time.monotonic()
         return seq
 
     def _pump(self, timeout_s: float) -> bool:
@@ -372,6 +376,7 @@ class Session:
         """
         self._reset_stream()
         version_rejects = self._dec.rejected["version"]
+        range_rejects = self._dec.rejected["range"]
         self.transport.write(b"\x00")  # SPEC 2.4: terminate any partial frame in the device's buffer
         info: Info | None = None
         for _ in range(attempts):
@@ -399,6 +404,8 @@ class Session:
                 raise VersionMismatchError(
                     f"{self.transport.url}: device answers in frames whose version byte is not {PROTOCOL_MAJOR}"
                 )
+            if self._dec.rejected["range"] > range_rejects:  # SPEC 6.7: an INFO that decodes but makes no sense
+                raise HandshakeError(f"{self.transport.url}: refused the device's {self._dec.last_problem}")
             raise HandshakeError(f"{self.transport.url}: no INFO after {attempts} HELLO ({timeout_s:.3g} s each)")
         if info.proto_major != PROTOCOL_MAJOR:
             raise VersionMismatchError(
@@ -408,6 +415,7 @@ class Session:
         if not info.motors or not info.rates_hz or info.voltage_limit_mv <= 0:
             raise HandshakeError(f"{self.transport.url}: INFO without motors, rates or voltage limit: {info}")
         self.device = DeviceDescription.from_info(info)
+        self._dec.expect_counts(len(info.motors), len(info.cells))  # SPEC 6.7: other TELEMETRY layouts are dropped
         self._limit_mv = self.device.voltage_limit_mv  # INFO can lower the host's motor rating, never raise it
         self._n_motors = len(info.motors)
         self.rate_hz = max(info.rates_hz)
@@ -519,6 +527,7 @@ class Session:
         hseq = enc.seq
         self.transport.write(enc.set_voltages(telemetry_seq, mv))
         now = time.monotonic()
+        self.last_tx_s = now
         i = telemetry_seq & 255
         self._sent_seq[i] = telemetry_seq
         self._sent_s[i] = now

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from protocol import Ack, Clear, Configure, DeviceState, Disable, Enable, Fault, Message, Nak, NakCode, Stop
+from protocol import Ack, Clear, Configure, DeviceState, Disable, Enable, Fault, Message, Nak, NakCode, Ping, Stop
 from protocol import EventCode as _EC
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import (
@@ -34,6 +34,7 @@ from rhino_hil.errors import (
     SafetyTrip,
     VersionMismatchError,
 )
+from rhino_hil.link.keepalive import KEEPALIVE_TOKEN, answers_telemetry, keepalive_due
 from rhino_hil.link.session import REPLY_TIMEOUT_S, SampleRing, Session, TelemetrySample, link_timeout_s
 from rhino_hil.link.transport import open_transport
 from rhino_hil.loop.contract import LoopEvent, state_from_telemetry
@@ -59,7 +60,6 @@ _DEVICE_MESSAGES: dict[str, type[Enable | Disable | Stop | Clear]] = {
     DeviceCommand.CLEAR: Clear,
 }
 _ENABLED = int(DeviceState.ENABLED)
-_LOCKSTEP_BIT = 0x0080  # Status.LOCKSTEP
 _SEVERITY = {0: "info", 1: "warning", 2: "fault"}
 FULL_GC_EVERY = 300
 """Housekeeping rounds (at SNAPSHOT_HZ) between full collections; the others collect generation 0."""
@@ -295,13 +295,15 @@ class _LoopProcess:
             volts = self.zeros
         s = self.session
         assert s is not None
-        if tlm.state == _ENABLED or tlm.status & _LOCKSTEP_BIT:  # answer in ENABLED, and always in lockstep
+        if answers_telemetry(tlm.state, tlm.status):  # SPEC 5.2: in ENABLED, and always in lockstep
             try:
                 s.send_voltages(tlm.telemetry_seq, volts)
             except (ValueError, TypeError) as exc:  # wrong length or type from the handler: a handler bug
                 self.handler_errors += 1
                 s.send_voltages(tlm.telemetry_seq, self.zeros)
                 trip = trip or ("handler_error", f"bad voltages from the handler: {exc}")
+        elif keepalive_due(t0, s.last_tx_s):  # SPEC 5.2: no SET_VOLTAGES here, so keep the stream alive
+            s.send(Ping(KEEPALIVE_TOKEN))
         t1 = time.monotonic()
         self.step_us.add((t1 - t0) * 1e6)
         if t1 - sample.received_s > self.period_s:
