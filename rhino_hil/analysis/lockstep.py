@@ -22,6 +22,7 @@ import math
 import os
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,11 +33,13 @@ from rhino_hil.control import kinematics as kin
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import SafetyTrip
 from rhino_hil.loop.contract import LoopEvent, RobotState
+from rhino_hil.loop.records import Record
 from rhino_hil.vocabulary import G_TO_N
 
 __all__ = [
     "PROBE_VERSION",
     "ContactProbe",
+    "ProbeSnapshot",
     "contact_theta",
     "measure_latency",
     "model_plant_grid",
@@ -83,6 +86,15 @@ FORCE_RESOLUTION_N = 2.0 * G_TO_N / td.CELL_COUNTS_PER_G[1]
 """Two x cells' LSB (40 counts/g) in newtons: the smallest peak-to-peak the sensors can show."""
 TARE_CYCLES = 50
 """Samples averaged for the free-space tare before contact."""
+
+
+@dataclass(frozen=True, slots=True)
+class ProbeSnapshot(Record):
+    """:class:`ContactProbe`'s snapshot: its phase (``approach load hold done``), samples held, trip."""
+
+    phase: str
+    samples: int
+    tripped: str
 
 
 class ContactProbe:
@@ -191,9 +203,9 @@ class ContactProbe:
             return {"t_s": self.t, "f_r_n": self.f, "r_m": self.x, "tripped": self.tripped, "phase": self.phase}
         return None
 
-    def snapshot(self) -> dict[str, Any]:
+    def snapshot(self) -> ProbeSnapshot:
         """Phase and sample count (cheap)."""
-        return {"phase": self.phase, "samples": len(self.f), "tripped": self.tripped}
+        return ProbeSnapshot(self.phase, len(self.f), self.tripped)
 
     def drain_events(self) -> list[LoopEvent]:
         """No events of its own."""
@@ -293,8 +305,9 @@ def simulate_cell(
         with LoopClient(url, handler=handler, handler_args=args, realtime=False) as lc:
             lc.enable()
             while True:
-                snap = lc.snapshot() or {}
-                if snap.get("phase") == "done" or not lc.alive:
+                snap = lc.snapshot()
+                probe = snap.handler if snap is not None else None
+                if (isinstance(probe, ProbeSnapshot) and probe.phase == "done") or not lc.alive:
                     break
                 if time.monotonic() - wall0 > timeout_s:
                     break

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from protocol.errors import RhinoHilError
+from rhino_hil.loop.contract import EventKind
 
 __all__ = ["TARGETS", "register", "run_benchmark"]
 
@@ -193,7 +194,7 @@ def _run_loop(rate_hz: int, seconds: float, realtime: bool, device_rt: bool, loa
             time.sleep(0.05)
             # A link loss (the machine starving a process for > 20 ms) leaves the device disabled,
             # as it must; the benchmark, not the loop, enables it again to keep measuring.
-            if any(e.data.get("kind") == "reconnected" for e in client.events()):
+            if any(e.kind is EventKind.RECONNECTED for e in client.events()):
                 with contextlib.suppress(RhinoHilError):
                     client.enable()
                     re_enabled += 1

@@ -21,6 +21,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 from urllib.parse import urlencode
 
@@ -28,8 +29,8 @@ import numpy as np
 
 from protocol import DeviceState, Fault, Status
 from rhino_hil.device import DeviceDescription
-from rhino_hil.loop.contract import RobotState
-from rhino_hil.testing.handlers import _BaseHandler
+from rhino_hil.loop.contract import EventKind, LinkState, RobotState
+from rhino_hil.testing.handlers import HandlerSnapshot, _BaseHandler
 
 __all__ = [
     "PATTERN_AMPLITUDE_MV", "PATTERN_FREQ_HZ", "SOAK_TARGETS", "SoakHandler", "pattern_table_mv", "register",
@@ -97,6 +98,14 @@ def pattern_table_mv(rate_hz: int, device: DeviceDescription) -> np.ndarray:
                 PATTERN_AMPLITUDE_MV * np.sin(phase + 2.0 * np.pi * j / len(PATTERN_MOTORS))
             )
     return table
+
+
+@dataclass(frozen=True, slots=True)
+class SoakSnapshot(HandlerSnapshot):
+    """:class:`SoakHandler`'s snapshot: the base fields plus its main counters."""
+
+    verified: int
+    bad_commands_applied: int
 
 
 class SoakHandler(_BaseHandler):
@@ -263,11 +272,11 @@ class SoakHandler(_BaseHandler):
             return self.report()
         return super().command(name, args)
 
-    def snapshot(self) -> dict[str, Any]:
+    def snapshot(self) -> SoakSnapshot:
         """The base snapshot plus the main counters."""
-        out = super().snapshot()
-        out.update(verified=self.verified, bad_commands_applied=self.bad_commands_applied)
-        return out
+        return SoakSnapshot(
+            type(self).__name__, self.cycles, tuple(self.commands), self.verified, self.bad_commands_applied
+        )
 
 
 # --------------------------------------------------------------------------- the client side
@@ -311,7 +320,7 @@ class _Supervisor:
 
         c = self.client
         for ev in c.events():
-            kind = str(ev.data.get("kind", ev.source))
+            kind = ev.source if ev.kind is EventKind.HANDLER else ev.kind.value
             self.events[kind] = self.events.get(kind, 0) + 1
             if kind == "device_event":
                 code = str(ev.data.get("code"))
@@ -319,13 +328,13 @@ class _Supervisor:
             elif kind == "link_lost" and len(self.link_loss_gaps_ms) < 100:
                 self.link_loss_gaps_ms.append(round(float(ev.data.get("gap_s", math.nan)) * 1e3, 1))
         snap = c.snapshot()
-        view = snap.get("loop", {}) if snap else {}
-        if view.get("link") != "up" or view.get("taken_s", 0.0) <= self._acted_s:
+        if snap is None or snap.loop.link is not LinkState.UP or snap.loop.taken_s <= self._acted_s:
             return  # the loop reconnects on its own; wait for a view newer than our last action
-        state = view.get("device_state")
+        view = snap.loop
+        state = view.device_state.name
         if state not in ("FAULTED", "STOPPED", "DISABLED"):
             return
-        key = f"{state}:{Fault(view['fault']).name}" if state == "FAULTED" and view.get("fault") in (1, 2, 3) else state
+        key = f"{state}:{Fault(view.fault).name}" if state == "FAULTED" and view.fault in (1, 2, 3) else state
         self.recoveries[key] = self.recoveries.get(key, 0) + 1
         try:
             if state != "DISABLED":

@@ -25,7 +25,9 @@ from dataclasses import asdict, dataclass, field
 from typing import IO, Any
 
 from rhino_hil.errors import LinkError
+from rhino_hil.loop.contract import Snapshot
 from rhino_hil.teach.program import Program, load_program
+from rhino_hil.teach.snapshot import AppSnapshot
 
 __all__ = ["RunSummary", "execute_program", "program_with_impedance", "register"]
 
@@ -116,11 +118,19 @@ class Progress:
         self._last = key
 
 
-def _wait_device_time(client: Any, t_s: float, timeout_wall_s: float) -> dict[str, Any]:
+def _app(snap: Snapshot[Any] | None) -> AppSnapshot | None:
+    """The impedance app's part of a snapshot (None before the first, or when the handler's failed)."""
+    app = snap.handler if snap is not None else None
+    return app if isinstance(app, AppSnapshot) else None
+
+
+def _wait_device_time(client: Any, t_s: float, timeout_wall_s: float) -> Snapshot[Any]:
     deadline = time.monotonic() + timeout_wall_s
     while True:
-        snap = client.snapshot() or {}
-        if snap.get("t_s", -math.inf) >= t_s and not snap.get("tare_pending", False):
+        snap = client.snapshot()
+        app = _app(snap)
+        tare_pending = app is not None and app.forces is not None and app.forces.tare_pending
+        if snap is not None and snap.loop.t_s >= t_s and not tare_pending:
             return snap
         if time.monotonic() > deadline:
             raise LinkError(f"device time did not reach {t_s:.2f} s within {timeout_wall_s:.0f} s of wall time")
@@ -133,7 +143,7 @@ def execute_program(
     *,
     max_device_s: float = 600.0,
     progress: Progress | None = None,
-    on_snapshot: Callable[[dict[str, Any]], None] | None = None,
+    on_snapshot: Callable[[Snapshot[Any]], None] | None = None,
     enable: bool = True,
 ) -> RunSummary:
     """Load ``program`` into the app behind ``client``, run it to its end, and summarise.
@@ -160,8 +170,8 @@ def execute_program(
         client.enable()
     client.command("program_set", program=program)
     client.command("run")
-    snap = client.snapshot() or {}
-    summary.t_start_s = float(snap.get("t_s", 0.0))
+    snap = client.snapshot()
+    summary.t_start_s = snap.loop.t_s if snap is not None else 0.0
     last_t = summary.t_start_s
     stall_deadline = time.monotonic() + 30.0
     n_wp = len(program.get("waypoints", []))
@@ -173,27 +183,30 @@ def execute_program(
             if ev.level == "fault" and not summary.trip:
                 summary.trip = str(ev.data.get("reason", "fault"))
                 summary.trip_detail = ev.text
-        snap = client.snapshot() or {}
-        if on_snapshot is not None:
+        snap = client.snapshot()
+        if snap is not None and on_snapshot is not None:
             on_snapshot(snap)
-        t = float(snap.get("t_s", last_t))
+        app = _app(snap)
+        t = snap.loop.t_s if snap is not None else last_t
         if t > last_t:
             last_t = t
             stall_deadline = time.monotonic() + 30.0
-        summary.peak_force_g = max(summary.peak_force_g, float(snap.get("force_magnitude_g", 0.0)))
-        pb = snap.get("playback", {})
-        state = str(pb.get("state", "idle"))
-        trip = str(snap.get("trip", "") or snap.get("loop", {}).get("tripped", "") or "")
+        force_g = app.forces.magnitude_g if app is not None and app.forces is not None else 0.0
+        summary.peak_force_g = max(summary.peak_force_g, force_g)
+        pb = app.playback if app is not None else None
+        state = pb.state if pb is not None else "idle"
+        trip = (app.supervisor.trip if app is not None else "") or (snap.loop.tripped if snap is not None else "")
         if progress is not None:
-            where = pb.get("waypoint") or "-"
+            where = (pb.waypoint if pb is not None else None) or "-"
+            index = pb.index if pb is not None else None
             progress.show(
-                f"t={t:7.2f} s  {state:8s} waypoint {pb.get('index', '-')}/{n_wp} {where}  "
-                f"force {snap.get('force_magnitude_g', 0.0):6.1f} g",
-                key=f"{state} {pb.get('index')}",
+                f"t={t:7.2f} s  {state:8s} waypoint {'-' if index is None else index}/{n_wp} {where}  "
+                f"force {force_g:6.1f} g",
+                key=f"{state} {index}",
             )
         if trip:
             summary.trip = summary.trip or trip
-            summary.trip_detail = summary.trip_detail or str(snap.get("trip_detail", ""))
+            summary.trip_detail = summary.trip_detail or (app.supervisor.trip_detail if app is not None else "")
             summary.state = "tripped"
             break
         if state in ("done", "aborted") and t > summary.t_start_s:

@@ -338,7 +338,7 @@ def _wait_until(client: Any, t_s: float) -> None:
     import time
 
     deadline = time.monotonic() + 120.0
-    while (client.snapshot() or {}).get("t_s", 0.0) < t_s:
+    while (snap := client.snapshot()) is None or snap.loop.t_s < t_s:
         if time.monotonic() > deadline:
             raise LinkError(f"device time did not reach {t_s:.1f} s")
         time.sleep(0.02)

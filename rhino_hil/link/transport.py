@@ -29,11 +29,13 @@ from __future__ import annotations
 
 import abc
 import contextlib
+import enum
 import os
 import select
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from types import TracebackType
 from typing import IO, Any
 from urllib.parse import parse_qsl, urlencode
@@ -44,6 +46,8 @@ from rhino_hil.link.virtual_process import VirtualRhinoProcess
 
 __all__ = [
     "DEFAULT_BAUD",
+    "ReopenAction",
+    "Reopened",
     "SerialTransport",
     "SimTransport",
     "SpawnTransport",
@@ -59,6 +63,35 @@ DEFAULT_BAUD = 1_000_000
 _SPAWN_VALUE_KEYS = ("scene", "seed", "rate", "watchdog-ms", "faults", "violate", "record", "link")
 _SPAWN_FLAG_KEYS = ("lockstep",)
 _TRUE = ("1", "true", "yes", "on", "")  # a flag given without a value (``?lockstep``) is on
+
+
+class ReopenAction(enum.StrEnum):
+    """What :meth:`Transport.reopen` had to do to get the line back."""
+
+    REOPENED = "reopened"
+    """The same device on a reopened line (port, pty)."""
+    RESTARTED = "restarted"
+    """The device itself is new: a dead ``virtual-rhino`` process was started again."""
+    CREATED = "created"
+    """A new in-process device (``sim:``)."""
+    UNCHANGED = "unchanged"
+    """Nothing needed doing."""
+
+
+@dataclass(frozen=True, slots=True)
+class Reopened:
+    """The result of :meth:`Transport.reopen`: what was done, and the same in words for logs."""
+
+    action: ReopenAction
+    detail: str
+
+    @property
+    def restarted(self) -> bool:
+        """Whether the device is a new one (its state, counters and pose start afresh)."""
+        return self.action is ReopenAction.RESTARTED
+
+    def __str__(self) -> str:
+        return self.detail
 
 
 class Transport(abc.ABC):
@@ -80,8 +113,8 @@ class Transport(abc.ABC):
         """Write all of ``data`` or raise :class:`TransportError`."""
 
     @abc.abstractmethod
-    def reopen(self) -> str:
-        """Re-establish the line after a loss; return what was done, in words.
+    def reopen(self) -> Reopened:
+        """Re-establish the line after a loss; return what was done.
 
         Raises ``TransportError`` while the device is not back.
         """
@@ -209,10 +242,10 @@ class SerialTransport(Transport):
                     raise TransportError(f"{self.port}: output stalled for 100 ms, the device is not reading")
                 time.sleep(0.0005)
 
-    def reopen(self) -> str:
+    def reopen(self) -> Reopened:
         self._drop()
         self._open()
-        return f"reopened {self.port}"
+        return Reopened(ReopenAction.REOPENED, f"reopened {self.port}")
 
     def _drop(self) -> None:
         ser, self._serial, self._fd = self._serial, None, -1
@@ -312,17 +345,22 @@ class SpawnTransport(Transport):
             raise TransportError("spawn: device is not running")
         self._serial.write(data)
 
-    def reopen(self) -> str:
+    def reopen(self) -> Reopened:
         proc = self._device.proc
         if self.pid is not None and self._serial is not None:
             self._serial.reopen()
-            return f"reopened {self.pty_path} (virtual-rhino pid {self.pid} still running)"
+            return Reopened(
+                ReopenAction.REOPENED, f"reopened {self.pty_path} (virtual-rhino pid {self.pid} still running)"
+            )
         code = proc.returncode if proc is not None else None
         self._close_serial()
         self._device.stop()
         self._device.start()
         self._open_serial()
-        return f"restarted virtual-rhino (previous exit code {code}) as pid {self.pid} on {self.pty_path}"
+        return Reopened(
+            ReopenAction.RESTARTED,
+            f"restarted virtual-rhino (previous exit code {code}) as pid {self.pid} on {self.pty_path}",
+        )
 
     def _close_serial(self) -> None:
         ser, self._serial = self._serial, None
@@ -403,11 +441,11 @@ class SimTransport(Transport):
             raise TransportError("sim: closed")
         self._model.receive(bytes(data), self._now_us())
 
-    def reopen(self) -> str:
+    def reopen(self) -> Reopened:
         if self._model is None:
             self._open()
-            return "created a new in-process device"
-        return "in-process device still present"
+            return Reopened(ReopenAction.CREATED, "created a new in-process device")
+        return Reopened(ReopenAction.UNCHANGED, "in-process device still present")
 
     def close(self) -> None:
         self._model = None
@@ -461,7 +499,7 @@ class SpyTransport(Transport):
         self._record("TX", data, self._tx)
         self.inner.write(data)
 
-    def reopen(self) -> str:
+    def reopen(self) -> Reopened:
         note = self.inner.reopen()
         self._log.write(f"{time.monotonic() - self._t0:12.6f} -- {note}\n")
         return note

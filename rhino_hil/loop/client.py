@@ -34,7 +34,7 @@ from typing import Any
 
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import LinkError, LinkLostError
-from rhino_hil.loop.contract import LoopEvent
+from rhino_hil.loop.contract import LoopEvent, Snapshot
 from rhino_hil.loop.ipc import DEFAULT_HANDLER, LoopConfig, SnapshotSlot, rebuild_error
 from rhino_hil.loop.process import run_loop
 from rhino_hil.vocabulary import DeviceCommand
@@ -84,7 +84,7 @@ class LoopClient:
         self._evt_lock = threading.Lock()
         self._ids = itertools.count(1)
         self._snap_count = 0
-        self._snap: dict[str, Any] | None = None
+        self._snap: Snapshot[Any] | None = None
         self._reply_timeout_s = reply_timeout_s
         cfg = LoopConfig(url, handler, dict(handler_args or {}), rate_hz, watchdog_ms, realtime, link_timeout_s)
         ctx = multiprocessing.get_context("spawn")
@@ -173,14 +173,14 @@ class LoopClient:
         result: dict[str, Any] = self._call("loop", "stats", {"reset": reset})
         return result
 
-    def snapshot(self) -> dict[str, Any] | None:
-        """The latest snapshot, or None before the first; never blocks.
+    def snapshot(self) -> Snapshot[Any] | None:
+        """The latest :class:`~rhino_hil.loop.contract.Snapshot`, or None before the first; never blocks.
 
-        It is the handler's ``snapshot()`` dict plus a ``loop`` entry: ``taken_s``
-        (loop's monotonic clock), ``link`` (``up``/``lost``), ``heartbeat_age_s``,
-        ``cycles``, ``tripped``, ``realtime``, ``late``, ``missed`` and, from the
-        latest TELEMETRY, ``t_s telemetry_seq device_state fault status limits
-        joint_rad cell_g applied_v``.
+        ``snapshot().loop`` is the loop's :class:`~rhino_hil.loop.contract.LoopView` (link state,
+        heartbeat age, counters and the latest TELEMETRY in physical units: ``joint_rad``,
+        ``cell_g``, ``applied_v`` ...); ``snapshot().handler`` is the handler's own record
+        (:class:`~rhino_hil.teach.snapshot.AppSnapshot` for the impedance app).  Both are
+        frozen; ``to_dict()`` gives the plain form for JSON.
         """
         got = self._slot.read()
         if got is None:
@@ -188,7 +188,9 @@ class LoopClient:
         count, data = got
         if count != self._snap_count:
             self._snap_count = count
-            self._snap = pickle.loads(data)
+            snap = pickle.loads(data)
+            assert isinstance(snap, Snapshot)
+            self._snap = snap
         return self._snap
 
     def events(self) -> list[LoopEvent]:

@@ -35,8 +35,16 @@ from rhino_hil.errors import (
     VersionMismatchError,
 )
 from rhino_hil.link.session import REPLY_TIMEOUT_S, SampleRing, Session, TelemetrySample, link_timeout_s
-from rhino_hil.link.transport import open_transport
-from rhino_hil.loop.contract import LoopEvent, state_from_telemetry
+from rhino_hil.link.transport import Reopened, open_transport
+from rhino_hil.loop.contract import (
+    EventKind,
+    LinkState,
+    LoopEvent,
+    LoopView,
+    RobotState,
+    Snapshot,
+    state_from_telemetry,
+)
 from rhino_hil.loop.ipc import LoopConfig, SnapshotSlot, error_tuple, load_handler, request_realtime
 from rhino_hil.vocabulary import DeviceCommand
 
@@ -82,7 +90,7 @@ class _Runner:
         self.handler = load_handler(cfg.handler, cfg.handler_args)
         self.session: Session | None = None
         self.device: DeviceDescription | None = None
-        self.link = "connecting"
+        self.link = LinkState.CONNECTING
         self.quit = False
         self.pending: dict[int, tuple[int | None, str, float]] = {}
         self.tripped = ""
@@ -92,7 +100,8 @@ class _Runner:
         self.device_t_s = 0.0
         """Unwrapped device time of the latest telemetry: the clock every event is stamped with."""
         self.step_us = SampleRing(1 << 15)
-        self.last_sample: TelemetrySample | None = None
+        self.last_state: RobotState | None = None
+        """The latest cycle's state: its physical units are what snapshots carry (converted once)."""
         self.zeros = np.zeros(0)
         self.period_s = 1.0 / cfg.rate_hz
         self.timeout_s = link_timeout_s(cfg.rate_hz)
@@ -102,10 +111,14 @@ class _Runner:
         self.house_count = 0
 
     # ------------------------------------------------------------------ events and replies
-    def emit(self, level: str, source: str, text: str, **data: Any) -> None:
-        """Queue an event stamped, like the handler's, with device time (host time in ``data["host_s"]``)."""
+    def emit(self, level: str, source: str, text: str, kind: EventKind, **data: Any) -> None:
+        """Queue an event stamped, like the handler's, with device time (host time in ``data["host_s"]``).
+
+        ``kind`` is the event's typed field and, for scripts that read the plain data, ``data["kind"]``.
+        """
         data.setdefault("host_s", time.monotonic())
-        self.outbox.append(LoopEvent(self.device_t_s, level, source, text, data))
+        data["kind"] = kind.value
+        self.outbox.append(LoopEvent(self.device_t_s, level, source, text, data, kind))
         self.flush_events()
 
     def flush_events(self) -> None:
@@ -142,7 +155,7 @@ class _Runner:
         else:  # requested after the device process started: its scheduling is not ours to change
             self.realtime = request_realtime(cfg.realtime)
         self.handler.start(self.device_or_raise(), self.period_s)
-        self.link = "up"
+        self.link = LinkState.UP
         self.run_cycle(sample)
 
     def _first_handshake(self, attempts: int = FIRST_CONNECT_ATTEMPTS) -> TelemetrySample:
@@ -157,7 +170,7 @@ class _Runner:
             except (LinkLostError, HandshakeError, NakError) as exc:
                 if attempt == attempts or isinstance(exc, VersionMismatchError):
                     raise
-                self.emit("warning", "link", f"connect attempt {attempt} failed ({exc}); retrying", kind="retry")
+                self.emit("warning", "link", f"connect attempt {attempt} failed ({exc}); retrying", EventKind.RETRY)
         raise AssertionError("unreachable")
 
     def device_or_raise(self) -> DeviceDescription:
@@ -171,7 +184,7 @@ class _Runner:
         assert s is not None
         device = s.handshake(timeout_s, attempts)
         if self.device is not None and device.to_dict() != self.device.to_dict() and not first:
-            self.emit("warning", "link", f"a different device answered: {device.serial}", kind="device_changed")
+            self.emit("warning", "link", f"a different device answered: {device.serial}", EventKind.DEVICE_CHANGED)
             self.handler.start(device, self.period_s)
         self.device = device
         self.zeros = np.zeros(device.n_motors)
@@ -189,7 +202,7 @@ class _Runner:
             fault = Fault(sample.telemetry.fault).name if sample.telemetry.fault in Fault._value2member_map_ else ""
             self.emit(
                 "warning", "device", f"device is {_state_name(state)} {fault}: clear it to continue",
-                kind="device_latched", state=_state_name(state), fault=fault,
+                EventKind.DEVICE_LATCHED, state=_state_name(state), fault=fault,
             )
         newer = s.read_telemetry(0.0, latest=True)
         return newer if newer is not None else sample
@@ -213,11 +226,11 @@ class _Runner:
         s = self.session
         assert s is not None
         now = time.monotonic()
-        self.link = "lost"
+        self.link = LinkState.LOST
         self.link_losses += 1
         self.emit(
             "fault", "link", f"link lost: {reason}; commanding stopped",
-            kind="link_lost", gap_s=now - s.last_rx_s, t_detect_s=now, last_telemetry_s=s.last_rx_s,
+            EventKind.LINK_LOST, gap_s=now - s.last_rx_s, t_detect_s=now, last_telemetry_s=s.last_rx_s,
         )
         for seq, (req_id, name, _) in list(self.pending.items()):
             self.reply(req_id, False, LinkLostError(f"link lost before the device answered {name}"))
@@ -236,7 +249,7 @@ class _Runner:
     def try_reconnect(self) -> None:
         s = self.session
         assert s is not None
-        note = ""
+        note: Reopened | None = None
         try:
             if not s.transport.is_open:
                 note = s.transport.reopen()
@@ -248,16 +261,16 @@ class _Runner:
                     s.transport.reopen()
             self.next_attempt = time.monotonic() + min(0.5, 0.025 * 2 ** min(self.attempts, 5))
             if self.attempts == 1:
-                self.emit("info", "link", f"reconnecting: {exc}", kind="reconnecting")
+                self.emit("info", "link", f"reconnecting: {exc}", EventKind.RECONNECTING)
             return
-        if note.startswith("restarted"):
-            self.emit("warning", "link", f"virtual device {note}", kind="device_restarted")
-        self.link = "up"
+        if note is not None and note.restarted:
+            self.emit("warning", "link", f"virtual device {note}", EventKind.DEVICE_RESTARTED)
+        self.link = LinkState.UP
         self.reconnects += 1
         tlm = sample.telemetry
         self.emit(
             "info", "link", f"link restored ({_state_name(tlm.state)}); enable again to move",
-            kind="reconnected", state=int(tlm.state), fault=int(tlm.fault), note=note,
+            EventKind.RECONNECTED, state=int(tlm.state), fault=int(tlm.fault), note=str(note or ""),
         )
         if self.pending_stop:
             self.pending_stop = False
@@ -295,7 +308,7 @@ class _Runner:
         if t1 - sample.received_s > self.period_s:
             self.host_late += 1
         self.cycles += 1
-        self.last_sample = sample
+        self.last_state = state
         if trip is not None:
             self.trip(*trip)
 
@@ -304,7 +317,7 @@ class _Runner:
             return
         self.tripped = reason
         self.send_device(None, "stop")
-        self.emit("fault", "loop", f"safety trip ({reason}): {detail}; STOP sent", kind="safety_trip", reason=reason)
+        self.emit("fault", "loop", f"safety trip ({reason}): {detail}; STOP sent", EventKind.SAFETY_TRIP, reason=reason)
 
     def run_up(self) -> None:
         s = self.session
@@ -338,11 +351,11 @@ class _Runner:
 
     def run_lost(self) -> None:
         next_house = time.monotonic()
-        while not self.quit and self.link != "up":
+        while not self.quit and self.link is not LinkState.UP:
             now = time.monotonic()
             if now >= self.next_attempt:
                 self.try_reconnect()
-                if self.link == "up":
+                if self.link is LinkState.UP:
                     return
             if now >= next_house:
                 self.housekeeping(now)
@@ -392,7 +405,7 @@ class _Runner:
         try:
             return self.handler.command(name, args)
         except Exception as exc:  # the handler may not know the command; the device already obeyed
-            self.emit("warning", "handler", f"handler.command({name!r}) failed: {exc}", kind="handler_error")
+            self.emit("warning", "handler", f"handler.command({name!r}) failed: {exc}", EventKind.HANDLER_ERROR)
             return None
 
     def commands(self) -> None:
@@ -407,7 +420,7 @@ class _Runner:
                 if kind == "device":
                     if name not in _DEVICE_MESSAGES:
                         raise ValueError(f"unknown device command {name!r}")
-                    if self.link == "up":
+                    if self.link is LinkState.UP:
                         self.send_device(req_id, name)
                     elif name == "stop":
                         self.pending_stop = True  # latched as soon as the device is back
@@ -434,7 +447,7 @@ class _Runner:
             name = _EC(ev.code).name if ev.code in _EC._value2member_map_ else f"EVENT {ev.code}"
             self.emit(
                 _SEVERITY.get(ev.severity, "info"), "device", f"device {name} (arg {ev.arg}, value {ev.value})",
-                kind="device_event", code=name, state=ev.state, arg=ev.arg, value=ev.value,
+                EventKind.DEVICE_EVENT, code=name, state=ev.state, arg=ev.arg, value=ev.value,
             )
 
     # ------------------------------------------------------------------ UI rate
@@ -443,41 +456,32 @@ class _Runner:
         gc.collect(2 if self.house_count % FULL_GC_EVERY == 0 else 0)
         try:
             events = self.handler.drain_events()
-            snap = dict(self.handler.snapshot())
+            handler_snap = self.handler.snapshot()
         except Exception as exc:
-            events, snap = [], {}
-            self.emit("warning", "handler", f"snapshot failed: {exc}", kind="handler_error")
+            events, handler_snap = [], None
+            self.emit("warning", "handler", f"snapshot failed: {exc}", EventKind.HANDLER_ERROR)
         self.outbox.extend(events)
-        snap["loop"] = self.loop_view(now)
-        data = pickle.dumps(snap, protocol=pickle.HIGHEST_PROTOCOL)
-        if not self.slot.write(data):
-            self.emit("warning", "loop", f"snapshot of {len(data)} bytes exceeds the slot", kind="snapshot_dropped")
+        view = self.loop_view(now)
+        if view is not None:
+            data = pickle.dumps(Snapshot(view, handler_snap), protocol=pickle.HIGHEST_PROTOCOL)
+            if not self.slot.write(data):
+                self.emit(
+                    "warning", "loop", f"snapshot of {len(data)} bytes exceeds the slot", EventKind.SNAPSHOT_DROPPED
+                )
         self.flush_events()
 
-    def loop_view(self, now: float) -> dict[str, Any]:
+    def loop_view(self, now: float) -> LoopView | None:
+        """The loop's part of the snapshot (None before the first cycle: nothing is published then)."""
         s = self.session
-        st = s.stats if s is not None else None
-        view: dict[str, Any] = {
-            "taken_s": now,
-            "link": self.link,
-            "heartbeat_age_s": now - s.last_rx_s if s is not None and s.last_rx_s else math.inf,
-            "cycles": self.cycles,
-            "tripped": self.tripped,
-            "realtime": self.realtime[1],
-            "late": st.late if st else 0,
-            "missed": st.missed if st else 0,
-        }
-        sample = self.last_sample
-        if sample is not None and self.device is not None:
-            tlm = sample.telemetry
-            view.update(
-                t_s=sample.t_s, telemetry_seq=tlm.telemetry_seq, device_state=_state_name(tlm.state),
-                fault=tlm.fault, status=tlm.status, limits=tlm.limits,
-                joint_rad=(np.asarray(tlm.encoder_counts) / self.device.counts_per_rad).tolist(),
-                cell_g=(np.asarray(tlm.cell_raw) / self.device.counts_per_gram).tolist(),
-                applied_v=[v * 1e-3 for v in tlm.applied_mv],
-            )
-        return view
+        state = self.last_state
+        if s is None or state is None:
+            return None
+        st = s.stats
+        return LoopView.from_state(
+            state, taken_s=now, link=self.link,
+            heartbeat_age_s=now - s.last_rx_s if s.last_rx_s else math.inf,
+            cycles=self.cycles, tripped=self.tripped, realtime=self.realtime[1], late=st.late, missed=st.missed,
+        )  # fmt: skip
 
     def stats(self, reset: bool) -> dict[str, Any]:
         s = self.session
@@ -499,7 +503,7 @@ class _Runner:
     # ------------------------------------------------------------------ lifetime
     def main(self) -> None:
         while not self.quit:
-            if self.link == "up":
+            if self.link is LinkState.UP:
                 self.run_up()
             else:
                 self.run_lost()
@@ -508,7 +512,7 @@ class _Runner:
         """Disable the device, close the link, then let the handler close what it owns (its log)."""
         s = self.session
         if s is not None:
-            if self.link == "up":
+            if self.link is LinkState.UP:
                 with contextlib.suppress(RhinoHilError):
                     s.request(Disable(), 0.2)
             s.close()
@@ -529,7 +533,7 @@ def run_loop(cfg: LoopConfig, conn: Any, events: Any, raw_slot: Any) -> None:
         info = runner.session.transport.describe() if runner.session is not None else {}
         low_latency = f"; low-latency mode: {info['low_latency']}" if "low_latency" in info else ""
         runner.emit("info", "link", f"connected to {cfg.url}; scheduling: {runner.realtime[1]}{low_latency}",
-                    kind="connected", transport=info, realtime_granted=runner.realtime[0])
+                    EventKind.CONNECTED, transport=info, realtime_granted=runner.realtime[0])
     except BaseException as exc:
         with contextlib.suppress(OSError):
             conn.send(("failed", error_tuple(exc)))

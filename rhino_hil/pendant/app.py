@@ -24,6 +24,7 @@ from textual.widgets import Button, Footer, TabbedContent, TabPane
 
 from protocol import DeviceKind
 from rhino_hil.device import DeviceDescription
+from rhino_hil.loop.contract import EventKind, Snapshot
 from rhino_hil.pendant.bridge import (
     ClientFactory,
     ClientReady,
@@ -320,7 +321,7 @@ class PendantApp(App[int]):
         """Read the latest snapshot and redraw; called by the timer at :data:`POLL_HZ`."""
         now = self.clock()
         self.polls += 1
-        snap: dict[str, Any] | None = None
+        snap: Snapshot[Any] | None = None
         if self.client is not None:
             try:
                 snap = self.client.snapshot()
@@ -330,8 +331,8 @@ class PendantApp(App[int]):
         if snap is not None:
             self.view = SnapshotView(snap)
         self.link = self.monitor.update_from(self.view if snap is not None else None, now)
-        if not self._override_synced and self.view.get("speed_override") is not None:
-            self.override_pct = int(self.view.speed_override_percent)
+        if not self._override_synced and self.view.app is not None:
+            self.override_pct = int(self.view.app.speed_override_pct)
             self._override_synced = True
         decision = self.tracker.poll(now)
         if decision is JogDecision.STOP:
@@ -358,7 +359,7 @@ class PendantApp(App[int]):
         log = self._event_log
         for event in events:
             log.add_event(event)
-            if "lost" in event.text.lower() and event.source in ("link", "loop", "session"):
+            if event.kind is EventKind.LINK_LOST:
                 self.monitor.mark_lost()
 
     def redraw(self, full: bool = True) -> None:

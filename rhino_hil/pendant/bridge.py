@@ -22,7 +22,7 @@ from urllib.parse import parse_qsl, urlencode
 from textual.message import Message
 
 from rhino_hil.device import DeviceDescription
-from rhino_hil.loop.contract import LoopEvent
+from rhino_hil.loop.contract import LoopEvent, Snapshot
 from rhino_hil.vocabulary import DEVICE_COMMANDS as VOCABULARY_DEVICE_COMMANDS
 
 __all__ = [
@@ -52,7 +52,7 @@ class PendantClient(Protocol):
     def device(self) -> DeviceDescription:
         """The device's description from its INFO."""
 
-    def snapshot(self) -> dict[str, Any] | None:
+    def snapshot(self) -> Snapshot[Any] | None:
         """The latest snapshot, or None before the first; never blocks."""
 
     def events(self) -> list[LoopEvent]:

@@ -117,8 +117,8 @@ class ProgramPane(Vertical):
     def show(self, view: SnapshotView) -> None:
         """Render the playback line."""
         pb = view.playback
-        state = str(pb.get("state", "idle"))
-        index = pb.get("index")
+        state = pb.state if pb is not None else "idle"
+        index = pb.index if pb is not None else None
         n = len(self.program.waypoints) if self.program else 0
         name = self.program.name if self.program else "—"
         where = f" at waypoint {index}" if index is not None else ""

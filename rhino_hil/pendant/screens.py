@@ -26,6 +26,7 @@ from rhino_hil.pendant.jog import AXES, JogMode, JogSpace, StepSize
 from rhino_hil.pendant.robust import RobustnessLine, check_robustness
 from rhino_hil.pendant.view import SnapshotView
 from rhino_hil.pendant.widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout, TraceStrip
+from rhino_hil.teach.snapshot import JogStep
 from rhino_hil.vocabulary import AXIS_NAMES
 
 __all__ = [
@@ -86,16 +87,11 @@ def _parse_float(text: str) -> float | None:
 # --- jog -----------------------------------------------------------------------------
 
 
-def _step_text(size: Any) -> str | None:
-    """A host step size (``{"linear_m": 0.001, "angular_rad": 0.005}``) as ``1 mm / 0.29 deg``."""
-    if not isinstance(size, dict):
-        return None if size is None else str(size)
-    parts = []
-    if isinstance(size.get("linear_m"), int | float):
-        parts.append(f"{size['linear_m'] * 1e3:g} mm")
-    if isinstance(size.get("angular_rad"), int | float):
-        parts.append(f"{math.degrees(size['angular_rad']):.2g} deg")
-    return " / ".join(parts) or None
+def _step_text(size: JogStep | None) -> str | None:
+    """A host step size (``linear_m 0.001, angular_rad 0.005``) as ``1 mm / 0.29 deg``."""
+    if size is None:
+        return None
+    return f"{size.linear_m * 1e3:g} mm / {math.degrees(size.angular_rad):.2g} deg"
 
 
 class JogPane(Vertical):
@@ -128,10 +124,9 @@ class JogPane(Vertical):
         self, space: JogSpace, mode: JogMode, step: StepSize, override_pct: float, view: SnapshotView, active: str
     ) -> None:
         """Render the jog settings and relabel the axis buttons for ``space``."""
-        jog = view.jog_state
-        cap = jog.get("manual_speed_cap_mm_s", jog.get("speed_cap_mm_s"))
-        step_sizes = jog.get("steps", {})
-        size = _step_text(step_sizes.get(step.value) if isinstance(step_sizes, dict) else None)
+        jog = view.jog
+        cap = jog.manual_speed_cap_mm_s if jog is not None else None
+        size = _step_text(jog.step_size(step.value) if jog is not None else None)
         text = Text()
         text.append("space ", style="dim")
         text.append(f"{space.value:<12}", style="bold")

@@ -3,24 +3,27 @@
 :class:`LinkMonitor` turns the stream of snapshots polled at UI rate into the
 connection state, the heartbeat age and the achieved loop rate, measured on the
 pendant's own clock from the telemetry sequence numbers (so it needs nothing
-from the loop but the snapshot).  :class:`SnapshotView` reads one snapshot of
-:class:`rhino_hil.teach.application.ImpedanceApp` with defaults for anything missing, so a
-snapshot from an older handler still renders.
+from the loop but the snapshot).  :class:`SnapshotView` holds the latest typed snapshot
+(the loop's :class:`~rhino_hil.loop.contract.LoopView` and the
+:class:`~rhino_hil.teach.snapshot.AppSnapshot` of :class:`rhino_hil.teach.application.ImpedanceApp`)
+and says what is shown before the first.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from rhino_hil.vocabulary import G_TO_N
+from rhino_hil.loop.contract import LinkState, LoopView, Snapshot
+from rhino_hil.teach.snapshot import AppSnapshot, JogView, PlaybackView, Pose
 
 __all__ = [
     "FORCE_WARN_FRACTION",
     "LOST_AFTER_S",
+    "NO_POSE",
     "STALE_AFTER_S",
     "LinkMonitor",
     "LinkStatus",
@@ -86,13 +89,9 @@ class LinkMonitor:
         if view is None:
             return self.update(None, now_s)
         loop = view.loop
-
-        def num(key: str) -> float | None:
-            value = loop.get(key)
-            return float(value) if isinstance(value, int | float) else None
-
-        link = str(loop.get("link", "up")) if loop else None
-        return self.update(view.telemetry_seq, now_s, num("taken_s"), num("heartbeat_age_s"), link)
+        if loop is None:
+            return self.update(None, now_s)
+        return self.update(loop.telemetry_seq, now_s, loop.taken_s, loop.heartbeat_age_s, loop.link)
 
     def update(
         self,
@@ -100,7 +99,7 @@ class LinkMonitor:
         now_s: float,
         loop_time_s: float | None = None,
         loop_heartbeat_s: float | None = None,
-        loop_link: str | None = None,
+        loop_link: LinkState | None = None,
     ) -> LinkStatus:
         """Feed the latest snapshot's telemetry sequence (None if there is none) at ``now_s``.
 
@@ -117,7 +116,7 @@ class LinkMonitor:
         loop_heartbeat_s
             Time since the last valid TELEMETRY when the snapshot was taken (``loop.heartbeat_age_s``).
         loop_link
-            The loop's own link state (``up`` or another word, e.g. ``lost``).
+            The loop's own link state (anything but ``UP`` shows as lost).
         """
         stamp = loop_time_s if loop_time_s is not None else now_s
         if seq is not None and seq != self._last_seq:
@@ -138,7 +137,7 @@ class LinkMonitor:
             (t0, s0), (t1, s1) = self._samples[0], self._samples[-1]
             if t1 > t0:
                 rate = (s1 - s0) / (t1 - t0)
-        if self._lost or age >= LOST_AFTER_S or (loop_link not in (None, "up")):
+        if self._lost or age >= LOST_AFTER_S or (loop_link is not None and loop_link is not LinkState.UP):
             state = "lost"
         elif age >= STALE_AFTER_S:
             state = "stale"
@@ -165,22 +164,23 @@ def limit_flags(bits: int, names: Sequence[str]) -> list[tuple[str, str]]:
     return out
 
 
-def _floats(value: Any, n: int | None = None) -> list[float]:
-    if value is None:
-        return [math.nan] * (n or 0)
-    if isinstance(value, Mapping):
-        value = list(value.values())
-    try:
-        out = [float(v) for v in value]
-    except (TypeError, ValueError):
-        return [math.nan] * (n or 0)
-    if n is not None and len(out) < n:
-        out += [math.nan] * (n - len(out))
-    return out
+def _padded(values: Sequence[float], n: int) -> list[float]:
+    """``values`` as floats, NaN-padded to the device's ``n`` channels."""
+    out = [float(v) for v in values[:n]]
+    return out + [math.nan] * (n - len(out))
+
+
+NO_POSE = Pose(math.nan, math.nan, math.nan, math.nan, math.nan)
+"""The pose shown before the app has run a cycle (every coordinate as an en dash)."""
 
 
 class SnapshotView:
-    """Typed, defaulted access to one snapshot dict of the impedance app.
+    """The latest loop snapshot as the pendant shows it.
+
+    The snapshot is typed (:class:`~rhino_hil.loop.contract.Snapshot` of an
+    :class:`~rhino_hil.teach.snapshot.AppSnapshot`); this class only says what is shown
+    before there is one (``loop`` or ``app`` None) and formats nothing itself.  The
+    measured telemetry comes from the loop's view, what the controller derives from the app's.
 
     Parameters
     ----------
@@ -188,206 +188,133 @@ class SnapshotView:
         The snapshot (None before the first one arrives).
     """
 
-    def __init__(self, snap: Mapping[str, Any] | None) -> None:
-        self.raw: Mapping[str, Any] = snap or {}
-
-    def get(self, *path: str, default: Any = None) -> Any:
-        """The value at a key path (``view.get("playback", "state")``), or ``default``."""
-        node: Any = self.raw
-        for key in path:
-            if not isinstance(node, Mapping) or key not in node:
-                return default
-            node = node[key]
-        return node
+    def __init__(self, snap: Snapshot[Any] | None) -> None:
+        self.snap = snap
+        self.loop: LoopView | None = snap.loop if snap is not None else None
+        handler = snap.handler if snap is not None else None
+        self.app: AppSnapshot | None = handler if isinstance(handler, AppSnapshot) else None
+        """The impedance app's record (None before the first snapshot or if its snapshot failed)."""
 
     # --- device and loop ------------------------------------------------------------
     @property
     def present(self) -> bool:
         """Whether there is a snapshot at all."""
-        return bool(self.raw)
-
-    @property
-    def loop(self) -> Mapping[str, Any]:
-        """The loop's own entry (``link``, ``heartbeat_age_s``, ``taken_s``, ``device_state`` ...)."""
-        value = self.get("loop", default={})
-        return value if isinstance(value, Mapping) else {}
-
-    @property
-    def device_state_telemetry(self) -> str:
-        """The device state as the latest TELEMETRY reported it (lower case), or the handler's view."""
-        state = self.loop.get("device_state")
-        return str(state).lower() if state is not None else self.device_state
+        return self.snap is not None
 
     @property
     def telemetry_seq(self) -> int | None:
         """Sequence number of the telemetry the snapshot reflects."""
-        seq = self.get("telemetry_seq")
-        return None if seq is None else int(seq)
-
-    @property
-    def t_s(self) -> float:
-        """Device time in seconds."""
-        return float(self.get("t_s", default=math.nan))
+        return self.loop.telemetry_seq if self.loop is not None else None
 
     @property
     def device_state(self) -> str:
-        """``enabled``, ``disabled``, ``stopped``, ``faulted`` or ``power_up`` (lower case)."""
-        state = self.get("state", default="unknown")
-        if isinstance(state, int):
-            from protocol import DeviceState
-
-            try:
-                return DeviceState(state).name.lower()
-            except ValueError:
-                return "unknown"
-        return str(getattr(state, "name", state)).lower()
+        """``enabled``, ``disabled``, ``stopped``, ``faulted`` or ``power_up`` (lower case), ``unknown`` before any."""
+        return self.loop.device_state.name.lower() if self.loop is not None else "unknown"
 
     @property
     def fault_name(self) -> str:
         """The device's latched fault code as a word (``watchdog``, ``stall`` ...), or an empty string."""
-        code = self.get("fault", default=0) or 0
-        if not isinstance(code, int) or code == 0:
-            return ""
-        from protocol import Fault
-
-        try:
-            return Fault(code).name.lower()
-        except ValueError:
-            return f"code {code}"
+        return self.loop.fault_name if self.loop is not None else ""
 
     @property
     def supervisor_trip(self) -> str:
         """The supervisor's latched trip reason, or an empty string."""
-        trip = self.get("trip", default="") or ""
-        return str(trip)
+        return self.app.supervisor.trip if self.app is not None else ""
 
     # --- control state -----------------------------------------------------------------
     @property
     def frame(self) -> str:
         """Active task frame name."""
-        return str(self.get("frame", default="cylindrical"))
+        return self.app.frame if self.app is not None else "cylindrical"
 
     @property
     def impedance_on(self) -> bool:
         """Whether impedance control is on (off means stiff position control)."""
-        return bool(self.get("impedance", default=False))
+        return self.app is not None and self.app.impedance
 
     @property
-    def speed_override_percent(self) -> float:
-        """Jog speed override in percent."""
-        return float(self.get("speed_override", default=100.0))
-
-    @property
-    def jog_state(self) -> Mapping[str, Any]:
-        """The host's jog state (space, axis, mode, active, caps) as it reports it."""
-        value = self.get("jog", default={})
-        return value if isinstance(value, Mapping) else {}
+    def jog(self) -> JogView | None:
+        """The host's jog state (space, axis, mode, active, caps, step sizes)."""
+        return self.app.jog if self.app is not None else None
 
     # --- readouts ------------------------------------------------------------------------
     def joint_rad(self, n: int) -> list[float]:
         """Joint angles in radians, motor order."""
-        return _floats(self.get("joint_rad"), n)
+        return _padded(self.loop.joint_rad if self.loop is not None else (), n)
 
     def joint_counts(self, n: int) -> list[float]:
         """Encoder counts, motor order."""
-        return _floats(self.get("joint_counts"), n)
+        return _padded(self.loop.joint_counts if self.loop is not None else (), n)
 
     def applied_v(self, n: int) -> list[float]:
         """Voltages the device reports applied, in volts."""
-        return _floats(self.get("applied_v"), n)
+        return _padded(self.loop.applied_v if self.loop is not None else (), n)
 
     def cell_g(self, n: int) -> list[float]:
         """Per-channel load-cell readings after tare, in grams-force."""
-        return _floats(self.get("cell_g"), n)
+        forces = self.app.forces if self.app is not None else None
+        return _padded(forces.cell_g if forces is not None else (), n)
 
     @property
     def limits_bits(self) -> int:
         """TELEMETRY ``limits`` bits."""
-        return int(self.get("limits", default=0) or 0)
+        return self.loop.limits if self.loop is not None else 0
 
     @property
-    def pose(self) -> dict[str, float]:
-        """Tool pose: cylindrical ``r z psi`` and Cartesian ``x y`` (m, rad) where the snapshot has them."""
-        pose = self.get("pose")
-        if isinstance(pose, Mapping):
-            out = {str(k): float(v) for k, v in pose.items() if isinstance(v, int | float)}
-        elif pose is not None:
-            r, z, psi = _floats(pose, 3)[:3]
-            out = {"r": r, "z": z, "psi": psi}
-        else:
-            theta = self.joint_rad(3)
-            if not all(math.isfinite(t) for t in theta):
-                return {}
-            from rhino_hil.control.kinematics import forward
-
-            r, z, psi = (float(v) for v in forward(theta, "cylindrical"))
-            out = {"r": r, "z": z, "psi": psi}
-        if "r" in out and "psi" in out:
-            out.setdefault("x", out["r"] * math.cos(out["psi"]))
-            out.setdefault("y", out["r"] * math.sin(out["psi"]))
-        return out
+    def pose(self) -> Pose:
+        """Tool pose (:data:`NO_POSE` before the app's first cycle)."""
+        pose = self.app.pose if self.app is not None else None
+        return pose if pose is not None else NO_POSE
 
     @property
     def tool_force_n(self) -> list[float]:
         """Tool force in the task frame ``(f_r, f_z, tau_psi)`` in N (N m for the torque)."""
-        return _floats(self.get("tool_force_n"), 3)
+        forces = self.app.forces if self.app is not None else None
+        return _padded(forces.tool_task_n if forces is not None else (), 3)
 
     @property
     def force_magnitude_n(self) -> float:
-        """Magnitude of the linear part of the tool force ``(f_r, f_z)`` plus the tangential force, in N."""
-        mag = self.get("force_magnitude_n")
-        if mag is not None:
-            return float(mag)
-        f = self.tool_force_n
-        return math.sqrt(sum(v * v for v in f[:2] if math.isfinite(v))) if f else math.nan
+        """The host's tool-force magnitude (the norm of the tool force), in N."""
+        forces = self.app.forces if self.app is not None else None
+        return forces.magnitude_n if forces is not None else math.nan
 
     @property
     def force_magnitude_g(self) -> float:
         """The same in grams-force."""
-        return self.force_magnitude_n / G_TO_N
+        forces = self.app.forces if self.app is not None else None
+        return forces.magnitude_g if forces is not None else math.nan
 
     @property
     def force_limit_n(self) -> float:
-        """The supervisor's force limit in N (nan if the snapshot does not say)."""
-        return float(self.get("force_limit_n", default=math.nan))
+        """The supervisor's force limit in N (nan before the first snapshot)."""
+        return self.app.supervisor.force_limit_n if self.app is not None else math.nan
 
     def force_warning(self) -> bool:
         """Whether the force is near (at least :data:`FORCE_WARN_FRACTION` of) the limit."""
-        limit = self.force_limit_n
-        mag = self.force_magnitude_n
-        return math.isfinite(limit) and limit > 0 and math.isfinite(mag) and mag >= FORCE_WARN_FRACTION * limit
+        return self.app is not None and self.app.force_warning(FORCE_WARN_FRACTION)
 
     # --- compliance and programs -------------------------------------------------------
     @property
     def gains(self) -> dict[str, dict[str, float]]:
         """Per-axis reference-model and workspace gains: ``{axis: {stiffness, damping, mass, p_gain}}``."""
-        raw = self.get("gains", default={})
-        out: dict[str, dict[str, float]] = {}
-        if isinstance(raw, Mapping):
-            for axis, vals in raw.items():
-                if isinstance(vals, Mapping):
-                    # the host reports a rigid axis (K = inf) as stiffness None
-                    entry: dict[str, float] = {}
-                    for k, v in vals.items():
-                        if isinstance(v, int | float):
-                            entry[str(k)] = float(v)
-                        elif v is None and k == "stiffness":
-                            entry["stiffness"] = math.inf
-                    out[str(axis)] = entry
-        return out
+        if self.app is None:
+            return {}
+        return {
+            g.axis: {"stiffness": g.stiffness, "damping": g.damping, "mass": g.mass, "p_gain": g.p_gain}
+            for g in self.app.gains
+        }
 
     @property
     def compliant_axes(self) -> tuple[str, ...]:
         """Axes on which the reference model is compliant."""
-        return tuple(str(a) for a in (self.get("compliant_axes", default=()) or ()))
+        return self.app.compliant_axes if self.app is not None else ()
 
     @property
     def preset(self) -> str:
         """Name of the preset last applied (empty after a manual change)."""
-        return str(self.get("preset", default="") or "")
+        return self.app.preset if self.app is not None else ""
 
     @property
-    def playback(self) -> Mapping[str, Any]:
-        """Playback state: ``state`` (idle, running, paused, done), ``index``, ``segment``."""
-        value = self.get("playback", default={})
-        return value if isinstance(value, Mapping) else {}
+    def playback(self) -> PlaybackView | None:
+        """Playback state (``state``, ``index`` ...), None before the first snapshot."""
+        return self.app.playback if self.app is not None else None

@@ -151,9 +151,9 @@ class SidePose(LiveStatic):
         pose = view.pose
         text = "\n".join(
             [
-                f"r   {fmt_num(pose.get('r', math.nan) * 1e3, 1, 7)} mm",
-                f"z   {fmt_num(pose.get('z', math.nan) * 1e3, 1, 7)} mm",
-                f"psi {fmt_num(math.degrees(pose.get('psi', math.nan)), 2, 7)} deg",
+                f"r   {fmt_num(pose.r_m * 1e3, 1, 7)} mm",
+                f"z   {fmt_num(pose.z_m * 1e3, 1, 7)} mm",
+                f"psi {fmt_num(math.degrees(pose.psi_rad), 2, 7)} deg",
                 f"|F| {fmt_num(view.force_magnitude_g, 0, 7)} g",
             ]
         )
@@ -237,13 +237,13 @@ class PoseReadout(LiveStatic):
         text = Text()
         text.append("cylindrical  ", style="bold")
         text.append(
-            f"r {fmt_num(pose.get('r', math.nan) * mm, 1)} mm   z {fmt_num(pose.get('z', math.nan) * mm, 1)} mm   "
-            f"psi {fmt_num(math.degrees(pose.get('psi', math.nan)), 2)} deg\n"
+            f"r {fmt_num(pose.r_m * mm, 1)} mm   z {fmt_num(pose.z_m * mm, 1)} mm   "
+            f"psi {fmt_num(math.degrees(pose.psi_rad), 2)} deg\n"
         )
         text.append("cartesian    ", style="bold")
         text.append(
-            f"x {fmt_num(pose.get('x', math.nan) * mm, 1)} mm   y {fmt_num(pose.get('y', math.nan) * mm, 1)} mm   "
-            f"z {fmt_num(pose.get('z', math.nan) * mm, 1)} mm"
+            f"x {fmt_num(pose.x_m * mm, 1)} mm   y {fmt_num(pose.y_m * mm, 1)} mm   "
+            f"z {fmt_num(pose.z_m * mm, 1)} mm"
         )
         self.set(text, text.plain)
 
@@ -270,8 +270,8 @@ class TraceStrip(Vertical):
         pose = view.pose
         for buf, value in (
             (self._force, view.force_magnitude_g),
-            (self._height, pose.get("z", math.nan) * 1e3),
-            (self._radius, pose.get("r", math.nan) * 1e3),
+            (self._height, pose.z_m * 1e3),
+            (self._radius, pose.r_m * 1e3),
         ):
             buf.append(value if math.isfinite(value) else 0.0)
 

@@ -38,6 +38,7 @@ from rhino_hil.loop.contract import LoopEvent, RobotState
 from rhino_hil.teach.datalog import CsvLog
 from rhino_hil.teach.motion import MOTIONS, CommandError, Motion
 from rhino_hil.teach.program import Program, Waypoint, load_program, program_from_dict
+from rhino_hil.teach.snapshot import AppSnapshot, AxisGains, Forces, Pose, ReferenceView, SupervisorView
 from rhino_hil.vocabulary import DEFAULT_ACCEL_MM_S2, DEFAULT_SPEED_MM_S, G_TO_N
 
 __all__ = ["ENABLE_WAIT_CYCLES", "LOG_COLUMNS", "CommandError", "ImpedanceApp"]
@@ -455,43 +456,44 @@ class ImpedanceApp:
             return []
         return [a for a, g in zip(self.ctrl.axis_names, self.ctrl.gains, strict=True) if math.isfinite(g.stiffness)]
 
-    def snapshot(self) -> dict[str, Any]:
-        """Everything a pendant shows, as plain data (called at UI rate, never in the cycle)."""
+    def snapshot(self) -> AppSnapshot:
+        """Everything a pendant shows, as a frozen record (called at UI rate, never in the cycle).
+
+        The measured telemetry (joint angles, counts, applied volts, device state) is not in it:
+        the loop ships that once, in the snapshot's :class:`~rhino_hil.loop.contract.LoopView`.
+        """
         st, rd, ctrl, mo = self._state, self._reading, self.ctrl, self.motion
-        lim = self.supervisor.limits
-        snap: dict[str, Any] = {
-            "frame": ctrl.frame, "mode": ctrl.mode, "impedance": ctrl.impedance, "preset": mo.preset,
-            "gains": self._gains_dict(), "compliant_axes": self._compliant(),
-            "speed_override": mo.override * 100.0, "motion": mo.kind, "jog": mo.jog_view(),
-            "trip": self.trip.reason if self.trip else "", "trip_detail": self.trip.detail if self.trip else "",
-            "supervisor": {"tripped": self.trip is not None, "trip_count": self.supervisor.trip_count,
-                           "cond": ctrl.cond, "cond_limit": lim.cond_limit,
-                           "clamped": self.supervisor.clamped.tolist(), "held": self.supervisor.held.tolist()},
-            "force_limit_n": lim.tool_force_limit_g * G_TO_N, "force_limit_g": lim.tool_force_limit_g,
-            "playback": mo.playback_view(self.program),
-            "reference": {"r": ctrl.r.tolist(), "x_d": ctrl.x_d.tolist(),
-                          "joint_targets_rad": ctrl.joint_targets_rad.tolist()},
-            "command_v": self._volts.tolist(), "log_path": self.log_path if self.log else None,
-        }
-        if st is None or rd is None:
-            return snap
-        theta = st.joint_rad
-        r, z, psi = (float(v) for v in kin.forward(theta, "cylindrical"))
-        snap.update({
-            "t_s": st.t_s, "telemetry_seq": st.telemetry_seq, "state": st.state.name.lower(),
-            "status": int(st.status), "fault": st.fault, "limits": st.limits,
-            "joint_rad": theta.tolist(), "joint_counts": list(st.joint_counts),
-            "applied_v": st.applied_v.tolist(), "cell_raw": list(st.cell_raw),
-            "cell_g": rd.tared_g.tolist(), "cell_n": (rd.tared_g * G_TO_N).tolist(),
-            "cell_untared_g": rd.cell_g.tolist(), "cell_saturated": list(rd.saturated),
-            "tare_pending": self.forces.tare_pending,
-            "pose": {"r": r, "z": z, "psi": psi, "x": r * math.cos(psi), "y": r * math.sin(psi)},
-            "tool_force_g": rd.tool_g.tolist(), "tool_force_gripper_n": rd.tool_n.tolist(),
-            "tool_force_n": self._f_task.tolist(),
-            "force_magnitude_n": float(np.linalg.norm(rd.tool_n)),
-            "force_magnitude_g": float(np.linalg.norm(rd.tool_g)),
-        })  # fmt: skip
-        return snap
+        lim, sup, trip = self.supervisor.limits, self.supervisor, self.trip
+        pose: Pose | None = None
+        forces: Forces | None = None
+        if st is not None and rd is not None:
+            r, z, psi = (float(v) for v in kin.forward(st.joint_rad, "cylindrical"))
+            pose = Pose.cylindrical(r, z, psi)
+            forces = Forces(
+                cell_g=tuple(rd.tared_g.tolist()), cell_untared_g=tuple(rd.cell_g.tolist()),
+                cell_saturated=tuple(rd.saturated), tare_pending=self.forces.tare_pending,
+                tool_g=tuple(rd.tool_g.tolist()), tool_gripper_n=tuple(rd.tool_n.tolist()),
+                tool_task_n=tuple(self._f_task.tolist()),
+                magnitude_n=float(np.linalg.norm(rd.tool_n)), magnitude_g=float(np.linalg.norm(rd.tool_g)),
+            )  # fmt: skip
+        return AppSnapshot(
+            frame=ctrl.frame, mode=ctrl.mode, impedance=ctrl.impedance, preset=mo.preset,
+            gains=tuple(AxisGains(a, g.stiffness, g.damping, g.mass, g.p_gain)
+                        for a, g in zip(ctrl.axis_names, ctrl.gains, strict=True)),
+            compliant_axes=tuple(self._compliant()), speed_override_pct=mo.override * 100.0, motion=mo.kind,
+            jog=mo.jog_view(),
+            supervisor=SupervisorView(
+                tripped=trip is not None, trip=trip.reason if trip else "", trip_detail=trip.detail if trip else "",
+                trip_count=sup.trip_count, cond=ctrl.cond, cond_limit=lim.cond_limit,
+                clamped=tuple(sup.clamped.tolist()), held=tuple(sup.held.tolist()),
+                force_limit_g=lim.tool_force_limit_g, force_limit_n=lim.tool_force_limit_g * G_TO_N,
+            ),
+            playback=mo.playback_view(self.program),
+            reference=ReferenceView(tuple(ctrl.r.tolist()), tuple(ctrl.x_d.tolist()),
+                                    tuple(ctrl.joint_targets_rad.tolist())),
+            command_v=tuple(self._volts.tolist()), log_path=self.log_path if self.log else None,
+            pose=pose, forces=forces,
+        )  # fmt: skip
 
     def drain_events(self) -> list[LoopEvent]:
         """Events since the last call."""

@@ -27,6 +27,7 @@ from rhino_hil.control import kinematics as kin
 from rhino_hil.control.impedance import ImpedanceController
 from rhino_hil.errors import CommandError
 from rhino_hil.teach.program import Program, Waypoint
+from rhino_hil.teach.snapshot import JogStep, JogView, PlaybackView
 from rhino_hil.teach.trajectory import JogRamp, Playback, Segment
 from rhino_hil.vocabulary import JogMode, JogSpace, StepSize
 
@@ -71,6 +72,7 @@ STEP_SIZES: dict[str, dict[str, float]] = {
 """Fixed jog increments: tool-tip metres on linear axes, radians on joints and psi (design choice)."""
 
 _JOG_MODES = frozenset(JogMode)
+_JOG_STEPS = tuple(JogStep(str(name), size["linear_m"], size["angular_rad"]) for name, size in STEP_SIZES.items())
 
 TASK_COND_MARGIN = 0.5
 """Task moves start only where cond(J) <= this fraction of the supervisor's limit (design choice)."""
@@ -338,26 +340,29 @@ class Motion:
 
     # ------------------------------------------------------------------ views
 
-    def jog_view(self) -> dict[str, Any]:
+    def jog_view(self) -> JogView:
         """The jog state a pendant shows."""
-        return self.jog_info | {
-            "active": self.kind == "jog",
-            "speed_mm_s": min(JOG_SPEED_MM_S * self.override, MANUAL_SPEED_CAP_MM_S),
-            "joint_speed_rad_s": JOINT_JOG_SPEED_RAD_S * self.override,
-            "manual_speed_cap_mm_s": MANUAL_SPEED_CAP_MM_S,
-            "release_timeout_s": JOG_RELEASE_TIMEOUT_S,
-            "steps": STEP_SIZES,
-        }
+        info = self.jog_info
+        return JogView(
+            space=info["space"], axis=info["axis"], mode=str(info["mode"]), step=str(info["step"]),
+            active=self.kind == "jog",
+            speed_mm_s=min(JOG_SPEED_MM_S * self.override, MANUAL_SPEED_CAP_MM_S),
+            joint_speed_rad_s=JOINT_JOG_SPEED_RAD_S * self.override,
+            manual_speed_cap_mm_s=MANUAL_SPEED_CAP_MM_S,
+            release_timeout_s=JOG_RELEASE_TIMEOUT_S,
+            steps=_JOG_STEPS,
+        )  # fmt: skip
 
-    def playback_view(self, program: Program | None) -> dict[str, Any]:
+    def playback_view(self, program: Program | None) -> PlaybackView:
         """Playback progress: state, waypoint index and name, segment fraction."""
         pb = self.playback
-        view: dict[str, Any] = {"state": self.state, "program": program.name if program else None,
-                                "waypoints": len(program) if program else 0, "next_index": self.next_index}
-        if pb is not None:
-            seg = pb.segment
-            view.update({"index": seg.index, "segment": pb.index, "segments": len(pb.segments),
-                         "fraction": pb.fraction, "override": pb.override,
-                         "waypoint": program.waypoints[seg.index].name if program and seg.index >= 0 else None})
-        return view
+        head = (self.state, program.name if program else None, len(program) if program else 0, self.next_index)
+        if pb is None:
+            return PlaybackView(*head)
+        seg = pb.segment
+        return PlaybackView(
+            *head, index=seg.index, segment=pb.index, segments=len(pb.segments), fraction=pb.fraction,
+            override=pb.override,
+            waypoint=program.waypoints[seg.index].name if program and seg.index >= 0 else None,
+        )  # fmt: skip
 

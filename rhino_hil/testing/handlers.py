@@ -16,6 +16,7 @@ the conformance runner and the link tests use them.  Each is cheap per cycle
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,9 +24,18 @@ import numpy as np
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import SafetyTrip
 from rhino_hil.loop.contract import LoopEvent, RobotState
+from rhino_hil.loop.records import Record
 from rhino_hil.vocabulary import DEVICE_COMMANDS
 
-__all__ = ["ConstantHandler", "EchoHandler", "HoldHandler", "ZeroHandler", "echo_mv"]
+__all__ = [
+    "ConstantHandler",
+    "EchoHandler",
+    "EchoSnapshot",
+    "HandlerSnapshot",
+    "HoldHandler",
+    "ZeroHandler",
+    "echo_mv",
+]
 
 ECHO_MODULUS = 1000
 """EchoHandler voltages repeat every this many cycles."""
@@ -37,6 +47,27 @@ def echo_mv(telemetry_seq: int, n_motors: int) -> tuple[int, ...]:
     """The millivolts :class:`EchoHandler` commands when answering ``telemetry_seq``."""
     base = (telemetry_seq % ECHO_MODULUS) * ECHO_STEP_MV
     return tuple(((base * (i + 1)) % 10_000) - 5_000 for i in range(n_motors))
+
+
+@dataclass(frozen=True, slots=True)
+class HandlerSnapshot(Record):
+    """What the handlers here report: their class, the cycles run and the commands received.
+
+    The state they saw is the loop's :class:`~rhino_hil.loop.contract.LoopView`, beside this
+    record in the :class:`~rhino_hil.loop.contract.Snapshot`.
+    """
+
+    handler: str
+    cycles: int
+    commands: tuple[str, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class EchoSnapshot(HandlerSnapshot):
+    """:class:`EchoHandler`'s snapshot: the base fields plus its echo check counts."""
+
+    matched: int
+    mismatched: int
 
 
 class _BaseHandler:
@@ -80,22 +111,9 @@ class _BaseHandler:
     def _on_device_command(self, name: str) -> None:
         """Hook for bumpless starts."""
 
-    def snapshot(self) -> dict[str, Any]:
-        """Cycle count, the last state in physical units and the commands seen."""
-        s = self.last
-        out: dict[str, Any] = {"handler": type(self).__name__, "cycles": self.cycles, "commands": list(self.commands)}
-        if s is not None:
-            out.update(
-                t_s=s.t_s,
-                telemetry_seq=s.telemetry_seq,
-                state=s.state.name.lower(),
-                joint_rad=s.joint_rad.tolist(),
-                joint_counts=list(s.joint_counts),
-                cell_g=s.cell_g.tolist(),
-                applied_v=s.applied_v.tolist(),
-                limits=s.limits,
-            )
-        return out
+    def snapshot(self) -> HandlerSnapshot:
+        """Class name, cycle count and the commands seen."""
+        return HandlerSnapshot(type(self).__name__, self.cycles, tuple(self.commands))
 
     def drain_events(self) -> list[LoopEvent]:
         """Events since the last call."""
@@ -177,11 +195,9 @@ class EchoHandler(_BaseHandler):
             out[i] = mv * 1e-3
         return out
 
-    def snapshot(self) -> dict[str, Any]:
+    def snapshot(self) -> EchoSnapshot:
         """The base snapshot plus ``matched`` and ``mismatched``."""
-        out = super().snapshot()
-        out.update(matched=self.matched, mismatched=self.mismatched)
-        return out
+        return EchoSnapshot(type(self).__name__, self.cycles, tuple(self.commands), self.matched, self.mismatched)
 
 
 class HoldHandler(_BaseHandler):

@@ -13,7 +13,9 @@ import pytest
 from textual.pilot import Pilot
 
 from rhino_hil.loop import LoopClient
+from rhino_hil.loop.contract import LoopView
 from rhino_hil.pendant.bridge import spawn_url
+from rhino_hil.teach.snapshot import AppSnapshot
 
 LOCKSTEP_URL = spawn_url("table", seed=1, lockstep=True)
 """Every Pilot test runs on this device: lockstep (device time advances only when the host answers), seed 1."""
@@ -41,11 +43,18 @@ async def until(pilot: Pilot[Any], cond: Callable[[], bool], timeout_s: float = 
         print(f"  {time.monotonic() - start:6.2f} s  {what}")
 
 
-def host(client: LoopClient) -> dict[str, Any]:
-    """The latest snapshot (the host's view; ``snap['loop']`` holds what the device's telemetry said)."""
+def host(client: LoopClient) -> AppSnapshot:
+    """The impedance app's part of the latest snapshot (the host's view)."""
+    snap = client.snapshot()
+    assert snap is not None and isinstance(snap.handler, AppSnapshot)
+    return snap.handler
+
+
+def loop_view(client: LoopClient) -> LoopView:
+    """The loop's part of the latest snapshot (what the device's telemetry said)."""
     snap = client.snapshot()
     assert snap is not None
-    return snap
+    return snap.loop
 
 
 def run_async(fn: Callable[..., Coroutine[Any, Any, None]]) -> Callable[..., None]:

@@ -1,8 +1,9 @@
 """Record the loop snapshots the pendant's screenshot tests replay (tests/data/pendant/*.json).
 
 Run ``.venv/bin/python tests/rhino_hil/pendant/record_snapshots.py`` after a change to what
-:class:`rhino_hil.teach.application.ImpedanceApp` puts in its snapshot; ``test_pendant_snapshots.py``
-checks that the recorded keys still match a live snapshot.  The device is the lockstep
+:class:`rhino_hil.teach.application.ImpedanceApp` puts in its snapshot; ``test_pendant_pilot.py``
+checks that the recorded fields still match a live snapshot.  The snapshot is stored as
+:meth:`rhino_hil.loop.contract.Snapshot.to_dict` writes it and replayed with ``Snapshot.from_dict``.  The device is the lockstep
 virtual Rhino with seed 1 on the ``table`` scene; the script enables it, teaches two
 waypoints with fixed jog increments, applies the writing preset and records:
 
@@ -40,7 +41,8 @@ def _settle(client: LoopClient, quiet_s: float = 0.5) -> None:
     pose = None
     for _ in range(60):
         time.sleep(quiet_s)
-        now = client.snapshot()["pose"]  # type: ignore[index]
+        snap = client.snapshot()
+        now = snap.handler.pose if snap is not None else None
         if now == pose:
             return
         pose = now
@@ -52,10 +54,11 @@ def _record(client: LoopClient, events: list[Any], name: str) -> None:
         "url": URL,
         "device": client.device.to_dict(),
         "device_kind": int(client.device.kind),
-        "snapshot": client.snapshot(),
+        "snapshot": client.snapshot().to_dict(),  # type: ignore[union-attr]
         "program": client.command("program_get"),
         "events": [
-            {"t_s": e.t_s, "level": e.level, "source": e.source, "text": e.text} for e in events
+            {"t_s": e.t_s, "level": e.level, "source": e.source, "text": e.text, "kind": e.kind.value}
+            for e in events
         ],
     }
     (OUT / name).write_text(json.dumps(_clean(data), indent=1, sort_keys=True) + "\n")

@@ -1,7 +1,7 @@
 """The pendant driven by key presses and clicks (Textual Pilot) on a real loop and a lockstep virtual Rhino.
 
 Every test checks the effect where it lands: on the host (the impedance app's
-snapshot) and on the device (the state its TELEMETRY reports, ``snap['loop']``).
+snapshot, ``snap.handler``) and on the device (the state its TELEMETRY reports, ``snap.loop``).
 """
 
 from __future__ import annotations
@@ -15,16 +15,18 @@ from typing import Any
 
 import psutil
 import pytest
-from conftest import LOCKSTEP_URL, host, keys, run_async, until
+from conftest import LOCKSTEP_URL, host, keys, loop_view, run_async, until
 from textual.pilot import Pilot
 from textual.widgets import Button, Checkbox, DataTable, Input, Select
 
 from rhino_hil.loop import LoopClient
+from rhino_hil.loop.contract import Snapshot
 from rhino_hil.pendant.app import PendantApp
 from rhino_hil.pendant.bridge import spawn_params
 from rhino_hil.pendant.program_pane import WaypointEditScreen
 from rhino_hil.pendant.screens import ConfirmResetScreen
 from rhino_hil.teach.program import load_program
+from rhino_hil.teach.snapshot import AppSnapshot
 
 SIZE = (160, 50)
 DATA = Path(__file__).resolve().parents[2] / "data" / "pendant"
@@ -41,10 +43,10 @@ def client(loop_client: LoopClient) -> Iterator[LoopClient]:
 
 async def settled(pilot: Pilot[Any], client: LoopClient, axis: str, quiet_s: float = 0.4) -> float:
     """Wait until the pose coordinate ``axis`` has not changed for ``quiet_s``; return it."""
-    value = host(client)["pose"][axis]
+    value = getattr(host(client).pose, f"{axis}_m")
     for _ in range(100):
         await asyncio.sleep(quiet_s)
-        now = host(client)["pose"][axis]
+        now = getattr(host(client).pose, f"{axis}_m")
         if now == value:
             return float(now)
         value = now
@@ -52,7 +54,7 @@ async def settled(pilot: Pilot[Any], client: LoopClient, axis: str, quiet_s: flo
 
 
 def device_state(client: LoopClient) -> str:
-    return str(host(client)["loop"]["device_state"]).lower()
+    return loop_view(client).device_state.name.lower()
 
 
 @run_async
@@ -61,22 +63,22 @@ async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> 
     async with app.run_test(size=SIZE) as pilot:
         await until(pilot, lambda: app.link.state == "connected", what="connected")
         await keys(pilot, "f2")
-        await until(pilot, lambda: device_state(client) == "enabled" and host(client)["state"] == "enabled",
+        await until(pilot, lambda: device_state(client) == "enabled",
                     what="enabled on host and device")
         await keys(pilot, "m")  # step mode
         await until(pilot, lambda: app.jog_mode.value == "step", what="step mode")
-        r0 = host(client)["pose"]["r"]
+        r0 = host(client).pose.r_m
         await keys(pilot, "q")  # radius + one small increment (1 mm)
-        await until(pilot, lambda: host(client)["pose"]["r"] - r0 > 0.0004, what="r + 1 mm")
+        await until(pilot, lambda: host(client).pose.r_m - r0 > 0.0004, what="r + 1 mm")
         dr = await settled(pilot, client, "r") - r0
         # the tool-point resolution is one encoder count, 0.2286 m / 500.4 = 0.46 mm
         assert 0.0004 < dr < 0.0016, f"small step moved r by {dr * 1e3:.2f} mm"
-        z0 = host(client)["pose"]["z"]
+        z0 = host(client).pose.z_m
         await keys(pilot, "n", "s")  # medium increment (5 mm), height -
-        await until(pilot, lambda: z0 - host(client)["pose"]["z"] > 0.003, what="z - 5 mm")
+        await until(pilot, lambda: z0 - host(client).pose.z_m > 0.003, what="z - 5 mm")
         dz = await settled(pilot, client, "z") - z0
         assert -0.0065 < dz < -0.0035, f"medium step moved z by {dz * 1e3:.2f} mm"
-        assert host(client)["jog"]["step"] == "medium"
+        assert host(client).jog.step == "medium"
 
         await pilot.press("space")  # STOP through Pilot: priority binding, whatever has focus
         await until(pilot, lambda: device_state(client) == "stopped", what="device STOPPED")
@@ -107,9 +109,9 @@ async def test_presets_gains_compliant_axes_and_robustness_line(client: LoopClie
         await keys(pilot, "2")
         await until(pilot, lambda: app.active_tab == "compliance", what="compliance tab")
         app.query_one("#preset-writing", Button).press()
-        await until(pilot, lambda: host(client)["preset"] == "writing", what="writing preset on the host")
-        assert host(client)["gains"]["z"]["stiffness"] == pytest.approx(20.0)
-        assert host(client)["compliant_axes"] == ["r", "z", "psi"]
+        await until(pilot, lambda: host(client).preset == "writing", what="writing preset on the host")
+        assert host(client).gains_of("z").stiffness == pytest.approx(20.0)
+        assert host(client).compliant_axes == ("r", "z", "psi")
         await until(pilot, lambda: "robustness: " in app._compliance.robust_text and "not checked" not in
                     app._compliance.robust_text, what="robustness verdict")
         assert "K_E = 10000 N/m" in app._compliance.robust_text
@@ -117,18 +119,18 @@ async def test_presets_gains_compliant_axes_and_robustness_line(client: LoopClie
         await until(pilot, lambda: box.value == "20", what="z stiffness shown")
         box.value = "35"
         app.query_one("#gains-apply", Button).press()
-        await until(pilot, lambda: host(client)["gains"]["z"]["stiffness"] == pytest.approx(35.0), what="K_z = 35")
-        assert host(client)["preset"] == ""
+        await until(pilot, lambda: host(client).gains_of("z").stiffness == pytest.approx(35.0), what="K_z = 35")
+        assert host(client).preset == ""
         check = app._compliance.query_one("#gain-0-compliant", Checkbox)
         await until(pilot, lambda: check.value, what="r shown compliant")
         check.focus()  # as a click would; the pane never overwrites the focused box from the host
         await keys(pilot, "enter")  # untick r (space would be STOP): only z and psi stay compliant
-        await until(pilot, lambda: host(client)["compliant_axes"] == ["z", "psi"], what="r made rigid")
+        await until(pilot, lambda: host(client).compliant_axes == ("z", "psi"), what="r made rigid")
         app.query_one("#preset-stiff", Button).press()
-        await until(pilot, lambda: host(client)["preset"] == "stiff", what="stiff preset")
-        impedance = host(client)["impedance"]
+        await until(pilot, lambda: host(client).preset == "stiff", what="stiff preset")
+        impedance = host(client).impedance
         await keys(pilot, "f5")
-        await until(pilot, lambda: host(client)["impedance"] is not impedance, what="impedance toggled")
+        await until(pilot, lambda: host(client).impedance is not impedance, what="impedance toggled")
         app.query_one("#stop", Button).press()  # the STOP button latches like the key
         await until(pilot, lambda: device_state(client) == "stopped", what="STOP button")
 
@@ -147,9 +149,9 @@ async def test_teach_reorder_save_load_goto(client: LoopClient, tmp_path: Path) 
         await keys(pilot, "f7")
         table = app._program.query_one("#wp-table", DataTable)
         await until(pilot, lambda: table.row_count == 1, what="one waypoint")
-        pose_home = host(client)["pose"]
+        pose_home = host(client).pose
         await keys(pilot, "1", "q")  # jog radius +5 mm
-        await until(pilot, lambda: host(client)["pose"]["r"] > pose_home["r"] + 0.0035, what="moved out")
+        await until(pilot, lambda: host(client).pose.r_m > pose_home.r_m + 0.0035, what="moved out")
         await keys(pilot, "3")
         app._program.query_one("#wp-name", Input).value = "out"
         await keys(pilot, "f7")
@@ -176,8 +178,8 @@ async def test_teach_reorder_save_load_goto(client: LoopClient, tmp_path: Path) 
         table.move_cursor(row=1)  # "home"
         app.query_one("#wp-goto", Button).press()
         home_r = load_program(path).waypoints[1].pose[0]
-        await until(pilot, lambda: abs(host(client)["pose"]["r"] - home_r) < 1e-3, timeout_s=30, what="went home")
-        assert host(client)["loop"]["device_state"].lower() == "enabled"
+        await until(pilot, lambda: abs(host(client).pose.r_m - home_r) < 1e-3, timeout_s=30, what="went home")
+        assert loop_view(client).device_state.name.lower() == "enabled"
 
         # edit: the dialog changes the segment speed of "out"
         table.move_cursor(row=0)
@@ -191,11 +193,11 @@ async def test_teach_reorder_save_load_goto(client: LoopClient, tmp_path: Path) 
 
         # run, pause, abort
         app.query_one("#pb-run", Button).press()
-        await until(pilot, lambda: host(client)["playback"]["state"] in ("running", "done"), what="running")
+        await until(pilot, lambda: host(client).playback.state in ("running", "done"), what="running")
         app.query_one("#pb-pause", Button).press()
-        await until(pilot, lambda: host(client)["playback"]["state"] in ("pausing", "paused", "done"), what="paused")
+        await until(pilot, lambda: host(client).playback.state in ("pausing", "paused", "done"), what="paused")
         app.query_one("#pb-abort", Button).press()
-        await until(pilot, lambda: host(client)["playback"]["state"] in ("aborted", "idle", "done"), what="aborted")
+        await until(pilot, lambda: host(client).playback.state in ("aborted", "idle", "done"), what="aborted")
         await until(pilot, lambda: "playback" in app._program.query_one("#pb-status").plain, what="playback line")
 
 
@@ -232,11 +234,23 @@ async def test_scene_picker_restarts_the_spawned_device_and_quit_stops_it() -> N
     assert _gone(second), "quitting the pendant left its loop or device running"
 
 
-def test_recorded_keys_match_a_live_snapshot(client: LoopClient) -> None:
+def _fields(plain: Any) -> Any:
+    """The field structure of a record's plain form: nested names, no values (a list by its first item)."""
+    if isinstance(plain, dict):
+        return {k: _fields(v) for k, v in plain.items()}
+    if isinstance(plain, list) and plain and isinstance(plain[0], dict):
+        return [_fields(plain[0])]
+    return None
+
+
+def test_recorded_fields_match_a_live_snapshot(client: LoopClient) -> None:
     deadline = time.monotonic() + 10.0
     while (live := client.snapshot()) is None and time.monotonic() < deadline:
         time.sleep(0.05)
     assert live is not None, "no snapshot from the live loop within 10 s"
+    assert isinstance(live.handler, AppSnapshot)
     recorded = json.loads((DATA / "enabled.json").read_text())["snapshot"]
-    assert set(live) == set(recorded), "re-run record_snapshots.py: the snapshot's keys changed"
-    assert set(live["loop"]) == set(recorded["loop"])
+    # every field, nested records included, is in the recording and nothing else: re-run record_snapshots.py
+    assert _fields(live.to_dict()) == _fields(recorded), "re-run record_snapshots.py: the snapshot's fields changed"
+    replayed = Snapshot.from_dict(recorded, AppSnapshot)  # the recording rebuilds into today's types
+    assert type(replayed.loop) is type(live.loop) and type(replayed.handler) is type(live.handler)

@@ -10,7 +10,7 @@ keeps the recordings honest when the impedance app's snapshot changes.
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 import json
 from collections.abc import Awaitable, Callable
 from pathlib import Path
@@ -24,9 +24,10 @@ from textual.pilot import Pilot
 
 from protocol import DeviceKind
 from rhino_hil.device import DeviceDescription
-from rhino_hil.loop.contract import LoopEvent
+from rhino_hil.loop.contract import EventKind, LoopEvent, Snapshot
 from rhino_hil.pendant.app import PendantApp
 from rhino_hil.pendant.screens import ConfirmResetScreen
+from rhino_hil.teach.snapshot import AppSnapshot
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "pendant"
 SIZE = (160, 50)
@@ -64,22 +65,23 @@ class ReplayClient:
     def __init__(self, recording: dict[str, Any]) -> None:
         self.recording = recording
         self.device = description(recording["device"], recording["device_kind"])
-        self.base = recording["snapshot"]
+        self.base: Snapshot[AppSnapshot] = Snapshot.from_dict(recording["snapshot"], AppSnapshot)
         self.polls = 0
         self.sent: list[tuple[str, dict[str, Any]]] = []
-        self._events = [LoopEvent(**e) for e in recording["events"]]
+        self._events = [LoopEvent(**(e | {"kind": EventKind(e["kind"])})) for e in recording["events"]]
 
     def now_s(self) -> float:
         """The simulated clock: 4 ms after the loop takes the snapshot the next poll reads."""
-        return float(self.base["loop"]["taken_s"]) + (self.polls + 1) * POLL_S + 0.004
+        return self.base.loop.taken_s + (self.polls + 1) * POLL_S + 0.004
 
-    def snapshot(self) -> dict[str, Any]:
+    def snapshot(self) -> Snapshot[AppSnapshot]:
         self.polls += 1
-        snap = copy.deepcopy(self.base)
-        snap["telemetry_seq"] += CYCLES_PER_POLL * self.polls
-        snap["loop"]["telemetry_seq"] = snap["telemetry_seq"]
-        snap["loop"]["taken_s"] = float(self.base["loop"]["taken_s"]) + self.polls * POLL_S
-        return snap
+        loop = dataclasses.replace(
+            self.base.loop,
+            telemetry_seq=self.base.loop.telemetry_seq + CYCLES_PER_POLL * self.polls,
+            taken_s=self.base.loop.taken_s + self.polls * POLL_S,
+        )
+        return dataclasses.replace(self.base, loop=loop)
 
     def events(self) -> list[LoopEvent]:
         out, self._events = self._events, []
