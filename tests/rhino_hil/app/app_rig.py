@@ -14,8 +14,9 @@ import numpy as np
 from rhino_hil.errors import SafetyTrip
 from rhino_hil.link.session import Session
 from rhino_hil.link.transport import open_transport
-from rhino_hil.loop.contract import LoopEvent, RobotState, state_from_telemetry
+from rhino_hil.loop.contract import LinkState, LoopEvent, LoopView, RobotState, state_from_telemetry
 from rhino_hil.teach.application import ImpedanceApp
+from rhino_hil.teach.snapshot import AppSnapshot, Forces, Pose
 
 
 class Rig:
@@ -62,9 +63,26 @@ class Rig:
                 return k + 1
         return n
 
-    def snap(self) -> dict[str, Any]:
+    def snap(self) -> AppSnapshot:
         """The app's snapshot."""
         return self.app.snapshot()
+
+    def pose(self) -> Pose:
+        """The tool pose in the app's snapshot (after at least one cycle)."""
+        pose = self.snap().pose
+        assert pose is not None, "no cycle run yet"
+        return pose
+
+    def forces(self) -> Forces:
+        """The forces in the app's snapshot (after at least one cycle)."""
+        forces = self.snap().forces
+        assert forces is not None, "no cycle run yet"
+        return forces
+
+    def loop_view(self) -> LoopView:
+        """What the loop would ship beside the app's snapshot for the latest cycle."""
+        assert self.state is not None, "no cycle run yet"
+        return LoopView.from_state(self.state, taken_s=0.0, link=LinkState.UP, heartbeat_age_s=0.0, cycles=0)
 
     def texts(self) -> list[str]:
         """Texts of the events so far."""

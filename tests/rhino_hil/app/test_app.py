@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -9,41 +10,54 @@ import numpy as np
 import pytest
 from app_rig import Rig
 
+from protocol import DeviceState
 from rhino_hil.teach import motion as appmod
 from rhino_hil.teach.application import LOG_COLUMNS, CommandError
 from rhino_hil.teach.datalog import read_log
 
-PENDANT_KEYS = (
-    "telemetry_seq", "t_s", "state", "trip", "frame", "impedance", "speed_override", "jog", "joint_rad",
-    "joint_counts", "applied_v", "cell_g", "cell_n", "limits", "pose", "tool_force_n", "tool_force_g",
-    "force_magnitude_n", "force_magnitude_g", "force_limit_n", "gains", "compliant_axes", "preset",
-    "playback", "supervisor", "mode", "command_v",
+PENDANT_FIELDS = (
+    "loop.telemetry_seq", "loop.t_s", "loop.device_state", "supervisor.trip", "frame", "impedance",
+    "speed_override_pct", "jog", "loop.joint_rad", "loop.joint_counts", "loop.applied_v", "forces.cell_g",
+    "forces.cell_n", "loop.limits", "pose", "forces.tool_task_n", "forces.tool_g", "forces.magnitude_n",
+    "forces.magnitude_g", "supervisor.force_limit_n", "gains", "compliant_axes", "preset", "playback",
+    "supervisor", "mode", "command_v",
 )  # fmt: skip
+"""What the pendant shows: attributes of the app's snapshot, or (``loop.``) of the loop's view."""
+
+
+def _field(snap: Any, loop: Any, path: str) -> Any:
+    obj = loop if path.startswith("loop.") else snap
+    for name in path.removeprefix("loop.").split("."):
+        obj = getattr(obj, name, None)
+    return obj
 
 
 def test_snapshot_has_everything_a_pendant_shows(rig: Rig) -> None:
     rig.run(0.05)
-    snap = rig.snap()
-    missing = [k for k in PENDANT_KEYS if k not in snap]
+    snap, loop = rig.snap(), rig.loop_view()
+    missing = [k for k in PENDANT_FIELDS if _field(snap, loop, k) is None]
     assert not missing
-    assert snap["state"] == "disabled" and snap["trip"] == ""
-    assert set(snap["pose"]) == {"r", "z", "psi", "x", "y"}
-    assert snap["pose"]["r"] == pytest.approx(0.215, abs=0.002)  # the scene's power-up pose
-    assert len(snap["joint_rad"]) == 6 and len(snap["cell_g"]) == 6
-    assert snap["force_limit_n"] == pytest.approx(450 * 9.80665e-3)
-    assert snap["jog"]["manual_speed_cap_mm_s"] == appmod.MANUAL_SPEED_CAP_MM_S
+    assert loop.device_state is DeviceState.DISABLED and snap.supervisor.trip == ""
+    pose = snap.pose
+    assert pose is not None
+    assert (pose.x_m, pose.y_m) == pytest.approx((pose.r_m * math.cos(pose.psi_rad), pose.r_m * math.sin(pose.psi_rad)))
+    assert pose.r_m == pytest.approx(0.215, abs=0.002)  # the scene's power-up pose
+    assert snap.forces is not None
+    assert len(loop.joint_rad) == 6 and len(snap.forces.cell_g) == 6
+    assert snap.supervisor.force_limit_n == pytest.approx(450 * 9.80665e-3)
+    assert snap.jog.manual_speed_cap_mm_s == appmod.MANUAL_SPEED_CAP_MM_S
 
 
 def test_startup_tare_nulls_the_cells_in_free_air(rig: Rig) -> None:
     rig.run(0.4)  # the start-up tare, then the one the gripped pen's squeeze requests
-    snap = rig.snap()
-    assert not snap["tare_pending"]
-    assert max(abs(v) for v in snap["cell_untared_g"]) > 5.0  # bias, pen weight and grip preload
-    assert max(abs(v) for v in snap["cell_g"]) < 3.0
+    forces = rig.snap().forces
+    assert forces is not None and not forces.tare_pending
+    assert max(abs(v) for v in forces.cell_untared_g) > 5.0  # bias, pen weight and grip preload
+    assert max(abs(v) for v in forces.cell_g) < 3.0
     assert rig.cmd("tare") == rig.app.forces.tare_cycles
-    assert rig.snap()["tare_pending"]
+    assert rig.forces().tare_pending
     rig.run(0.11)
-    assert not rig.snap()["tare_pending"]
+    assert not rig.forces().tare_pending
 
 
 def test_disabled_device_gets_zero_volts_and_motion_is_refused(rig: Rig) -> None:
@@ -63,7 +77,7 @@ def test_continuous_jog_stops_after_the_release_timeout(rig: Rig) -> None:
     moved = rig.app.ctrl.joint_targets_rad[1] - start
     expected = appmod.JOINT_JOG_SPEED_RAD_S * appmod.JOG_RELEASE_TIMEOUT_S
     assert moved == pytest.approx(expected, abs=2e-3 * appmod.JOINT_JOG_SPEED_RAD_S + 1e-9)
-    assert rig.snap()["motion"] == "hold"
+    assert rig.snap().motion == "hold"
 
 
 def test_repeated_jog_keeps_moving_at_the_override_speed(rig: Rig) -> None:
@@ -89,24 +103,25 @@ def test_step_jog_in_task_space_moves_exactly_one_increment(rig: Rig) -> None:
     z0 = rig.app.ctrl.r[1] + 0.0  # the reference at the jog
     rig.run(1.5)
     assert rig.app.ctrl.r[1] == pytest.approx(z0 - appmod.STEP_SIZES["medium"]["linear_m"], abs=1e-9)
-    assert rig.snap()["pose"]["z"] == pytest.approx(z0 - 0.005, abs=0.0015)  # the arm followed
+    assert rig.pose().z_m == pytest.approx(z0 - 0.005, abs=0.0015)  # the arm followed
 
 
 def test_settings_commands_show_in_the_snapshot(rig: Rig) -> None:
     rig.run(0.05)
     assert rig.cmd("preset", name="writing") == "writing"
     snap = rig.snap()
-    assert snap["preset"] == "writing" and snap["gains"]["z"]["stiffness"] == pytest.approx(20.0)
-    assert sorted(snap["compliant_axes"]) == ["psi", "r", "z"]
+    assert snap.preset == "writing" and snap.gains_of("z").stiffness == pytest.approx(20.0)
+    assert sorted(snap.compliant_axes) == ["psi", "r", "z"]
     rig.cmd("gains", axis="z", stiffness=35.0, p_gain=0.5)
     snap = rig.snap()
-    assert snap["gains"]["z"]["stiffness"] == 35.0 and snap["gains"]["z"]["p_gain"] == 0.5 and snap["preset"] == ""
+    assert snap.gains_of("z").stiffness == 35.0 and snap.gains_of("z").p_gain == 0.5 and snap.preset == ""
     assert rig.cmd("compliant_axes", axes=["z"]) == ["z"]
-    assert rig.snap()["gains"]["r"]["stiffness"] is None  # rigid
+    assert rig.snap().gains_of("r").stiffness == math.inf and rig.snap().gains_of("r").rigid  # rigid
+    assert rig.snap().to_dict()["gains"][0]["stiffness"] == math.inf
     assert rig.cmd("impedance", on=False) is False
-    assert rig.snap()["compliant_axes"] == []
+    assert rig.snap().compliant_axes == ()
     assert rig.cmd("frame", name="cartesian") == "cartesian"
-    assert set(rig.snap()["gains"]) == {"x", "y", "z"}
+    assert {g.axis for g in rig.snap().gains} == {"x", "y", "z"}
     assert rig.cmd("speed_override", percent=500) == 100.0
 
 
@@ -141,7 +156,7 @@ FREE_AIR: dict[str, Any] = {
 
 
 def _running(rig: Rig) -> bool:
-    return rig.snap()["playback"]["state"] in ("running", "goto", "pausing")
+    return rig.snap().playback.state in ("running", "goto", "pausing")
 
 
 def test_run_pauses_resumes_and_plays_every_waypoint(rig: Rig) -> None:
@@ -153,18 +168,18 @@ def test_run_pauses_resumes_and_plays_every_waypoint(rig: Rig) -> None:
     rig.run(2.0)
     rig.cmd("pause")
     rig.run(0.5)  # the override ramps to zero in 0.25 s
-    assert rig.snap()["playback"]["state"] == "paused"
+    assert rig.snap().playback.state == "paused"
     r0 = rig.app.ctrl.r.copy()
     rig.run(0.3)
     np.testing.assert_array_equal(rig.app.ctrl.r, r0)
     rig.cmd("resume")
     rig.run(12.0, until=lambda r: not _running(r))
-    assert rig.snap()["playback"]["state"] == "done"
+    assert rig.snap().playback.state == "done"
     assert "program finished" in rig.texts()
     assert [t for t in rig.texts() if t.startswith("reached")] == ["reached waypoint 0 (a)", "reached waypoint 1 (b)"]
     rig.run(2.0)  # the PI's integral works the last millimetres through the joints' Coulomb friction
-    pose = rig.snap()["pose"]
-    assert (pose["r"], pose["z"], pose["psi"]) == pytest.approx((0.23, 0.145, 0.0), abs=0.003)
+    pose = rig.pose()
+    assert (pose.r_m, pose.z_m, pose.psi_rad) == pytest.approx((0.23, 0.145, 0.0), abs=0.003)
     assert rig.app.motion.playback is None and not rig.trips
 
 
@@ -173,14 +188,14 @@ def test_step_next_holds_at_each_waypoint(rig: Rig) -> None:
     rig.enable()
     rig.cmd("program_set", program=FREE_AIR)
     rig.cmd("step_next")
-    rig.run(8.0, until=lambda r: r.snap()["playback"]["state"] == "held")
-    assert rig.snap()["playback"]["index"] == 0
+    rig.run(8.0, until=lambda r: r.snap().playback.state == "held")
+    assert rig.snap().playback.index == 0
     rig.cmd("step_next")
     rig.run(0.05)
-    rig.run(8.0, until=lambda r: r.snap()["playback"]["state"] == "held")
-    assert rig.snap()["playback"]["index"] == 1
+    rig.run(8.0, until=lambda r: r.snap().playback.state == "held")
+    assert rig.snap().playback.index == 1
     assert rig.cmd("abort") == "aborted"
-    assert rig.snap()["playback"]["state"] == "aborted" and rig.snap()["motion"] == "hold"
+    assert rig.snap().playback.state == "aborted" and rig.snap().motion == "hold"
 
 
 def test_goto_is_capped_at_the_manual_speed(rig: Rig) -> None:
@@ -193,7 +208,7 @@ def test_goto_is_capped_at_the_manual_speed(rig: Rig) -> None:
     segs = rig.app.motion.playback.segments  # type: ignore[union-attr]
     assert segs[-1].profile.v_max_m_s == pytest.approx(appmod.MANUAL_SPEED_CAP_MM_S * 1e-3)
     rig.run(10.0, until=lambda r: not _running(r))
-    assert rig.snap()["playback"]["next_index"] == 0  # after the last waypoint
+    assert rig.snap().playback.next_index == 0  # after the last waypoint
     with pytest.raises(CommandError, match="no waypoint"):
         rig.cmd("goto", index=7)
 
@@ -220,7 +235,7 @@ def test_stiff_position_control_into_the_table_trips_the_supervisor(rig: Rig) ->
     rig.cmd("run")
     rig.run(8.0, until=lambda r: bool(r.trips))
     assert rig.trips and rig.trips[0].reason in ("tool_force", "cell_force")
-    assert rig.snap()["trip"] == rig.trips[0].reason
+    assert rig.snap().supervisor.trip == rig.trips[0].reason
     assert any(e.level == "fault" for e in rig.events)
     with pytest.raises(CommandError, match="clear first"):
         rig.cmd("run")
@@ -228,7 +243,7 @@ def test_stiff_position_control_into_the_table_trips_the_supervisor(rig: Rig) ->
     assert np.all(rig.app._volts == 0.0)
     rig.session.clear()
     rig.cmd("clear")
-    assert rig.snap()["trip"] == ""
+    assert rig.snap().supervisor.trip == ""
 
 
 def test_every_cycle_is_logged(tmp_path: Path) -> None:

@@ -129,7 +129,7 @@ def test_watchdog_trips_late_runs_rx_errors_and_device_restarts_are_counted(xr1:
     assert (r["watchdog_trips"], r["other_faults"], r["stops"]) == (2, 0, 1)
     assert (r["max_consecutive_late"], r["late_seen"]) == (5, 6)
     assert (r["device_rx_errors"], r["device_restarts"]) == (9, 1)
-    assert h.snapshot()["handler"] == "SoakHandler"
+    assert h.snapshot().handler == "SoakHandler"
 
 
 @pytest.mark.timeout(90)

@@ -16,7 +16,8 @@ from rhino_hil.errors import NakError, RhinoHilError
 from rhino_hil.link.session import Session
 from rhino_hil.link.transport import open_transport
 from rhino_hil.loop import LoopClient
-from rhino_hil.loop.contract import LoopEvent
+from rhino_hil.loop.contract import EventKind, LinkState, LoopEvent, LoopView
+from rhino_hil.testing.handlers import EchoSnapshot
 
 LINK_LOSS_BOUND_S = 0.020
 """SPEC 6.4 and the issue: the loss is reported within 20 ms."""
@@ -41,7 +42,10 @@ class EventLog:
 
     def find(self, kind: str, after_s: float = 0.0) -> LoopEvent | None:
         self.seen += self.client.events()
-        return next((e for e in self.seen if e.data.get("kind") == kind and host_s(e) >= after_s), None)
+        want = EventKind(kind)
+        found = next((e for e in self.seen if e.kind is want and host_s(e) >= after_s), None)
+        assert found is None or found.data["kind"] == kind  # the plain-data word DESIGN section 3 documents
+        return found
 
     def wait(self, kind: str, after_s: float = 0.0, timeout_s: float = 5.0) -> LoopEvent:
         event: LoopEvent = wait_until(lambda: self.find(kind, after_s), timeout_s, f"event {kind}")
@@ -53,15 +57,22 @@ def host_s(event: LoopEvent) -> float:
     return float(event.data["host_s"])
 
 
-def loop_view(client: LoopClient) -> dict[str, Any]:
+def loop_view(client: LoopClient) -> LoopView | None:
     snap = client.snapshot()
-    return snap["loop"] if snap else {}
+    return snap.loop if snap else None
 
 
-def view_after(client: LoopClient, t_s: float) -> dict[str, Any]:
+def device_state(client: LoopClient) -> str:
+    """The device state in the latest loop view (``ENABLED`` ...), "" before the first."""
+    view = loop_view(client)
+    return view.device_state.name if view is not None else ""
+
+
+def view_after(client: LoopClient, t_s: float) -> LoopView:
     """The first snapshot taken after ``t_s`` with the link up."""
-    view: dict[str, Any] = wait_until(
-        lambda: (v := loop_view(client)).get("taken_s", 0.0) > t_s and v.get("link") == "up" and v, what="a new view"
+    view: LoopView = wait_until(
+        lambda: (v := loop_view(client)) is not None and v.taken_s > t_s and v.link is LinkState.UP and v,
+        what="a new view",
     )
     return view
 
@@ -78,7 +89,7 @@ def stream(c: LoopClient, cycles: int = 50, attempts: int = 4) -> None:
             c.enable()
             start = c.stats()["enabled_cycles"]
             wait_until(lambda: c.stats()["enabled_cycles"] > start + cycles, 1.5, "streaming")  # noqa: B023
-            if loop_view(c).get("device_state") == "ENABLED" and c.stats()["link"] == "up":
+            if device_state(c) == "ENABLED" and c.stats()["link"] == "up":
                 return
         except (RhinoHilError, AssertionError):
             time.sleep(0.1)
@@ -89,20 +100,23 @@ def test_lockstep_echo_end_to_end() -> None:
     with LoopClient("spawn:?scene=free&lockstep=1", handler="rhino_hil.handlers:EchoHandler", rate_hz=500) as c:
         assert c.device.lockstep and c.device.n_motors == 6
         assert c.enable() == {"handler": "EchoHandler", "command": "enable"}  # forwarded after the ACK
-        snap = wait_until(lambda: (s := c.snapshot()) and s.get("matched", 0) >= 300 and s, what="300 checks")
+        snap = wait_until(
+            lambda: (s := c.snapshot()) and isinstance(s.handler, EchoSnapshot) and s.handler.matched >= 300 and s,
+            what="300 checks",
+        )
         stats = c.stats()
-        assert snap["mismatched"] == 0  # every command answered its own telemetry, in order
+        assert snap.handler.mismatched == 0  # every command answered its own telemetry, in order
         assert (stats["late"], stats["missed"], stats["host_late"] >= 0, stats["rejected_total"]) == (0, 0, True, 0)
         assert stats["commands"] >= stats["enabled_cycles"] - 1 and stats["naks"] == {}
-        assert snap["loop"]["link"] == "up" and snap["loop"]["device_state"] == "ENABLED"
-        assert c.command("info")["handler"] == "EchoHandler"
+        assert snap.loop.link is LinkState.UP and snap.loop.device_state is DeviceState.ENABLED
+        assert c.command("info").handler == "EchoHandler"
         c.stop()
-        wait_until(lambda: loop_view(c).get("device_state") == "STOPPED", what="STOPPED")
+        wait_until(lambda: device_state(c) == "STOPPED", what="STOPPED")
         with pytest.raises(NakError, match="BAD_STATE"):
             c.enable()  # the stop latches
         c.clear()
-        wait_until(lambda: loop_view(c).get("device_state") == "DISABLED", what="DISABLED")
-        forwarded = [name for name in c.command("info")["commands"] if name != "info"]
+        wait_until(lambda: device_state(c) == "DISABLED", what="DISABLED")
+        forwarded = [name for name in c.command("info").commands if name != "info"]
         assert forwarded[-3:] == ["enable", "stop", "clear"]  # the refused ENABLE was not forwarded
 
 
@@ -113,10 +127,11 @@ def test_a_safety_trip_stops_the_device_and_is_reported() -> None:
         c.enable()
         trip = log.wait("safety_trip")
         assert trip.level == "fault" and trip.data["reason"] == "test_trip"
-        wait_until(lambda: loop_view(c).get("device_state") == "STOPPED", what="STOPPED after the trip")
-        assert loop_view(c)["tripped"] == "test_trip" and loop_view(c)["applied_v"] == [0.0] * 6
+        wait_until(lambda: device_state(c) == "STOPPED", what="STOPPED after the trip")
+        view = loop_view(c)
+        assert view is not None and view.tripped == "test_trip" and view.applied_v == (0.0,) * 6
         c.clear()
-        wait_until(lambda: loop_view(c).get("tripped") == "", what="trip cleared")
+        wait_until(lambda: (v := loop_view(c)) is not None and v.tripped == "", what="trip cleared")
 
 
 def test_a_handler_exception_is_a_trip_not_a_dead_loop() -> None:
@@ -125,7 +140,7 @@ def test_a_handler_exception_is_a_trip_not_a_dead_loop() -> None:
         c.enable()
         trip = log.wait("safety_trip")
         assert trip.data["reason"] == "handler_error" and "division by zero" in trip.text
-        wait_until(lambda: loop_view(c).get("device_state") == "STOPPED", what="STOPPED")
+        wait_until(lambda: device_state(c) == "STOPPED", what="STOPPED")
         cycles = c.stats()["cycles"]
         wait_until(lambda: c.stats()["cycles"] > cycles + 20, what="the loop running on")  # still answering
         assert c.stats()["handler_errors"] == 1
@@ -151,7 +166,7 @@ def test_killed_then_frozen_device_link_loss_restart_and_watchdog() -> None:
         back = log.wait("reconnected", after_s=host_s(restarted))
         assert _device_pid(c) != old_pid
         # A fresh device, and never enabled behind the user's back:
-        assert view_after(c, host_s(back))["device_state"] == "DISABLED"
+        assert view_after(c, host_s(back)).device_state is DeviceState.DISABLED
         # 2. Frozen mid-stream: the line stays open, only the 20 ms timeout can tell.
         stream(c)
         pid = _device_pid(c)
@@ -174,7 +189,7 @@ def test_killed_then_frozen_device_link_loss_restart_and_watchdog() -> None:
             c.enable()  # the user must clear first
         c.clear()
         stream(c)
-        wait_until(lambda: loop_view(c).get("applied_v") == [0.3] * 6, what="commanding again")
+        wait_until(lambda: (v := loop_view(c)) is not None and v.applied_v == (0.3,) * 6, what="commanding again")
 
 
 def test_serial_path_reconnects_and_a_killed_host_leaves_the_device_zeroed(tmp_path: Any) -> None:
@@ -193,10 +208,10 @@ def test_serial_path_reconnects_and_a_killed_host_leaves_the_device_zeroed(tmp_p
         assert c.stats()["commands"] == frozen and c.stats()["link"] == "lost"
         dev = DeviceProcess(link)
         back = log.wait("reconnected", after_s=t_kill, timeout_s=10.0)
-        assert view_after(c, host_s(back))["device_state"] == "DISABLED"
+        assert view_after(c, host_s(back)).device_state is DeviceState.DISABLED
         # The host dies mid-stream: the device's watchdog zeroes the outputs.
         stream(c)
-        wait_until(lambda: loop_view(c).get("applied_v") == [1.0] * 6, what="1 V applied")
+        wait_until(lambda: (v := loop_view(c)) is not None and v.applied_v == (1.0,) * 6, what="1 V applied")
         os.kill(c.pid or 0, signal.SIGKILL)
         time.sleep(0.2)  # several watchdog periods (50 ms)
         with Session(open_transport(link)) as s:

@@ -14,7 +14,7 @@ from linkpeer import PtyPeer, answer_info, make_info, make_telemetry
 from protocol import Hello, Message, MsgType, Nak, NakCode, SetVoltages, encode, frame
 from rhino_hil.errors import HandshakeError, NakError, TransportError, VersionMismatchError
 from rhino_hil.link.session import Session, link_timeout_s
-from rhino_hil.link.transport import SpawnTransport, open_transport
+from rhino_hil.link.transport import ReopenAction, SpawnTransport, open_transport
 
 
 def _session(peer: PtyPeer) -> Session:
@@ -193,7 +193,9 @@ def test_handshake_configure_enable_against_the_pty_device_and_restart() -> None
             for _ in range(5):
                 s.read_telemetry(0.2)
         assert not t.is_open
-        assert t.reopen().startswith("restarted virtual-rhino") and t.starts == 2
+        reopened = t.reopen()
+        assert reopened.action is ReopenAction.RESTARTED and reopened.restarted
+        assert reopened.detail.startswith("restarted virtual-rhino") and t.starts == 2
         assert s.handshake().lockstep
         second = t.process
     assert second is not None and second.poll() is not None  # closing the session stopped the device

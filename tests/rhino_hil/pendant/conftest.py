@@ -15,7 +15,7 @@ from textual.pilot import Pilot
 from rhino_hil.loop import LoopClient
 from rhino_hil.loop.contract import LoopView
 from rhino_hil.pendant.bridge import spawn_url
-from rhino_hil.teach.snapshot import AppSnapshot
+from rhino_hil.teach.snapshot import AppSnapshot, Pose
 
 LOCKSTEP_URL = spawn_url("table", seed=1, lockstep=True)
 """Every Pilot test runs on this device: lockstep (device time advances only when the host answers), seed 1."""
@@ -48,6 +48,13 @@ def host(client: LoopClient) -> AppSnapshot:
     snap = client.snapshot()
     assert snap is not None and isinstance(snap.handler, AppSnapshot)
     return snap.handler
+
+
+def pose(client: LoopClient) -> Pose:
+    """The tool pose in the app's part of the latest snapshot."""
+    value = host(client).pose
+    assert value is not None, "the app has not run a cycle yet"
+    return value
 
 
 def loop_view(client: LoopClient) -> LoopView:

@@ -3,8 +3,8 @@
 Run ``.venv/bin/python tests/rhino_hil/pendant/record_snapshots.py`` after a change to what
 :class:`rhino_hil.teach.application.ImpedanceApp` puts in its snapshot; ``test_pendant_pilot.py``
 checks that the recorded fields still match a live snapshot.  The snapshot is stored as
-:meth:`rhino_hil.loop.contract.Snapshot.to_dict` writes it and replayed with ``Snapshot.from_dict``.  The device is the lockstep
-virtual Rhino with seed 1 on the ``table`` scene; the script enables it, teaches two
+:meth:`rhino_hil.loop.contract.Snapshot.to_dict` writes it and replayed with ``Snapshot.from_dict``.
+The device is the lockstep virtual Rhino with seed 1 on the ``table`` scene; the script enables it, teaches two
 waypoints with fixed jog increments, applies the writing preset and records:
 
 - ``enabled.json``: the snapshot, the device description, the program and the events;
@@ -42,7 +42,7 @@ def _settle(client: LoopClient, quiet_s: float = 0.5) -> None:
     for _ in range(60):
         time.sleep(quiet_s)
         snap = client.snapshot()
-        now = snap.handler.pose if snap is not None else None
+        now = snap.handler.pose if snap is not None and snap.handler is not None else None
         if now == pose:
             return
         pose = now

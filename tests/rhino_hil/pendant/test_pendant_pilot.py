@@ -15,7 +15,7 @@ from typing import Any
 
 import psutil
 import pytest
-from conftest import LOCKSTEP_URL, host, keys, loop_view, run_async, until
+from conftest import LOCKSTEP_URL, host, keys, loop_view, pose, run_async, until
 from textual.pilot import Pilot
 from textual.widgets import Button, Checkbox, DataTable, Input, Select
 
@@ -43,10 +43,10 @@ def client(loop_client: LoopClient) -> Iterator[LoopClient]:
 
 async def settled(pilot: Pilot[Any], client: LoopClient, axis: str, quiet_s: float = 0.4) -> float:
     """Wait until the pose coordinate ``axis`` has not changed for ``quiet_s``; return it."""
-    value = getattr(host(client).pose, f"{axis}_m")
+    value = getattr(pose(client), f"{axis}_m")
     for _ in range(100):
         await asyncio.sleep(quiet_s)
-        now = getattr(host(client).pose, f"{axis}_m")
+        now = getattr(pose(client), f"{axis}_m")
         if now == value:
             return float(now)
         value = now
@@ -67,15 +67,15 @@ async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> 
                     what="enabled on host and device")
         await keys(pilot, "m")  # step mode
         await until(pilot, lambda: app.jog_mode.value == "step", what="step mode")
-        r0 = host(client).pose.r_m
+        r0 = pose(client).r_m
         await keys(pilot, "q")  # radius + one small increment (1 mm)
-        await until(pilot, lambda: host(client).pose.r_m - r0 > 0.0004, what="r + 1 mm")
+        await until(pilot, lambda: pose(client).r_m - r0 > 0.0004, what="r + 1 mm")
         dr = await settled(pilot, client, "r") - r0
         # the tool-point resolution is one encoder count, 0.2286 m / 500.4 = 0.46 mm
         assert 0.0004 < dr < 0.0016, f"small step moved r by {dr * 1e3:.2f} mm"
-        z0 = host(client).pose.z_m
+        z0 = pose(client).z_m
         await keys(pilot, "n", "s")  # medium increment (5 mm), height -
-        await until(pilot, lambda: z0 - host(client).pose.z_m > 0.003, what="z - 5 mm")
+        await until(pilot, lambda: z0 - pose(client).z_m > 0.003, what="z - 5 mm")
         dz = await settled(pilot, client, "z") - z0
         assert -0.0065 < dz < -0.0035, f"medium step moved z by {dz * 1e3:.2f} mm"
         assert host(client).jog.step == "medium"
@@ -149,9 +149,9 @@ async def test_teach_reorder_save_load_goto(client: LoopClient, tmp_path: Path) 
         await keys(pilot, "f7")
         table = app._program.query_one("#wp-table", DataTable)
         await until(pilot, lambda: table.row_count == 1, what="one waypoint")
-        pose_home = host(client).pose
+        pose_home = pose(client)
         await keys(pilot, "1", "q")  # jog radius +5 mm
-        await until(pilot, lambda: host(client).pose.r_m > pose_home.r_m + 0.0035, what="moved out")
+        await until(pilot, lambda: pose(client).r_m > pose_home.r_m + 0.0035, what="moved out")
         await keys(pilot, "3")
         app._program.query_one("#wp-name", Input).value = "out"
         await keys(pilot, "f7")
@@ -178,7 +178,7 @@ async def test_teach_reorder_save_load_goto(client: LoopClient, tmp_path: Path) 
         table.move_cursor(row=1)  # "home"
         app.query_one("#wp-goto", Button).press()
         home_r = load_program(path).waypoints[1].pose[0]
-        await until(pilot, lambda: abs(host(client).pose.r_m - home_r) < 1e-3, timeout_s=30, what="went home")
+        await until(pilot, lambda: abs(pose(client).r_m - home_r) < 1e-3, timeout_s=30, what="went home")
         assert loop_view(client).device_state.name.lower() == "enabled"
 
         # edit: the dialog changes the segment speed of "out"
@@ -252,5 +252,5 @@ def test_recorded_fields_match_a_live_snapshot(client: LoopClient) -> None:
     recorded = json.loads((DATA / "enabled.json").read_text())["snapshot"]
     # every field, nested records included, is in the recording and nothing else: re-run record_snapshots.py
     assert _fields(live.to_dict()) == _fields(recorded), "re-run record_snapshots.py: the snapshot's fields changed"
-    replayed = Snapshot.from_dict(recorded, AppSnapshot)  # the recording rebuilds into today's types
+    replayed: Snapshot[AppSnapshot] = Snapshot.from_dict(recorded, AppSnapshot)  # rebuilds into today's types
     assert type(replayed.loop) is type(live.loop) and type(replayed.handler) is type(live.handler)
