@@ -174,7 +174,10 @@ class LoopClient:
         return result
 
     def snapshot(self) -> Snapshot[Any] | None:
-        """The latest :class:`~rhino_hil.loop.contract.Snapshot`, or None before the first; never blocks.
+        """The latest :class:`~rhino_hil.loop.contract.Snapshot`; never blocks.
+
+        The loop publishes the first before the constructor returns, so this is None only if that
+        one did not fit the slot (a ``snapshot_dropped`` event says so).
 
         ``snapshot().loop`` is the loop's :class:`~rhino_hil.loop.contract.LoopView` (link state,
         heartbeat age, counters and the latest TELEMETRY in physical units: ``joint_rad``,

@@ -528,6 +528,7 @@ def run_loop(cfg: LoopConfig, conn: Any, events: Any, raw_slot: Any) -> None:
     try:
         runner = _Runner(cfg, conn, events, SnapshotSlot(raw_slot))
         runner.connect()
+        runner.housekeeping(time.monotonic())  # a snapshot exists before the client returns
         device = runner.device
         conn.send(("ready", device, runner.realtime))
         info = runner.session.transport.describe() if runner.session is not None else {}
