@@ -25,7 +25,7 @@ from dataclasses import asdict, dataclass, field
 from typing import IO, Any
 
 from rhino_hil.errors import LinkError
-from rhino_hil.loop.contract import Snapshot
+from rhino_hil.loop.contract import EventKind, Snapshot
 from rhino_hil.teach.program import Program, load_program
 from rhino_hil.teach.snapshot import AppSnapshot
 
@@ -178,7 +178,7 @@ def execute_program(
     while True:
         for ev in client.events():
             summary.events.append((ev.t_s, ev.level, ev.text))
-            if ev.source == "program" and ev.text.startswith("reached waypoint"):
+            if ev.kind is EventKind.WAYPOINT_REACHED:
                 summary.waypoints_reached.append(int(ev.data.get("index", -1)))
             if ev.level == "fault" and not summary.trip:
                 summary.trip = str(ev.data.get("reason", "fault"))

@@ -66,8 +66,10 @@ class EventKind(enum.StrEnum):
     """A SPEC EVENT message from the device."""
     SNAPSHOT_DROPPED = "snapshot_dropped"
     """A snapshot did not fit the shared slot."""
+    WAYPOINT_REACHED = "waypoint_reached"
+    """The impedance app's playback reached a waypoint (``data["index"]``)."""
     HANDLER = "handler"
-    """The handler's own report (progress, settings, its supervisor)."""
+    """Any other report of the handler's own (progress, settings, its supervisor)."""
 
 
 

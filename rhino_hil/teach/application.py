@@ -34,7 +34,7 @@ from rhino_hil.control.regulator import GainError
 from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import ProgramError, SafetyTrip
-from rhino_hil.loop.contract import LoopEvent, RobotState
+from rhino_hil.loop.contract import EventKind, LoopEvent, RobotState
 from rhino_hil.teach.datalog import CsvLog
 from rhino_hil.teach.motion import MOTIONS, CommandError, Motion
 from rhino_hil.teach.program import Program, Waypoint, load_program, program_from_dict
@@ -500,9 +500,9 @@ class ImpedanceApp:
         out, self._events = self._events, []
         return out
 
-    def _emit(self, level: str, source: str, text: str, **data: Any) -> None:
+    def _emit(self, level: str, source: str, text: str, kind: EventKind = EventKind.HANDLER, **data: Any) -> None:
         t = self._state.t_s if self._state else 0.0
-        self._events.append(LoopEvent(t_s=t, level=level, source=source, text=text, data=data))
+        self._events.append(LoopEvent(t_s=t, level=level, source=source, text=text, data=data, kind=kind))
 
     # ------------------------------------------------------------------ log
 

@@ -26,6 +26,7 @@ from rhino_hil.control import defaults as td
 from rhino_hil.control import kinematics as kin
 from rhino_hil.control.impedance import ImpedanceController
 from rhino_hil.errors import CommandError
+from rhino_hil.loop.contract import EventKind
 from rhino_hil.teach.program import Program, Waypoint
 from rhino_hil.teach.snapshot import JogStep, JogView, PlaybackView
 from rhino_hil.teach.trajectory import JogRamp, Playback, Segment
@@ -91,7 +92,7 @@ class Motion:
     cond_limit
         The supervisor's cond(J) limit (task moves start well inside it).
     emit
-        ``emit(level, source, text, **data)`` for progress events.
+        ``emit(level, source, text, kind=EventKind.HANDLER, **data)`` for progress events.
     """
 
     def __init__(self, ctrl: ImpedanceController, cond_limit: float, emit: Callable[..., None]) -> None:
@@ -162,7 +163,8 @@ class Motion:
             self.apply_waypoint(program.waypoints[seg.index])
             prev = self.playback.segments[k - 1].index if self.playback is not None and k > 0 else -1
             if prev >= 0 and prev != seg.index:
-                self.emit("info", "program", f"reached waypoint {prev} ({program.waypoints[prev].name})", index=prev)
+                self.emit("info", "program", f"reached waypoint {prev} ({program.waypoints[prev].name})", index=prev,
+                          kind=EventKind.WAYPOINT_REACHED)
 
     def apply_waypoint(self, wp: Waypoint) -> None:
         """Apply a segment's preset, per-axis gains and impedance switch (bumpless in the controller)."""
