@@ -1,6 +1,7 @@
 """The control loop in its own process, and :class:`LoopClient`, its typed handle (DESIGN section 3).
 
-The loop runs in a process of its own (``multiprocessing`` spawn context): a
+The loop runs in a process of its own (``python -m rhino_hil.loop``, see
+:mod:`rhino_hil.loop.launch`; it imports nothing of the caller's script): a
 thread beside the Textual pendant would share its GIL and be starved by
 rendering.  The process asks for real-time scheduling (``SCHED_FIFO``, else a
 negative nice value) and reports what it got.  Per TELEMETRY it runs
@@ -25,7 +26,6 @@ from __future__ import annotations
 
 import contextlib
 import itertools
-import multiprocessing
 import pickle
 import threading
 import time
@@ -35,8 +35,8 @@ from typing import Any
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import LinkError, LinkLostError
 from rhino_hil.loop.contract import LoopEvent, Snapshot
-from rhino_hil.loop.ipc import DEFAULT_HANDLER, LoopConfig, SnapshotSlot, rebuild_error
-from rhino_hil.loop.process import run_loop
+from rhino_hil.loop.ipc import DEFAULT_HANDLER, LoopConfig, rebuild_error
+from rhino_hil.loop.launch import LoopProcess
 from rhino_hil.vocabulary import DeviceCommand
 
 __all__ = ["LoopClient"]
@@ -87,16 +87,8 @@ class LoopClient:
         self._snap: Snapshot[Any] | None = None
         self._reply_timeout_s = reply_timeout_s
         cfg = LoopConfig(url, handler, dict(handler_args or {}), rate_hz, watchdog_ms, realtime, link_timeout_s)
-        ctx = multiprocessing.get_context("spawn")
-        self._conn, child_conn = ctx.Pipe(duplex=True)
-        self._evt, child_evt = ctx.Pipe(duplex=False)
-        self._slot = SnapshotSlot.create(ctx, snapshot_bytes)
-        self._proc = ctx.Process(
-            target=run_loop, args=(cfg, child_conn, child_evt, self._slot.raw), name="rhino-hil-loop", daemon=True
-        )
-        self._proc.start()
-        child_conn.close()  # only the child holds these ends now: its death is our EOF
-        child_evt.close()
+        self._proc = LoopProcess(cfg, snapshot_bytes)  # python -m rhino_hil.loop (works from any script)
+        self._conn, self._evt, self._slot = self._proc.conn, self._proc.events, self._proc.slot
         try:
             if not self._conn.poll(start_timeout_s):
                 raise LinkError(f"loop process did not finish the handshake with {url} in {start_timeout_s:.0f} s")
@@ -225,9 +217,8 @@ class LoopClient:
             if proc.is_alive():
                 proc.kill()
                 proc.join(2.0)
-        self._conn.close()
         with self._evt_lock:
-            self._evt.close()
+            self._proc.close()
 
     def __enter__(self) -> LoopClient:
         return self
