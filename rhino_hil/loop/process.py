@@ -522,7 +522,7 @@ class _Runner:
 
 
 def run_loop(cfg: LoopConfig, conn: Any, events: Any, raw_slot: Any) -> None:
-    """Entry point of the loop process (``multiprocessing`` target)."""
+    """Entry point of the loop process (called by :func:`rhino_hil.loop.launch.main`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C belongs to the client, which closes us in order
     runner: _Runner | None = None
     try:
@@ -543,7 +543,7 @@ def run_loop(cfg: LoopConfig, conn: Any, events: Any, raw_slot: Any) -> None:
         return
     loop = runner
 
-    def on_term(signum: int, frame: Any) -> None:  # e.g. multiprocessing's exit handler: stop in order
+    def on_term(signum: int, frame: Any) -> None:  # the client's terminate, or its death (PR_SET_PDEATHSIG): stop in order
         loop.quit = True
 
     signal.signal(signal.SIGTERM, on_term)
