@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import operator
 import sys
 import types
 import typing
+from collections.abc import Callable
 from typing import Any, Self, TypeVar, Union, get_args, get_origin, get_type_hints
 
 __all__ = ["Record", "from_plain", "to_plain"]
@@ -118,10 +120,32 @@ def _hints(cls: type) -> dict[str, Any]:
     return get_type_hints(cls, globalns=namespace)
 
 
+_GETTERS: dict[type, Callable[[Any], tuple[Any, ...]]] = {}
+
+
+def _getter(cls: type) -> Callable[[Any], tuple[Any, ...]]:
+    """A C-speed ``record -> tuple of its field values`` for ``cls``."""
+    names = [f.name for f in dataclasses.fields(cls)]
+    get = operator.attrgetter(*names)
+    if len(names) == 1:
+        return lambda record: (get(record),)
+    return get
+
+
 class Record:
     """Base of the frozen snapshot records: plain-data conversion both ways (see the module)."""
 
     __slots__ = ()
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # ``cls(*fields)``: several times faster to pickle and unpickle than the per-field
+        # __getstate__/__setstate__ that dataclass(slots=True, frozen=True) adds, and the loop
+        # pickles a snapshot of a dozen records 30 times a second.
+        cls = type(self)
+        getter = _GETTERS.get(cls)
+        if getter is None:
+            getter = _GETTERS[cls] = _getter(cls)
+        return cls, getter(self)
 
     def to_dict(self) -> dict[str, Any]:
         """The record as plain data for JSON (enums as values, tuples as lists, nested records as dicts)."""
