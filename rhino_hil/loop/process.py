@@ -543,7 +543,7 @@ def run_loop(cfg: LoopConfig, conn: Any, events: Any, raw_slot: Any) -> None:
         return
     loop = runner
 
-    def on_term(signum: int, frame: Any) -> None:  # the client's terminate, or its death (PR_SET_PDEATHSIG): stop in order
+    def on_term(signum: int, frame: Any) -> None:  # the client terminates us, or died (PDEATHSIG): stop in order
         loop.quit = True
 
     signal.signal(signal.SIGTERM, on_term)
