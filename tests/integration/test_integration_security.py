@@ -40,8 +40,8 @@ _FORBIDDEN_MODULES = {"pickle", "cPickle", "marshal", "shelve", "dill", "yaml"}
 _PICKLE_ALLOWED = {
     # Snapshots and commands between the client and the loop process it started itself, over a private
     # pipe (multiprocessing pickles there anyway). Never applied to files, URLs or bytes from the device.
-    "rhino_hil/loop.py",
-    "rhino_hil/loop_runner.py",
+    "rhino_hil/loop/client.py",
+    "rhino_hil/loop/process.py",
 }
 
 
