@@ -19,7 +19,7 @@ import importlib.util
 from typing import Any
 
 from rhino_hil.errors import TransportError
-from rhino_hil.link.transport import Transport
+from rhino_hil.link.transport import ReopenAction, Reopened, Transport
 
 __all__ = ["PySerialURLTransport", "has_pyserial_handler"]
 
@@ -92,10 +92,10 @@ class PySerialURLTransport(Transport):
             self._drop()
             raise TransportError(f"write to {self.url} failed: {exc}") from exc
 
-    def reopen(self) -> str:
+    def reopen(self) -> Reopened:
         self._drop()
         self._open()
-        return f"reopened {self.url}"
+        return Reopened(ReopenAction.REOPENED, f"reopened {self.url}")
 
     def _drop(self) -> None:
         ser, self._serial = self._serial, None

@@ -1,6 +1,7 @@
 """The control loop in its own process, and :class:`LoopClient`, its typed handle (DESIGN section 3).
 
-The loop runs in a process of its own (``multiprocessing`` spawn context): a
+The loop runs in a process of its own (``python -m rhino_hil.loop``, see
+:mod:`rhino_hil.loop.launch`; it imports nothing of the caller's script): a
 thread beside the Textual pendant would share its GIL and be starved by
 rendering.  The process asks for real-time scheduling (``SCHED_FIFO``, else a
 negative nice value) and reports what it got.  Per TELEMETRY it runs
@@ -25,7 +26,6 @@ from __future__ import annotations
 
 import contextlib
 import itertools
-import multiprocessing
 import pickle
 import threading
 import time
@@ -34,9 +34,9 @@ from typing import Any
 
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import LinkError, LinkLostError
-from rhino_hil.loop.contract import LoopEvent
-from rhino_hil.loop.ipc import DEFAULT_HANDLER, LoopConfig, SnapshotSlot, rebuild_error
-from rhino_hil.loop.process import run_loop
+from rhino_hil.loop.contract import LoopEvent, Snapshot
+from rhino_hil.loop.ipc import DEFAULT_HANDLER, LoopConfig, rebuild_error
+from rhino_hil.loop.launch import LoopProcess
 from rhino_hil.vocabulary import DeviceCommand
 
 __all__ = ["LoopClient"]
@@ -85,19 +85,11 @@ class LoopClient:
         self._evt_lock = threading.Lock()
         self._ids = itertools.count(1)
         self._snap_count = 0
-        self._snap: dict[str, Any] | None = None
+        self._snap: Snapshot[Any] | None = None
         self._reply_timeout_s = reply_timeout_s
         cfg = LoopConfig(url, handler, dict(handler_args or {}), rate_hz, watchdog_ms, realtime, link_timeout_s)
-        ctx = multiprocessing.get_context("spawn")
-        self._conn, child_conn = ctx.Pipe(duplex=True)
-        self._evt, child_evt = ctx.Pipe(duplex=False)
-        self._slot = SnapshotSlot.create(ctx, snapshot_bytes)
-        self._proc = ctx.Process(
-            target=run_loop, args=(cfg, child_conn, child_evt, self._slot.raw), name="rhino-hil-loop", daemon=True
-        )
-        self._proc.start()
-        child_conn.close()  # only the child holds these ends now: its death is our EOF
-        child_evt.close()
+        self._proc = LoopProcess(cfg, snapshot_bytes)  # python -m rhino_hil.loop (works from any script)
+        self._conn, self._evt, self._slot = self._proc.conn, self._proc.events, self._proc.slot
         try:
             if not self._conn.poll(start_timeout_s):
                 raise LinkError(f"loop process did not finish the handshake with {url} in {start_timeout_s:.0f} s")
@@ -179,14 +171,17 @@ class LoopClient:
         result: dict[str, Any] = self._call("loop", "stats", {"reset": reset})
         return result
 
-    def snapshot(self) -> dict[str, Any] | None:
-        """The latest snapshot, or None before the first; never blocks.
+    def snapshot(self) -> Snapshot[Any] | None:
+        """The latest :class:`~rhino_hil.loop.contract.Snapshot`; never blocks.
 
-        It is the handler's ``snapshot()`` dict plus a ``loop`` entry: ``taken_s``
-        (loop's monotonic clock), ``link`` (``up``/``lost``), ``heartbeat_age_s``,
-        ``cycles``, ``tripped``, ``realtime``, ``late``, ``missed`` and, from the
-        latest TELEMETRY, ``t_s telemetry_seq device_state fault status limits
-        joint_rad cell_g applied_v``.
+        The loop publishes the first before the constructor returns, so this is None only if that
+        one did not fit the slot (a ``snapshot_dropped`` event says so).
+
+        ``snapshot().loop`` is the loop's :class:`~rhino_hil.loop.contract.LoopView` (link state,
+        heartbeat age, counters and the latest TELEMETRY in physical units: ``joint_rad``,
+        ``cell_g``, ``applied_v`` ...); ``snapshot().handler`` is the handler's own record
+        (:class:`~rhino_hil.teach.snapshot.AppSnapshot` for the impedance app).  Both are
+        frozen; ``to_dict()`` gives the plain form for JSON.
         """
         got = self._slot.read()
         if got is None:
@@ -194,7 +189,9 @@ class LoopClient:
         count, data = got
         if count != self._snap_count:
             self._snap_count = count
-            self._snap = pickle.loads(data)
+            snap = pickle.loads(data)
+            assert isinstance(snap, Snapshot)
+            self._snap = snap
         return self._snap
 
     def events(self) -> list[LoopEvent]:
@@ -226,9 +223,8 @@ class LoopClient:
             if proc.is_alive():
                 proc.kill()
                 proc.join(2.0)
-        self._conn.close()
         with self._evt_lock:
-            self._evt.close()
+            self._proc.close()
 
     def __enter__(self) -> LoopClient:
         return self

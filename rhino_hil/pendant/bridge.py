@@ -23,7 +23,7 @@ from textual.message import Message
 
 from rhino_hil.device import DeviceDescription
 from rhino_hil.link.url import DeviceURL
-from rhino_hil.loop.contract import LoopEvent
+from rhino_hil.loop.contract import LoopEvent, Snapshot
 from rhino_hil.vocabulary import DEVICE_COMMANDS as VOCABULARY_DEVICE_COMMANDS
 
 __all__ = [
@@ -53,7 +53,7 @@ class PendantClient(Protocol):
     def device(self) -> DeviceDescription:
         """The device's description from its INFO."""
 
-    def snapshot(self) -> dict[str, Any] | None:
+    def snapshot(self) -> Snapshot[Any] | None:
         """The latest snapshot, or None before the first; never blocks."""
 
     def events(self) -> list[LoopEvent]:

@@ -110,19 +110,23 @@ class RunRecorder:
     force_limit_g: float = math.nan
     frame: str = ""
 
-    def on_snapshot(self, snap: dict[str, Any]) -> None:
-        """Record the gains of a waypoint the first time the playback is on it."""
-        limit = snap.get("force_limit_g")
-        if isinstance(limit, int | float) and math.isfinite(limit):
+    def on_snapshot(self, snap: Any) -> None:
+        """Record the gains of a waypoint the first time the playback is on it (a typed loop snapshot)."""
+        app = getattr(snap, "handler", None)
+        if app is None or not hasattr(app, "playback"):
+            return
+        limit = app.supervisor.force_limit_g
+        if math.isfinite(limit):
             self.force_limit_g = float(limit)
-        self.frame = str(snap.get("frame", self.frame))
-        pb = snap.get("playback") or {}
-        name = pb.get("waypoint")
-        if pb.get("state") == "running" and name and name not in self.gains_by_waypoint:
+        self.frame = str(app.frame)
+        pb = app.playback
+        name = getattr(pb, "waypoint", None)
+        if pb.state == "running" and name and name not in self.gains_by_waypoint:
             self.gains_by_waypoint[str(name)] = {
-                "gains": snap.get("gains", {}), "impedance": bool(snap.get("impedance", False)),
-                "preset": snap.get("preset"), "compliant_axes": list(snap.get("compliant_axes", [])),
-            }
+                "gains": {g.axis: {"stiffness": g.stiffness, "damping": g.damping, "mass": g.mass, "p_gain": g.p_gain}
+                          for g in app.gains},
+                "impedance": bool(app.impedance), "preset": app.preset, "compliant_axes": list(app.compliant_axes),
+            }  # fmt: skip
 
     program: dict[str, Any] = field(default_factory=dict)
     summaries: list[dict[str, Any]] = field(default_factory=list)
