@@ -23,7 +23,7 @@ def test_run_notices_a_killed_loop_process_at_once() -> None:
         deadline = time.monotonic() + 60.0
         while loop is None and time.monotonic() < deadline:
             for child in psutil.Process(cli.pid).children():
-                if "spawn_main" in " ".join(child.cmdline()):
+                if "rhino_hil.loop" in child.cmdline():  # LoopClient starts `python -m rhino_hil.loop`
                     loop = child
             time.sleep(0.2)
         assert loop is not None, "no loop process appeared"
