@@ -1,0 +1,72 @@
+# firmware/avr/Makefile - the ATmega2560 build: the portable core (../core) plus this HAL.
+#
+#   make -C firmware/avr            -> firmware/build/avr/rhino-fw.elf and rhino-fw.hex
+#   make -C firmware/avr size       -> flash and SRAM use against the ATmega2560 (fails over budget)
+#   make -C firmware/avr flash PORT=/dev/ttyACM0   -> avrdude through the Mega's bootloader
+#   make -C firmware/avr BAUD=1000000              -> a 1 Mbaud build (INFO then offers <= 500 Hz)
+#
+# Needs Debian's gcc-avr, avr-libc, binutils-avr (and avrdude to flash).  simavr's
+# avr_mcu_section.h (libsimavr-dev) is used when present, for the emulator only.
+
+MCU      := atmega2560
+F_CPU    := 16000000UL
+BAUD     ?= 2000000UL
+CC       := avr-gcc
+OBJCOPY  := avr-objcopy
+SIZE     := avr-size
+AVRDUDE  ?= avrdude
+PORT     ?= /dev/ttyACM0
+
+HERE     := $(dir $(abspath $(lastword $(MAKEFILE_LIST))))
+FW       := $(abspath $(HERE)..)
+BUILD    := $(FW)/build/avr
+CORE_SRC := $(sort $(wildcard $(FW)/core/*.c))
+HAL_SRC  := $(sort $(wildcard $(HERE)*.c))
+OBJ      := $(patsubst $(FW)/%.c,$(BUILD)/%.o,$(CORE_SRC) $(HAL_SRC))
+ELF      := $(BUILD)/rhino-fw.elf
+HEX      := $(BUILD)/rhino-fw.hex
+
+SIMAVR_INC := $(wildcard /usr/include/simavr/avr/avr_mcu_section.h)
+CPPFLAGS := -DF_CPU=$(F_CPU) -DBAUD=$(BAUD) -DCFG_MAX_MOTORS=6u -DCFG_MAX_CELLS=6u \
+            -I$(HERE) -I$(FW)/core $(if $(SIMAVR_INC),-I/usr/include/simavr)
+CFLAGS   := -mmcu=$(MCU) -std=c99 -Os -g -Wall -Wextra -Wshadow -Wstrict-prototypes \
+            -ffunction-sections -fdata-sections -MMD -MP
+LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map,$(BUILD)/rhino-fw.map
+
+# ATmega2560: 256 KiB flash (the 8 KiB bootloader section included), 8 KiB SRAM.
+FLASH_BYTES := 262144
+SRAM_BYTES  := 8192
+FLASH_MAX_PERCENT := 50
+SRAM_MAX_PERCENT  := 60
+
+.PHONY: all size flash clean
+all: $(ELF) $(HEX)
+
+$(BUILD)/%.o: $(FW)/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -c -o $@ $<
+
+$(ELF): $(OBJ)
+	$(CC) $(LDFLAGS) -o $@ $(OBJ)
+
+$(HEX): $(ELF)
+	$(OBJCOPY) -O ihex -R .eeprom -R .fuse -R .lock -R .signature -R .mmcu $< $@
+
+# Flash = .text + .data (initialised data is copied from flash); SRAM = .data + .bss
+# (static; the stack is what is left: the core has no heap).
+size: $(ELF)
+	@$(SIZE) -A $(ELF) | awk -v fb=$(FLASH_BYTES) -v sb=$(SRAM_BYTES) \
+	  -v fmax=$(FLASH_MAX_PERCENT) -v smax=$(SRAM_MAX_PERCENT) ' \
+	  $$1==".text"{t=$$2} $$1==".data"{d=$$2} $$1==".bss"{b=$$2} $$1==".noinit"{n=$$2} \
+	  END { f=t+d; s=d+b+n; fp=100*f/fb; sp=100*s/sb; \
+	    printf "avr flash: %d of %d bytes (%.1f %%, budget < %d %%)\n", f, fb, fp, fmax; \
+	    printf "avr sram:  %d of %d bytes static (%.1f %%, budget < %d %%; stack gets the rest)\n", s, sb, sp, smax; \
+	    if (fp >= fmax || sp >= smax) { print "avr size: OVER BUDGET"; exit 1 } }'
+
+flash: $(HEX)
+	$(AVRDUDE) -p m2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$(HEX):i
+
+clean:
+	rm -rf $(BUILD)
+
+-include $(OBJ:.o=.d)
