@@ -17,6 +17,8 @@ URLs
     restarts it if it died, or follows it to a new pty.  Keys: ``scene seed rate
     watchdog_ms faults violate record link``,
     the flag ``lockstep`` and ``log=PATH`` (keep the device's output there).
+    ``device=firmware`` starts the C firmware built by ``make -C firmware`` instead
+    (``device=simavr`` its AVR build in simavr; :mod:`rhino_hil.firmware_device`).
 ``sim:?scene=free&seed=1&lockstep=1``
     An in-process :class:`virtual_rhino.model.DeviceModel`, for unit tests only.
 ``spy:<url>``
@@ -41,6 +43,7 @@ from urllib.parse import parse_qsl, urlencode
 from protocol import Decoder, MsgType
 
 from .errors import TransportError
+from .firmware_device import FIRMWARE_ONLY_UNSUPPORTED, device_command
 from .virtual_process import VirtualRhinoProcess
 
 __all__ = [
@@ -245,9 +248,16 @@ class SpawnTransport(Transport):
 
     def __init__(self, options: dict[str, str], *, python: str = sys.executable, url: str = "spawn:") -> None:
         self.url = url
+        options = dict(options)
+        kind = options.pop("device", "virtual")
+        command = None
+        if kind != "virtual":
+            if unsupported := [k for k in FIRMWARE_ONLY_UNSUPPORTED if k in options]:
+                raise TransportError(f"spawn: device={kind} has no {', '.join(unsupported)} (virtual-rhino only)")
+            command = device_command(kind, python)
         self._argv = self._device_argv(options)
         self._serial: SerialTransport | None = None
-        self._device = VirtualRhinoProcess(self._argv, python=python, log_path=options.get("log"))
+        self._device = VirtualRhinoProcess(self._argv, python=python, log_path=options.get("log"), command=command)
         self._open_serial()
 
     @staticmethod
@@ -260,7 +270,7 @@ class SpawnTransport(Transport):
                 if value.lower() in _TRUE:
                     argv.append(f"--{key}")
             elif key != "log":
-                known = ", ".join((*_SPAWN_VALUE_KEYS, *_SPAWN_FLAG_KEYS, "log"))
+                known = ", ".join((*_SPAWN_VALUE_KEYS, *_SPAWN_FLAG_KEYS, "log", "device"))
                 raise TransportError(f"spawn: unknown option {key!r} (known: {known})")
         return argv
 

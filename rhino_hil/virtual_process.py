@@ -77,6 +77,9 @@ class VirtualRhinoProcess:
         private temporary file by default.
     die_with_parent
         On Linux, have the kernel SIGTERM the device if this process dies.
+    command
+        Program to run instead of ``python -m virtual_rhino`` (the C firmware, see
+        :mod:`rhino_hil.firmware_device`); ``argv`` follows it.
 
     Attributes
     ----------
@@ -93,8 +96,9 @@ class VirtualRhinoProcess:
         *,
         log_path: str | None = None,
         die_with_parent: bool = True,
+        command: Sequence[str] | None = None,
     ) -> None:
-        self.argv = [python, "-m", "virtual_rhino", *argv]
+        self.argv = [*(command or (python, "-m", "virtual_rhino")), *argv]
         self._tmpdir = "" if log_path else tempfile.mkdtemp(prefix="virtual-rhino-")
         self.log_path = log_path or os.path.join(self._tmpdir, "device.log")
         self._preexec = _set_pdeathsig if die_with_parent and sys.platform.startswith("linux") else None
