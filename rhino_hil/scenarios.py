@@ -258,7 +258,7 @@ def _estimate_duration_s(program: dict[str, Any]) -> float:
 
 def run_scenario(
     name: str, *, impedance: bool = True, seed: int = 1, options: dict[str, Any] | None = None,
-    log_path: str | None = None, progress: Progress | None = None,
+    log_path: str | None = None, progress: Progress | None = None, port: str = "spawn:",
 ) -> dict[str, Any]:
     """Run scenario ``name`` on a freshly spawned lockstep virtual Rhino and return its metrics.
 
@@ -275,6 +275,9 @@ def run_scenario(
         and ``force_g``.
     log_path
         Keep the CSV log here (default: a temporary file, deleted).
+    port
+        A ``spawn:`` URL naming the device, e.g. ``spawn:?device=firmware`` for the C firmware;
+        the scenario sets its ``scene``, ``seed`` and ``lockstep=1``.
     """
     from .loop import LoopClient
 
@@ -293,7 +296,7 @@ def run_scenario(
             pad_at = TARE_WAIT_S + _estimate_duration_s(program) + 0.5
             scene_arg = _pad_scene(scene_text, pad_at, tmp)
         log = log_path or os.path.join(tmp, f"{name}.csv")
-        url = f"spawn:?scene={scene_arg}&lockstep=1&seed={int(seed)}"
+        url = _scenario_url(port, scene_arg, seed)
         runs: list[RunSummary] = []
         with LoopClient(url, handler_args={"frame": "cylindrical", "log_path": log}) as client:
             for rep in range(sc.repetitions):
@@ -332,6 +335,18 @@ def run_scenario(
             result["pad_during_writing"] = bool(writing.any() and t[writing].min() <= pad_at + ramp_s
                                                 and pad_at <= t[writing].max())
     return result
+
+
+def _scenario_url(port: str, scene: str, seed: int) -> str:
+    """``port`` (a ``spawn:`` URL) with the scenario's scene, seed and lockstep set."""
+    from urllib.parse import parse_qsl, urlencode
+
+    path, _, query = port.partition("?")
+    if path != "spawn:":
+        raise LinkError(f"scenario --port must be a spawn: URL (the scenario chooses the scene), not {port!r}")
+    options = dict(parse_qsl(query, keep_blank_values=True))
+    options.update(scene=scene, lockstep="1", seed=str(int(seed)))
+    return "spawn:?" + urlencode(options)
 
 
 def _wait_until(client: Any, t_s: float) -> None:
@@ -373,7 +388,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         designed = program_with_impedance(SCENARIOS[args.name].build(nominal, options), args.impedance == "on")
         save_program(program_from_dict(designed, args.name), args.save_program)
     result = run_scenario(args.name, impedance=args.impedance == "on", seed=args.seed, options=options,
-                          log_path=args.log, progress=progress)
+                          log_path=args.log, progress=progress, port=args.port)
     misses = check_targets(result)
     result["targets_met"] = not misses
     if args.json:
@@ -403,6 +418,8 @@ def register(subparsers: Any) -> None:
     run.add_argument("--p-gain", type=float, help="workspace gain P on the compliant axis (thesis Fig. 4-2)")
     run.add_argument("--stiffness", type=float, help="stiff-surface: desired stiffness K_r in N/m")
     run.add_argument("--log", metavar="CSV", help="keep the per-cycle log here")
+    run.add_argument("--port", default="spawn:", metavar="URL",
+                     help="spawn: URL of the device, e.g. 'spawn:?device=firmware' (default %(default)s)")
     run.add_argument("--save-program", metavar="TOML", help="also write the designed program to this file")
     run.add_argument("--check", action="store_true", help="exit 1 when a writing target is missed")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress display")
