@@ -32,6 +32,11 @@ CPPFLAGS := -DF_CPU=$(F_CPU) -DBAUD=$(BAUD) -DCFG_MAX_MOTORS=6u -DCFG_MAX_CELLS=
 CFLAGS   := -mmcu=$(MCU) -std=c99 -Os -g -Wall -Wextra -Wshadow -Wstrict-prototypes \
             -ffunction-sections -fdata-sections -MMD -MP
 LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map,$(BUILD)/rhino-fw.map
+# Keep simavr's .mmcu section (nothing references it) at the address simavr's docs use;
+# it is not loaded into the part and objcopy leaves it out of the .hex.
+ifneq ($(SIMAVR_INC),)
+LDFLAGS  += -Wl,--undefined=_mmcu,--section-start=.mmcu=0x910000
+endif
 
 # ATmega2560: 256 KiB flash (the 8 KiB bootloader section included), 8 KiB SRAM.
 FLASH_BYTES := 262144

@@ -5,9 +5,10 @@
  * Motors: LMD18200-class H-bridges, one PWM and one DIR input each (BRAKE held low).
  *   Timer3 and Timer4 in phase-correct PWM with TOP = ICRn = 400: 20 kHz, 400 steps
  *   (30 mV at 12 V).  duty = |mv| / SUPPLY_MV, DIR = sign.
- * Encoders: both edges of A and B interrupt (PCINT0 on port B, INT0..3 on port D); a 16-entry state table
- *   (previous AB, current AB) gives -1, 0, +1; a change of both lines between two
- *   interrupts is an invalid transition, counted per motor and not counted as motion.
+ * Encoders: both edges of A and B interrupt (PCINT0 on port B, INT0..3 on port D); the
+ *   quadrature state table (previous AB, current AB) gives -1, 0, +1 (folded into bit tests,
+ *   see QSTEP); a change of both lines between two interrupts is an invalid transition,
+ *   counted per motor and not counted as motion.
  *   The ISRs add into 16-bit accumulators; hal_sense() drains them into the 32-bit
  *   counts the protocol reports, so the ISRs stay short (the port B handler serves four encoders).
  * Limits: read once per tick, active low with pull-ups by default (pins.h).
@@ -26,26 +27,28 @@
 #include "pins.h"
 
 /* ---- encoders ------------------------------------------------------------ */
-/* index (prev << 2) | cur with AB = (B << 1) | A; A leads B when counting up:
- * 00 -> 01 -> 11 -> 10 -> 00 is +1 per step. */
-static const int8_t qdec[16] = {0, 1, -1, 0, -1, 0, 0, 1, 1, 0, 0, -1, 0, -1, 1, 0};
-
+/* Each encoder is a pair of bits AB = (B << 1) | A; counting up, A leads B:
+ * 00 -> 01 -> 11 -> 10 -> 00.  When exactly one line of a pair changed, the step is -1
+ * if (previous A) xor (current B) is 1, else +1 (check the eight valid transitions);
+ * both lines changed at once is an invalid transition (an edge was missed), counted
+ * and not counted as motion.  This is the 16-entry state table, folded into two bit
+ * tests per pair: no table lookup, no pointer registers, a short ISR prologue. */
 static volatile int16_t enc_acc[N_MOTORS];
 static volatile uint8_t enc_err[N_MOTORS];
 static uint8_t enc_prev_b;
-static uint8_t enc_prev_d4;
-static uint8_t enc_prev_d5;
+static uint8_t enc_prev_d;
 static int32_t enc_count[N_MOTORS];
 
-#define QSTEP(i, prev, now, shift)                                                     \
+/* `changed` = prev ^ now, `dir` = prev ^ (now >> 1); pair at bit `shift` is encoder i. */
+#define QSTEP(i, changed, dir, shift)                                                   \
     do {                                                                                \
-        uint8_t p_ = (uint8_t)(((prev) >> (shift)) & 3u);                               \
-        uint8_t c_ = (uint8_t)(((now) >> (shift)) & 3u);                                \
-        if (p_ != c_) {                                                                 \
-            if ((uint8_t)(p_ ^ c_) == 3u)                                               \
+        if ((changed) & (3u << (shift))) {                                              \
+            if (((changed) & (3u << (shift))) == (3u << (shift)))                       \
                 enc_err[i]++;                                                           \
+            else if ((dir) & (1u << (shift)))                                           \
+                enc_acc[i]--;                                                           \
             else                                                                        \
-                enc_acc[i] += qdec[(uint8_t)((p_ << 2) | c_)];                          \
+                enc_acc[i]++;                                                           \
         }                                                                               \
     } while (0)
 
@@ -54,30 +57,28 @@ ISR(ENC_B_VECT)
     uint8_t now = ENC_B_PIN;
     uint8_t prev = enc_prev_b;
     enc_prev_b = now;
-    QSTEP(0, prev, now, 0);
-    QSTEP(1, prev, now, 2);
-    QSTEP(2, prev, now, 4);
-    QSTEP(3, prev, now, 6);
+    uint8_t changed = (uint8_t)(prev ^ now);
+    uint8_t dir = (uint8_t)(prev ^ (uint8_t)(now >> 1));
+    QSTEP(0, changed, dir, 0);
+    QSTEP(1, changed, dir, 2);
+    QSTEP(2, changed, dir, 4);
+    QSTEP(3, changed, dir, 6);
 }
 
-/* INT0/INT1 are motor 4's A/B, INT2/INT3 motor 5's: each pair shares one handler. */
+/* INT0..INT3 = PD0..PD3 = motor 4's A/B, motor 5's A/B: one handler for all four. */
 ISR(INT0_vect)
 {
-    uint8_t now = (uint8_t)(ENC_D_PIN & 0x03u);
-    uint8_t prev = enc_prev_d4;
-    enc_prev_d4 = now;
-    QSTEP(4, prev, now, 0);
+    uint8_t now = (uint8_t)(ENC_D_PIN & ENC_D_MASK);
+    uint8_t prev = enc_prev_d;
+    enc_prev_d = now;
+    uint8_t changed = (uint8_t)(prev ^ now);
+    uint8_t dir = (uint8_t)(prev ^ (uint8_t)(now >> 1));
+    QSTEP(4, changed, dir, 0);
+    QSTEP(5, changed, dir, 2);
 }
 ISR(INT1_vect, ISR_ALIASOF(INT0_vect));
-
-ISR(INT2_vect)
-{
-    uint8_t now = (uint8_t)((ENC_D_PIN >> 2) & 0x03u);
-    uint8_t prev = enc_prev_d5;
-    enc_prev_d5 = now;
-    QSTEP(5, prev, now, 0);
-}
-ISR(INT3_vect, ISR_ALIASOF(INT2_vect));
+ISR(INT2_vect, ISR_ALIASOF(INT0_vect));
+ISR(INT3_vect, ISR_ALIASOF(INT0_vect));
 
 uint8_t io_encoder_errors(uint8_t motor)
 {
@@ -110,6 +111,8 @@ ISR(ADC_vect)
 
 /* ---- motors ------------------------------------------------------------------ */
 static volatile uint16_t *const pwm_ocr[N_MOTORS] = PWM_OCR_LIST;
+/* TOP / SUPPLY_MV in 16.16 fixed point: 400 / 12000 -> 2185 (duty error < 0.1 count). */
+#define DUTY_SCALE_Q16 ((uint32_t)(((uint64_t)PWM_TOP << 16) + SUPPLY_MV / 2u) / SUPPLY_MV)
 
 void hal_motors_set(const int16_t *mv, uint32_t dev_time_us)
 {
@@ -126,8 +129,10 @@ void hal_motors_set(const int16_t *mv, uint32_t dev_time_us)
         }
         if (mag > SUPPLY_MV)
             mag = SUPPLY_MV;
-        /* duty counts = |mv| * TOP / SUPPLY_MV, rounded */
-        uint16_t duty = (uint16_t)(((uint32_t)mag * PWM_TOP + SUPPLY_MV / 2u) / SUPPLY_MV);
+        /* duty counts = |mv| * TOP / SUPPLY_MV, as a multiply and a shift (no division on the AVR) */
+        uint16_t duty = (uint16_t)(((uint32_t)mag * DUTY_SCALE_Q16 + 0x8000u) >> 16);
+        if (duty > PWM_TOP)
+            duty = PWM_TOP;
         *pwm_ocr[i] = duty;
     }
     dir ^= (uint8_t)MOTOR_INVERT_MASK;
@@ -224,8 +229,7 @@ void io_init(void)
     ENC_D_PORT |= ENC_D_MASK;
 #endif
     enc_prev_b = ENC_B_PIN;
-    enc_prev_d4 = (uint8_t)(ENC_D_PIN & 0x03u);
-    enc_prev_d5 = (uint8_t)((ENC_D_PIN >> 2) & 0x03u);
+    enc_prev_d = (uint8_t)(ENC_D_PIN & ENC_D_MASK);
     ENC_B_PCMSK = 0xFF;
     PCIFR = _BV(ENC_B_PCIE);
     PCICR |= _BV(ENC_B_PCIE);
