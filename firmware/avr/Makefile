@@ -3,14 +3,17 @@
 #   make -C firmware/avr            -> firmware/build/avr/rhino-fw.elf and rhino-fw.hex
 #   make -C firmware/avr size       -> flash and SRAM use against the ATmega2560 (fails over budget)
 #   make -C firmware/avr flash PORT=/dev/ttyACM0   -> avrdude through the Mega's bootloader
-#   make -C firmware/avr BAUD=1000000              -> a 1 Mbaud build (INFO then offers <= 500 Hz)
+#   make -C firmware/avr BAUD=2000000 TOP_RATE_HZ=500   -> other link rate / highest INFO rate
+#     (default 1 Mbaud, the host's default, and 250 Hz, the highest rate the CPU sustains
+#     with margin: firmware/README.md, budgets)
 #
 # Needs Debian's gcc-avr, avr-libc, binutils-avr (and avrdude to flash).  simavr's
 # avr_mcu_section.h (libsimavr-dev) is used when present, for the emulator only.
 
 MCU      := atmega2560
 F_CPU    := 16000000UL
-BAUD     ?= 2000000UL
+BAUD     ?= 1000000UL
+TOP_RATE_HZ ?= 250
 CC       := avr-gcc
 OBJCOPY  := avr-objcopy
 SIZE     := avr-size
@@ -27,7 +30,7 @@ ELF      := $(BUILD)/rhino-fw.elf
 HEX      := $(BUILD)/rhino-fw.hex
 
 SIMAVR_INC := $(wildcard /usr/include/simavr/avr/avr_mcu_section.h)
-CPPFLAGS := -DF_CPU=$(F_CPU) -DBAUD=$(BAUD) -DCFG_MAX_MOTORS=6u -DCFG_MAX_CELLS=6u \
+CPPFLAGS := -DF_CPU=$(F_CPU) -DBAUD=$(BAUD) -DTOP_RATE_HZ=$(TOP_RATE_HZ) -DCFG_MAX_MOTORS=6u -DCFG_MAX_CELLS=6u \
             -I$(HERE) -I$(FW)/core $(if $(SIMAVR_INC),-I/usr/include/simavr)
 CFLAGS   := -mmcu=$(MCU) -std=c99 -Os -g -Wall -Wextra -Wshadow -Wstrict-prototypes \
             -ffunction-sections -fdata-sections -MMD -MP
@@ -46,6 +49,11 @@ SRAM_MAX_PERCENT  := 60
 
 .PHONY: all size flash clean
 all: $(ELF) $(HEX)
+
+# Rebuild everything when the flags change (BAUD=..., TOP_RATE_HZ=...).
+FLAGS_STAMP := $(BUILD)/.flags
+$(shell mkdir -p $(BUILD); echo '$(CPPFLAGS) $(CFLAGS)' | cmp -s - $(FLAGS_STAMP) || echo '$(CPPFLAGS) $(CFLAGS)' > $(FLAGS_STAMP))
+$(OBJ): $(FLAGS_STAMP)
 
 $(BUILD)/%.o: $(FW)/%.c
 	@mkdir -p $(dir $@)

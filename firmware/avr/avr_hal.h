@@ -11,13 +11,18 @@
 void clock_init(void);
 /* hal_time_us() with interrupts already disabled (the main loop's sleep decision). */
 uint32_t clock_now_us_locked(void);
+/* 1 after a compare-A or overflow interrupt; the main loop clears it before reading the clock. */
+extern volatile uint8_t clock_wake;
 /* Arm the Timer1 compare-A wake-up `delta_us` (> 0, < 32768) from now, or disarm it (0). */
 void clock_arm_wake_locked(uint32_t delta_us);
 
 /* uart.c: USART0 with interrupt-driven ring buffers. */
 void uart_init(void);
-/* 1 if received bytes wait in the ring (call with interrupts disabled or accept a race). */
-uint8_t uart_rx_pending(void);
+/* The RX ring's indices (uart.c), for uart_rx_pending(). */
+extern volatile uint16_t uart_rx_head, uart_rx_tail;
+/* 1 if received bytes wait in the ring; call with interrupts disabled (16-bit reads).
+ * Inline: the main loop asks after every wake-up (about 110 a period). */
+static inline uint8_t uart_rx_pending(void) { return uart_rx_head != uart_rx_tail; }
 /* Bytes lost because the rx ring was full, or by a hardware overrun (DOR0), or framing errors (FE0). */
 uint16_t uart_rx_overruns(void);
 

@@ -10,9 +10,12 @@
  *     chosen so that a channel's rated range spans +-500 of the ADC's +-512 counts:
  *     z and x 500 g at 1 count/g (1000 milli), y 2000 g at 0.25 count/g (250 milli).
  *     A different amplifier changes these two numbers, nothing else.
- *   rates: those the link carries within the period (SPEC 1.2): at 2 Mbaud up to
- *     1 kHz, at 1 Mbaud up to 500 Hz (1 kHz would be a late cycle every period).
- *     The tick budget at 1 kHz is measured in the emulator (firmware/README.md).
+ *   rates: those the CPU sustains, measured in the emulator (firmware/README.md, budgets):
+ *     one TELEMETRY cycle (TELEMETRY out, SET_VOLTAGES in, the tick, the UART interrupts)
+ *     costs about 25,000-31,000 cycles = 1.6-1.9 ms of the 16 MHz CPU with this core, so
+ *     250 Hz leaves about half the CPU free, 500 Hz (~88 % busy) none, 1 kHz is
+ *     impossible.  TOP_RATE_HZ=500 (make -C firmware/avr TOP_RATE_HZ=500) offers 500 Hz
+ *     anyway; 1000 also needs BAUD=2000000 (SPEC 1.2) and a faster core.
  *   voltage limit 12 V: the XR-1 motors' supply (SUPPLY_MV); watchdog 50 ms as the
  *     virtual device.
  *   serial: EEPROM bytes 0..11 if programmed (first byte not 0xFF), else "MEGA2560".
@@ -24,6 +27,13 @@
 #include "hal.h"
 #include "pins.h"
 
+#ifndef TOP_RATE_HZ
+#define TOP_RATE_HZ 250
+#endif
+#if TOP_RATE_HZ >= 1000 && BAUD < 2000000UL
+#error "1 kHz in-period needs 2 Mbaud (SPEC 1.2): build with BAUD=2000000"
+#endif
+
 static hal_board_t board = {
     .device_kind = 0,
     .lockstep = 0,
@@ -32,12 +42,15 @@ static hal_board_t board = {
     .watchdog_default_ms = 50,
     .initial_watchdog_ms = 50,
     .initial_rate_hz = 0, /* the highest of rates_hz (SPEC 5.2) */
-#if BAUD >= 2000000UL
+#if TOP_RATE_HZ >= 1000
     .n_rates = 5,
     .rates_hz = {100, 200, 250, 500, 1000},
-#else
+#elif TOP_RATE_HZ >= 500
     .n_rates = 4,
     .rates_hz = {100, 200, 250, 500},
+#else
+    .n_rates = 3,
+    .rates_hz = {100, 200, 250},
 #endif
     .n_motors = N_MOTORS,
     .motors = {

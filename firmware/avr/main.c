@@ -57,24 +57,37 @@ int main(void)
         core_run(hal_time_us());
         uint8_t none = 0;
         uint32_t deadline = core_next_deadline_us(&none);
-        cli();
-        if (uart_rx_pending()) {
-            sei();
-            continue;
-        }
-        if (!none) {
-            uint32_t delta = deadline - clock_now_us_locked();
-            if ((int32_t)delta <= (int32_t)WAKE_MARGIN_US) {
-                sei();
-                continue;
+        uint32_t armed = 0;
+        uint8_t check = 1;
+        /* Sleep until the core has work: bytes, or its deadline.  Other interrupts (the
+         * UART's data-register-empty 82 times per TELEMETRY, encoders, ADC) also wake the
+         * CPU; they go back to sleep at once: only a byte, or compare A / overflow
+         * (clock_wake), makes the loop read the clock again. */
+        for (;;) {
+            cli();
+            if (uart_rx_pending())
+                break;
+            if (check || clock_wake) {
+                clock_wake = 0;
+                check = 0;
+                if (!none) {
+                    uint32_t delta = deadline - clock_now_us_locked();
+                    if ((int32_t)delta <= (int32_t)WAKE_MARGIN_US)
+                        break;
+                    if (armed != deadline) { /* OCR1A is absolute: arm once per deadline */
+                        clock_arm_wake_locked(delta);
+                        armed = delta < 32768u ? deadline : 0u;
+                    }
+                } else if (armed == 0u) {
+                    clock_arm_wake_locked(0);
+                    armed = 1u;
+                }
             }
-            clock_arm_wake_locked(delta);
-        } else {
-            clock_arm_wake_locked(0);
+            sleep_enable();
+            sei();
+            sleep_cpu();
+            sleep_disable();
         }
-        sleep_enable();
         sei();
-        sleep_cpu();
-        sleep_disable();
     }
 }

@@ -38,7 +38,7 @@
 #define F_CPU 16000000UL            /* Arduino Mega 2560 crystal */
 #endif
 #ifndef BAUD
-#define BAUD 2000000UL              /* SPEC 1: >= 1 Mbaud; 2 Mbaud carries 1 kHz in-period (SPEC 1.2) */
+#define BAUD 1000000UL              /* SPEC 1: >= 1 Mbaud, the host's default; carries 500 Hz in-period (SPEC 1.2) */
 #endif
 /* U2X = 1: UBRR = F_CPU / (8 BAUD) - 1, exact at 1 Mbaud (1) and 2 Mbaud (0). */
 #define UART_UBRR ((uint16_t)(F_CPU / (8UL * BAUD) - 1UL))

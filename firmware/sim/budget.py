@@ -58,11 +58,11 @@ def _start(
     return proc, line[4:].strip()
 
 
-def _drive(port: str, seconds: float) -> dict[str, Any]:
-    """Run the loop at the top rate for ``seconds``; return what the host saw."""
+def _drive(port: str, seconds: float, rate_hz: int | None) -> dict[str, Any]:
+    """Run the loop at ``rate_hz`` (default: the top rate of INFO) for ``seconds``; return what the host saw."""
     with open_transport(port) as transport, Session(transport) as session:
         device = session.handshake()
-        rate_hz = max(device.rates_hz)
+        rate_hz = rate_hz or max(device.rates_hz)
         session.configure(rate_hz, 50)
         session.enable()
         n_motors = device.n_motors
@@ -91,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=3.0)
     ap.add_argument("--edge-hz", type=float, default=5000.0, help="edges/s on each of the six encoders")
     ap.add_argument("--json", type=Path, default=Path("budget.json"))
+    ap.add_argument("--rate", type=int, default=None, help="telemetry rate, Hz (default: the highest in INFO)")
     ap.add_argument("--profile", action="store_true", help="print the firmware's awake time by function")
     args = ap.parse_args(argv)
 
@@ -98,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     stats_path.unlink(missing_ok=True)
     proc, port = _start(args.harness, args.firmware, args.edge_hz, stats_path, args.profile)
     try:
-        host = _drive(port, args.seconds)
+        host = _drive(port, args.seconds, args.rate)
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=10)

@@ -61,6 +61,7 @@
 #include "avr_uart.h"
 #include "sim_avr.h"
 #include "sim_elf.h"
+#include "sim_interrupts.h"
 #include "sim_io.h"
 #include "sim_irq.h"
 #include "sim_time.h"
@@ -425,6 +426,14 @@ static avr_symbol_t **prof_sym;
 static uint32_t prof_nsym;
 static uint64_t *prof_hits;
 static uint64_t prof_sleep_hits;
+static uint64_t prof_vectors[64];
+
+static void vector_running_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    if (value)
+        prof_vectors[(uintptr_t)param & 63u]++;
+}
 
 static int cmp_sym(const void *a, const void *b)
 {
@@ -461,6 +470,11 @@ static void profile_init(elf_firmware_t *fw)
     qsort(prof_sym, prof_nsym, sizeof *prof_sym, cmp_sym);
     prof_hits = calloc(prof_nsym + 1u, sizeof *prof_hits);
     avr_cycle_timer_register(H.avr, PROFILE_EVERY_CYCLES, profile_sample, NULL);
+    for (uintptr_t v = 1; v < 57; v++) {
+        avr_irq_t *irq = avr_get_interrupt_irq(H.avr, (uint8_t)v);
+        if (irq)
+            avr_irq_register_notify(irq + AVR_INT_IRQ_RUNNING, vector_running_hook, (void *)v);
+    }
 }
 
 static void profile_report(void)
@@ -472,6 +486,12 @@ static void profile_report(void)
         awake += prof_hits[i];
     fprintf(stderr, "rhino-simavr: profile: %.1f %% asleep; awake time by function:\n",
             100.0 * prof_sleep_hits / (double)(prof_sleep_hits + awake + 1u));
+    double sim_s = (double)H.avr->cycle / (double)H.avr->frequency;
+    fprintf(stderr, "rhino-simavr: profile: interrupts per second by vector:");
+    for (int v = 0; v < 64; v++)
+        if (prof_vectors[v])
+            fprintf(stderr, " %d:%.0f", v, (double)prof_vectors[v] / sim_s);
+    fprintf(stderr, "\n");
     for (int k = 0; k < 20; k++) {
         uint32_t best = 0;
         for (uint32_t i = 1; i < prof_nsym; i++)
