@@ -28,7 +28,7 @@ lib: $(BUILD)/lib/librhinofw.so
 
 $(BUILD)/native/rhino-fw: $(CORE_SRC) $(CORE_HDR) $(NATIVE_SRC) $(NATIVE_HDR)
 	@mkdir -p $(dir $@)
-	$(CC) $(CSTD) $(CFLAGS_NATIVE) -o $@ $(NATIVE_SRC) $(CORE_SRC) -lutil
+	$(CC) $(CSTD) $(CFLAGS_NATIVE) -DCFG_SENT_RING=256u -o $@ $(NATIVE_SRC) $(CORE_SRC) -lutil
 
 # The core plus a test HAL (tests/hal_test.c): codec, receiver and the whole state machine
 # driven from Python through ctypes, with the clock, the UART and the sensors in the test's hands.

@@ -47,9 +47,12 @@
 #define CFG_WATCHDOG_MIN_MS 5u          /* CONFIGURE watchdog floor [4.3] */
 #define CFG_WATCHDOG_MAX_MS 2000u       /* CONFIGURE watchdog ceiling [4.3] */
 
-/* Send times of recent TELEMETRY frames kept for turnaround_us [4.10], by seq mod this (power of 2).
- * 16 periods: a command answering an older TELEMETRY still gets its turnaround measured. */
-#define CFG_SENT_RING 16u
+/* Send times of recent TELEMETRY frames kept for turnaround_us [4.10], by seq mod this (a power
+ * of 2; 8 bytes each).  A command answering a TELEMETRY older than this many periods reports
+ * turnaround 0.  64 periods = 64 ms at 1 kHz; the native build uses 256, as the Python device. */
+#ifndef CFG_SENT_RING
+#define CFG_SENT_RING 64u
+#endif
 
 /* Suggested UART buffer sizes for a HAL (bytes).  RX: one largest frame plus
  * slack for a poll interval; TX: the answers one command can cause (INFO, a

@@ -37,6 +37,9 @@
 #if CFG_MAX_MOTORS > 8
 #error "TELEMETRY limits is a u16 with two bits per motor: at most 8 motors (SPEC 4.10)"
 #endif
+#if (CFG_SENT_RING & (CFG_SENT_RING - 1u)) != 0
+#error "CFG_SENT_RING must be a power of 2"
+#endif
 #if CFG_MAX_MOTORS > RH_CAP_MOTORS || CFG_MAX_CELLS > RH_CAP_CELLS || CFG_MAX_RATES > RH_CAP_RATES
 #error "codec capacities smaller than the board limits"
 #endif
@@ -62,8 +65,7 @@ static struct {
     uint32_t last_rx, last_tlm_wall;  /* clock */
     uint32_t tlm_seq, applied_seq, turnaround_us, last_feed, first_enabled_tlm, bad_state_nak_seq;
     uint32_t own_rejects;   /* refusals by the core (NAKs it chose, suppressed BAD_STATE NAKs) */
-    uint32_t sent_seq[CFG_SENT_RING], sent_t[CFG_SENT_RING];
-    uint8_t sent_valid[CFG_SENT_RING];
+    uint32_t sent_seq[CFG_SENT_RING], sent_t[CFG_SENT_RING]; /* seq 0 is never sent: an empty slot */
     int16_t cmd_mv[CFG_MAX_MOTORS], eff_mv[CFG_MAX_MOTORS];
 } S;
 
@@ -222,7 +224,6 @@ static void send_telemetry(uint32_t t, uint32_t now) {
     tlm_len = (uint16_t)rh_payload_pack(&tx, tlm_raw + CFG_HEADER_BYTES);
     slot = (uint8_t)(seq & (CFG_SENT_RING - 1u));
     S.sent_seq[slot] = seq;
-    S.sent_valid[slot] = 1;
     /* "sending" (4.10): the moment the frame is handed to the transmitter, on the device clock */
     S.sent_t[slot] = S.lockstep ? t : (uint32_t)(hal_time_us() - S.t0);
     S.last_tlm_wall = now;
@@ -315,7 +316,7 @@ static void on_set_voltages(uint16_t hseq, const rh_set_voltages_t *sv, uint32_t
     S.clamped = clamped;
     S.applied_seq = ts;
     slot = (uint8_t)(ts & (CFG_SENT_RING - 1u));
-    if (S.lockstep || !S.sent_valid[slot] || S.sent_seq[slot] != ts) {
+    if (S.lockstep || S.sent_seq[slot] != ts) {
         S.turnaround_us = 0; /* lockstep: 0 (1.1 rule c) */
     } else {
         int32_t d = (int32_t)(dev - S.sent_t[slot]);
@@ -494,6 +495,10 @@ void core_run(uint32_t now) {
     if (!S.booted) boot(now);
     if (!S.lockstep) run_ticks(now);
     while ((n = hal_uart_read(buf, sizeof buf)) > 0) {
+        /* Bytes are stamped when read, not with the `now` this call began at: the ticks above may
+         * have taken a while, and a command must never look decoded before its TELEMETRY was sent. */
+        now = hal_time_us();
+        if (!S.lockstep) run_ticks(now); /* ticks due before the bytes' time come first (model.py receive) */
         stats.bytes_in += n;
         for (i = 0; i < n; i++) on_byte(buf[i], now);
     }
@@ -526,6 +531,7 @@ uint8_t core_state(void) { return S.state; }
 uint8_t core_fault(void) { return S.fault; }
 uint32_t core_telemetry_seq(void) { return S.tlm_seq; }
 uint32_t core_device_time_us(void) { return S.last_tick; }
+uint32_t core_period_us(void) { return S.period_us; }
 uint16_t core_rx_errors(void) { return (uint16_t)(rh_rx_rejected_total(&rx) + S.own_rejects); }
 
 const core_stats_t *core_stats(void) {

@@ -87,6 +87,9 @@ uint8_t core_fault(void);
 /** telemetry_seq of the latest TELEMETRY (0 before the first). */
 uint32_t core_telemetry_seq(void);
 
+/** Telemetry period now in force, us (1e6 / rate). */
+uint32_t core_period_us(void);
+
 /** Device time of the latest tick, us. */
 uint32_t core_device_time_us(void);
 

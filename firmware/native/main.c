@@ -54,7 +54,10 @@ static uint32_t record_last_t;
 static int16_t held_mv[CFG_MAX_MOTORS];
 static uint32_t plant_t;   /* device time the plant has been integrated to */
 static double tool_force[3];
-static uint8_t plant_started;
+static uint8_t plant_started, have_sample, booted;
+static uint32_t boot_now;  /* the clock value of the first core_run(): device time 0 in real time */
+static uint8_t last_sample[PL_SAMPLE_BYTES];
+static uint64_t samples_skipped;
 
 /* ---- process plumbing ----------------------------------------------------------- */
 static void die(const char *what) {
@@ -201,13 +204,31 @@ void hal_motors_set(const int16_t *mv, uint32_t dev_time_us) {
     memcpy(held_mv, mv, sizeof(int16_t) * board.n_motors);
 }
 
+/* Real time, running late: a tick that is not the last one due (its TELEMETRY will not be
+ * sent) only steps the plant, without waiting for the child; its readings are those of the
+ * latest sample.  So a late wake-up costs one pipe round trip, not one per missed period,
+ * and a loaded machine cannot push the firmware into a spiral of ever longer catch-ups.  The
+ * physics is the same either way (the same Plant.step calls); lockstep never runs late. */
+static uint8_t catching_up(uint32_t dev_time_us) {
+    uint32_t dev_now;
+    if (board.lockstep || !have_sample || !booted) return 0;
+    dev_now = (uint32_t)(hal_time_us() - boot_now);
+    return (int32_t)(dev_now - dev_time_us) >= (int32_t)core_period_us();
+}
+
 void hal_sense(uint32_t dev_time_us, hal_sense_t *out) {
-    uint8_t s[PL_SAMPLE_BYTES];
+    uint8_t *s = last_sample;
     int32_t dt = (int32_t)(dev_time_us - plant_t);
     uint8_t i;
-    plant_request(PL_OP_SAMPLE, dt > 0 ? (uint32_t)dt : 0u, held_mv);
+    if (catching_up(dev_time_us)) {
+        if (dt > 0) plant_request(PL_OP_STEP, (uint32_t)dt, held_mv);
+        samples_skipped++;
+    } else {
+        plant_request(PL_OP_SAMPLE, dt > 0 ? (uint32_t)dt : 0u, held_mv);
+        if (read_all(from_plant, s, PL_SAMPLE_BYTES) < 0) die("the plant process went away");
+        have_sample = 1;
+    }
     if (dt > 0) plant_t = dev_time_us;
-    if (read_all(from_plant, s, sizeof s) < 0) die("the plant process went away");
     for (i = 0; i < board.n_motors; i++) out->encoder_counts[i] = (int32_t)rh_get32(s + 4 * i);
     for (i = 0; i < board.n_cells; i++) out->cell_raw[i] = (int16_t)rh_get16(s + 4 * PL_MAX_MOTORS + 2 * i);
     out->limits = rh_get16(s + 4 * PL_MAX_MOTORS + 2 * PL_MAX_CELLS);
@@ -415,7 +436,12 @@ int main(int argc, char **argv) {
         struct pollfd fds[3];
         uint8_t none;
         uint32_t now32, due;
-        core_run(hal_time_us());
+        uint32_t now = hal_time_us();
+        if (!booted) {
+            boot_now = now;
+            booted = 1;
+        }
+        core_run(now);
         due = core_next_deadline_us(&none);
         {
             struct itimerspec its;
@@ -447,8 +473,11 @@ int main(int argc, char **argv) {
     }
     {
         const core_stats_t *st = core_stats();
-        fprintf(stderr, "rhino-fw: stopped after %lu TELEMETRY, rx_errors %u, %llu output bytes nobody read\n",
-                (unsigned long)core_telemetry_seq(), core_rx_errors(), (unsigned long long)bytes_lost);
+        fprintf(stderr,
+                "rhino-fw: stopped after %lu TELEMETRY, rx_errors %u, %llu output bytes nobody read, "
+                "%llu late periods stepped without a fresh sample\n",
+                (unsigned long)core_telemetry_seq(), core_rx_errors(), (unsigned long long)bytes_lost,
+                (unsigned long long)samples_skipped);
         (void)st;
     }
     if (record_fp) fclose(record_fp);
