@@ -34,7 +34,7 @@ $(BUILD)/native/rhino-fw: $(CORE_SRC) $(CORE_HDR) $(NATIVE_SRC) $(NATIVE_HDR)
 # driven from Python through ctypes, with the clock, the UART and the sensors in the test's hands.
 $(BUILD)/lib/librhinofw.so: $(CORE_SRC) $(CORE_HDR) tests/hal_test.c
 	@mkdir -p $(dir $@)
-	$(CC) $(CSTD) $(CFLAGS_NATIVE) -fPIC -shared -o $@ $(CORE_SRC) tests/hal_test.c
+	$(CC) $(CSTD) $(CFLAGS_NATIVE) -DRH_CAP_FULL -fPIC -shared -o $@ $(CORE_SRC) tests/hal_test.c
 
 check-core: $(CORE_SRC) $(CORE_HDR)
 	@mkdir -p $(BUILD)/check

@@ -6,11 +6,11 @@
  * in both directions (a device packs device-to-host messages and unpacks
  * host-to-device ones; the test suite drives both through ctypes).
  *
- * Capacities: a device never needs more than CFG_MAX_* entries, but the codec
- * decodes any frame the spec allows up to the RH_CAP_* limits below (the
- * SET_VOLTAGES of 122 motors, the largest frame, included).  A frame beyond a
- * capacity is refused as `length` (it cannot occur between a host and a board
- * of <= CFG_MAX_MOTORS motors).
+ * Capacities: SET_VOLTAGES always holds up to 122 voltages (the largest frame,
+ * so that a count other than the board's is refused after the sequence check,
+ * as SPEC 6.5 orders it).  INFO and TELEMETRY hold CFG_MAX_* entries in a device
+ * build; with -DRH_CAP_FULL (the host side, the tests) up to 16 rates and 18
+ * motors and cells.  A frame beyond a capacity is refused as `length`.
  */
 #ifndef RHINO_FW_CODEC_H
 #define RHINO_FW_CODEC_H
@@ -75,10 +75,16 @@ enum { RH_SEV_INFO = 0, RH_SEV_WARNING = 1, RH_SEV_FAULT = 2 };
 #define RH_ST_LOCKSTEP 0x0080u
 
 /* ---- capacities ----------------------------------------------------------- */
-#define RH_CAP_SV 122u     /* SET_VOLTAGES voltages: (248 - 4) / 2, the largest frame [4.6] */
-#define RH_CAP_RATES 16u   /* INFO rates */
-#define RH_CAP_MOTORS 18u  /* INFO / TELEMETRY motors: (248 - 27 - 2) / 12 */
-#define RH_CAP_CELLS 18u   /* INFO / TELEMETRY cells */
+#define RH_CAP_SV 122u       /* SET_VOLTAGES voltages: (248 - 4) / 2, the largest frame [4.6] */
+#ifdef RH_CAP_FULL           /* a host or the tests: decode any INFO / TELEMETRY a device may send */
+#define RH_CAP_RATES 16u     /* INFO rates */
+#define RH_CAP_MOTORS 18u    /* INFO / TELEMETRY motors: (248 - 27 - 2) / 12 */
+#define RH_CAP_CELLS 18u     /* INFO / TELEMETRY cells */
+#else                        /* a device packs only its own INFO and TELEMETRY (saves SRAM) */
+#define RH_CAP_RATES CFG_MAX_RATES
+#define RH_CAP_MOTORS CFG_MAX_MOTORS
+#define RH_CAP_CELLS CFG_MAX_CELLS
+#endif
 
 /* ---- payload structs (field names as in the SPEC layout tables) ---------- */
 typedef struct { uint8_t proto_major, proto_minor; } rh_hello_t;
@@ -152,7 +158,8 @@ uint16_t rh_crc16_update(uint16_t crc, const uint8_t *p, uint16_t n);
 uint16_t rh_cobs_encode(const uint8_t *src, uint16_t n, uint8_t *dst);
 
 /** COBS-decode a body of n bytes (no 0x00 inside) into dst (room for n);
- *  returns the decoded length, or -1 if a code byte points past the end. */
+ *  returns the decoded length, or -1 if a code byte points past the end.
+ *  dst may be src: decoding in place is safe (the output never overtakes the input). */
 int16_t rh_cobs_decode(const uint8_t *src, uint16_t n, uint8_t *dst);
 
 /* ---- messages ------------------------------------------------------------ */

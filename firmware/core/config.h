@@ -49,9 +49,9 @@
 
 /* Send times of recent TELEMETRY frames kept for turnaround_us [4.10], by seq mod this (a power
  * of 2; 8 bytes each).  A command answering a TELEMETRY older than this many periods reports
- * turnaround 0.  64 periods = 64 ms at 1 kHz; the native build uses 256, as the Python device. */
+ * turnaround 0.  32 periods = 32 ms at 1 kHz; the native build uses 256, as the Python device. */
 #ifndef CFG_SENT_RING
-#define CFG_SENT_RING 64u
+#define CFG_SENT_RING 32u
 #endif
 
 /* Suggested UART buffer sizes for a HAL (bytes).  RX: one largest frame plus

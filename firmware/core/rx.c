@@ -42,7 +42,7 @@ static uint8_t frame_done(rh_rx_t *rx) {
         rx->rejected[RH_REJ_EMPTY]++;
         return RH_RX_NONE;
     }
-    n = rh_cobs_decode(rx->buf, rx->len, rx->raw);
+    n = rh_cobs_decode(rx->buf, rx->len, rx->buf); /* in place */
     rx->len = 0;
     if (n < 0) {
         rx->rejected[RH_REJ_COBS]++;
@@ -52,17 +52,17 @@ static uint8_t frame_done(rh_rx_t *rx) {
         rx->rejected[RH_REJ_SHORT]++;
         return RH_RX_NONE;
     }
-    if (rh_crc16(rx->raw, (uint16_t)(n - 2)) != rh_get16(rx->raw + n - 2)) {
+    if (rh_crc16(rx->buf, (uint16_t)(n - 2)) != rh_get16(rx->buf + n - 2)) {
         rx->rejected[RH_REJ_CRC]++;
         return RH_RX_NONE;
     }
-    type = rx->raw[1];
-    seq = rh_get16(rx->raw + 2);
+    type = rx->buf[1];
+    seq = rh_get16(rx->buf + 2);
     rx->type = type;
     rx->seq = seq;
-    if (rx->raw[0] != CFG_PROTO_MAJOR) return reject(rx, RH_REJ_VERSION);
+    if (rx->buf[0] != CFG_PROTO_MAJOR) return reject(rx, RH_REJ_VERSION);
     if (!accepts(rx, type)) return reject(rx, rh_type_known(type) ? RH_REJ_DIRECTION : RH_REJ_UNKNOWN);
-    st = rh_payload_unpack(type, rx->raw + CFG_HEADER_BYTES, (uint16_t)(n - (int16_t)(CFG_HEADER_BYTES + CFG_CRC_BYTES)),
+    st = rh_payload_unpack(type, rx->buf + CFG_HEADER_BYTES, (uint16_t)(n - (int16_t)(CFG_HEADER_BYTES + CFG_CRC_BYTES)),
                            &rx->msg);
     if (st != RH_UNPACK_OK) return reject(rx, RH_REJ_LENGTH);
     if (rx->track_seq) {

@@ -58,8 +58,7 @@ typedef struct {
     uint32_t rejected[RH_REJ_COUNT]; /* counts by reason (wrap) */
     uint32_t accepted;    /* frames accepted */
     uint32_t lost;        /* frames inferred lost from seq gaps */
-    uint8_t buf[CFG_MAX_BODY];
-    uint8_t raw[CFG_MAX_RAW];
+    uint8_t buf[CFG_MAX_BODY]; /* the COBS body, then (decoded in place) the unstuffed frame */
     rh_msg_t msg;         /* the latest accepted message */
 } rh_rx_t;
 

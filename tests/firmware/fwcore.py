@@ -18,7 +18,7 @@ LIB_PATH = FIRMWARE_DIR / "build" / "lib" / "librhinofw.so"
 MAX_MOTORS = 8  # CFG_MAX_MOTORS
 MAX_CELLS = 8  # CFG_MAX_CELLS
 MAX_RATES = 8  # CFG_MAX_RATES
-CAP_SV, CAP_RATES, CAP_MOTORS, CAP_CELLS = 122, 16, 18, 18  # RH_CAP_*
+CAP_SV, CAP_RATES, CAP_MOTORS, CAP_CELLS = 122, 16, 18, 18  # RH_CAP_* (the library is built with RH_CAP_FULL)
 REJ_NAMES = ("empty", "oversize", "cobs", "short", "crc", "version", "unknown", "direction", "length",
              "duplicate", "stale")  # fmt: skip
 """RH_REJ_* in order (SPEC 6.6), the names of protocol.decoder.REJECT_REASONS."""
@@ -132,7 +132,7 @@ class Rx(C.Structure):
         ("accept", C.c_uint8), ("track_seq", C.c_uint8), ("discarding", C.c_uint8), ("has_last", C.c_uint8),
         ("len", C.c_uint16), ("last_seq", C.c_uint16), ("stale_run", C.c_uint8), ("reason", C.c_uint8),
         ("type", C.c_uint8), ("seq", C.c_uint16), ("rejected", C.c_uint32 * len(REJ_NAMES)),
-        ("accepted", C.c_uint32), ("lost", C.c_uint32), ("buf", C.c_uint8 * 255), ("raw", C.c_uint8 * 254),
+        ("accepted", C.c_uint32), ("lost", C.c_uint32), ("buf", C.c_uint8 * 255),
         ("msg", Msg),
     ]  # fmt: skip
 
