@@ -19,9 +19,10 @@ SIM_LIBS   := $(shell pkg-config --libs simavr simavrparts 2>/dev/null || echo -
 CFLAGS  ?= -O2 -g
 CFLAGS  += -std=c99 -Wall -Wextra -Wno-unused-parameter
 
-# Budget run: 1 kHz, every TELEMETRY answered, six encoders at BUDGET_EDGE_HZ edges/s each.
+# Budget run: the top rate of INFO, every TELEMETRY answered, six encoders at BUDGET_EDGE_HZ edges/s each
+# (2000: more than twice the fastest XR-1 encoder, the wrist at 1.2 rad/s x 724.6 counts/rad = 870/s).
 BUDGET_SECONDS  ?= 3
-BUDGET_EDGE_HZ  ?= 5000
+BUDGET_EDGE_HZ  ?= 2000
 BUDGET_JSON     := $(BUILD)/budget.json
 
 .PHONY: all budget clean
