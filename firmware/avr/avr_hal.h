@@ -11,8 +11,8 @@
 void clock_init(void);
 /* hal_time_us() with interrupts already disabled (the main loop's sleep decision). */
 uint32_t clock_now_us_locked(void);
-/* 1 after a compare-A or overflow interrupt; the main loop clears it before reading the clock. */
-extern volatile uint8_t clock_wake;
+/* 1 after a compare-A, overflow or UART RX interrupt; the main loop clears it, then checks. */
+extern volatile uint8_t main_wake;
 /* Arm the Timer1 compare-A wake-up `delta_us` (> 0, < 32768) from now, or disarm it (0). */
 void clock_arm_wake_locked(uint32_t delta_us);
 

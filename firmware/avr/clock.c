@@ -22,22 +22,23 @@
 #endif
 
 static volatile uint32_t t1_overflows;
-/* Set by compare A (the armed deadline) and by the overflow: the main loop then reads
- * the clock; other wake-ups (UART, encoders, ADC) go back to sleep without reading it. */
-volatile uint8_t clock_wake __attribute__((used));
+/* Set by compare A (the armed deadline), the overflow and the UART's RX interrupt: the
+ * main loop then looks at the ring and the clock; other wake-ups (the UART's data-register-
+ * empty, encoders, ADC) go straight back to sleep. */
+volatile uint8_t main_wake __attribute__((used));
 
 ISR(TIMER1_OVF_vect)
 {
     t1_overflows++;
-    clock_wake = 1;
+    main_wake = 1;
 }
 
-/* clock_wake = 1 in 4 instructions (ldi and sts leave SREG alone). */
+/* main_wake = 1 in 4 instructions (ldi and sts leave SREG alone). */
 ISR(TIMER1_COMPA_vect, ISR_NAKED)
 {
     __asm__ __volatile__("push r24\n\t"
                          "ldi  r24, 1\n\t"
-                         "sts  clock_wake, r24\n\t"
+                         "sts  main_wake, r24\n\t"
                          "pop  r24\n\t"
                          "reti\n\t");
 }

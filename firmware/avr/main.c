@@ -6,6 +6,7 @@
  * interrupt), the core's next deadline comes (Timer1 compare A) or Timer1 overflows
  * (every 32.8 ms).  Interrupts are disabled between the last check and the SLEEP
  * instruction (sei; sleep executes the sleep before any interrupt), so no wake-up is lost.
+ * sei and sleep back to back: the CPU then executes the SLEEP before taking an interrupt.
  * The AVR's hardware watchdog (250 ms) resets the board if the main loop ever hangs; a
  * reset leaves every pin an input, so the H-bridges' PWM inputs fall low (pull-downs on
  * the shield) and the motors stop.
@@ -48,6 +49,7 @@ int main(void)
     clock_init();
     uart_init();
     set_sleep_mode(SLEEP_MODE_IDLE);
+    sleep_enable();
     sei();
     core_init();
     wdt_enable(WDTO_250MS);
@@ -59,17 +61,18 @@ int main(void)
         uint32_t deadline = core_next_deadline_us(&none);
         uint32_t armed = 0;
         uint8_t check = 1;
-        /* Sleep until the core has work: bytes, or its deadline.  Other interrupts (the
-         * UART's data-register-empty 82 times per TELEMETRY, encoders, ADC) also wake the
-         * CPU; they go back to sleep at once: only a byte, or compare A / overflow
-         * (clock_wake), makes the loop read the clock again. */
+        /* Sleep until the core has work: bytes, or its deadline.  Every interrupt ends a
+         * SLEEP; only those that set main_wake (a received byte, compare A, the overflow)
+         * make the loop look at the ring and the clock, the others (the UART's data-register-
+         * empty 82 times per TELEMETRY, encoders, ADC) cost 6 cycles here.  SE stays set:
+         * this is the only SLEEP instruction. */
         for (;;) {
             cli();
-            if (uart_rx_pending())
-                break;
-            if (check || clock_wake) {
-                clock_wake = 0;
+            if (check || main_wake) {
+                main_wake = 0;
                 check = 0;
+                if (uart_rx_pending())
+                    break;
                 if (!none) {
                     uint32_t delta = deadline - clock_now_us_locked();
                     if ((int32_t)delta <= (int32_t)WAKE_MARGIN_US)
@@ -83,10 +86,8 @@ int main(void)
                     armed = 1u;
                 }
             }
-            sleep_enable();
             sei();
             sleep_cpu();
-            sleep_disable();
         }
         sei();
     }

@@ -47,7 +47,7 @@ void uart_init(void)
  *     status = UCSR0A; b = UDR0; next = (uart_rx_head + 1) & RX_MASK;
  *     if (status & (DOR0 | FE0)) rx_overruns++;
  *     if (next == uart_rx_tail) { rx_overruns++; return; }
- *     rx_buf[uart_rx_head] = b; uart_rx_head = next;                                                  */
+ *     rx_buf[uart_rx_head] = b; uart_rx_head = next; main_wake = 1;                                   */
 #define RX_COUNT_OVERRUN                                                                      \
     "lds  r22, rx_overruns\n\t"                                                               \
     "subi r22, 0xFF\n\t"                                                                      \
@@ -87,6 +87,8 @@ ISR(USART0_RX_vect, ISR_NAKED)
         "st   Z, r23\n\t"
         "sts  uart_rx_head+1, r25\n\t"
         "sts  uart_rx_head, r24\n\t"
+        "ldi  r22, 1\n\t"
+        "sts  main_wake, r22\n\t"
         "rjmp 3f\n\t"
         "2:\n\t"
         RX_COUNT_OVERRUN

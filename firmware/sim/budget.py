@@ -130,7 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f"sim period: busy cycles (tick + every ISR) median {sim['busy_cycles_median']}, "
-        f"max {sim['busy_cycles_max']} = {100 * busy_share:.1f} % of the period"
+        f"max {sim['busy_cycles_max']} = {100 * busy_share:.1f} % of the period; in the "
+        f"{sim['answered_periods']} periods that received a command: median {sim['busy_answered_median']} "
+        f"= {100 * sim['busy_answered_median'] / period:.1f} %, max {sim['busy_answered_max']}"
     )
     print(
         f"sim uart:   {sim['baud']:.0f} baud = {wire:.0f} bytes per period (8N1); tx per period median "

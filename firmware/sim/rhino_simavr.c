@@ -535,7 +535,8 @@ static void report(void)
     /* Only the periods at the most common (fastest configured) period count for the budget. */
     dist_t per = dist_of(H.period_cycles, n, scratch);
     uint32_t m = 0;
-    static uint32_t t_sel[TICK_RING], b_sel[TICK_RING], tx_sel[TICK_RING], rx_sel[TICK_RING];
+    static uint32_t t_sel[TICK_RING], b_sel[TICK_RING], tx_sel[TICK_RING], rx_sel[TICK_RING], ba_sel[TICK_RING];
+    uint32_t ma = 0; /* periods in which bytes arrived (a command was received): the full cycle */
     for (uint32_t k = 0; k < n; k++) {
         uint32_t p = H.period_cycles[k];
         if (p * 10u >= per.median * 9u && p * 10u <= per.median * 11u) {
@@ -544,12 +545,15 @@ static void report(void)
             tx_sel[m] = H.tx_per_period[k];
             rx_sel[m] = H.rx_per_period[k];
             m++;
+            if (H.rx_per_period[k] > 0)
+                ba_sel[ma++] = H.busy_cycles[k];
         }
     }
     dist_t tick = dist_of(t_sel, m, tmp);
     dist_t busy = dist_of(b_sel, m, tmp);
     dist_t tx = dist_of(tx_sel, m, tmp);
     dist_t rx = dist_of(rx_sel, m, tmp);
+    dist_t busy_rx = dist_of(ba_sel, ma, tmp);
     uint16_t ubrr = rd16(REG_UBRR0);
     int u2x = (H.avr->data[REG_UCSR0A] >> 1) & 1;
     double baud = (double)H.avr->frequency / ((ubrr + 1.0) * (u2x ? 8.0 : 16.0));
@@ -582,12 +586,13 @@ static void report(void)
                 "  \"lag_max_ms\": %.3f,\n  \"periods\": %u,\n  \"period_cycles\": %u,\n  \"rate_hz\": %.1f,\n"
                 "  \"tick_cycles_median\": %u,\n  \"tick_cycles_p99\": %u,\n  \"tick_cycles_max\": %u,\n"
                 "  \"busy_cycles_median\": %u,\n  \"busy_cycles_p99\": %u,\n  \"busy_cycles_max\": %u,\n"
+                "  \"answered_periods\": %u,\n  \"busy_answered_median\": %u,\n  \"busy_answered_max\": %u,\n"
                 "  \"tx_bytes_per_period_median\": %u,\n  \"tx_bytes_per_period_max\": %u,\n"
                 "  \"rx_bytes_per_period_median\": %u,\n  \"rx_bytes_per_period_max\": %u,\n"
                 "  \"wire_bytes_per_period\": %.1f,\n  \"encoder_edges\": %llu,\n  \"encoder_stress_hz\": %.1f,\n"
                 "  \"tx_bytes\": %llu,\n  \"rx_bytes\": %llu,\n  \"ticks\": %llu\n}\n",
                 H.avr->frequency, baud, sim_s, wall_s, (double)H.lag_max_ns * 1e-6, m, per.median, rate_hz,
-                tick.median, tick.p99, tick.max, busy.median, busy.p99, busy.max, tx.median, tx.max, rx.median, rx.max,
+                tick.median, tick.p99, tick.max, busy.median, busy.p99, busy.max, ma, busy_rx.median, busy_rx.max, tx.median, tx.max, rx.median, rx.max,
                 wire_bytes, (unsigned long long)H.enc_edges, H.stress_hz, (unsigned long long)H.tx_bytes,
                 (unsigned long long)H.rx_bytes, (unsigned long long)H.ticks);
         fclose(js);
