@@ -71,6 +71,7 @@ int main(void)
             if (check || main_wake) {
                 main_wake = 0;
                 check = 0;
+                wdt_reset(); /* the overflow wakes this loop at least every 32.8 ms */
                 if (uart_rx_pending())
                     break;
                 if (!none) {
