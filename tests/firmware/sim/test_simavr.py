@@ -172,12 +172,32 @@ def test_limit_switch_stops_the_joint(session: Session) -> None:
     assert out.applied_mv[0] == 6000 and out.encoder_counts[0] > last.encoder_counts[0]
 
 
+TIMING_CHECKS = frozenset({"telemetry.rate", "enable.applies", "disable.zeroes", "cycle.late_reuses", "watchdog.trips"})
+"""Checks that compare the device's clock with the host's wall clock within tens of milliseconds."""
+REAL_TIME_LAG_MS = 10.0
+"""Largest lag of simulated time behind the wall clock at which the emulated board is a real-time device."""
+
+
 @pytest.mark.soak
-def test_conformance_against_the_emulated_board(simavr_build: Path) -> None:
+def test_conformance_against_the_emulated_board(simavr_build: Path, tmp_path: Path) -> None:
+    """Every check passes; the timing checks count only if the emulator kept real time.
+
+    The harness reports how far simulated time fell behind the wall clock (the log's
+    ``lag behind real time max``).  A starved emulator (a loaded machine) is a slow device for
+    the checks that time the device against the host's clock; they are not relaxed: the test
+    asserts them when the emulator kept up, and otherwise skips, naming the measured lag.
+    """
     from rhino_hil.conformance.runner import run_conformance
 
-    report = run_conformance("spawn:?device=simavr")
-    failed = [(c.id, c.detail) for c in report.checks if not c.passed]
+    log = tmp_path / "simavr.log"
+    report = run_conformance(f"spawn:?device=simavr&log={log}")
+    lags = [float(x) for x in re.findall(r"lag behind real time max ([\d.]+) ms", log.read_text())]
+    assert lags, "the harness printed no timing summary"
+    failed = {c.id: c.detail for c in report.checks if not c.passed}
+    assert len(report.checks) >= 28
+    assert not {k: v for k, v in failed.items() if k not in TIMING_CHECKS}, failed
+    if max(lags) > REAL_TIME_LAG_MS:
+        pytest.skip(f"emulator fell {max(lags):.0f} ms behind real time (machine too loaded); timing checks {failed}")
     assert not failed, failed
 
 
