@@ -24,8 +24,10 @@
  *            six at HZ edges/s continuously (phases staggered): the tick-budget case.
  *   limits   a switch closes (pin low: active low) within 0.05 rad of a hard stop.
  *   cells    ADC0..5 read the amplifier's zero (mid-scale) plus +-1 count of noise
- *            from --seed: the model has no contacts (scenes run through the native
- *            build against the Python plant, which is the one physics).
+ *            from --seed; an object between the jaws squeezes Ly/Ry (equal and opposite)
+ *            once the gripper closes past 0.2 rad, up to the ADC's rails.  No other
+ *            contacts: scenes run through the native build against the Python plant,
+ *            which is the one physics.
  * Measurements (printed at exit, and written as JSON to --stats FILE):
  *   the firmware writes GPIOR0 = 1 at the start of each period tick (hal_sense) and 2 at
  *   its end (hal_tick_end); the harness takes avr->cycle at both (tick cycles, which
@@ -97,6 +99,14 @@ static const uint8_t lim_bit_lo[N_MOTORS] = {0, 2, 4, 6, 0, 2};
 #define ENC_MAX_EDGE_HZ 20000.0    /* fastest pump: one edge per 50 us (a real XR-1 joint: < 1 kHz) */
 #define CELL_ZERO_MV 2503u         /* reads 512 = the firmware's zero (simavr: mv * 1023 / 5000) */
 #define CELL_NOISE_MV 5u           /* +-1 count */
+/* An object between the jaws: the gripper (motor 5, positive closes) touches it at
+ * GRIP_CONTACT_RAD and squeezes it like a spring; the jaws' y channels (Ly = ADC2, Ry = ADC5)
+ * read the squeeze equal and opposite (DESIGN.md 1).  Assumed numbers, chosen so that the
+ * 2000 g channels saturate 0.41 rad past contact: it exercises the ADC path to its rails. */
+#define GRIP_CONTACT_RAD 0.2
+#define GRIP_G_PER_RAD 5000.0
+#define CELL_Y_COUNTS_PER_G 0.25   /* firmware/avr/board.c, Ly and Ry */
+#define ADC_MV_PER_COUNT (5000.0 / 1023.0) /* simavr: counts = mv * 1023 / AVCC */
 typedef struct {
     const char *name;
     double counts_per_rad; /* firmware/avr/board.c, INFO */
@@ -372,9 +382,17 @@ static void model_step(double dt_s)
                 enc_start_pump(m, 1);
         }
     }
+    double squeeze_g = H.motor[5].angle_rad > GRIP_CONTACT_RAD
+                           ? (H.motor[5].angle_rad - GRIP_CONTACT_RAD) * GRIP_G_PER_RAD : 0.0;
+    double squeeze_mv = squeeze_g * CELL_Y_COUNTS_PER_G * ADC_MV_PER_COUNT;
     for (int c = 0; c < N_CELLS; c++) {
-        uint32_t noise = rng_next() % (2u * CELL_NOISE_MV + 1u);
-        avr_raise_irq(H.adc_irq[c], CELL_ZERO_MV - CELL_NOISE_MV + noise);
+        int32_t noise = (int32_t)(rng_next() % (2u * CELL_NOISE_MV + 1u)) - (int32_t)CELL_NOISE_MV;
+        double mv = (double)CELL_ZERO_MV + noise + (c == 2 ? squeeze_mv : c == 5 ? -squeeze_mv : 0.0);
+        if (mv < 0.0)
+            mv = 0.0;
+        if (mv > 5000.0)
+            mv = 5000.0; /* the amplifier's output swings to its rails */
+        avr_raise_irq(H.adc_irq[c], (uint32_t)lround(mv));
     }
 }
 

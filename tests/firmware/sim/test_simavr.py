@@ -172,6 +172,21 @@ def test_limit_switch_stops_the_joint(session: Session) -> None:
     assert out.applied_mv[0] == 6000 and out.encoder_counts[0] > last.encoder_counts[0]
 
 
+def test_gripper_squeeze_reaches_the_adc_rails(session: Session) -> None:
+    session.configure(100, 2000)
+    session.enable()
+    # The harness's object touches the jaws at 0.2 rad of gripper; 12 V closes at up to 1.2 rad/s.
+    seen = _run_for(session, 1.0, [0.0, 0.0, 0.0, 0.0, 0.0, 12.0])
+    ly, ry = 2, 5
+    mid = [s.telemetry.cell_raw for s in seen if 50 < s.telemetry.cell_raw[ly] < 450]
+    assert mid, [s.telemetry.cell_raw for s in seen]
+    assert all(abs(raw[ly] + raw[ry]) <= 3 for raw in mid), mid  # equal and opposite, +-1 count noise each
+    assert all(abs(raw[c]) <= 2 for raw in mid for c in (0, 1, 3, 4))
+    last = seen[-1].telemetry
+    assert last.cell_raw[ly] == 511 and last.cell_raw[ry] == -512, last.cell_raw
+    assert last.status & Status.CELL_SATURATED
+
+
 TIMING_CHECKS = frozenset({"telemetry.rate", "enable.applies", "disable.zeroes", "cycle.late_reuses", "watchdog.trips"})
 """Checks that compare the device's clock with the host's wall clock within tens of milliseconds."""
 REAL_TIME_LAG_MS = 10.0
