@@ -187,6 +187,32 @@ def test_gripper_squeeze_reaches_the_adc_rails(session: Session) -> None:
     assert last.status & Status.CELL_SATURATED
 
 
+def test_watchdog_trips_on_device_time(session: Session) -> None:
+    session.configure(100, 50)
+    session.enable()
+    seen = _run_for(session, 0.05, [3.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    # Silence: the board must zero the outputs and latch WATCHDOG 50 ms after the last applied
+    # command (checked at each 10 ms tick).  Bounds from the telemetries: that command was
+    # applied after the one before `shown` was sampled and before `shown` was.
+    deadline = time.monotonic() + WALL_TIMEOUT_S
+    while seen[-1].telemetry.state != DeviceState.FAULTED:
+        assert time.monotonic() < deadline, "the watchdog never tripped"
+        sample = session.read_telemetry(1.0)
+        if sample is not None:
+            seen.append(sample)
+    trip = seen[-1]
+    enabled = [s for s in seen if s.telemetry.state == DeviceState.ENABLED]
+    last_applied = enabled[-1].telemetry.applied_seq
+    i = next(k for k, s in enumerate(seen) if s.telemetry.applied_seq == last_applied)
+    assert last_applied > 0 and i > 0, "no command was applied before the silence"
+    shown, before = seen[i], seen[i - 1]
+    assert trip.t_s - before.t_s >= 0.050 - 1e-6, (trip.t_s, before.t_s)
+    assert trip.t_s - shown.t_s <= 0.060 + 1e-6, (trip.t_s, shown.t_s)
+    tlm = trip.telemetry
+    assert tlm.fault == 1 and tlm.applied_mv == (0,) * 6 and tlm.status & Status.FAULT_LATCHED
+    assert session.read_telemetry(1.0) is not None  # still streaming, latched
+
+
 TIMING_CHECKS = frozenset({"telemetry.rate", "enable.applies", "disable.zeroes", "cycle.late_reuses", "watchdog.trips"})
 """Checks that compare the device's clock with the host's wall clock within tens of milliseconds."""
 REAL_TIME_LAG_MS = 10.0
