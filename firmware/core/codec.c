@@ -206,18 +206,21 @@ uint8_t rh_payload_unpack(uint8_t type, const uint8_t *p, uint16_t n, rh_msg_t *
         return RH_UNPACK_OK;
     case RH_T_INFO: {
         rh_info_t *f = &m->u.info;
-        uint16_t off;
+        uint16_t off, nr, nm, nc;
+        /* the size must fit the counts (else `length`); counts beyond the capacities: RH_UNPACK_RANGE */
         if (n < 27u) return RH_UNPACK_LENGTH;
-        f->n_rates = p[24];
-        if (f->n_rates < 1u || f->n_rates > RH_CAP_RATES) return RH_UNPACK_LENGTH;
-        off = (uint16_t)(25u + 2u * f->n_rates);
+        nr = p[24];
+        off = (uint16_t)(25u + 2u * nr);
         if (n < off + 2u) return RH_UNPACK_LENGTH;
-        f->n_motors = p[off];
-        if (f->n_motors < 1u || f->n_motors > RH_CAP_MOTORS) return RH_UNPACK_LENGTH;
-        off = (uint16_t)(off + 1u + 12u * f->n_motors);
+        nm = p[off];
+        off = (uint16_t)(off + 1u + 12u * nm);
         if (n < off + 1u) return RH_UNPACK_LENGTH;
-        f->n_cells = p[off];
-        if (f->n_cells > RH_CAP_CELLS || n != off + 1u + 12u * f->n_cells) return RH_UNPACK_LENGTH;
+        nc = p[off];
+        if (n != off + 1u + 12u * nc) return RH_UNPACK_LENGTH;
+        if (nr > RH_CAP_RATES || nm > RH_CAP_MOTORS || nc > RH_CAP_CELLS) return RH_UNPACK_RANGE;
+        f->n_rates = (uint8_t)nr;
+        f->n_motors = (uint8_t)nm;
+        f->n_cells = (uint8_t)nc;
         f->proto_major = p[0]; f->proto_minor = p[1]; f->device_kind = p[2]; f->flags = p[3];
         f->firmware[0] = p[4]; f->firmware[1] = p[5]; f->firmware[2] = p[6]; f->reserved = p[7];
         get_name(f->serial, p + 8, 12);

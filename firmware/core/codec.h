@@ -176,10 +176,12 @@ uint8_t rh_type_host_to_device(uint8_t type);
 int16_t rh_payload_pack(const rh_msg_t *m, uint8_t *out);
 
 /** Unpack a payload of n bytes of type `type` into m.  Returns RH_UNPACK_OK,
- *  RH_UNPACK_UNKNOWN (type not in the catalogue) or RH_UNPACK_LENGTH (size
- *  wrong for the type, including counts that disagree with the size, 4.0). */
+ *  RH_UNPACK_UNKNOWN (type not in the catalogue), RH_UNPACK_LENGTH (size
+ *  wrong for the type, including counts that disagree with the size, 4.0) or
+ *  RH_UNPACK_RANGE (an INFO whose size fits its counts but whose counts exceed
+ *  the capacities: more than 8 motors is out of range in SPEC 1.1, 6.7). */
 uint8_t rh_payload_unpack(uint8_t type, const uint8_t *p, uint16_t n, rh_msg_t *m);
-enum { RH_UNPACK_OK = 0, RH_UNPACK_UNKNOWN = 1, RH_UNPACK_LENGTH = 2 };
+enum { RH_UNPACK_OK = 0, RH_UNPACK_UNKNOWN = 1, RH_UNPACK_LENGTH = 2, RH_UNPACK_RANGE = 3 };
 
 /** Complete a frame in place: raw[0..3] get the header (version 1, type, seq),
  *  the payload must already be at raw + 4 (payload_len bytes); appends the CRC

@@ -12,7 +12,7 @@
 
 /* ---- protocol constants (SPEC 2.2, 3.1) --------------------------------- */
 #define CFG_PROTO_MAJOR 1u          /* header version byte / HELLO proto_major [3.1] */
-#define CFG_PROTO_MINOR 0u          /* INFO proto_minor: the SPEC minor this core implements [4.2] */
+#define CFG_PROTO_MINOR 1u          /* INFO proto_minor: the SPEC minor this core implements [4.2] */
 #define CFG_HEADER_BYTES 4u         /* version u8, type u8, seq u16 [3.1] */
 #define CFG_CRC_BYTES 2u            /* CRC-16/CCITT-FALSE, little-endian [2.3] */
 #define CFG_MAX_PAYLOAD 248u        /* largest payload [2.2] */

@@ -8,12 +8,14 @@
  * telemetry period, the header sequence rule (3.2, in rx.c), the telemetry
  * scheduler on absolute deadlines (5.8) or in lockstep (5.5), statistics.
  *
- * SPEC 1.1 rules implemented on top of 1.0 (see firmware/README or the commit log):
- *   (a) every frame that passes the receiver counts as a valid frame for the
- *       1 s streaming pause, even if the core then NAKs it;
- *   (b) a SET_VOLTAGES must answer a TELEMETRY sent at or after the ENABLE was
- *       acted on, else NAK STALE (u32 serial-number comparison);
- *   (c) in lockstep, turnaround_us is 0.
+ * It implements SPEC 1.1 (change log, section 9), where it differs from the 1.0 model:
+ *   - a valid frame (restarts the 1 s streaming pause) is any frame with framing,
+ *     CRC and header version right, whatever the answer (NAK, sequence drop);
+ *   - the stale rule: a SET_VOLTAGES must answer a TELEMETRY sent at or after the
+ *     ENABLE was acted on, telemetry_seq 0 is never valid, u32 serial-number
+ *     arithmetic; telemetry_seq wraps from 2^32 - 1 to 1; in lockstep the one
+ *     answer to the pre-ENABLE TELEMETRY advances time, unapplied, without NAK;
+ *   - turnaround_us is 0 in lockstep; INFO carries proto_minor 1.
  *
  * Time: `now` is hal_time_us(); device time ("dev", "t") is now - boot time in
  * real time, the core's own counter in lockstep.  All times are u32 and
@@ -72,6 +74,16 @@ static struct {
 /* ---- small helpers -------------------------------------------------------- */
 static uint8_t before(uint32_t a, uint32_t b) { return (int32_t)(a - b) < 0; } /* a < b, wrap-safe */
 
+/* telemetry_seq after `seq`: +1, and 2^32 - 1 is followed by 1 (0 is never sent, SPEC 1.1 4.10). */
+static uint32_t next_seq(uint32_t seq) { return seq == 0xFFFFFFFFul ? 1u : seq + 1u; }
+
+static uint8_t at_or_after(uint32_t a, uint32_t b) { return (uint32_t)(a - b) < 0x80000000ul; }
+
+uint8_t core_command_is_current(uint32_t telemetry_seq, uint32_t anchor, uint32_t last, uint32_t applied_seq) {
+    return (uint8_t)(telemetry_seq != 0u && at_or_after(telemetry_seq, anchor) && at_or_after(last, telemetry_seq) &&
+                     (applied_seq == 0u || at_or_after(telemetry_seq, applied_seq)));
+}
+
 static uint32_t now_dev(uint32_t now) { return S.lockstep ? S.dev_us : (uint32_t)(now - S.t0); }
 
 static uint8_t streaming(uint32_t now) {
@@ -110,7 +122,16 @@ static void ack(uint8_t type, uint16_t seq) {
 }
 
 static void nak(uint8_t type, uint16_t seq, uint8_t code, uint8_t count) {
-    if (count) S.own_rejects++;
+    if (count) {
+        S.own_rejects++;
+        switch (code) {
+        case RH_NAK_BAD_VERSION: stats.refusals[CORE_REF_VERSION]++; break;
+        case RH_NAK_BAD_LENGTH: stats.refusals[CORE_REF_LENGTH]++; break;
+        case RH_NAK_BAD_STATE: stats.refusals[CORE_REF_BAD_STATE]++; break;
+        case RH_NAK_BAD_VALUE: stats.refusals[CORE_REF_BAD_VALUE]++; break;
+        default: stats.refusals[CORE_REF_STALE_COMMAND]++; break;
+        }
+    }
     stats.naks_sent++;
     tx.type = RH_T_NAK;
     tx.u.nak.rejected_type = type;
@@ -178,9 +199,10 @@ static void tick(uint32_t t) {
 
 static void send_telemetry(uint32_t t, uint32_t now) {
     rh_telemetry_t *m = &tx.u.telemetry;
-    uint32_t seq = ++S.tlm_seq;
+    uint32_t seq = next_seq(S.tlm_seq);
     uint16_t status = S.lockstep ? RH_ST_LOCKSTEP : 0u, sat;
     uint8_t i, slot;
+    S.tlm_seq = seq;
     if (S.state == CORE_ENABLED) {
         status |= RH_ST_ENABLED;
         if (S.prev_tlm_enabled && S.applied_seq != seq - 1u) {
@@ -282,6 +304,7 @@ static void on_set_voltages(uint16_t hseq, const rh_set_voltages_t *sv, uint32_t
         }
         if (S.bad_state_nak_valid && S.bad_state_nak_seq == S.tlm_seq) {
             S.own_rejects++; /* refused, but at most one BAD_STATE NAK per period (4.6) */
+            stats.refusals[CORE_REF_THROTTLED]++;
         } else {
             S.bad_state_nak_valid = 1;
             S.bad_state_nak_seq = S.tlm_seq;
@@ -289,12 +312,11 @@ static void on_set_voltages(uint16_t hseq, const rh_set_voltages_t *sv, uint32_t
         }
         return;
     }
-    /* STALE (4.6; 1.1 rule b): newer than the last TELEMETRY sent, older than the command applied,
-     * or older than the first TELEMETRY sent after the ENABLE. */
-    if (before(S.tlm_seq, ts) || (S.applied_seq != 0u && before(ts, S.applied_seq)) ||
-        before(ts, S.first_enabled_tlm)) {
+    /* The stale rule (SPEC 1.1, 4.6): answering the TELEMETRY sent before the ENABLE (or seq 0), newer
+     * than the last TELEMETRY sent, or older than the command applied: NAK STALE, not applied. */
+    if (!core_command_is_current(ts, S.first_enabled_tlm, S.tlm_seq, S.applied_seq)) {
         if (S.lockstep && answers_latest) {
-            /* The TELEMETRY before the ENABLE, answered: not applied, but lockstep time must not stall. */
+            /* the one answer to the pre-ENABLE TELEMETRY: not applied, not NAKed, but the clock tick (5.5) */
             lockstep_step(now);
             return;
         }
@@ -400,7 +422,7 @@ static void on_command(uint8_t type, uint16_t hseq, const rh_msg_t *m, uint32_t 
             S.turnaround_us = 0;
             S.prev_tlm_enabled = 0;
             S.last_feed = dev;
-            S.first_enabled_tlm = S.tlm_seq + 1u; /* 1.1 rule (b) */
+            S.first_enabled_tlm = next_seq(S.tlm_seq); /* the anchor of the stale rule (1.1, 4.6) */
             update_outputs(dev, 0);
             ack(type, hseq);
             S.state = CORE_ENABLED;
@@ -452,7 +474,9 @@ static void on_command(uint8_t type, uint16_t hseq, const rh_msg_t *m, uint32_t 
 }
 
 static void on_byte(uint8_t b, uint32_t now) {
+    uint32_t valid_before = rx.valid;
     uint8_t r = rh_rx_push(&rx, b);
+    if (rx.valid != valid_before) valid_frame(now); /* SPEC 1.1 (5.2): CRC and version right, whatever next */
     if (r == RH_RX_NONE) return;
     if (r == RH_RX_REJECTED) {
         uint8_t code = rx.reason == RH_REJ_VERSION ? RH_NAK_BAD_VERSION
@@ -461,7 +485,6 @@ static void on_byte(uint8_t b, uint32_t now) {
         nak(rx.type, rx.seq, code, 0); /* counted by the receiver */
         return;
     }
-    valid_frame(now);
     if (rx.type == RH_T_SET_VOLTAGES)
         on_set_voltages(rx.seq, &rx.msg.u.set_voltages, now);
     else

@@ -47,15 +47,28 @@ enum {
     CORE_REJ_LENGTH,
     CORE_REJ_DUPLICATE,
     CORE_REJ_STALE,
+    CORE_REJ_RANGE,   /* host side only */
+    CORE_REJ_LAYOUT,  /* host side only */
     CORE_REJ_COUNT
+};
+
+/** The device's own refusals of decoded frames (SPEC 1.1, 6.6), indices of core_stats_t.refusals. */
+enum {
+    CORE_REF_VERSION = 0,  /* HELLO of another major */
+    CORE_REF_LENGTH,       /* SET_VOLTAGES count other than n_motors */
+    CORE_REF_BAD_STATE,
+    CORE_REF_BAD_VALUE,
+    CORE_REF_STALE_COMMAND,
+    CORE_REF_THROTTLED,    /* BAD_STATE refusals beyond the one NAK per period */
+    CORE_REF_COUNT
 };
 
 /** Statistics (all counters wrap). */
 typedef struct {
     uint32_t rejects[CORE_REJ_COUNT]; /**< frames dropped or NAKed by the receiver, by reason (6.6) */
     uint32_t naks_sent;        /**< NAK frames sent, every code */
-    uint32_t refused;          /**< frames refused by the core after the receiver (BAD_STATE, BAD_VALUE,
-                                    STALE, BAD_LENGTH of a count, BAD_VERSION of a HELLO) incl. suppressed NAKs */
+    uint32_t refused;          /**< frames refused by the core after the receiver (the sum of refusals[]) */
+    uint32_t refusals[CORE_REF_COUNT]; /**< the same by reason */
     uint32_t frames_accepted;  /**< frames that passed every receiver check */
     uint32_t lost;             /**< host frames counted lost from seq gaps (3.2) */
     uint32_t telemetry_sent;   /**< TELEMETRY frames handed to the UART (incl. lockstep re-sends) */
@@ -95,6 +108,11 @@ uint32_t core_device_time_us(void);
 
 /** rx_errors as TELEMETRY reports it (every rejected frame, mod 2^16). */
 uint16_t core_rx_errors(void);
+
+/** The stale rule of SPEC 1.1 (4.6): may a SET_VOLTAGES answering `telemetry_seq` be applied, given
+ *  the first TELEMETRY sent after the ENABLE (`anchor`), the latest sent (`last`) and the command
+ *  applied since the ENABLE (`applied_seq`, 0 if none)?  u32 serial-number arithmetic. */
+uint8_t core_command_is_current(uint32_t telemetry_seq, uint32_t anchor, uint32_t last, uint32_t applied_seq);
 
 /** Statistics. */
 const core_stats_t *core_stats(void);

@@ -7,6 +7,29 @@ void rh_rx_init(rh_rx_t *rx, uint8_t accept, uint8_t track_seq) {
     memset(rx, 0, sizeof *rx);
     rx->accept = accept;
     rx->track_seq = track_seq;
+    rx->expect_motors = rx->expect_cells = 0xFFu;
+}
+
+void rh_rx_expect_counts(rh_rx_t *rx, uint8_t n_motors, uint8_t n_cells) {
+    rx->expect_motors = n_motors;
+    rx->expect_cells = n_cells;
+}
+
+/* SPEC 6.7 (host side): an INFO or TELEMETRY that decodes but describes nothing usable. */
+static uint8_t out_of_range(const rh_msg_t *m) {
+    uint8_t i;
+    if (m->type == RH_T_TELEMETRY) return (uint8_t)(m->u.telemetry.state > 4u || m->u.telemetry.fault > 3u);
+    if (m->type != RH_T_INFO) return 0;
+    if (m->u.info.n_rates == 0 || m->u.info.n_motors == 0 || m->u.info.n_motors > 8u ||
+        m->u.info.voltage_limit_mv == 0)
+        return 1;
+    for (i = 0; i < m->u.info.n_rates; i++)
+        if (m->u.info.rates_hz[i] == 0) return 1;
+    for (i = 0; i < m->u.info.n_motors; i++)
+        if (m->u.info.motors[i].counts_per_rad_milli == 0) return 1;
+    for (i = 0; i < m->u.info.n_cells; i++)
+        if (m->u.info.cells[i].counts_per_gram_milli == 0) return 1;
+    return 0;
 }
 
 void rh_rx_reset_sequence(rh_rx_t *rx) {
@@ -61,10 +84,29 @@ static uint8_t frame_done(rh_rx_t *rx) {
     rx->type = type;
     rx->seq = seq;
     if (rx->buf[0] != CFG_PROTO_MAJOR) return reject(rx, RH_REJ_VERSION);
+    rx->valid++; /* a valid frame from here on, whatever its fate (SPEC 1.1, 5.2) */
     if (!accepts(rx, type)) return reject(rx, rh_type_known(type) ? RH_REJ_DIRECTION : RH_REJ_UNKNOWN);
     st = rh_payload_unpack(type, rx->buf + CFG_HEADER_BYTES, (uint16_t)(n - (int16_t)(CFG_HEADER_BYTES + CFG_CRC_BYTES)),
                            &rx->msg);
-    if (st != RH_UNPACK_OK) return reject(rx, RH_REJ_LENGTH);
+    if (st != RH_UNPACK_OK) {
+        /* n_motors 0 or > the capacity: the layout can hold it, the host's range rule refuses it */
+        if (rx->accept != RH_ACCEPT_DEVICE && type == RH_T_INFO && st == RH_UNPACK_RANGE) {
+            rx->rejected[RH_REJ_RANGE]++;
+            return RH_RX_NONE;
+        }
+        return reject(rx, RH_REJ_LENGTH);
+    }
+    if (rx->accept != RH_ACCEPT_DEVICE) {
+        if (type == RH_T_TELEMETRY && rx->expect_motors != 0xFFu &&
+            (rx->msg.u.telemetry.n_motors != rx->expect_motors || rx->msg.u.telemetry.n_cells != rx->expect_cells)) {
+            rx->rejected[RH_REJ_LAYOUT]++;
+            return RH_RX_NONE;
+        }
+        if (out_of_range(&rx->msg)) {
+            rx->rejected[RH_REJ_RANGE]++;
+            return RH_RX_NONE;
+        }
+    }
     if (rx->track_seq) {
         /* HELLO and INFO reset the expectation: accepted whatever their seq (3.2). */
         if (rx->has_last && type != RH_T_HELLO && type != RH_T_INFO) {

@@ -31,6 +31,8 @@ enum {
     RH_REJ_LENGTH,
     RH_REJ_DUPLICATE,
     RH_REJ_STALE,
+    RH_REJ_RANGE,   /* host only (SPEC 1.1, 6.7): INFO or TELEMETRY value out of its range */
+    RH_REJ_LAYOUT,  /* host only (SPEC 1.1, 6.7): TELEMETRY counts other than rh_rx_expect_counts() */
     RH_REJ_COUNT
 };
 
@@ -54,9 +56,12 @@ typedef struct {
     uint8_t stale_run;    /* consecutive stale frames */
     uint8_t reason;       /* of the latest RH_RX_REJECTED */
     uint8_t type;         /* header type of the latest completed frame */
+    uint8_t expect_motors, expect_cells; /* host: TELEMETRY counts INFO announced (0xFF: any) */
     uint16_t seq;         /* header seq of the latest completed frame */
     uint32_t rejected[RH_REJ_COUNT]; /* counts by reason (wrap) */
     uint32_t accepted;    /* frames accepted */
+    uint32_t valid;       /* "valid frames" (SPEC 1.1, 5.2): framing and CRC right, header version 1,
+                             whatever happens next (NAK, sequence drop, refusal) */
     uint32_t lost;        /* frames inferred lost from seq gaps */
     uint8_t buf[CFG_MAX_BODY]; /* the COBS body, then (decoded in place) the unstuffed frame */
     rh_msg_t msg;         /* the latest accepted message */
@@ -64,6 +69,9 @@ typedef struct {
 
 /** Reset a receiver (counters included). */
 void rh_rx_init(rh_rx_t *rx, uint8_t accept, uint8_t track_seq);
+
+/** Host side: drop (reason `layout`) every TELEMETRY whose counts differ from these (SPEC 6.7). */
+void rh_rx_expect_counts(rh_rx_t *rx, uint8_t n_motors, uint8_t n_cells);
 
 /** Forget the expected sequence number (the next frame re-anchors it). */
 void rh_rx_reset_sequence(rh_rx_t *rx);

@@ -7,6 +7,7 @@
  */
 #include <string.h>
 
+#include "../core/core.h"
 #include "../core/hal.h"
 
 #define TEST_RX_BYTES 65536u
@@ -101,3 +102,10 @@ void hal_tick_end(uint32_t dev_time_us, uint8_t state, uint8_t fault, const int1
     (void)dev_time_us; (void)state; (void)fault; (void)applied_mv;
     tick_end_calls++;
 }
+
+/* Layout checks for the ctypes mirror (tests/firmware/fwcore.py). */
+#include "../core/codec.h"
+#include "../core/rx.h"
+uint32_t hal_test_sizeof_msg(void) { return (uint32_t)sizeof(rh_msg_t); }
+uint32_t hal_test_sizeof_rx(void) { return (uint32_t)sizeof(rh_rx_t); }
+uint32_t hal_test_sizeof_stats(void) { return (uint32_t)sizeof(core_stats_t); }

@@ -9,7 +9,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-
 from fwcore import FIRMWARE_DIR, LIB_PATH, load
 
 NATIVE_BINARY = FIRMWARE_DIR / "build" / "native" / "rhino-fw"

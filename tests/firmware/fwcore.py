@@ -20,8 +20,10 @@ MAX_CELLS = 8  # CFG_MAX_CELLS
 MAX_RATES = 8  # CFG_MAX_RATES
 CAP_SV, CAP_RATES, CAP_MOTORS, CAP_CELLS = 122, 16, 18, 18  # RH_CAP_* (the library is built with RH_CAP_FULL)
 REJ_NAMES = ("empty", "oversize", "cobs", "short", "crc", "version", "unknown", "direction", "length",
-             "duplicate", "stale")  # fmt: skip
-"""RH_REJ_* in order (SPEC 6.6), the names of protocol.decoder.REJECT_REASONS."""
+             "duplicate", "stale", "range", "layout")  # fmt: skip
+"""RH_REJ_* in order (SPEC 6.6), the names of protocol.decoder.REJECT_REASONS (1.1 adds range, layout)."""
+REF_NAMES = ("version", "length", "bad_state", "bad_value", "stale_command", "throttled")
+"""CORE_REF_*: the device's own refusals (SPEC 1.1, 6.6)."""
 ACCEPT = {"device": 0, "host": 1, "any": 2}
 RX_NONE, RX_FRAME, RX_REJECTED = 0, 1, 2
 
@@ -131,18 +133,28 @@ class Rx(C.Structure):
     _fields_ = [
         ("accept", C.c_uint8), ("track_seq", C.c_uint8), ("discarding", C.c_uint8), ("has_last", C.c_uint8),
         ("len", C.c_uint16), ("last_seq", C.c_uint16), ("stale_run", C.c_uint8), ("reason", C.c_uint8),
-        ("type", C.c_uint8), ("seq", C.c_uint16), ("rejected", C.c_uint32 * len(REJ_NAMES)),
-        ("accepted", C.c_uint32), ("lost", C.c_uint32), ("buf", C.c_uint8 * 255),
+        ("type", C.c_uint8), ("expect_motors", C.c_uint8), ("expect_cells", C.c_uint8), ("seq", C.c_uint16),
+        ("rejected", C.c_uint32 * len(REJ_NAMES)), ("accepted", C.c_uint32), ("valid", C.c_uint32),
+        ("lost", C.c_uint32), ("buf", C.c_uint8 * 255),
         ("msg", Msg),
     ]  # fmt: skip
 
 
 class Stats(C.Structure):
-    _fields_ = [(n, C.c_uint32) for n in ("r" + str(i) for i in range(len(REJ_NAMES)))] + [
-        (n, C.c_uint32)
-        for n in ("naks_sent", "refused", "frames_accepted", "lost", "telemetry_sent", "tx_dropped", "ticks",
-                  "late_cycles", "bytes_in", "bytes_out")
-    ]  # fmt: skip
+    _fields_ = [
+        ("rejects", C.c_uint32 * len(REJ_NAMES)),
+        ("naks_sent", C.c_uint32),
+        ("refused", C.c_uint32),
+        ("refusals", C.c_uint32 * len(REF_NAMES)),
+        ("frames_accepted", C.c_uint32),
+        ("lost", C.c_uint32),
+        ("telemetry_sent", C.c_uint32),
+        ("tx_dropped", C.c_uint32),
+        ("ticks", C.c_uint32),
+        ("late_cycles", C.c_uint32),
+        ("bytes_in", C.c_uint32),
+        ("bytes_out", C.c_uint32),
+    ]
 
 
 _SIGS: dict[str, tuple[Any, list[Any]]] = {
@@ -154,6 +166,8 @@ _SIGS: dict[str, tuple[Any, list[Any]]] = {
     "rh_encode": (C.c_uint16, [C.POINTER(Msg), C.c_uint16, C.c_void_p]),
     "rh_rx_init": (None, [C.POINTER(Rx), C.c_uint8, C.c_uint8]),
     "rh_rx_push": (C.c_uint8, [C.POINTER(Rx), C.c_uint8]),
+    "rh_rx_expect_counts": (None, [C.POINTER(Rx), C.c_uint8, C.c_uint8]),
+    "core_command_is_current": (C.c_uint8, [C.c_uint32, C.c_uint32, C.c_uint32, C.c_uint32]),
     "core_init": (None, []),
     "core_run": (None, [C.c_uint32]),
     "core_next_deadline_us": (C.c_uint32, [C.POINTER(C.c_uint8)]),

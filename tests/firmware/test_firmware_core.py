@@ -10,14 +10,18 @@ answering a TELEMETRY from before the ENABLE), the difference is asserted explic
 
 from __future__ import annotations
 
+import binascii
 import ctypes as C
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import pytest
-
+from cobs import cobs
 from fwcore import Sense
+
 from protocol import (
+    PROTOCOL_MINOR,
     CellInfo,
     Clear,
     Configure,
@@ -41,6 +45,9 @@ from virtual_rhino.model import DeviceModel
 MOTORS = tuple(MotorInfo(n, 500400) for n in ("elbow", "shoulder", "waist", "wrist", "wristrot", "gripper"))
 CELLS = tuple(CellInfo(n, 40000, 500) for n in ("Lz", "Lx", "Ly", "Rz", "Rx", "Ry"))
 ZERO = (0,) * 6
+MODEL_11 = PROTOCOL_MINOR >= 1
+"""Whether the Python model implements SPEC 1.1 (the firmware does); where it is 1.0 the tests assert the
+difference instead of equality."""
 
 
 @dataclass
@@ -89,6 +96,8 @@ class Twin:
         self.lib = lib
         self.inputs = Inputs()
         self.model = DeviceModel(FakePlant(self.inputs), lockstep=lockstep, seed=0)
+        if not MODEL_11:  # a 1.0 model says proto_minor 0 in INFO; the firmware implements 1.1
+            self.model.info = dataclasses.replace(self.model.info, proto_minor=1)
         info = self.model.info
         b = lib.hal_test_board().contents
         C.memset(C.byref(b), 0, C.sizeof(b))
@@ -185,9 +194,9 @@ def test_real_time_matches_the_python_device(core: C.CDLL) -> None:
     seq = 0
     for k in range(30):  # answer every TELEMETRY after the ENABLE, with a clamped value now and then
         out = tw.same(dt_us=2000 if k else 1990)
-        t = _tlm(out)
-        assert len(t) == 1
-        seq = t[0].telemetry_seq
+        tl = _tlm(out)
+        assert len(tl) == 1
+        seq = tl[0].telemetry_seq
         volts = (13000, -200, 0, 0, 0, 40) if k % 7 == 3 else (100 * k, -50, 0, 0, 0, 0)
         assert _naks(tw.send(SetVoltages(seq, volts), 150 + 10 * k)) == []
     t = _tlm(tw.same(dt_us=2000))[0]
@@ -223,9 +232,11 @@ def test_real_time_matches_the_python_device(core: C.CDLL) -> None:
     assert _naks(tw.send(Enable(), 10)) == [NakCode.BAD_STATE]
     tw.send(Disable(), 10)
     tw.send(Clear(), 10)
-    # garbage and refused frames are counted in rx_errors; NAK-able ones are answered
+    # garbage and refused frames are counted in rx_errors; NAK-able ones are answered (then a PING, so that
+    # the last valid frame is the same for a 1.0 model, which does not count a NAKed frame as valid)
     tw.same(b"\x00\x00\x05\x01\x02\x00" + encode(Ping(1), 7)[:-3] + b"\x00", 100)
-    tw.same(b"\x02\x42\x01\x01\x01\x02\x00", 100)
+    tw.same(encode(m.Hello(2, 0), 9), 100)
+    tw.send(Ping(2), 100)
     # the streaming pause: 1 s without a valid frame stops TELEMETRY; a PING restarts it
     quiet = [len(_tlm(tw.same(dt_us=50_000))) for _ in range(30)]
     assert quiet[0] == 1 and quiet[-1] == 0
@@ -235,8 +246,8 @@ def test_real_time_matches_the_python_device(core: C.CDLL) -> None:
     assert tw.compared > 5000
 
 
-def test_nakd_frame_keeps_streaming_alive(core: C.CDLL) -> None:
-    """SPEC 1.1 (a): a frame that passes the receiver is a valid frame for the 1 s pause, even if NAKed."""
+def test_refused_frame_keeps_streaming_alive(core: C.CDLL) -> None:
+    """SPEC 1.1 (5.2): a frame the device refuses is still a valid frame for the 1 s pause."""
     tw = Twin(core, lockstep=False)
     tw.send(Hello())
     for _ in range(25):  # 1.25 s of SET_VOLTAGES in DISABLED: all refused, streaming goes on
@@ -260,13 +271,16 @@ def test_lockstep_matches_the_python_device(core: C.CDLL) -> None:
     assert _naks(tw.send(SetVoltages(latest - 1, ZERO))) == []
     tw.send(Configure(250, 20))
     tw.send(Enable())
-    # SPEC 1.1 (b): the answer to the TELEMETRY sent before the ENABLE is not applied (the 1.0 model applies it);
-    # in lockstep it still advances time, so the loop never stalls.
+    # SPEC 1.1: the answer to the TELEMETRY sent before the ENABLE is not applied (a 1.0 model applies it);
+    # in lockstep it still advances time, without NAK, so the loop never stalls.
     c_frames, py_frames = tw.c_only(SetVoltages(latest, (700,) + (0,) * 5))
     (tc,), (tp,) = _tlm(c_frames), _tlm(py_frames)
-    assert tc.applied_seq == 0 and tc.applied_mv == ZERO
-    assert tp.applied_seq == latest and tp.applied_mv[0] == 700
+    assert tc.applied_seq == 0 and tc.applied_mv == ZERO and not _naks(c_frames)
     assert tc.telemetry_seq == tp.telemetry_seq == latest + 1 and tc.device_time_us == tp.device_time_us
+    if MODEL_11:
+        assert tp == tc
+    else:
+        assert tp.applied_seq == latest and tp.applied_mv[0] == 700
     latest += 1
     tw.send(SetVoltages(latest, ZERO))  # both apply this one; from here on the bytes agree again
     latest += 1
@@ -314,3 +328,27 @@ def test_outputs_zero_outside_enabled(core: C.CDLL, lockstep: bool) -> None:
         motors = core.hal_test_motors()
         assert [motors[i] for i in range(6)] == [0] * 6
     assert core.hal_test_motors_calls() > 0 and out is not None
+
+
+def test_valid_frame_is_crc_and_version_whatever_the_answer(core: C.CDLL) -> None:
+    """SPEC 1.1 (5.2): NAKed frames and sequence drops restart the pause; a bad CRC or version 2 does not."""
+    tw = Twin(core, lockstep=False)
+    tw.io(tw.enc.encode(Hello()))
+    keep = [
+        bytes(encode(m.Ping(3), 0)),  # header seq 0 again: a duplicate / stale drop
+        b"\x02\x42\x01\x01\x01\x02\x00",  # unknown type 0x42 (bad CRC: filler only) ...
+    ]
+    unknown = tw.enc.encode(m.Ping(4))
+    raw = bytearray(cobs.decode(unknown[:-1]))
+    raw[1] = 0x42  # an unknown type, CRC recomputed: NAK UNKNOWN_TYPE
+    raw[-2:] = binascii.crc_hqx(bytes(raw[:-2]), 0xFFFF).to_bytes(2, "little")
+    keep[1] = cobs.encode(bytes(raw)) + b"\x00"
+    for k in range(25):  # 1.25 s with only such frames: streaming goes on
+        c_out, _ = tw.io(keep[k % 2], 50_000)
+        assert len(_tlm(Decoder(accept="host").feed(c_out))) >= 1, k
+    bad_version = bytearray(raw)
+    bad_version[0] = 2
+    bad_version[-2:] = binascii.crc_hqx(bytes(bad_version[:-2]), 0xFFFF).to_bytes(2, "little")
+    frames = [len(_tlm(Decoder(accept="host").feed(tw.io(cobs.encode(bytes(bad_version)) + b"\x00", 50_000)[0])))
+              for _ in range(25)]  # fmt: skip
+    assert frames[0] == 1 and frames[-1] == 0  # version 2 is not a valid frame: the stream pauses

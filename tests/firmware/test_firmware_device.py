@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from protocol import DeviceState, Enable, NakCode, SetVoltages, Telemetry
+from protocol import PROTOCOL_MINOR, DeviceState, Enable, SetVoltages, Telemetry
 from rhino_hil.conformance.checks import CHECKS
 from rhino_hil.conformance.link import RawLink
 from rhino_hil.conformance.runner import run_conformance
@@ -55,6 +55,7 @@ def test_pty_line_link_and_clean_exit(firmware_build: Path, tmp_path: Path) -> N
         with RawLink(str(link)) as raw:
             info = raw.hello(2.0)
             assert info is not None and info.serial == "FW1-00000004" and not info.flags & 1
+            assert (info.proto_major, info.proto_minor) == (1, 1)  # the firmware implements SPEC 1.1
             assert raw.telemetry(1.0) is not None
     finally:
         proc.send_signal(signal.SIGTERM)
@@ -94,10 +95,8 @@ def _trace(url: str, cycles: int) -> list[Telemetry]:
             if k == 20:
                 reply, _ = link.request(Enable())
                 assert reply is not None and not hasattr(reply, "code")
-            if k <= 21:  # the first answer after ENABLE is zero: SPEC 1.1 refuses it, 1.0 applies it
-                volts = (0,) * n
-            else:
-                volts = tuple(round(3000 * math.sin(0.01 * k + i)) for i in range(n))
+            # zero up to the first answer after ENABLE: SPEC 1.1 refuses it, 1.0 applies it
+            volts = (0,) * n if k <= 21 else tuple(round(3000 * math.sin(0.01 * k + i)) for i in range(n))
             link.send(SetVoltages(tlm.telemetry_seq, volts))
             nxt = link.telemetry(2.0)
             assert nxt is not None and nxt.telemetry_seq == tlm.telemetry_seq + 1, (k, nxt)
@@ -117,7 +116,11 @@ def test_lockstep_physics_is_the_python_devices(firmware_build: Path) -> None:
     assert [(t.state, t.status, t.limits) for t in fw] == [(t.state, t.status, t.limits) for t in py]
     moved = {t.encoder_counts for t in fw[100:]}
     assert len(moved) > 50 and fw[-1].state == DeviceState.ENABLED  # the arm moved: the comparison has teeth
-    # applied_seq: equal except for the one answer to the TELEMETRY before ENABLE (SPEC 1.1: not applied)
+    # applied_seq: the firmware (SPEC 1.1) does not apply the one answer to the TELEMETRY before ENABLE;
+    # a 1.0 Python device does, and then differs in that one period
     diff = [i for i, (a, b) in enumerate(zip(fw, py, strict=True)) if a.applied_seq != b.applied_seq]
-    assert diff == [21] and fw[21].applied_seq == 0 and py[21].applied_seq == py[20].telemetry_seq
-    assert NakCode.STALE == 6
+    assert fw[21].applied_seq == 0
+    if PROTOCOL_MINOR >= 1:
+        assert diff == []
+    else:
+        assert diff == [21] and py[21].applied_seq == py[20].telemetry_seq

@@ -12,20 +12,35 @@ from __future__ import annotations
 
 import ctypes as C
 import json
+import os
 import random
 from pathlib import Path
 from typing import Any
 
 import pytest
 from cobs import cobs
-
 from fwcore import ACCEPT, REJ_NAMES, RX_FRAME, RX_NONE, RX_REJECTED, Msg, Rx
+
 from protocol import MsgType
 
-VECTORS = Path(__file__).resolve().parents[2] / "protocol" / "vectors"
-MESSAGES = json.loads((VECTORS / "messages.json").read_text())["messages"]
-BAD_FRAMES = json.loads((VECTORS / "bad_frames.json").read_text())["bad_frames"]
-SEQUENCES = json.loads((VECTORS / "sequence.json").read_text())["sequences"]
+VECTORS = Path(os.environ.get("RHINO_VECTORS_DIR") or Path(__file__).resolve().parents[2] / "protocol" / "vectors")
+"""The golden vectors of this tree (``RHINO_VECTORS_DIR`` points the tests at another set)."""
+
+
+def _vectors(name: str) -> list[dict[str, Any]]:
+    path = VECTORS / f"{name}.json"
+    if not path.exists():  # stale_rule.json and tolerated.json are SPEC 1.1 files
+        return []
+    doc = json.loads(path.read_text())
+    out: list[dict[str, Any]] = doc[doc["kind"]]
+    return out
+
+
+MESSAGES = _vectors("messages")
+BAD_FRAMES = _vectors("bad_frames")
+SEQUENCES = _vectors("sequence")
+STALE_RULE = _vectors("stale_rule")
+TOLERATED = _vectors("tolerated")
 
 _SIMPLE = {
     "HELLO": ("hello", ("proto_major", "proto_minor")),
@@ -119,6 +134,7 @@ def from_msg(m: Msg) -> tuple[str, dict[str, Any]]:
         out = {n: getattr(f, n) for n in _INFO_SCALARS}
         out.update(
             firmware=list(f.firmware),
+            reserved=f.reserved,
             serial=_name(bytes(f.serial)),  # char[12] read raw: a 12-character serial has no NUL
             rates_hz=list(f.rates_hz[: f.n_rates]),
             motors=[{"name": _name(bytes(x.name)), "counts_per_rad_milli": x.counts_per_rad_milli}
@@ -186,23 +202,37 @@ def test_message_vector_decodes_to_its_fields(fwlib: C.CDLL, vec: dict[str, Any]
     assert len(got) == 1
     result, mtype, seq, decoded = got[0]
     assert (result, mtype, seq) == (RX_FRAME, vec["type_code"], vec["seq"])
-    assert decoded == (vec["type"], vec["fields"])
+    assert decoded[0] == vec["type"]
+    assert _subset(decoded[1], vec["fields"]) == vec["fields"]
     assert list(rx.rejected) == [0] * len(REJ_NAMES)
+
+
+def _subset(decoded: dict[str, Any], fields: dict[str, Any]) -> dict[str, Any]:
+    """The decoded fields a vector names (INFO's ``reserved`` is implied unless a vector sets it)."""
+    assert set(decoded) - set(fields) <= {"reserved"}, set(decoded) ^ set(fields)
+    return {k: decoded[k] for k in fields}
 
 
 @pytest.mark.parametrize("vec", BAD_FRAMES, ids=[v["name"] for v in BAD_FRAMES])
 def test_bad_frame_is_rejected_for_its_reason(fwlib: C.CDLL, vec: dict[str, Any]) -> None:
     rx = _new_rx(fwlib, vec["receiver"], track_seq=True)
+    if vec.get("info"):  # a host that has seen this INFO checks TELEMETRY counts against it (SPEC 1.1, 6.7)
+        info = next(v for v in MESSAGES if v["name"] == vec["info"])["fields"]
+        fwlib.rh_rx_expect_counts(C.byref(rx), len(info["motors"]), len(info["cells"]))
     got = _feed(fwlib, rx, _hex(vec["bytes_hex"]))
     counts = dict(zip(REJ_NAMES, rx.rejected, strict=True))
     assert counts == {n: int(n == vec["reason"]) for n in REJ_NAMES}
+    if "valid_frame" in vec:  # SPEC 1.1 (5.2): does the rejected frame restart the streaming pause?
+        assert rx.valid - len(vec["accepted"]) == int(vec["valid_frame"])
     rejected = [g for g in got if g[0] == RX_REJECTED]
     if vec["nak"] is None:
         assert not rejected
     else:
         assert rejected == [(RX_REJECTED, vec["rejected_type"], vec["rejected_seq"], vec["reason"])]
     accepted = [(MsgType(g[1]).name, g[2], g[3][1]) for g in got if g[0] == RX_FRAME]
-    assert accepted == [(a["type"], a["seq"], a["fields"]) for a in vec["accepted"]]
+    assert [(t, q, _subset(f, a["fields"])) for (t, q, f), a in zip(accepted, vec["accepted"], strict=True)] == [
+        (a["type"], a["seq"], a["fields"]) for a in vec["accepted"]
+    ]
 
 
 @pytest.mark.parametrize("vec", SEQUENCES, ids=[v["name"] for v in SEQUENCES])
@@ -232,3 +262,28 @@ def test_receiver_survives_garbage_and_bounds_its_buffer(fwlib: C.CDLL) -> None:
     got = _feed(fwlib, rx, b"\x00" + ping)
     assert got[-1][0] == RX_FRAME and got[-1][1] == int(MsgType.PING)
     assert RX_NONE == 0
+
+
+@pytest.mark.skipif(not STALE_RULE, reason="stale_rule.json is a SPEC 1.1 vector file, not in this tree yet")
+@pytest.mark.parametrize("vec", STALE_RULE, ids=[v["name"] for v in STALE_RULE])
+def test_stale_rule_vector(fwlib: C.CDLL, vec: dict[str, Any]) -> None:
+    got = fwlib.core_command_is_current(vec["telemetry_seq"], vec["anchor"], vec["last"], vec["applied_seq"])
+    assert bool(got) == vec["valid"]
+
+
+@pytest.mark.skipif(not TOLERATED, reason="tolerated.json is a SPEC 1.1 vector file, not in this tree yet")
+@pytest.mark.parametrize("vec", TOLERATED, ids=[v["name"] for v in TOLERATED])
+def test_tolerated_vector_is_accepted(fwlib: C.CDLL, vec: dict[str, Any]) -> None:
+    rx = _new_rx(fwlib, vec["receiver"], track_seq=True)
+    got = _feed(fwlib, rx, _hex(vec["bytes_hex"]))
+    assert [(g[0], MsgType(g[1]).name, g[2]) for g in got] == [(RX_FRAME, vec["type"], vec["seq"])]
+    assert _subset(got[0][3][1], vec["fields"]) == vec["fields"]
+
+
+def test_stale_rule_wraps(fwlib: C.CDLL) -> None:
+    """SPEC 1.1 (4.6): serial-number arithmetic on u32, and seq 0 is never current."""
+    top = 0xFFFFFFFF
+    assert fwlib.core_command_is_current(1, top, 1, 0)  # sent after the wrap, ENABLE just before it
+    assert not fwlib.core_command_is_current(top, 1, 2, 0)  # before the anchor across the wrap
+    assert not fwlib.core_command_is_current(0, top, 1, 0)
+    assert fwlib.core_command_is_current(5, 3, 6, 4) and not fwlib.core_command_is_current(3, 3, 6, 4)
