@@ -34,8 +34,19 @@ from typing import BinaryIO
 
 from protocol.errors import RhinoHilError
 
-__all__ = ["DESCRIPTION", "MAGIC", "MAX_CELLS", "MAX_MOTORS", "OP_QUIT", "OP_SAMPLE", "OP_STEP", "REQUEST",
-           "SAMPLE", "main", "serve"]
+__all__ = [
+    "DESCRIPTION",
+    "MAGIC",
+    "MAX_CELLS",
+    "MAX_MOTORS",
+    "OP_QUIT",
+    "OP_SAMPLE",
+    "OP_STEP",
+    "REQUEST",
+    "SAMPLE",
+    "main",
+    "serve",
+]
 
 MAGIC = b"RHPL"
 """First four bytes of the description record."""
