@@ -6,6 +6,7 @@
 #   make -C firmware/avr BAUD=2000000 TOP_RATE_HZ=500   -> other link rate / highest INFO rate
 #     (default 1 Mbaud, the host's default, and 250 Hz, the highest rate the CPU sustains
 #     with margin: firmware/README.md, budgets)
+#   make -C firmware/avr EXTRA_CPPFLAGS="-DMOTOR_INVERT_MASK=0x01 -DLIMIT_ACTIVE_LOW=0"   (pins.h options)
 #
 # Needs Debian's gcc-avr, avr-libc, binutils-avr (and avrdude to flash).  simavr's
 # avr_mcu_section.h (libsimavr-dev) is used when present, for the emulator only.
@@ -31,7 +32,7 @@ HEX      := $(BUILD)/rhino-fw.hex
 
 SIMAVR_INC := $(wildcard /usr/include/simavr/avr/avr_mcu_section.h)
 CPPFLAGS := -DF_CPU=$(F_CPU) -DBAUD=$(BAUD) -DTOP_RATE_HZ=$(TOP_RATE_HZ) -DCFG_MAX_MOTORS=6u -DCFG_MAX_CELLS=6u \
-            -I$(HERE) -I$(FW)/core $(if $(SIMAVR_INC),-I/usr/include/simavr)
+            -I$(HERE) -I$(FW)/core $(if $(SIMAVR_INC),-I/usr/include/simavr) $(EXTRA_CPPFLAGS)
 CFLAGS   := -mmcu=$(MCU) -std=c99 -Os -g -Wall -Wextra -Wshadow -Wstrict-prototypes \
             -ffunction-sections -fdata-sections -MMD -MP
 LDFLAGS  := -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map,$(BUILD)/rhino-fw.map

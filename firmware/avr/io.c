@@ -12,10 +12,9 @@
  *   The ISRs add into 16-bit accumulators; hal_sense() drains them into the 32-bit
  *   counts the protocol reports, so the ISRs stay short (the port B handler serves four encoders).
  * Limits: read once per tick, active low with pull-ups by default (pins.h).
- * Load cells: the ADC converts A0..A5 in a chain of interrupts started by each
- *   hal_sense(); the next hal_sense() copies the finished round (all six channels,
- *   624 us at 125 kHz ADC clock), so at 1 kHz every tick reports fresh samples taken
- *   during the previous period (age 0.1..1 ms).
+ * Load cells: the ADC converts A0..A5 round-robin in a chain of interrupts (624 us for
+ *   all six at the 125 kHz ADC clock); hal_sense() copies the latest value of each, so
+ *   every reading is at most 624 us old whatever the telemetry rate.
  */
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -86,27 +85,24 @@ uint8_t io_encoder_errors(uint8_t motor)
 }
 
 /* ---- load cells ------------------------------------------------------------ */
+/* The ADC converts A0..A5 round-robin without pause (one conversion per 104 us at the
+ * 125 kHz ADC clock, all six in 624 us): each interrupt stores a channel's result, marks it
+ * new and starts the next channel.  hal_sense() copies the latest six, so a reading is at
+ * most 624 us old at any telemetry rate (about 2 % of the CPU for 9,600 interrupts/s). */
 static volatile uint16_t adc_val[N_CELLS];
-static volatile uint8_t adc_ch;      /* channel being converted; N_CELLS = round done */
-static int16_t cell_last[N_CELLS];
-
-static void adc_start_round(void)
-{
-    adc_ch = 0;
-    ADMUX = (uint8_t)(ADC_REF_BITS | CELL_ADC_FIRST);
-    ADCSRA = (uint8_t)(_BV(ADEN) | _BV(ADIE) | _BV(ADSC) | _BV(ADIF) | ADC_PRESCALER_BITS);
-}
+static volatile uint8_t adc_new;     /* bit i: channel i converted since the last hal_sense() */
+static uint8_t adc_ch;               /* channel being converted (ISR only, after init) */
 
 ISR(ADC_vect)
 {
     uint8_t ch = adc_ch;
     adc_val[ch] = ADC;
-    ch++;
+    adc_new |= (uint8_t)(1u << ch);
+    if (++ch >= N_CELLS)
+        ch = 0;
     adc_ch = ch;
-    if (ch < N_CELLS) {
-        ADMUX = (uint8_t)(ADC_REF_BITS | (CELL_ADC_FIRST + ch));
-        ADCSRA |= _BV(ADSC);
-    }
+    ADMUX = (uint8_t)(ADC_REF_BITS | (CELL_ADC_FIRST + ch));
+    ADCSRA |= _BV(ADSC);
 }
 
 /* ---- motors ------------------------------------------------------------------ */
@@ -159,18 +155,18 @@ void hal_sense(uint32_t dev_time_us, hal_sense_t *out)
         out->encoder_counts[i] = enc_count[i];
     }
 
-    uint16_t fresh = 0;
-    uint16_t sat = 0;
-    if (adc_ch >= N_CELLS) {
-        for (uint8_t i = 0; i < N_CELLS; i++) {
-            uint16_t v = adc_val[i];
-            cell_last[i] = (int16_t)((int16_t)v - CELL_ZERO_COUNTS);
-        }
-        fresh = (uint16_t)((1u << N_CELLS) - 1u);
-        adc_start_round();
+    uint16_t raw_adc[N_CELLS];
+    uint8_t fresh;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        for (uint8_t i = 0; i < N_CELLS; i++)
+            raw_adc[i] = adc_val[i];
+        fresh = adc_new;
+        adc_new = 0;
     }
+    uint16_t sat = 0;
     for (uint8_t i = 0; i < N_CELLS; i++) {
-        int16_t raw = cell_last[i];
+        int16_t raw = (int16_t)((int16_t)raw_adc[i] - CELL_ZERO_COUNTS);
         out->cell_raw[i] = raw;
         if (raw <= -CELL_ZERO_COUNTS || raw >= (int16_t)(CELL_ADC_MAX - CELL_ZERO_COUNTS))
             sat |= (uint16_t)(1u << i);
@@ -243,8 +239,14 @@ void io_init(void)
     LIM_HI_DDR &= (uint8_t)~LIM_HI_MASK;
     LIM_HI_PORT |= LIM_HI_MASK;
 
-    /* Load cells: digital input buffers off on A0..A5, first round. */
+    /* Load cells: digital input buffers off on A0..A5, ADC on, the first conversion; the
+     * interrupt chain then runs for ever.  Until every channel has been converted once the
+     * readings are the mid-scale zero. */
+    for (uint8_t i = 0; i < N_CELLS; i++)
+        adc_val[i] = CELL_ZERO_COUNTS;
     DIDR0 = (uint8_t)(((1u << N_CELLS) - 1u) << CELL_ADC_FIRST);
     ADCSRB = 0;
-    adc_start_round();
+    adc_ch = 0;
+    ADMUX = (uint8_t)(ADC_REF_BITS | CELL_ADC_FIRST);
+    ADCSRA = (uint8_t)(_BV(ADEN) | _BV(ADIE) | _BV(ADSC) | _BV(ADIF) | ADC_PRESCALER_BITS);
 }
