@@ -345,7 +345,7 @@ static void on_set_voltages(uint16_t hseq, const rh_set_voltages_t *sv, uint32_t
         S.turnaround_us = d > 0 ? (uint32_t)d : 0u;
     }
     S.last_feed = dev;
-    update_outputs(dev, 0);
+    update_outputs(dev, 1); /* every applied command reaches the HAL, changed or not (hal.h) */
     if (S.lockstep && answers_latest) lockstep_step(now);
 }
 
@@ -555,6 +555,7 @@ uint8_t core_fault(void) { return S.fault; }
 uint32_t core_telemetry_seq(void) { return S.tlm_seq; }
 uint32_t core_device_time_us(void) { return S.last_tick; }
 uint32_t core_period_us(void) { return S.period_us; }
+uint32_t core_next_tick_us(void) { return S.lockstep ? S.dev_us + S.period_us : S.next_tick; }
 uint16_t core_rx_errors(void) { return (uint16_t)(rh_rx_rejected_total(&rx) + S.own_rejects); }
 
 const core_stats_t *core_stats(void) {

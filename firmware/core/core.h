@@ -103,6 +103,9 @@ uint32_t core_telemetry_seq(void);
 /** Telemetry period now in force, us (1e6 / rate). */
 uint32_t core_period_us(void);
 
+/** Device time of the next period tick, us (lockstep: if the latest TELEMETRY is answered). */
+uint32_t core_next_tick_us(void);
+
 /** Device time of the latest tick, us. */
 uint32_t core_device_time_us(void);
 

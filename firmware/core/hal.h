@@ -109,8 +109,8 @@ void hal_uart_write(const uint8_t *src, uint16_t n);
  *  +-voltage_limit_mv, zeroed into active travel limits and zero in every
  *  state but ENABLED.  The HAL converts them to PWM duty and direction
  *  (duty = |mv| / supply voltage); it holds them until the next call.
- *  Called whenever the applied outputs change (at once, SPEC 5.8) and at
- *  least once per tick.  `dev_time_us` is the device time at which the change
+ *  Called whenever the applied outputs change (at once, SPEC 5.8), after every
+ *  applied SET_VOLTAGES (changed or not), and at least once per tick.  `dev_time_us` is the device time at which the change
  *  takes effect (a HAL coupled to a simulation integrates up to it with the
  *  old values first; hardware ignores it). */
 void hal_motors_set(const int16_t *mv, uint32_t dev_time_us);

@@ -195,40 +195,71 @@ void hal_uart_write(const uint8_t *src, uint16_t n) {
     if ((uint16_t)k < n) bytes_lost += (uint16_t)(n - (uint16_t)k);
 }
 
-void hal_motors_set(const int16_t *mv, uint32_t dev_time_us) {
-    int32_t dt = (int32_t)(dev_time_us - plant_t);
-    if (dt > 0) { /* integrate to the moment of the change with the old outputs (model.py _integrate_to) */
-        plant_request(PL_OP_STEP, (uint32_t)dt, held_mv);
-        plant_t = dev_time_us;
+/*
+ * The plant is driven ahead of the ticks where the volts of the rest of the period are known,
+ * so that at a tick the sample is usually waiting in the pipe and the tick costs the firmware one
+ * wake-up, as in the Python device, instead of a round trip through a second process (which a
+ * loaded machine stretches to milliseconds).  Real time only; lockstep steps exactly at the ticks.
+ *
+ *   - after an applied command (hal_motors_set) and after a tick outside ENABLED (outputs zero until
+ *     an ENABLE and a command), the HAL asks at once for "step to the next tick and sample";
+ *   - hal_sense() then reads the replies still in the pipe and keeps the latest;
+ *   - plant_t is where the plant will be once every request sent has been served.  An output
+ *     change at a time the plant has already passed (a second change within one period: a STOP
+ *     after a command, the first command after an ENABLE) reaches the physics at plant_t, at
+ *     most one period late.  The firmware's own outputs (TELEMETRY applied_mv, --record) change
+ *     at once either way; only the simulated motors lag, like a driver with that latency.
+ *   - a tick that is not the last one due (the process woke late) only steps the plant.
+ */
+static uint32_t pending;    /* SAMPLE replies not read yet */
+static uint32_t dev_now(void) { return (uint32_t)(hal_time_us() - boot_now); }
+
+static void read_pending(void) {
+    while (pending) {
+        if (read_all(from_plant, last_sample, PL_SAMPLE_BYTES) < 0) die("the plant process went away");
+        pending--;
+        have_sample = 1;
     }
-    memcpy(held_mv, mv, sizeof(int16_t) * board.n_motors);
 }
 
-/* Real time, running late: a tick that is not the last one due (its TELEMETRY will not be
- * sent) only steps the plant, without waiting for the child; its readings are those of the
- * latest sample.  So a late wake-up costs one pipe round trip, not one per missed period,
- * and a loaded machine cannot push the firmware into a spiral of ever longer catch-ups.  The
- * physics is the same either way (the same Plant.step calls); lockstep never runs late. */
+static void step_to(uint32_t t, uint32_t op) {
+    int32_t dt = (int32_t)(t - plant_t);
+    if (dt > 0 || op == PL_OP_SAMPLE) plant_request(op, dt > 0 ? (uint32_t)dt : 0u, held_mv);
+    if (dt > 0) plant_t = t;
+    if (op == PL_OP_SAMPLE) pending++;
+}
+
+static void prefetch_next_tick(void) {
+    uint32_t next = core_next_tick_us();
+    if (board.lockstep || !booted) return;
+    if ((int32_t)(next - plant_t) <= 0) return;            /* already there */
+    if ((int32_t)(dev_now() - next) >= 0) return;          /* already due: running late, no look-ahead */
+    step_to(next, PL_OP_SAMPLE);
+}
+
+void hal_motors_set(const int16_t *mv, uint32_t dev_time_us) {
+    uint8_t changed = memcmp(held_mv, mv, sizeof(int16_t) * board.n_motors) != 0;
+    step_to(dev_time_us, PL_OP_STEP); /* integrate to the change with the old outputs (model.py _integrate_to) */
+    memcpy(held_mv, mv, sizeof(int16_t) * board.n_motors);
+    if (changed || (int32_t)(dev_time_us - core_device_time_us()) > 0) prefetch_next_tick();
+}
+
+/* Real time, running late: a tick that is not the last one due (its TELEMETRY will not be sent). */
 static uint8_t catching_up(uint32_t dev_time_us) {
-    uint32_t dev_now;
     if (board.lockstep || !have_sample || !booted) return 0;
-    dev_now = (uint32_t)(hal_time_us() - boot_now);
-    return (int32_t)(dev_now - dev_time_us) >= (int32_t)core_period_us();
+    return (int32_t)(dev_now() - dev_time_us) >= (int32_t)core_period_us();
 }
 
 void hal_sense(uint32_t dev_time_us, hal_sense_t *out) {
-    uint8_t *s = last_sample;
-    int32_t dt = (int32_t)(dev_time_us - plant_t);
+    const uint8_t *s = last_sample;
     uint8_t i;
     if (catching_up(dev_time_us)) {
-        if (dt > 0) plant_request(PL_OP_STEP, (uint32_t)dt, held_mv);
+        step_to(dev_time_us, PL_OP_STEP);
         samples_skipped++;
     } else {
-        plant_request(PL_OP_SAMPLE, dt > 0 ? (uint32_t)dt : 0u, held_mv);
-        if (read_all(from_plant, s, PL_SAMPLE_BYTES) < 0) die("the plant process went away");
-        have_sample = 1;
+        if ((int32_t)(dev_time_us - plant_t) > 0 || !pending) step_to(dev_time_us, PL_OP_SAMPLE);
+        read_pending(); /* the latest reply: the plant at this tick (or up to a period ahead, above) */
     }
-    if (dt > 0) plant_t = dev_time_us;
     for (i = 0; i < board.n_motors; i++) out->encoder_counts[i] = (int32_t)rh_get32(s + 4 * i);
     for (i = 0; i < board.n_cells; i++) out->cell_raw[i] = (int16_t)rh_get16(s + 4 * PL_MAX_MOTORS + 2 * i);
     out->limits = rh_get16(s + 4 * PL_MAX_MOTORS + 2 * PL_MAX_CELLS);
@@ -242,6 +273,7 @@ void hal_sense(uint32_t dev_time_us, hal_sense_t *out) {
 
 void hal_tick_end(uint32_t dev_time_us, uint8_t state, uint8_t fault, const int16_t *applied_mv) {
     uint8_t i;
+    if (state != CORE_ENABLED) prefetch_next_tick(); /* outputs zero until an ENABLE and a command */
     if (!record_fp) return;
     record_dev64 += (uint32_t)(dev_time_us - record_last_t); /* unwrapped, as the Python record */
     record_last_t = dev_time_us;
