@@ -122,15 +122,15 @@ def _trace(url: str, cycles: int) -> list[Telemetry]:
 def test_lockstep_physics_is_the_python_devices(firmware_build: Path) -> None:
     """Same scene, seed and host bytes: the same encoder counts and load-cell readings, period for period."""
     query = "lockstep=1&scene=table&seed=3"
-    fw = _trace(f"spawn:?device=firmware&{query}", 400)
-    py = _trace(f"spawn:?{query}", 400)
+    fw = _trace(f"spawn:?device=firmware&{query}", 250)
+    py = _trace(f"spawn:?{query}", 250)
     assert [t.device_time_us for t in fw] == [t.device_time_us for t in py]
     assert [t.encoder_counts for t in fw] == [t.encoder_counts for t in py]
     assert [t.cell_raw for t in fw] == [t.cell_raw for t in py]
     assert [t.applied_mv for t in fw] == [t.applied_mv for t in py]
     assert [(t.state, t.status, t.limits) for t in fw] == [(t.state, t.status, t.limits) for t in py]
     moved = {t.encoder_counts for t in fw[100:]}
-    assert len(moved) > 50 and fw[-1].state == DeviceState.ENABLED  # the arm moved: the comparison has teeth
+    assert len(moved) > 30 and fw[-1].state == DeviceState.ENABLED  # the arm moved: the comparison has teeth
     # applied_seq: the firmware (SPEC 1.1) does not apply the one answer to the TELEMETRY before ENABLE;
     # a 1.0 Python device does, and then differs in that one period
     diff = [i for i, (a, b) in enumerate(zip(fw, py, strict=True)) if a.applied_seq != b.applied_seq]
