@@ -4,13 +4,22 @@
 #include <string.h>
 
 /* ---- CRC-16/CCITT-FALSE (SPEC 2.3) --------------------------------------- */
+/* One byte of CRC-16/CCITT-FALSE.  A board may supply its own step with -DRH_CRC16_BYTE=fn, a
+ * function (uint16_t crc, uint8_t byte) -> uint16_t computing the same MSB-first 0x1021 step
+ * (the AVR build uses avr-libc's hand-written _crc_xmodem_update from <util/crc16.h>). */
+#ifdef RH_CRC16_BYTE
+#define crc16_byte(crc, b) RH_CRC16_BYTE((crc), (b))
+#else
+static uint16_t crc16_byte(uint16_t crc, uint8_t b) {
+    /* The bitwise loop of SPEC 2.7 folded into one step per byte (poly 0x1021). */
+    uint8_t x = (uint8_t)((crc >> 8) ^ b);
+    x ^= (uint8_t)(x >> 4);
+    return (uint16_t)((crc << 8) ^ ((uint16_t)x << 12) ^ ((uint16_t)x << 5) ^ (uint16_t)x);
+}
+#endif
+
 uint16_t rh_crc16_update(uint16_t crc, const uint8_t *p, uint16_t n) {
-    while (n--) {
-        /* The bitwise loop of SPEC 2.7 folded into one step per byte (poly 0x1021). */
-        uint8_t x = (uint8_t)((crc >> 8) ^ *p++);
-        x ^= (uint8_t)(x >> 4);
-        crc = (uint16_t)((crc << 8) ^ ((uint16_t)x << 12) ^ ((uint16_t)x << 5) ^ (uint16_t)x);
-    }
+    while (n--) crc = crc16_byte(crc, *p++);
     return crc;
 }
 
@@ -292,18 +301,79 @@ uint8_t rh_payload_unpack(uint8_t type, const uint8_t *p, uint16_t n, rh_msg_t *
 }
 
 /* ---- frames (SPEC 2.1) ------------------------------------------------------ */
+/* COBS encoding one byte at a time (the rules of rh_cobs_encode), for the single pass below. */
+typedef struct {
+    uint8_t *dst;
+    uint16_t code_pos, out;
+    uint8_t code;
+} cobs_out_t;
+
+static void cobs_put(cobs_out_t *e, uint8_t b, uint8_t more) {
+    if (b == 0) {
+        e->dst[e->code_pos] = e->code;
+        e->code_pos = e->out++;
+        e->code = 1;
+        return;
+    }
+    e->dst[e->out++] = b;
+    if (++e->code == 0xFF && more) { /* a 254-byte run is a block; the empty one after it only if data follows */
+        e->dst[e->code_pos] = e->code;
+        e->code_pos = e->out++;
+        e->code = 1;
+    }
+}
+
 uint16_t rh_frame_finish(uint8_t *raw, uint8_t type, uint16_t seq, uint16_t payload_len, uint8_t *wire) {
-    uint16_t n, crc, body;
+    uint16_t n, crc = 0xFFFFu, i;
+    cobs_out_t e;
     if (payload_len > CFG_MAX_PAYLOAD) return 0;
     raw[0] = CFG_PROTO_MAJOR;
     raw[1] = type;
     rh_put16(raw + 2, seq);
     n = (uint16_t)(CFG_HEADER_BYTES + payload_len);
-    crc = rh_crc16(raw, n);
+    /* One pass: CRC and COBS together over header | payload, then the CRC bytes themselves. */
+    e.dst = wire;
+    e.code_pos = 0;
+    e.out = 1;
+    e.code = 1;
+    for (i = 0; i < n; i++) {
+        uint8_t b = raw[i];
+        crc = crc16_byte(crc, b);
+        cobs_put(&e, b, 1);
+    }
     rh_put16(raw + n, crc);
-    body = rh_cobs_encode(raw, (uint16_t)(n + CFG_CRC_BYTES), wire);
-    wire[body] = 0;
-    return (uint16_t)(body + 1u);
+    cobs_put(&e, (uint8_t)crc, 1);
+    cobs_put(&e, (uint8_t)(crc >> 8), 0);
+    wire[e.code_pos] = e.code;
+    wire[e.out] = 0;
+    return (uint16_t)(e.out + 1u);
+}
+
+int16_t rh_cobs_decode_crc(uint8_t *buf, uint16_t n, uint8_t *crc_ok) {
+    /* rh_cobs_decode in place, with the CRC of all but the last two decoded bytes kept on the way
+     * (a two-byte delay line), compared with those two bytes (little-endian) at the end. */
+    uint16_t i = 0, o = 0, crc = 0xFFFFu;
+    uint8_t d0 = 0, d1 = 0; /* the two latest decoded bytes, not yet in the CRC */
+    while (i < n) {
+        uint8_t c = buf[i++], k;
+        if (c == 0 || (uint16_t)(i + c - 1u) > n) return -1;
+        for (k = 1; k <= c; k++) {
+            uint8_t b;
+            if (k < c) {
+                b = buf[i++];
+            } else if (c != 0xFF && i < n) {
+                b = 0;
+            } else {
+                break;
+            }
+            if (o >= 2) crc = crc16_byte(crc, d0);
+            d0 = d1;
+            d1 = b;
+            buf[o++] = b;
+        }
+    }
+    *crc_ok = (uint8_t)(o >= 2 && crc == (uint16_t)(d0 | ((uint16_t)d1 << 8)));
+    return (int16_t)o;
 }
 
 uint16_t rh_encode(const rh_msg_t *m, uint16_t seq, uint8_t *wire) {

@@ -162,6 +162,11 @@ uint16_t rh_cobs_encode(const uint8_t *src, uint16_t n, uint8_t *dst);
  *  dst may be src: decoding in place is safe (the output never overtakes the input). */
 int16_t rh_cobs_decode(const uint8_t *src, uint16_t n, uint8_t *dst);
 
+/** rh_cobs_decode in place, checking the CRC of SPEC 2.3 in the same pass: *crc_ok is 1 when the
+ *  last two decoded bytes are the CRC (little-endian) of the ones before them.  Returns the
+ *  decoded length, or -1 for bad COBS. */
+int16_t rh_cobs_decode_crc(uint8_t *buf, uint16_t n, uint8_t *crc_ok);
+
 /* ---- messages ------------------------------------------------------------ */
 
 /** 1 if `type` is in the catalogue of SPEC 4.0, else 0. */

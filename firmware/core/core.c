@@ -29,7 +29,9 @@
 #include "hal.h"
 #include "rx.h"
 
-#define IDLE_BATCH_US 50000ul       /* real time, nothing observable: ticks in batches (as model.py) */
+#ifndef IDLE_BATCH_US               /* real time, nothing observable: ticks in batches (as model.py); */
+#define IDLE_BATCH_US 50000ul       /* a board that gains nothing from batching sets 0 (tick every period) */
+#endif
 #define MAX_CATCH_UP_US 10000000ul  /* more than this late (suspended): skip ticks, do not replay */
 #define FAULT_WATCHDOG 1u
 

@@ -59,13 +59,13 @@ static uint8_t accepts(const rh_rx_t *rx, uint8_t type) {
 /* A complete body (without its delimiter) in rx->buf. */
 static uint8_t frame_done(rh_rx_t *rx) {
     int16_t n;
-    uint8_t type, st;
+    uint8_t type, st, crc_ok;
     uint16_t seq;
     if (rx->len == 0) {
         rx->rejected[RH_REJ_EMPTY]++;
         return RH_RX_NONE;
     }
-    n = rh_cobs_decode(rx->buf, rx->len, rx->buf); /* in place */
+    n = rh_cobs_decode_crc(rx->buf, rx->len, &crc_ok); /* in place, CRC in the same pass */
     rx->len = 0;
     if (n < 0) {
         rx->rejected[RH_REJ_COBS]++;
@@ -75,7 +75,7 @@ static uint8_t frame_done(rh_rx_t *rx) {
         rx->rejected[RH_REJ_SHORT]++;
         return RH_RX_NONE;
     }
-    if (rh_crc16(rx->buf, (uint16_t)(n - 2)) != rh_get16(rx->buf + n - 2)) {
+    if (!crc_ok) {
         rx->rejected[RH_REJ_CRC]++;
         return RH_RX_NONE;
     }

@@ -161,6 +161,7 @@ _SIGS: dict[str, tuple[Any, list[Any]]] = {
     "rh_crc16": (C.c_uint16, [C.c_char_p, C.c_uint16]),
     "rh_cobs_encode": (C.c_uint16, [C.c_char_p, C.c_uint16, C.c_void_p]),
     "rh_cobs_decode": (C.c_int16, [C.c_char_p, C.c_uint16, C.c_void_p]),
+    "rh_cobs_decode_crc": (C.c_int16, [C.c_void_p, C.c_uint16, C.POINTER(C.c_uint8)]),
     "rh_payload_pack": (C.c_int16, [C.POINTER(Msg), C.c_void_p]),
     "rh_payload_unpack": (C.c_uint8, [C.c_uint8, C.c_char_p, C.c_uint16, C.POINTER(Msg)]),
     "rh_encode": (C.c_uint16, [C.POINTER(Msg), C.c_uint16, C.c_void_p]),

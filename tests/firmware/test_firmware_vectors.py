@@ -10,6 +10,7 @@ and the lost count of SPEC 3.2.
 
 from __future__ import annotations
 
+import binascii
 import ctypes as C
 import json
 import os
@@ -175,10 +176,18 @@ def test_crc_check_value_and_cobs_against_the_reference(fwlib: C.CDLL) -> None:
     for data in cases:
         n = fwlib.rh_cobs_encode(data, len(data), out)
         assert bytes(out[:n]) == cobs.encode(data), data.hex()
-        assert fwlib.rh_crc16(data, len(data)) == __import__("binascii").crc_hqx(data, 0xFFFF)
+        assert fwlib.rh_crc16(data, len(data)) == binascii.crc_hqx(data, 0xFFFF)
         k = fwlib.rh_cobs_decode(bytes(out[:n]), n, back)
         assert bytes(back[:k]) == data
     assert fwlib.rh_cobs_decode(b"\x05\x01\x02", 3, back) == -1  # code points past the end (SPEC 2.5)
+    ok = C.c_uint8()
+    for data in cases:  # the receiver's single pass: unstuff in place and check the CRC on the way
+        framed = data + binascii.crc_hqx(data, 0xFFFF).to_bytes(2, "little")
+        for payload, want in ((framed, 1), (framed[:-1] + bytes([framed[-1] ^ 0x40]), 0)):
+            body = cobs.encode(payload)
+            buf = (C.c_uint8 * 300).from_buffer_copy(body.ljust(300, b"\0"))
+            k = fwlib.rh_cobs_decode_crc(buf, len(body), C.byref(ok))
+            assert bytes(buf[:k]) == payload and ok.value == want, payload.hex()
 
 
 @pytest.mark.parametrize("vec", MESSAGES, ids=[v["name"] for v in MESSAGES])
