@@ -57,6 +57,7 @@ def test_pty_line_link_and_clean_exit(firmware_build: Path, tmp_path: Path) -> N
             assert info is not None and info.serial == "FW1-00000004" and not info.flags & 1
             assert (info.proto_major, info.proto_minor) == (1, 1)  # the firmware implements SPEC 1.1
             assert raw.telemetry(1.0) is not None
+            raw.collect(0.2)  # 200 periods at 1 kHz for the record
     finally:
         proc.send_signal(signal.SIGTERM)
         code = proc.wait(timeout=10)
@@ -64,7 +65,8 @@ def test_pty_line_link_and_clean_exit(firmware_build: Path, tmp_path: Path) -> N
     assert not link.exists()
     rows = record.read_text().splitlines()
     assert rows[0].startswith("device_time_us,state,fault,applied_mv_elbow,") and rows[0].endswith("tool_tau_psi_nm")
-    assert len(rows) > 10
+    times = [int(r.split(",")[0]) for r in rows[1:]]
+    assert len(times) > 100 and times[:3] == [1000, 2000, 3000]  # one row per 1 ms period, device time
 
 
 TIMING_CHECKS = frozenset({"telemetry.rate", "enable.applies", "disable.zeroes", "cycle.late_reuses", "watchdog.trips"})
