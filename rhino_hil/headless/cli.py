@@ -123,7 +123,7 @@ def _cmd_scenario_run(args: argparse.Namespace) -> int:
     with log_for_report(args.log, args.report) as log:  # a temporary log when only --report is given
         recorder = RunRecorder(f"spawn:?scene={SCENARIOS[args.name].scene}&lockstep=1&seed={args.seed}", "scenario")
         result = run_scenario(args.name, impedance=args.impedance == "on", seed=args.seed, options=options,
-                              log_path=log, progress=progress, recorder=recorder)
+                              log_path=log, progress=progress, recorder=recorder, port=args.port)
         misses = check_targets(result)
         result["targets_met"] = not misses
         finish_run(log, args.report, recorder.to_dict(scenario=dict(result, target_misses=misses)))
@@ -160,6 +160,8 @@ def _register_scenario(subparsers: Any) -> None:
                      help="stiff-surface: host controller arithmetic (thesis: 16-bit integers, 1-degree sine table)")
     run.add_argument("--hold-s", type=float, help="stiff-surface: time pressing")
     run.add_argument("--log", metavar="CSV", help="keep the per-cycle log here")
+    run.add_argument("--port", default="spawn:", metavar="URL",
+                     help="spawn: URL of the device, e.g. 'spawn:?device=firmware' (default %(default)s)")
     run.add_argument("--save-program", metavar="TOML", help="also write the designed program to this file")
     run.add_argument("--check", action="store_true", help="exit 1 when a writing target is missed")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress display")

@@ -260,7 +260,7 @@ def _estimate_duration_s(program: dict[str, Any]) -> float:
 
 def run_scenario(
     name: str, *, impedance: bool = True, seed: int = 1, options: dict[str, Any] | None = None,
-    log_path: str | None = None, progress: Progress | None = None, recorder: Any = None,
+    log_path: str | None = None, progress: Progress | None = None, recorder: Any = None, port: str = "spawn:",
 ) -> dict[str, Any]:
     """Run scenario ``name`` on a freshly spawned lockstep virtual Rhino and return its metrics.
 
@@ -280,6 +280,9 @@ def run_scenario(
         Keep the CSV log here (default: a temporary file, deleted).
     recorder
         A :class:`rhino_hil.report.runinfo.RunRecorder` to fill for the run's side file, or None.
+    port
+        A ``spawn:`` URL naming the device, e.g. ``spawn:?device=firmware`` for the C firmware;
+        the scenario sets its ``scene``, ``seed`` and ``lockstep=1``.
     """
     from rhino_hil.loop import LoopClient
 
@@ -301,11 +304,11 @@ def run_scenario(
             pad_at = TARE_WAIT_S + _estimate_duration_s(program) + 0.5
             scene_arg = _pad_scene(scene_text, pad_at, tmp)
         log = log_path or os.path.join(tmp, f"{name}.csv")
-        url = f"spawn:?scene={scene_arg}&lockstep=1&seed={int(seed)}"
+        url = _scenario_url(port, scene_arg, seed)
         if sc.scene_text is not None:
             from rhino_hil.analysis.contact import device_url
 
-            url = device_url(scene_arg, seed)
+            url = _scenario_url(port, scene_arg, seed, base=device_url(scene_arg, seed))
         runs: list[RunSummary] = []
         hargs: dict[str, Any] = {"frame": "cylindrical", "log_path": log}
         if sc.handler_args is not None:
@@ -356,6 +359,22 @@ def run_scenario(
             result["pad_during_writing"] = bool(writing.any() and t[writing].min() <= pad_at + ramp_s
                                                 and pad_at <= t[writing].max())
     return result
+
+
+def _scenario_url(port: str, scene: str, seed: int, base: str | None = None) -> str:
+    """``port`` (a ``spawn:`` URL naming the device) with the scenario's scene, seed and lockstep set.
+
+    ``base`` is the scenario's own device URL where it has one (the stiff-surface plate): its options
+    are kept, and ``port``'s (``device=firmware`` ...) are added to them.
+    """
+    from rhino_hil.link.url import DeviceURL
+
+    url = DeviceURL.parse(port)
+    if url.scheme != "spawn":
+        raise LinkError(f"scenario --port must be a spawn: URL (the scenario chooses the scene), not {port!r}")
+    own = DeviceURL.parse(base).params if base else {}
+    return str(DeviceURL.parse("spawn:").with_params(**{**url.params, **own, "scene": scene, "lockstep": "1",
+                                                        "seed": str(int(seed))}))
 
 
 def _wait_until(client: Any, t_s: float) -> None:

@@ -17,6 +17,8 @@ URLs
     restarts it if it died, or follows it to a new pty.  Keys: ``scene seed rate
     watchdog_ms faults violate record link``,
     the flag ``lockstep`` and ``log=PATH`` (keep the device's output there).
+    ``device=firmware`` starts the C firmware built by ``make -C firmware`` instead
+    (``device=simavr`` its AVR build in simavr; :mod:`rhino_hil.link.firmware_device`).
 ``sim:?scene=free&seed=1&lockstep=1``
     An in-process :class:`virtual_rhino.model.DeviceModel`, for unit tests only.
 ``spy:<url>``
@@ -53,6 +55,7 @@ from urllib.parse import urlencode
 
 from protocol import Decoder, MsgType
 from rhino_hil.errors import TransportError
+from rhino_hil.link.firmware_device import FIRMWARE_ONLY_UNSUPPORTED, device_command
 from rhino_hil.link.url import DeviceURL, flag
 from rhino_hil.link.virtual_process import VirtualRhinoProcess, argv_from_options
 
@@ -293,10 +296,19 @@ class SpawnTransport(Transport):
 
     def __init__(self, options: dict[str, str], *, python: str = sys.executable, url: str = "spawn:") -> None:
         self.url = url
+        options = dict(options)
+        kind = options.pop("device", "virtual")
+        command = None
+        if kind != "virtual":
+            if unsupported := [k for k in FIRMWARE_ONLY_UNSUPPORTED if k in options]:
+                raise TransportError(f"spawn: device={kind} has no {', '.join(unsupported)} (virtual-rhino only)")
+            command = device_command(kind, python)
         self._argv = argv_from_options(options, url=url)
         self._serial: SerialTransport | None = None
         realtime = flag(options.get("realtime", "1"), key="realtime", url=url)
-        self._device = VirtualRhinoProcess(self._argv, python=python, log_path=options.get("log"), realtime=realtime)
+        self._device = VirtualRhinoProcess(
+            self._argv, python=python, log_path=options.get("log"), realtime=realtime, command=command
+        )
         self._open_serial()
 
     def _open_serial(self) -> None:
