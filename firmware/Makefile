@@ -41,6 +41,9 @@ check-core: $(CORE_SRC) $(CORE_HDR)
 	for f in $(CORE_SRC); do $(CC) $(CSTD) -O2 -c $$f -o $(BUILD)/check/$$(basename $$f .c).o || exit 1; done
 	@echo "core: compiles cleanly with $(CSTD)"
 
+# The interpreter for the emulator budget (it imports the host package): the project venv where there is one.
+FW_PYTHON ?= $(if $(wildcard $(CURDIR)/../.venv/bin/python),$(CURDIR)/../.venv/bin/python,python3)
+
 ifeq ($(AVR_GCC),)
 avr sim size:
 	@echo "firmware: skipped '$@': avr-gcc not found (Debian: apt-get install gcc-avr avr-libc simavr libsimavr-dev libsimavrparts1 libelf-dev)"
@@ -49,8 +52,9 @@ avr:
 	@if [ -f avr/Makefile ]; then $(MAKE) -C avr; else echo "firmware: skipped 'avr': firmware/avr/Makefile not there yet"; fi
 sim: avr
 	@if [ -f sim/Makefile ]; then $(MAKE) -C sim; else echo "firmware: skipped 'sim': firmware/sim/Makefile not there yet"; fi
-size: avr
-	@if [ -f avr/Makefile ]; then $(MAKE) -C avr size; else echo "firmware: skipped 'size': firmware/avr/Makefile not there yet"; fi
+size: avr sim
+	$(MAKE) -C avr size
+	$(MAKE) -C sim budget PYTHON=$(FW_PYTHON)
 endif
 
 clean:

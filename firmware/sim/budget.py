@@ -26,8 +26,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rhino_hil.session import Session
-from rhino_hil.transport import open_transport
+from rhino_hil.link.session import Session
+from rhino_hil.link.transport import open_transport
 
 TICK_BUDGET_SHARE = 0.5
 """Worst-case tick (and whole-period work) must stay below this share of the period (issue 14)."""
