@@ -6,7 +6,7 @@ Run by ``make -C firmware/sim budget`` (and so by ``make -C firmware size``)::
         --firmware firmware/build/avr/rhino-fw.elf --seconds 3 --edge-hz 5000
 
 It starts the harness with all six encoders moving (``--encoder-stress``), connects
-the real host (:class:`rhino_hil.session.Session`) over the harness's pty, configures
+the real host (:class:`rhino_hil.link.session.Session`) over the harness's pty, configures
 the highest rate INFO offers, enables, answers every TELEMETRY with a SET_VOLTAGES
 (alternating signs, so direction pins and PWM change every cycle) for ``--seconds``, and
 then reads the cycle counts the harness measured (GPIOR0 tick markers, sleep cycles,

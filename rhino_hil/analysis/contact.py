@@ -230,7 +230,7 @@ def surface_program(exp: SurfaceExperiment) -> dict[str, Any]:
 
 
 class ContactApp(ImpedanceApp):
-    """:class:`~rhino_hil.app.ImpedanceApp` with a host-side command latency and the controller's arithmetic switch.
+    """:class:`~rhino_hil.teach.application.ImpedanceApp` with a host-side command latency and the controller's arithmetic switch.
 
     Parameters
     ----------
@@ -238,9 +238,9 @@ class ContactApp(ImpedanceApp):
         ``m T + eps``: the commands leave ``m`` periods late, blended with the previous one for
         the fraction ``eps / T`` (module docstring).  The log shows the controller's output.
     arithmetic
-        ``float`` or ``thesis`` (:meth:`rhino_hil.impedance.ImpedanceController.set_arithmetic`).
+        ``float`` or ``thesis`` (:meth:`rhino_hil.control.impedance.ImpedanceController.set_arithmetic`).
     **kwargs
-        As for :class:`~rhino_hil.app.ImpedanceApp`.
+        As for :class:`~rhino_hil.teach.application.ImpedanceApp`.
     """
 
     def __init__(

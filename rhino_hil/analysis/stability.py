@@ -166,7 +166,7 @@ def arm_block_cond(jac: FloatArray) -> float:
     ``J = blockdiag(J_arm, 1)`` (the waist moves psi only), so ``sigma_max[J (H - I) J^-1] =
     max(sigma_max[J_arm (H_arm - I) J_arm^-1], |h_psi - 1|) <= cond(J_arm) sigma_max[H - I]``:
     a unit-consistent bound (each block's rows share a unit), unlike cond of the full 3x3 that
-    mixes m/rad and rad/rad rows (:func:`rhino_hil.kinematics.task_condition`).
+    mixes m/rad and rad/rad rows (:func:`rhino_hil.control.kinematics.task_condition`).
     """
     j = np.asarray(jac, dtype=float)
     if np.any(j[:2, 2] != 0.0) or np.any(j[2, :2] != 0.0):

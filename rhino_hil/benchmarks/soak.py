@@ -65,7 +65,7 @@ MAX_BAD_EXAMPLES = 10
 """Mismatches kept in full for the report."""
 START_ATTEMPTS = 3
 """LoopClient starts tried: on a faulty link an INFO, a CONFIGURE or its ACK can be lost, and the first
-connection does not retry them (see ``loop_runner._LoopProcess.connect``)."""
+connection does not retry them (see ``rhino_hil.loop.process._LoopProcess.connect``)."""
 
 _COUNTERS = (
     "verified", "bad_commands_applied", "unchecked_zero", "unchecked_limit", "unchecked_old", "watchdog_trips",

@@ -22,7 +22,7 @@ sin, cos        2^-15 (Q15)         +-1
 volts           2^-11 V (0.49 mV)   +-16 V (the drive is +-12 V)
 ==============  ==================  =========================================
 
-:func:`enable_thesis_arithmetic` switches an :class:`~rhino_hil.impedance.ImpedanceController` to
+:func:`enable_thesis_arithmetic` switches an :class:`~rhino_hil.control.impedance.ImpedanceController` to
 it (the task error of eq. 3-1 and the PI of eq. 4-6); the reference model and the force pipeline
 keep their own (they run before the arithmetic the thesis describes, and the stiffness-only model
 is one multiply, ``x_d = r + f / K``, which is quantised here as the task position it feeds).
@@ -107,7 +107,7 @@ def resolve_task_error_int16(
     frame: str = "cylindrical",
     geometry: kin.ArmGeometry = kin.XR1_NOMINAL,
 ) -> tuple[list[float], list[float], list[float], float]:
-    """:func:`rhino_hil.kinematics.resolve_task_error` in the thesis's arithmetic (cylindrical frame).
+    """:func:`rhino_hil.control.kinematics.resolve_task_error` in the thesis's arithmetic (cylindrical frame).
 
     ``x = T(theta)`` from table sines, ``e_x = x_d - x`` and ``P e_x`` in int16 positions,
     ``e_theta = J^-1 P e_x`` with the table's ``J`` and a 32-bit intermediate for the
@@ -164,7 +164,7 @@ def _div_round(num: int, den: int) -> int:
 
 
 class Int16PIRegulator(PIRegulator):
-    """:class:`~rhino_hil.regulator.PIRegulator` with the error, the integral and the output in int16 scales.
+    """:class:`~rhino_hil.control.regulator.PIRegulator` with the error, the integral and the output in int16 scales.
 
     The error arrives in :data:`ANGLE_LSB_RAD` counts, the integral is kept and the output
     rounded in :data:`VOLT_LSB_V` counts (saturated), exactly the float law otherwise (the same

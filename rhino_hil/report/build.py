@@ -104,7 +104,7 @@ def summary_rows(run: RunData) -> list[tuple[str, str]]:
         misses = scen.get("target_misses") or []
         note = f" (missed: {'; '.join(misses)})" if misses else ""
         if not str(scen.get("scenario", "")).startswith("writing"):
-            note = " (this scenario sets no targets: it reports, see rhino_hil.scenario_metrics.check_targets)"
+            note = " (this scenario sets no targets: it reports, see rhino_hil.headless.metrics.check_targets)"
         rows.append(("targets met", _fmt(met) + note))
     elif info.get("runs"):
         ok = all(r.get("finished") and not r.get("trip") for r in info["runs"])

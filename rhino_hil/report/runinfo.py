@@ -92,7 +92,7 @@ class SceneInfo:
 class RunRecorder:
     """Collects, from the snapshots a run polls anyway, what the side file records.
 
-    Pass :meth:`on_snapshot` as ``on_snapshot`` of :func:`rhino_hil.runner.execute_program`; it
+    Pass :meth:`on_snapshot` as ``on_snapshot`` of :func:`rhino_hil.headless.playback.execute_program`; it
     keeps the gains the host reports for each waypoint the playback reaches (the first snapshot of
     each), the supervisor's force limit and the frame.
 
@@ -150,7 +150,7 @@ class RunRecorder:
         program
             The program dict that ran (after ``--impedance off`` was applied).
         summaries
-            :meth:`rhino_hil.runner.RunSummary.to_dict` of each playback (a scenario may repeat).
+            :meth:`rhino_hil.headless.playback.RunSummary.to_dict` of each playback (a scenario may repeat).
         scene
             The virtual Rhino's scene; default: from :attr:`port`.
         normal_axis, normal_sign

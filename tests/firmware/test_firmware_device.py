@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from rhino_hil.conformance.runner import run_conformance
+from rhino_hil.conformance.suite import run_conformance
 
 from protocol import PROTOCOL_MINOR, DeviceState, Enable, SetVoltages, Telemetry
 from rhino_hil.conformance.checks import CHECKS

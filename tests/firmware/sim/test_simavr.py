@@ -228,7 +228,7 @@ def test_conformance_against_the_emulated_board(simavr_build: Path, tmp_path: Pa
     the checks that time the device against the host's clock; they are not relaxed: the test
     asserts them when the emulator kept up, and otherwise skips, naming the measured lag.
     """
-    from rhino_hil.conformance.runner import run_conformance
+    from rhino_hil.conformance.suite import run_conformance
 
     log = tmp_path / "simavr.log"
     report = run_conformance(f"spawn:?device=simavr&log={log}")
