@@ -230,7 +230,7 @@ def surface_program(exp: SurfaceExperiment) -> dict[str, Any]:
 
 
 class ContactApp(ImpedanceApp):
-    """:class:`~rhino_hil.teach.application.ImpedanceApp` with a host-side command latency and the controller's arithmetic switch.
+    """:class:`~rhino_hil.teach.application.ImpedanceApp` with a host-side command latency and an arithmetic switch.
 
     Parameters
     ----------

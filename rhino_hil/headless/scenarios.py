@@ -78,7 +78,7 @@ class Scenario:
     scene_text: Callable[[dict[str, Any]], str] | None = None
     """Writes the scene per run from the options (then ``scene`` is only its name)."""
     handler: str | None = None
-    """Loop handler (default :class:`~rhino_hil.teach.application.ImpedanceApp`); it gets ``handler_args(options)`` too."""
+    """Loop handler (default :class:`~rhino_hil.teach.application.ImpedanceApp`); gets ``handler_args(options)``."""
     handler_args: Callable[[dict[str, Any]], dict[str, Any]] | None = None
     report: Callable[[dict[str, Any]], dict[str, Any]] | None = None
     """Extra result keys from the options (the experiment's parameters and predictions)."""

@@ -15,11 +15,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from rhino_hil.conformance.suite import run_conformance
 
 from protocol import PROTOCOL_MINOR, DeviceState, Enable, SetVoltages, Telemetry
 from rhino_hil.conformance.checks import CHECKS
 from rhino_hil.conformance.link import RawLink
+from rhino_hil.conformance.suite import run_conformance
 from rhino_hil.errors import TransportError
 from rhino_hil.link.firmware_device import device_command
 from rhino_hil.link.transport import open_transport
