@@ -457,25 +457,7 @@ class Plant:
             ne = self._friction(ne, ve, m22, ie + ld * abs(h2 - text[1]))
             ns = self._friction(ns, vs, m11, is_ + ld * abs(h1 - text[0]))
             nw = self._friction(nw, vw, mp, iw + ld * abs(hp - text[2]))
-        qe += hb * (ve + ne)
-        qs += hb * (vs + ns)
-        qw += hb * (vw + nw)
-        lo, hi = self._lo, self._hi
-        if qe > hi[0]:
-            qe, ne = hi[0], min(ne, 0.0)
-        elif qe < lo[0]:
-            qe, ne = lo[0], max(ne, 0.0)
-        if qs > hi[1]:
-            qs, ns = hi[1], min(ns, 0.0)
-        elif qs < lo[1]:
-            qs, ns = lo[1], max(ns, 0.0)
-        if qw > hi[2]:
-            qw, nw = hi[2], min(nw, 0.0)
-        elif qw < lo[2]:
-            qw, nw = lo[2], max(nw, 0.0)
-        q[0], q[1], q[2] = qe, qs, qw
-        v[0], v[1], v[2] = ne, ns, nw
-        self._simple_joints(u, h)
+        self._finish_arm(qe, qs, qw, ve + ne, vs + ns, vw + nw, ne, ns, nw, hb, u, h)
 
     def _substep_drive(self, u: list[float], h: float) -> None:
         """One substep with a compliant, backlashed drive: motor side and link side apart.
@@ -564,9 +546,18 @@ class Plant:
         qm[1] += hb * (wms + ps)
         qm[2] += hb * (wmw + pw)
         wm[0], wm[1], wm[2] = pe, ps, pw
-        qe += hb * (ve + ne)
-        qs += hb * (vs + ns)
-        qw += hb * (vw + nw)
+        self._finish_arm(qe, qs, qw, ve + ne, vs + ns, vw + nw, ne, ns, nw, hb, u, h)
+
+    def _finish_arm(
+        self, qe: float, qs: float, qw: float, de: float, ds: float, dw: float,
+        ne: float, ns: float, nw: float, hb: float, u: list[float], h: float,
+    ) -> None:
+        """End of an arm substep (both drives): trapezoidal position update with the velocity sums
+        ``d = v_old + v_new``, the hard travel stops (position clamped, velocity into the stop zeroed),
+        the state stored, then the simple geared joints."""
+        qe += hb * de
+        qs += hb * ds
+        qw += hb * dw
         lo, hi = self._lo, self._hi
         if qe > hi[0]:
             qe, ne = hi[0], min(ne, 0.0)
@@ -580,6 +571,7 @@ class Plant:
             qw, nw = hi[2], min(nw, 0.0)
         elif qw < lo[2]:
             qw, nw = lo[2], max(nw, 0.0)
+        q, v = self._q, self._v
         q[0], q[1], q[2] = qe, qs, qw
         v[0], v[1], v[2] = ne, ns, nw
         self._simple_joints(u, h)
