@@ -753,13 +753,20 @@ def _nakd_frames_keep_streaming(ctx: Context) -> str:
         got = link.collect(0.25)
         naks += sum(1 for r in got if isinstance(r.msg, Nak) and r.msg.rejected_seq == seq)
         seen += got
-    tl = [r.t_s for r in seen if isinstance(r.msg, Telemetry)]
+    seen += link.collect(0.2)  # what the device sent before the window closed but the host had not read yet
+    # Judged on the device's own clock: a host descheduled for a while sees telemetry late and in a burst,
+    # but a device that paused leaves a hole in device time and stops short of the window.
+    dev_us = [r.msg.device_time_us for r in seen if isinstance(r.msg, Telemetry)]
     _expect(naks >= 1, "the 3-byte PINGs were not answered NAK BAD_LENGTH, so this cannot be shown")
-    _expect(bool(tl), "no TELEMETRY at all while only NAKed frames arrived")
-    gap = max(b - a for a, b in itertools.pairwise([t0, *tl, time.monotonic()]))
-    _expect(gap < 0.2, f"TELEMETRY paused for {gap * 1e3:.0f} ms while the host sent only NAKed frames "
-                       "(SPEC 5.2: they are valid frames and restart the 1 s)")  # fmt: skip
-    return f"{len(tl)} telemetries in 1.5 s of NAKed frames only ({naks} NAKs); longest gap {gap * 1e3:.0f} ms"
+    _expect(len(dev_us) >= 2, "no TELEMETRY stream at all while only NAKed frames arrived")
+    steps_s = [((b - a) & 0xFFFFFFFF) * 1e-6 for a, b in itertools.pairwise(dev_us)]
+    gap = max(steps_s)
+    span = sum(steps_s)
+    _expect(gap < 0.2 and span >= 1.3, f"TELEMETRY paused for {gap * 1e3:.0f} ms of device time (stream covered "
+            f"{span:.2f} s of the 1.5 s) while the host sent only NAKed frames (SPEC 5.2: they are valid frames "
+            "and restart the 1 s)")  # fmt: skip
+    return (f"{len(dev_us)} telemetries over {span:.2f} s of device time with NAKed frames only ({naks} NAKs); "
+            f"longest gap {gap * 1e3:.0f} ms")
 
 
 # --- 5.2 Reopening the port ------------------------------------------------------

@@ -29,6 +29,11 @@ def test_no_network_listener_by_default() -> None:
         procs = _tree_processes(os.getpid())
         assert any("virtual_rhino" in " ".join(p.cmdline()) for p in procs), "the device process was not found"
         for p in procs:
+            try:
+                if p.status() == psutil.STATUS_ZOMBIE:
+                    continue  # an exited child of an earlier test, not yet reaped: it holds no sockets
+            except psutil.NoSuchProcess:
+                continue
             inet = p.net_connections(kind="inet")
             assert not inet, f"{p.pid} {p.cmdline()[:3]} has inet sockets: {inet}"
             listening = [c for c in p.net_connections(kind="all") if c.status == psutil.CONN_LISTEN]

@@ -27,10 +27,19 @@ def test_run_notices_a_killed_loop_process_at_once() -> None:
                     loop = child
             time.sleep(0.2)
         assert loop is not None, "no loop process appeared"
-        time.sleep(2.0)  # the run is under way
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not any(  # the device is up: the run is past the handshake
+            "virtual_rhino" in " ".join(c.cmdline()) for c in loop.children()
+        ):
+            time.sleep(0.1)
+        time.sleep(2.0)
         loop.send_signal(signal.SIGKILL)
         t_kill = time.monotonic()
-        _, err = cli.communicate(timeout=20)
+        try:
+            _, err = cli.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            cli.kill()
+            _, err = cli.communicate()
         noticed_s = time.monotonic() - t_kill
     finally:
         if cli.poll() is None:

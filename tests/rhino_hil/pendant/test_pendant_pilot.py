@@ -71,8 +71,9 @@ async def test_enable_step_jog_stop_and_deliberate_reset(client: LoopClient) -> 
         await keys(pilot, "q")  # radius + one small increment (1 mm)
         await until(pilot, lambda: pose(client).r_m - r0 > 0.0004, what="r + 1 mm")
         dr = await settled(pilot, client, "r") - r0
-        # the tool-point resolution is one encoder count, 0.2286 m / 500.4 = 0.46 mm
-        assert 0.0004 < dr < 0.0016, f"small step moved r by {dr * 1e3:.2f} mm"
+        # the tool-point resolution is one encoder count, 0.2286 m / 500.4 = 0.46 mm, and the gears' backlash
+        # (issue 13's physics: 0.004 rad per joint, read on the motor side) adds up to 0.9 mm at the pen
+        assert 0.0004 < dr < 0.0025, f"small step moved r by {dr * 1e3:.2f} mm"
         z0 = pose(client).z_m
         await keys(pilot, "n", "s")  # medium increment (5 mm), height -
         await until(pilot, lambda: z0 - pose(client).z_m > 0.003, what="z - 5 mm")

@@ -86,11 +86,17 @@ class Served:
     def get(self, path: str, headers: dict[str, str] | None = None) -> int:
         """HTTP status of ``GET path``."""
         req = urllib.request.Request(f"http://{LOCAL_HOST}:{self.port}{path}", headers=headers or {})
-        try:
-            with urllib.request.urlopen(req, timeout=10) as resp:
-                return int(resp.status)
-        except urllib.error.HTTPError as exc:
-            return int(exc.code)
+        deadline = time.monotonic() + 15.0
+        while True:  # the URL line comes from aiohttp's on_startup, a moment before the socket listens
+            try:
+                with urllib.request.urlopen(req, timeout=10) as resp:
+                    return int(resp.status)
+            except urllib.error.HTTPError as exc:
+                return int(exc.code)
+            except urllib.error.URLError as exc:
+                if not isinstance(exc.reason, ConnectionRefusedError) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.1)
 
     def close(self) -> None:
         if self.proc.poll() is None:
