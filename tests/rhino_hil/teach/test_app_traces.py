@@ -4,10 +4,13 @@ The traces (:mod:`traces`, ``tests/data/control/app_traces.npz``) were recorded 
 the code before issue 16's optimisations: free-air jogs, writing in contact with the table, a
 program run, gain changes mid-run and a supervisor trip.  Each test feeds the recorded TELEMETRY
 and commands to a fresh app and compares every cycle's volts, the sampled ``x_d``, joint targets
-and ``r``, and the sampled rows of the CSV log.
+and ``r``, the sampled rows of the CSV log, and the whole log's text (its SHA-256, from a replay with
+the old code).
 """
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
@@ -19,7 +22,7 @@ TOL = 1e-12
 @pytest.mark.parametrize("name", list(traces.SCENARIOS))
 def test_replay_matches_the_recorded_trace(name: str) -> None:
     ref = traces.load(name)
-    out, log = traces.replay(ref["meta"], ref["tlm"], ref["t_s"])
+    out, log, digest = traces.replay(ref["meta"], ref["tlm"], ref["t_s"])
     assert len(out) == len(ref["volts"]) > 1000
     np.testing.assert_allclose(out[:, :6], ref["volts"], rtol=0.0, atol=TOL)
     np.testing.assert_array_equal(out[:, -1].astype(bool), ref["tripped"])
@@ -27,6 +30,7 @@ def test_replay_matches_the_recorded_trace(name: str) -> None:
     # The log is text with 10 significant digits: equal as text is what "identical" can mean there.
     assert log.shape == ref["log"].shape
     np.testing.assert_allclose(log, ref["log"], rtol=1e-9, atol=TOL)
+    assert digest == json.loads(traces.LOG_HASH_FILE.read_text())[name], "the log text differs from the old code's"
 
 
 def test_the_traces_exercise_what_the_optimisation_touches() -> None:

@@ -18,6 +18,7 @@ Never re-record to make a failing comparison pass: the file is the reference.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import tempfile
@@ -40,6 +41,9 @@ from app_rig import Rig
 
 TRACE_FILE = Path(__file__).resolve().parents[2] / "data" / "control" / "app_traces.npz"
 """Where the reference traces live."""
+LOG_HASH_FILE = TRACE_FILE.with_name("app_traces_log_sha256.json")
+"""SHA-256 of the whole CSV log text of each scenario's replay with the code before issue 16
+(written by ``traces.py --log-hashes`` run on that code)."""
 LOG_EVERY = 25
 """Every this many cycles the log row is kept."""
 POSE_EVERY = 10
@@ -289,8 +293,8 @@ def load(name: str) -> dict[str, Any]:
         }
 
 
-def replay(meta: dict[str, Any], tlm: np.ndarray, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Feed recorded TELEMETRY and commands to a fresh app; its outputs per cycle and its sampled log."""
+def replay(meta: dict[str, Any], tlm: np.ndarray, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
+    """Feed recorded TELEMETRY and commands to a fresh app: its outputs per cycle, sampled log, log SHA-256."""
     device = device_from_fields(meta["device"])
     commands: dict[int, list[tuple[str, dict[str, Any], bool]]] = {}
     for k, c, a, ok in meta["commands"]:
@@ -320,11 +324,20 @@ def replay(meta: dict[str, Any], tlm: np.ndarray, t_s: np.ndarray) -> tuple[np.n
             app.drain_events()
         app.close()
         log = read_log(log_file)
-    return np.array(out), np.asarray(log.data[:: int(meta["log_every"])], dtype=float)
+        digest = hashlib.sha256(Path(log_file).read_bytes()).hexdigest()
+    return np.array(out), np.asarray(log.data[:: int(meta["log_every"])], dtype=float), digest
 
 
 def main() -> None:
-    """Record every scenario into :data:`TRACE_FILE`."""
+    """Record every scenario into :data:`TRACE_FILE` (``--log-hashes``: only the log hashes of the replays)."""
+    if "--log-hashes" in sys.argv:
+        hashes = {}
+        for name in SCENARIOS:
+            ref = load(name)
+            hashes[name] = replay(ref["meta"], ref["tlm"], ref["t_s"])[2]
+        LOG_HASH_FILE.write_text(json.dumps(hashes, indent=2) + "\n", encoding="ascii")
+        print(f"wrote {LOG_HASH_FILE}")
+        return
     arrays: dict[str, np.ndarray] = {}
     for name in SCENARIOS:
         arrays |= record(name)
