@@ -35,7 +35,7 @@ from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import ProgramError, SafetyTrip
 from rhino_hil.loop.contract import LoopEvent, RobotState
-from rhino_hil.teach.datalog import CsvLog
+from rhino_hil.teach.datalog import DEFAULT_FORMAT, CsvLog, GroupText
 from rhino_hil.teach.motion import MOTIONS, CommandError, Motion
 from rhino_hil.teach.program import Program, Waypoint, load_program, program_from_dict
 from rhino_hil.vocabulary import DEFAULT_ACCEL_MM_S2, DEFAULT_SPEED_MM_S, G_TO_N
@@ -59,6 +59,16 @@ LOG_COLUMNS: tuple[str, ...] = (
 """Per-cycle log columns.  Task vectors are in the active frame (``frame_cartesian`` says which):
 ``r`` the reference, ``xd`` the reference-model output, ``x`` the measured pose T(theta), ``f`` the
 tool force; ``cell*_g`` are tared; ``motion`` is 0 hold, 1 jog, 2 goto, 3 run."""
+
+# The log row's text: groups of columns that often repeat from cycle to cycle (flags, joints at rest, the
+# reference, the wrist motors) are formatted only when they change (datalog.GroupText, "%s" here).
+_G = DEFAULT_FORMAT
+_ROW_GROUPS = (3, 6, 3, 3, 3, 3, 8)
+"""Sizes of the cached groups in row order: status/state/limits, q, applied 3-5, cmd 3-5, r, x, the flags."""
+_ROW_FORMAT = ",".join([
+    _G, _G, "%s", "%s", *[_G] * 6, *[_G] * 3, "%s", *[_G] * 3, "%s", "%s", *[_G] * 3, "%s", *[_G] * 6, "%s",
+]) + "\n"  # fmt: skip
+assert _ROW_FORMAT.count("%") == len(LOG_COLUMNS) - sum(_ROW_GROUPS) + len(_ROW_GROUPS)
 
 
 class ImpedanceApp:
@@ -119,7 +129,7 @@ class ImpedanceApp:
         self._enable_wait = 0
         self._t_prev: float | None = None
         self.trip: SafetyTrip | None = None
-        self._row = np.zeros(len(LOG_COLUMNS))
+        self._row_groups = [GroupText(n) for n in _ROW_GROUPS]
         self._atexit = False
 
     def _build(self, voltage_limit_v: float, limits: SupervisorLimits, forces: ForceSensor) -> None:
@@ -509,21 +519,17 @@ class ImpedanceApp:
         if log is None:
             return
         ctrl = self.ctrl
-        row = self._row
-        row[0], row[1], row[2], row[3], row[4] = st.t_s, st.telemetry_seq, int(st.status), int(st.state), st.limits
-        row[5:11] = st.joint_rad
-        row[11:17] = rd.tared_g
-        row[17:23] = st.applied_v
-        row[23:29] = self._volts
-        row[29:32] = ctrl.r
-        row[32:35] = ctrl.x_d
-        row[35:38] = ctrl.x
-        row[38:41] = self._f_task
-        row[41:44] = rd.tool_g
+        g0, g1, g2, g3, g4, g5, g6 = self._row_groups
         seg_index, contact = self.motion.contact_expected(self.program)
         cond = ctrl.cond
-        row[44:] = (
-            ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", MOTIONS.index(self.motion.kind),
-            seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None,
-        )
-        log.append(row.tolist())
+        applied = st.applied_v.tolist()
+        cmd = self._volts.tolist()
+        log.append_text(_ROW_FORMAT % (
+            st.t_s, st.telemetry_seq, g0.text((int(st.status), int(st.state), st.limits)),
+            g1.text(tuple(st.joint_rad.tolist())),
+            *rd.tared_g.tolist(), applied[0], applied[1], applied[2], g2.text((applied[3], applied[4], applied[5])),
+            cmd[0], cmd[1], cmd[2], g3.text((cmd[3], cmd[4], cmd[5])), g4.text(tuple(ctrl.r.tolist())),
+            *ctrl.x_d.tolist(), g5.text(tuple(ctrl.x.tolist())), *self._f_task.tolist(), *rd.tool_g.tolist(),
+            g6.text((ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", MOTIONS.index(self.motion.kind),
+                     seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None)),
+        ))  # fmt: skip

@@ -43,10 +43,13 @@ import numpy as np
 
 from protocol.errors import FileFormatError
 
-__all__ = ["EXPORT_FORMATS", "CsvLog", "LogData", "export_log", "read_log", "register"]
+__all__ = ["EXPORT_FORMATS", "CsvLog", "GroupText", "LogData", "export_log", "read_log", "register"]
 
 EXPORT_FORMATS = ("mat", "npz", "jsonl", "mcap")
 """Targets of ``rhino-hil log export``."""
+
+DEFAULT_FORMAT = "%.10g"
+"""The default per-column format: exact for 32-bit integers, 10 significant digits for floats."""
 
 DEFAULT_BLOCK_ROWS = 250
 """Rows per write + flush: 0.25 s of a 1 kHz run is the most a crash can lose."""
@@ -90,7 +93,7 @@ class CsvLog:
             raise ValueError("formats and columns differ in length")
         self.path = Path(path)
         self.columns = tuple(columns)
-        self._fmt = ",".join(formats or ["%.10g"] * len(columns)) + "\n"
+        self._fmt = ",".join(formats or [DEFAULT_FORMAT] * len(columns)) + "\n"
         self._block_rows = max(1, block_rows)
         self._pending: list[str] = []
         self.rows = 0
@@ -109,6 +112,13 @@ class CsvLog:
     def append(self, values: Sequence[float]) -> None:
         """Add one row (as many values as columns); written with the next block."""
         self._pending.append(self._fmt % tuple(values))
+        self.rows += 1
+        if len(self._pending) >= self._block_rows:
+            self.flush()
+
+    def append_text(self, line: str) -> None:
+        """Add one row already formatted with this log's formats (ending in a newline), e.g. with :class:`GroupText`."""
+        self._pending.append(line)
         self.rows += 1
         if len(self._pending) >= self._block_rows:
             self.flush()
@@ -146,6 +156,31 @@ class CsvLog:
     def __del__(self) -> None:
         if getattr(self, "_fh", None) is not None:
             self.close()
+
+
+class GroupText:
+    """The CSV text of a group of ``n`` values, formatted again only when the values change.
+
+    A 1 kHz log row has many values that repeat from one cycle to the next (flags, a held
+    reference, joints at rest); formatting a float costs far more than comparing a tuple, so a
+    row can be assembled from the cached text of such groups (``"%s"`` in the row's format).
+    The text equals ``",".join([DEFAULT_FORMAT] * n) % values`` except that a zero keeps the sign
+    it had when the group was last formatted (``0.0 == -0.0``).
+    """
+
+    __slots__ = ("_fmt", "_key", "_text")
+
+    def __init__(self, n: int, fmt: str = DEFAULT_FORMAT) -> None:
+        self._fmt = ",".join([fmt] * n)
+        self._key: tuple[float, ...] | None = None
+        self._text = ""
+
+    def text(self, values: tuple[float, ...]) -> str:
+        """The text of ``values`` (a tuple of ``n`` numbers)."""
+        if values != self._key:
+            self._key = values
+            self._text = self._fmt % values
+        return self._text
 
 
 def _json_default(obj: Any) -> Any:
