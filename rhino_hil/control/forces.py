@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -28,20 +28,22 @@ from rhino_hil.control.regulator import GainError
 from rhino_hil.device import DeviceDescription
 from rhino_hil.vocabulary import G_TO_N
 
-__all__ = ["ForceReading", "ForceSensor", "task_force"]
+__all__ = ["ForceReading", "ForceSensor", "task_force", "task_force_values"]
 
 
-@dataclass(frozen=True, slots=True)
-class ForceReading:
-    """One cycle's forces.
+class ForceReading(NamedTuple):
+    """One cycle's forces (immutable; a named tuple because the loop builds one every cycle).
+
+    The ``*_values`` fields are plain floats for the cycle's arithmetic; the array properties
+    (``cell_g``, ``tared_g``, ``tool_g``, ``tool_n``) build arrays for views and tests.
 
     Attributes
     ----------
-    cell_g
+    cell_g_values
         Per channel in grams-force, not tared (what loads the cell; the supervisor checks this).
-    tared_g
+    tared_g_values
         Per channel minus the tare offsets.
-    tool_g
+    tool_g_values
         Tool force in the gripper frame ``(x_g radial, y_g tangential, z_g up)``, ``L + R``, tared, grams.
     squeeze_g
         Grip squeeze ``|Ly - Ry| / 2`` (not tared), grams.
@@ -49,16 +51,37 @@ class ForceReading:
         Indices of channels at or beyond saturation (110 % of range).
     """
 
-    cell_g: np.ndarray
-    tared_g: np.ndarray
-    tool_g: np.ndarray
+    cell_g_values: Sequence[float]
+    tared_g_values: Sequence[float]
+    tool_g_values: tuple[float, float, float]
     squeeze_g: float
     saturated: tuple[int, ...]
 
     @property
+    def cell_g(self) -> np.ndarray:
+        """Per channel in grams-force, not tared."""
+        return np.array(self.cell_g_values)
+
+    @property
+    def tared_g(self) -> np.ndarray:
+        """Per channel minus the tare offsets, grams."""
+        return np.array(self.tared_g_values)
+
+    @property
+    def tool_g(self) -> np.ndarray:
+        """Tool force in the gripper frame, tared, grams."""
+        return np.array(self.tool_g_values)
+
+    @property
     def tool_n(self) -> np.ndarray:
         """Tool force in the gripper frame in newtons."""
-        return self.tool_g * G_TO_N
+        return np.array(self.tool_n_values)
+
+    @property
+    def tool_n_values(self) -> tuple[float, float, float]:
+        """Tool force in the gripper frame in newtons, as floats."""
+        t = self.tool_g_values
+        return (t[0] * G_TO_N, t[1] * G_TO_N, t[2] * G_TO_N)
 
 
 def task_force(
@@ -83,6 +106,17 @@ def task_force(
         Rotation of the gripper frame about the vertical, counter-clockwise seen from above
         (``x_g`` toward ``e_psi``).  0 in the thesis's use; the sign convention is ours.
     """
+    return np.array(task_force_values(tool_gripper, theta_rad, frame, geometry, wristrot_rad))
+
+
+def task_force_values(
+    tool_gripper: Sequence[float] | np.ndarray,
+    theta_rad: Sequence[float] | np.ndarray,
+    frame: str = "cylindrical",
+    geometry: kin.ArmGeometry = kin.XR1_NOMINAL,
+    wristrot_rad: float = 0.0,
+) -> tuple[float, float, float]:
+    """:func:`task_force` as a tuple of floats (the loop's path: no array)."""
     fx, fy, fz = float(tool_gripper[0]), float(tool_gripper[1]), float(tool_gripper[2])
     if wristrot_rad != 0.0:
         c, s = math.cos(wristrot_rad), math.sin(wristrot_rad)
@@ -90,11 +124,11 @@ def task_force(
     if frame == "cylindrical":
         phi2, phi1 = float(theta_rad[0]), float(theta_rad[1])
         r = geometry.link_m * (math.sin(phi1) + math.sin(phi2))
-        return np.array([fx, fz, fy * r])
+        return (fx, fz, fy * r)
     if frame == "cartesian":
         psi = float(theta_rad[2])
         cp, sp = math.cos(psi), math.sin(psi)
-        return np.array([fx * cp - fy * sp, fx * sp + fy * cp, fz])
+        return (fx * cp - fy * sp, fx * sp + fy * cp, fz)
     raise kin.KinematicsError(f"unknown task frame {frame!r}")
 
 
@@ -154,6 +188,7 @@ class ForceSensor:
         self._offsets = [0.0] * n
         self._cpg = self.counts_per_gram.tolist()
         self._sat = self.saturation_counts.tolist()
+        self._sat_min = min(self._sat)
         self._order = tuple(self._idx[name] for name in ("Lz", "Lx", "Ly", "Rz", "Rx", "Ry"))
         self.tare_count = 0
         """Completed tares."""
@@ -208,8 +243,8 @@ class ForceSensor:
         ForceReading
             Forces of this cycle (a tare completing this cycle applies from this reading on).
         """
-        rl = raw.tolist() if isinstance(raw, np.ndarray) else list(raw)
-        g = [float(v) / c for v, c in zip(rl, self._cpg, strict=True)]
+        rl = raw.tolist() if isinstance(raw, np.ndarray) else raw
+        g = [v / c for v, c in zip(rl, self._cpg, strict=True)]
         lz, lx, ly, rz, rx, ry = self._order
         squeeze = 0.5 * abs(g[ly] - g[ry])
         if self.auto_tare:
@@ -230,6 +265,10 @@ class ForceSensor:
                 self._offsets = self.offsets_g.tolist()
                 self.tare_count += 1
         tared = [v - o for v, o in zip(g, self._offsets, strict=True)]
-        tool = np.array([tared[lx] + tared[rx], tared[ly] + tared[ry], tared[lz] + tared[rz]])
-        sat = tuple(i for i, (v, lim) in enumerate(zip(rl, self._sat, strict=True)) if abs(v) >= lim)
-        return ForceReading(cell_g=np.array(g), tared_g=np.array(tared), tool_g=tool, squeeze_g=squeeze, saturated=sat)
+        tool = (tared[lx] + tared[rx], tared[ly] + tared[ry], tared[lz] + tared[rz])
+        low = self._sat_min  # no channel can saturate when every reading is inside the smallest limit
+        if max(rl) < low and min(rl) > -low:
+            sat: tuple[int, ...] = ()
+        else:
+            sat = tuple(i for i, (v, lim) in enumerate(zip(rl, self._sat, strict=True)) if abs(v) >= lim)
+        return ForceReading(g, tared, tool, squeeze, sat)

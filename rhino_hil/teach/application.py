@@ -28,7 +28,7 @@ import numpy as np
 
 from rhino_hil.control import defaults as td
 from rhino_hil.control import kinematics as kin
-from rhino_hil.control.forces import ForceReading, ForceSensor, task_force
+from rhino_hil.control.forces import ForceReading, ForceSensor, task_force_values
 from rhino_hil.control.impedance import ImpedanceController
 from rhino_hil.control.regulator import GainError
 from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
@@ -203,7 +203,8 @@ class ImpedanceApp:
         reading = self.forces.update(state.cell_raw)
         self._reading = reading
         ctrl = self.ctrl
-        f_task = task_force(reading.tool_n, theta, ctrl.frame, wristrot_rad=float(theta[4]))
+        th = theta.tolist()
+        f_task = np.array(task_force_values(reading.tool_n_values, th, ctrl.frame, wristrot_rad=th[4]))
         self._f_task = f_task
         if not state.enabled or self.trip is not None:
             self._enable_wait -= 1
@@ -223,7 +224,7 @@ class ImpedanceApp:
             self.motion.advance(t, dt, self.program)
             volts = ctrl.step(theta, f_task)
             task = ctrl.mode == "task"
-            self.supervisor.check(theta, reading.cell_g, reading.tool_g, ctrl.cond if task else None)
+            self.supervisor.check(th, reading.cell_g_values, reading.tool_g_values, ctrl.cond if task else None)
             out = self.supervisor.filter_volts(volts, theta)
         except SafetyTrip as exc:
             if self.trip is None:
@@ -527,9 +528,9 @@ class ImpedanceApp:
         log.append_text(_ROW_FORMAT % (
             st.t_s, st.telemetry_seq, g0.text((int(st.status), int(st.state), st.limits)),
             g1.text(tuple(st.joint_rad.tolist())),
-            *rd.tared_g.tolist(), applied[0], applied[1], applied[2], g2.text((applied[3], applied[4], applied[5])),
+            *rd.tared_g_values, applied[0], applied[1], applied[2], g2.text((applied[3], applied[4], applied[5])),
             cmd[0], cmd[1], cmd[2], g3.text((cmd[3], cmd[4], cmd[5])), g4.text(tuple(ctrl.r.tolist())),
-            *ctrl.x_d.tolist(), g5.text(tuple(ctrl.x.tolist())), *self._f_task.tolist(), *rd.tool_g.tolist(),
+            *ctrl.x_d.tolist(), g5.text(tuple(ctrl.x.tolist())), *self._f_task.tolist(), *rd.tool_g_values,
             g6.text((ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", MOTIONS.index(self.motion.kind),
                      seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None)),
         ))  # fmt: skip
