@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -41,6 +41,28 @@ __all__ = ["MODES", "ImpedanceController"]
 
 MODES: tuple[str, ...] = ("joint", "task")
 """``joint``: PI on joint targets for every motor.  ``task``: Fig. 4-2 for the arm, joint PI for the rest."""
+
+
+class _Floats:
+    """An array attribute kept as floats in ``<name>_values``: the cycle works on floats, readers get an array.
+
+    Reading returns a new array (writing into it changes nothing); assigning stores the values.
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self._store = f"{name}_values"
+
+    @overload
+    def __get__(self, obj: None, objtype: type | None = None) -> _Floats: ...
+    @overload
+    def __get__(self, obj: object, objtype: type | None = None) -> np.ndarray: ...
+    def __get__(self, obj: object | None, objtype: type | None = None) -> np.ndarray | _Floats:
+        if obj is None:
+            return self
+        return np.array(getattr(obj, self._store), dtype=float)
+
+    def __set__(self, obj: object, value: Sequence[float] | np.ndarray) -> None:
+        setattr(obj, self._store, value.tolist() if isinstance(value, np.ndarray) else [float(v) for v in value])
 
 
 class ImpedanceController:
@@ -65,6 +87,29 @@ class ImpedanceController:
     voltage_limit_v
         Output clamp and anti-windup limit (use the device's INFO value).
     """
+
+    theta_rad = _Floats()
+    """Measured joint angles of the last step (motor order)."""
+    f_task = _Floats()
+    """Task-frame force of the last step."""
+    x = _Floats()
+    """Measured pose T(theta) in the active frame."""
+    x_d = _Floats()
+    """Reference-model output x_d (frame units)."""
+    e_x = _Floats()
+    """Task error x_d - T(theta) (zero in joint mode)."""
+    e_theta_rad = _Floats()
+    """Joint errors fed to the PI."""
+    volts = _Floats()
+    """Voltages of the last step (before the supervisor)."""
+
+    theta_rad_values: list[float]
+    f_task_values: Sequence[float]
+    x_values: list[float]
+    x_d_values: list[float]
+    e_x_values: list[float]
+    e_theta_rad_values: list[float]
+    volts_values: list[float]
 
     def __init__(
         self,
@@ -329,28 +374,38 @@ class ImpedanceController:
         SafetyTrip
             ``singular_jacobian`` if ``J`` is exactly singular in task mode.
         """
-        theta = np.array(theta_rad, dtype=float)
-        f = np.array(f_task, dtype=float)
-        self.theta_rad = theta
-        self.f_task = f
-        th = theta.tolist()
-        e = (self.joint_targets_rad - theta).tolist()
+        th = theta_rad.tolist() if isinstance(theta_rad, np.ndarray) else [float(v) for v in theta_rad]
+        f = f_task.tolist() if isinstance(f_task, np.ndarray) else [float(v) for v in f_task]
+        return np.array(self.step_values(th, f))
+
+    def step_values(self, theta_rad: list[float], f_task: Sequence[float]) -> list[float]:
+        """:meth:`step` on floats, for the loop: six joint angles and three force components in, volts out.
+
+        The arguments are kept as :attr:`theta_rad` and :attr:`f_task` (not copied, do not modify
+        them); the result is a new list.
+        """
+        th, f = theta_rad, f_task
+        self.theta_rad_values = th
+        self.f_task_values = f
+        e = [t - q for t, q in zip(self.joint_targets_rad.tolist(), th, strict=True)]
         if self._mode == "task":
-            x_d = self.reference_model.advance(self.r.tolist(), f.tolist())
+            x_d = self.reference_model.advance(self.r.tolist(), f)
             try:
                 x, e_x, e_arm, self.cond = kin.resolve_task_error(th, x_d, self._p_list, self._frame, self.geometry)
             except kin.KinematicsError as exc:
                 raise SafetyTrip("singular_jacobian", str(exc)) from exc
             e[0], e[1], e[2] = e_arm
-            self.x, self.x_d, self.e_x = np.array(x), np.array(x_d), np.array(e_x)
+            self.x_values, self.x_d_values, self.e_x_values = x, x_d[:], e_x
         else:
-            self.x = kin.forward(th, self._frame, self.geometry)
-            self.x_d = self.x
-            self.e_x = np.zeros(3)
+            x = kin.forward_values(th, self._frame, self.geometry)
+            self.x_values = x
+            self.x_d_values = x
+            self.e_x_values = [0.0, 0.0, 0.0]
             self.cond = kin.task_condition(th, self._frame, self.geometry)
-        self.e_theta_rad = np.array(e)
-        self.volts = self.regulator.step(e)
-        return self.volts
+        self.e_theta_rad_values = e
+        volts = self.regulator.step_values(e)
+        self.volts_values = volts
+        return volts
 
     def snapshot(self) -> dict[str, Any]:
         """A picklable, JSON-ready view of the controller state (for logs and clients).

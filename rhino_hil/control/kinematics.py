@@ -42,6 +42,7 @@ __all__ = [
     "cylindrical_to_cartesian",
     "forward",
     "forward_jacobian",
+    "forward_values",
     "inverse",
     "jacobian",
     "jacobian_det",
@@ -177,14 +178,21 @@ def forward(
     geometry
         Arm dimensions.
     """
+    return np.array(forward_values(theta, frame, geometry))
+
+
+def forward_values(
+    theta: Sequence[float] | np.ndarray, frame: str = "cylindrical", geometry: ArmGeometry = XR1_NOMINAL
+) -> list[float]:
+    """:func:`forward` as a list of floats (the loop's path: no array)."""
     phi2, phi1, psi = float(theta[0]), float(theta[1]), float(theta[2])
     d = geometry.link_m
     r = d * (math.sin(phi1) + math.sin(phi2))
     z = geometry.shoulder_height_m + d * (math.cos(phi1) + math.cos(phi2)) - geometry.tool_offset_m
     if frame == "cylindrical":
-        return np.array([r, z, psi])
+        return [r, z, psi]
     if frame == "cartesian":
-        return np.array([r * math.cos(psi), r * math.sin(psi), z])
+        return [r * math.cos(psi), r * math.sin(psi), z]
     raise KinematicsError(f"unknown task frame {frame!r}")
 
 

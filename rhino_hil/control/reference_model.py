@@ -136,12 +136,17 @@ class ReferenceModel:
         self._gains: list[AxisImpedance] = list(gains)
         if len(self._gains) != 3:
             raise GainError(f"expected 3 task axes, got {len(self._gains)}")
-        self._models = [axis_model(g, self.period_s, self._enabled) for g in self._gains]
+        self._set_models([axis_model(g, self.period_s, self._enabled) for g in self._gains])
         self._x = [0.0, 0.0, 0.0]
         self._v = [0.0, 0.0, 0.0]
         self._offset = [0.0, 0.0, 0.0]
         self._r = [0.0, 0.0, 0.0]
         self._f = [0.0, 0.0, 0.0]
+
+    def _set_models(self, models: list[AxisModel]) -> None:
+        """Install the per-axis updates and the plan :meth:`advance` runs (no property look-ups per cycle)."""
+        self._models = models
+        self._plan = [(m.algebraic, m.ad, m.bd) for m in models]
 
     # ----------------------------------------------------------------- state
 
@@ -232,7 +237,7 @@ class ReferenceModel:
         )
         model = axis_model(new, self.period_s, self._enabled)
         self._gains[axis] = new
-        self._models[axis] = model
+        self._set_models([model if i == axis else m for i, m in enumerate(self._models)])
         self._rebase(axis)
 
     def set_gains(self, gains: Sequence[AxisImpedance]) -> None:
@@ -241,14 +246,15 @@ class ReferenceModel:
         if len(gains) != 3:
             raise GainError(f"expected 3 task axes, got {len(gains)}")
         models = [axis_model(g, self.period_s, self._enabled) for g in gains]
-        self._gains, self._models = gains, models
+        self._gains = gains
+        self._set_models(models)
         for i in range(3):
             self._rebase(i)
 
     def set_enabled(self, enabled: bool) -> None:
         """Impedance on or off (off: ``x_d`` blends into ``r``), bumpless."""
         self._enabled = bool(enabled)
-        self._models = [axis_model(g, self.period_s, self._enabled) for g in self._gains]
+        self._set_models([axis_model(g, self.period_s, self._enabled) for g in self._gains])
         for i in range(3):
             self._rebase(i)
 
@@ -268,15 +274,13 @@ class ReferenceModel:
         fl = f.tolist() if isinstance(f, np.ndarray) else [float(v) for v in f]
         return np.array(self.advance(rl, fl))
 
-    def advance(self, r: list[float], f: list[float]) -> list[float]:
-        """:meth:`step` on plain float lists, for the loop; returns the internal list (do not modify)."""
+    def advance(self, r: Sequence[float], f: Sequence[float]) -> list[float]:
+        """:meth:`step` on plain floats, for the loop; returns the internal list (do not modify)."""
         decay = self._decay
         xs, vs, offs, rs, fs = self._x, self._v, self._offset, self._r, self._f
-        for i in range(3):
+        for i, (algebraic, ad, bd) in enumerate(self._plan):
             ri, fi = r[i], f[i]
-            m = self._models[i]
-            ad, bd = m.ad, m.bd
-            if m.algebraic:
+            if algebraic:
                 off = offs[i] * decay
                 offs[i] = off
                 xs[i] = bd[0] * ri + bd[1] * fi + off

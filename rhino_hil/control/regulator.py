@@ -175,6 +175,13 @@ class PIRegulator:
             Voltages in volts (a new array).
         """
         e = error_rad.tolist() if isinstance(error_rad, np.ndarray) else [float(v) for v in error_rad]
+        return np.array(self.step_values(e))
+
+    def step_values(self, e: list[float]) -> list[float]:
+        """:meth:`step` on a list of floats, for the loop: returns the voltages as a new list.
+
+        The list ``e`` is kept as :attr:`last_error_rad` (not copied): do not modify it afterwards.
+        """
         if len(e) != self.n:
             raise GainError(f"expected {self.n} joint errors, got {len(e)}")
         kp, ki, lim = self._kp, self._ki, self._lim
@@ -199,4 +206,4 @@ class PIRegulator:
         self._last_error = e
         self._last_output = out
         self._saturated = sat
-        return np.array(out)
+        return out

@@ -123,7 +123,7 @@ class ImpedanceApp:
         self._build(td.VOLTAGE_LIMIT_V, SupervisorLimits(), ForceSensor(auto_tare=auto_tare))
         self._state: RobotState | None = None
         self._reading: ForceReading | None = None
-        self._f_task = np.zeros(3)
+        self._f_task: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._volts = np.zeros(td.N_JOINTS)
         self._driving = False
         self._enable_wait = 0
@@ -199,39 +199,38 @@ class ImpedanceApp:
         t = state.t_s
         dt = self.period_s if self._t_prev is None else min(max(t - self._t_prev, 0.0), 10.0 * self.period_s)
         self._t_prev = t
-        theta = state.joint_rad
+        th = state.joint_rad.tolist()
         reading = self.forces.update(state.cell_raw)
         self._reading = reading
         ctrl = self.ctrl
-        th = theta.tolist()
-        f_task = np.array(task_force_values(reading.tool_n_values, th, ctrl.frame, wristrot_rad=th[4]))
+        f_task = task_force_values(reading.tool_n_values, th, ctrl.frame, wristrot_rad=th[4])
         self._f_task = f_task
         if not state.enabled or self.trip is not None:
             self._enable_wait -= 1
             if self._driving or (self.motion.kind != "hold" and self._enable_wait <= 0):
                 self.motion.halt("device not enabled" if self.trip is None else "stopped")
             self._driving = False
-            ctrl.reset(theta, f_task)  # hold the measured pose, so that enabling is bumpless
-            self._volts = np.zeros(len(theta))
+            ctrl.reset(th, f_task)  # hold the measured pose, so that enabling is bumpless
+            self._volts = np.zeros(len(th))
             self._log_row(state, reading)
             return self._volts
         if not self._driving:
             if self._enable_wait <= 0:  # enabled by someone else: start from the measured pose
-                ctrl.reset(theta, f_task)
+                ctrl.reset(th, f_task)
             self._driving = True
             self._enable_wait = 0
         try:
             self.motion.advance(t, dt, self.program)
-            volts = ctrl.step(theta, f_task)
+            volts = ctrl.step_values(th, f_task)
             task = ctrl.mode == "task"
             self.supervisor.check(th, reading.cell_g_values, reading.tool_g_values, ctrl.cond if task else None)
-            out = self.supervisor.filter_volts(volts, theta)
+            out = self.supervisor.filter_volts(volts, th)
         except SafetyTrip as exc:
             if self.trip is None:
                 self.trip = exc
                 self._emit("fault", "supervisor", f"safety trip: {exc}", reason=exc.reason, detail=exc.detail)
             self.motion.halt("safety trip")
-            self._volts = np.zeros(len(theta))
+            self._volts = np.zeros(len(th))
             self._log_row(state, reading)
             raise
         self._volts = out
@@ -498,7 +497,7 @@ class ImpedanceApp:
             "tare_pending": self.forces.tare_pending,
             "pose": {"r": r, "z": z, "psi": psi, "x": r * math.cos(psi), "y": r * math.sin(psi)},
             "tool_force_g": rd.tool_g.tolist(), "tool_force_gripper_n": rd.tool_n.tolist(),
-            "tool_force_n": self._f_task.tolist(),
+            "tool_force_n": list(self._f_task),
             "force_magnitude_n": float(np.linalg.norm(rd.tool_n)),
             "force_magnitude_g": float(np.linalg.norm(rd.tool_g)),
         })  # fmt: skip
@@ -530,7 +529,7 @@ class ImpedanceApp:
             g1.text(tuple(st.joint_rad.tolist())),
             *rd.tared_g_values, applied[0], applied[1], applied[2], g2.text((applied[3], applied[4], applied[5])),
             cmd[0], cmd[1], cmd[2], g3.text((cmd[3], cmd[4], cmd[5])), g4.text(tuple(ctrl.r.tolist())),
-            *ctrl.x_d.tolist(), g5.text(tuple(ctrl.x.tolist())), *self._f_task.tolist(), *rd.tool_g_values,
+            *ctrl.x_d_values, g5.text(tuple(ctrl.x_values)), *self._f_task, *rd.tool_g_values,
             g6.text((ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", MOTIONS.index(self.motion.kind),
                      seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None)),
         ))  # fmt: skip
