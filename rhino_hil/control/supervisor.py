@@ -103,6 +103,16 @@ class Supervisor:
         self._lo, self._hi = self._lower.tolist(), self._upper.tolist()
         self._cell_lim = self._cell_limit.tolist()
         self._vl = self._vlim.tolist()
+        # The cycle's fast checks: trip bounds per joint, the smallest limit of each kind (every value
+        # inside it passes without a per-element loop); the detailed loops run only when one may fail.
+        margin = self.limits.joint_trip_margin_rad
+        self._trip_lo = [lo - margin for lo in self._lo]
+        self._trip_hi = [hi + margin for hi in self._hi]
+        self._cell_min = min(self._cell_lim) if self._cell_lim else math.inf
+        self._vl_min = min(self._vl) if self._vl else math.inf
+        n = len(self._vl)
+        self._no_flags: tuple[bool, ...] = (False,) * n
+        self._clamped_key = self._held_key = self._no_flags
         self._trip: SafetyTrip | None = None
         self.trip_count = 0
         """Trips since construction."""
@@ -166,7 +176,26 @@ class Supervisor:
             cond(J) in task mode (:attr:`ImpedanceController.cond`); ``None`` in joint mode.
         """
         self._raise_if_tripped()
-        th = theta_rad.tolist() if isinstance(theta_rad, np.ndarray) else [float(v) for v in theta_rad]
+        th = theta_rad.tolist() if isinstance(theta_rad, np.ndarray) else theta_rad
+        for q, lo, hi in zip(th, self._trip_lo, self._trip_hi, strict=False):
+            if q < lo or q > hi:
+                self._check_joints(th)
+        if cell_g is not None:
+            cells = cell_g.tolist() if isinstance(cell_g, np.ndarray) else cell_g
+            low = self._cell_min
+            if not (max(cells) <= low and min(cells) >= -low):
+                self._check_cells(cells)
+        if tool_g is not None:
+            tool_lim = self.limits.tool_force_limit_g
+            tool = tool_g.tolist() if isinstance(tool_g, np.ndarray) else tool_g
+            if not (max(tool) <= tool_lim and min(tool) >= -tool_lim):
+                for a, g in enumerate(tool):
+                    if abs(g) > tool_lim:
+                        self.trip("tool_force", f"tool force {'xyz'[a]}_g {abs(g):.0f} g, limit {tool_lim:.0f} g")
+        if cond is not None and not cond <= self.limits.cond_limit:
+            self.trip("cond_limit", f"cond(J) = {cond:.1f} exceeds {self.limits.cond_limit:.1f} (near a singularity)")
+
+    def _check_joints(self, th: Sequence[float]) -> None:
         margin = self.limits.joint_trip_margin_rad
         for j, (q, lo, hi) in enumerate(zip(th, self._lo, self._hi, strict=False)):
             if q < lo - margin or q > hi + margin:
@@ -175,20 +204,12 @@ class Supervisor:
                     "joint_limit",
                     f"joint {name} at {q:.3f} rad, soft limits [{lo:.3f}, {hi:.3f}] +- {margin:.3f} rad",
                 )
-        if cell_g is not None:
-            cells = cell_g.tolist() if isinstance(cell_g, np.ndarray) else [float(v) for v in cell_g]
-            for c, (g, lim) in enumerate(zip(cells, self._cell_lim, strict=False)):
-                if abs(g) > lim:
-                    name = td.CELL_NAMES[c] if c < len(td.CELL_NAMES) else str(c)
-                    self.trip("cell_force", f"load cell {name} reads {abs(g):.0f} g, limit {lim:.0f} g")
-        if tool_g is not None:
-            tool_lim = self.limits.tool_force_limit_g
-            tool = tool_g.tolist() if isinstance(tool_g, np.ndarray) else [float(v) for v in tool_g]
-            for a, g in enumerate(tool):
-                if abs(g) > tool_lim:
-                    self.trip("tool_force", f"tool force {'xyz'[a]}_g {abs(g):.0f} g, limit {tool_lim:.0f} g")
-        if cond is not None and not cond <= self.limits.cond_limit:
-            self.trip("cond_limit", f"cond(J) = {cond:.1f} exceeds {self.limits.cond_limit:.1f} (near a singularity)")
+
+    def _check_cells(self, cells: Sequence[float]) -> None:
+        for c, (g, lim) in enumerate(zip(cells, self._cell_lim, strict=False)):
+            if abs(g) > lim:
+                name = td.CELL_NAMES[c] if c < len(td.CELL_NAMES) else str(c)
+                self.trip("cell_force", f"load cell {name} reads {abs(g):.0f} g, limit {lim:.0f} g")
 
     def filter_volts(self, volts: Sequence[float] | np.ndarray, theta_rad: Sequence[float] | np.ndarray) -> np.ndarray:
         """Make a command safe to send: soft-limit hold, then the voltage clamp.
@@ -201,25 +222,47 @@ class Supervisor:
         numpy.ndarray
             The voltages to send, in volts (a new array).
         """
+        return np.array(self.filter_values(volts, theta_rad))
+
+    def filter_values(
+        self, volts: Sequence[float] | np.ndarray, theta_rad: Sequence[float] | np.ndarray
+    ) -> list[float]:
+        """:meth:`filter_volts` returning a new list of floats (the loop's path)."""
         self._raise_if_tripped()
         v = volts.tolist() if isinstance(volts, np.ndarray) else [float(x) for x in volts]
-        th = theta_rad.tolist() if isinstance(theta_rad, np.ndarray) else [float(x) for x in theta_rad]
-        if not all(math.isfinite(x) for x in v):
+        th = theta_rad.tolist() if isinstance(theta_rad, np.ndarray) else theta_rad
+        if not math.isfinite(sum(v)) and not all(math.isfinite(x) for x in v):  # a sum of finite values may overflow
             self.trip("nonfinite_command", f"controller produced {v}")
         n = len(v)
-        held = [False] * n
-        clamped = [False] * n
-        for j in range(min(n, len(th), len(self._lo))):
+        held: list[bool] | None = None
+        lo_l, hi_l = self._lo, self._hi
+        for j in range(min(n, len(th), len(lo_l))):
             q, x = th[j], v[j]
-            if (q >= self._hi[j] and x > 0.0) or (q <= self._lo[j] and x < 0.0):
+            if (q >= hi_l[j] and x > 0.0) or (q <= lo_l[j] and x < 0.0):
                 v[j] = 0.0
+                if held is None:
+                    held = [False] * n
                 held[j] = True
-        for j in range(n):
-            lim = self._vl[j]
-            if v[j] > lim:
-                v[j], clamped[j] = lim, True
-            elif v[j] < -lim:
-                v[j], clamped[j] = -lim, True
-        self.clamped = np.array(clamped, dtype=bool)
-        self.held = np.array(held, dtype=bool)
-        return np.array(v)
+        clamped: list[bool] | None = None
+        low = self._vl_min
+        if not (max(v) <= low and min(v) >= -low):
+            clamped = [False] * n
+            for j in range(n):
+                lim = self._vl[j]
+                if v[j] > lim:
+                    v[j], clamped[j] = lim, True
+                elif v[j] < -lim:
+                    v[j], clamped[j] = -lim, True
+        if n == len(self._no_flags):  # the flag arrays are rebuilt only when they change (all False nearly always)
+            key = self._no_flags if clamped is None else tuple(clamped)
+            if key != self._clamped_key:
+                self.clamped = np.array(key, dtype=bool)
+                self._clamped_key = key
+            key = self._no_flags if held is None else tuple(held)
+            if key != self._held_key:
+                self.held = np.array(key, dtype=bool)
+                self._held_key = key
+        else:
+            self.clamped = np.array(clamped or [False] * n, dtype=bool)
+            self.held = np.array(held or [False] * n, dtype=bool)
+        return v

@@ -224,7 +224,7 @@ class ImpedanceApp:
             volts = ctrl.step_values(th, f_task)
             task = ctrl.mode == "task"
             self.supervisor.check(th, reading.cell_g_values, reading.tool_g_values, ctrl.cond if task else None)
-            out = self.supervisor.filter_volts(volts, th)
+            out = self.supervisor.filter_values(volts, th)
         except SafetyTrip as exc:
             if self.trip is None:
                 self.trip = exc
@@ -233,9 +233,9 @@ class ImpedanceApp:
             self._volts = np.zeros(len(th))
             self._log_row(state, reading)
             raise
-        self._volts = out
+        self._volts = volts_out = np.array(out)
         self._log_row(state, reading)
-        return out
+        return volts_out
 
     # ------------------------------------------------------------------ commands
 
