@@ -15,10 +15,20 @@ not arrived by the time the next TELEMETRY is sent.  In one run:
    ~30 % of a core, polling snapshots at 30 Hz) in the client process, where the
    pendant runs.
 
-Both peers of the baseline get the same scheduling as their counterparts (the
-echo peer asks for real-time like the loop; the echo device stays SCHED_OTHER like
-``virtual-rhino``, or both devices get SCHED_FIFO with ``--device-rt``, standing in
-for a microcontroller).  Every target is a ratio to the baseline of the same run.
+Both peers of the baseline get the same scheduling as their counterparts: the
+echo peer asks for real-time like the loop, and the echo device gets what a spawned
+``virtual-rhino`` gets (SCHED_FIFO where granted, else the best nice:
+:func:`rhino_hil.link.virtual_process.prioritise_device`), standing in for a
+microcontroller; ``--device-rt`` puts both at the loop's SCHED_FIFO priority explicitly.
+Every target is a ratio to the baseline of the same run.
+
+``--handler app`` (issue 16) runs :class:`~rhino_hil.teach.application.ImpedanceApp` in the
+loop phases instead: the writing preset, impedance on, on ``spawn:?scene=table``, driven onto
+the table (a go-to above it, a go-to onto a point below it) until the pen force is in the
+writing band, so the load cells, the reference model, ``J^-1`` and the supervisor work every
+cycle, with the per-cycle log written.  The run adds a phase with the hold handler (its
+``hold_step_p50_us``/``hold_step_p99_us`` are the step baseline) and the in-process
+measurement of :mod:`rhino_hil.benchmarks.app_step` (per-stage breakdown of ``app.step``).
 """
 
 from __future__ import annotations
@@ -32,6 +42,7 @@ import os
 import select
 import statistics
 import sys
+import tempfile
 import threading
 import time
 import tty
@@ -41,7 +52,7 @@ import numpy as np
 
 from protocol.errors import RhinoHilError
 
-__all__ = ["TARGETS", "register", "run_benchmark"]
+__all__ = ["APP_TARGETS", "HANDLERS", "TARGETS", "register", "run_benchmark"]
 
 TARGETS = {
     "rate_within": 0.01,
@@ -51,6 +62,20 @@ TARGETS = {
     "loaded_late_ratio_max": 1.5,
 }
 """Issue 4 targets, as ratios to the same run's baseline (rate: relative error to the requested rate)."""
+APP_TARGETS = {
+    "rate_within": 0.01,
+    "rtt_p50_ratio_max": 2.0,
+    "rtt_p99_ratio_max": 3.0,
+    "loaded_late_ratio_max": 1.5,
+    "step_p50_ratio_max": 1.5,
+    "step_p99_ratio_max": 2.0,
+}
+"""Issue 16 targets with ``--handler app``: device turnaround against the echo, step against the hold handler."""
+HANDLERS = ("hold", "app")
+"""What ``--handler`` runs in the loop phases."""
+APP_HANDLER = "rhino_hil.app:ImpedanceApp"
+CONTACT_TIMEOUT_S = 30.0
+"""Longest wait for each go-to and for the pen force to enter the writing band."""
 UI_FRAME_S = 1.0 / 30.0
 """The pendant's refresh period."""
 _PACKET_LEN = 8  # echo frame: the sequence number in 8 hex digits (no 0x00 inside), then a 0x00 delimiter
@@ -62,7 +87,11 @@ def _echo_device(conn: Any, rate_hz: int, duration_s: float, device_rt: bool) ->
     if device_rt:
         from rhino_hil.loop.ipc import request_realtime
 
-        request_realtime(True)
+        scheduling = request_realtime(True)[1]
+    else:  # what a spawned virtual-rhino gets by default
+        from rhino_hil.link.virtual_process import prioritise_device
+
+        scheduling = prioritise_device(0)
     master, slave = os.openpty()
     tty.setraw(master)
     tty.setraw(slave)
@@ -112,7 +141,7 @@ def _echo_device(conn: Any, rate_hz: int, duration_s: float, device_rt: bool) ->
         k += 1
     elapsed = time.monotonic() - t0
     conn.send({"rtt_us": rtt_us, "late": late, "cycles": cycles, "skipped": skipped, "sent": cycles + 1,
-               "elapsed_s": elapsed})
+               "elapsed_s": elapsed, "device_scheduling": scheduling})
     os.close(master)
     os.close(slave)
 
@@ -167,23 +196,61 @@ def _run_baseline(rate_hz: int, seconds: float, realtime: bool, device_rt: bool)
         "skipped_periods": result["skipped"],
         "realtime": granted[1],
         "realtime_granted": granted[0],
+        "device_scheduling": result["device_scheduling"],
     }
 
 
 # --------------------------------------------------------------------------- the loop
-def _run_loop(rate_hz: int, seconds: float, realtime: bool, device_rt: bool, load: _UiLoad | None) -> dict[str, Any]:
+def _wait_for(client: Any, what: str, ok: Any, timeout_s: float = CONTACT_TIMEOUT_S) -> dict[str, Any]:
+    """Poll snapshots until ``ok(snapshot)``; RuntimeError after ``timeout_s``."""
+    end = time.monotonic() + timeout_s
+    snap: dict[str, Any] = {}
+    while time.monotonic() < end:
+        snap = client.snapshot() or {}
+        if snap and ok(snap):
+            return snap
+        time.sleep(0.05)
+    raise RuntimeError(f"bench loop --handler app: {what} not reached in {timeout_s:g} s "
+                       f"(trip {snap.get('trip')!r}, force {snap.get('tool_force_g')})")
+
+
+def _into_contact(client: Any) -> float:
+    """Drive the app onto the table until f_z is in the writing band (as :mod:`app_step` does); f_z in g."""
+    from rhino_hil.benchmarks.app_step import CONTACT_PROGRAM, WRITING_BAND_G
+
+    lo, hi = WRITING_BAND_G
+    _wait_for(client, "the enabled state", lambda s: s.get("state") == "enabled")
+    client.command("program_set", program=CONTACT_PROGRAM)
+    for index in (0, 1):
+        t_cmd = time.monotonic()  # the loop's snapshots carry the same system-wide monotonic clock
+        client.command("goto", index=index)
+        _wait_for(client, f"waypoint {index}", lambda s, t=t_cmd: s["loop"]["taken_s"] > t and s["motion"] == "hold")
+    snap = _wait_for(client, "the writing band", lambda s: lo <= s["tool_force_g"][2] <= hi)
+    time.sleep(0.5)
+    snap = _wait_for(client, "the writing band after settling", lambda s: lo <= s["tool_force_g"][2] <= hi, 2.0)
+    return float(snap["tool_force_g"][2])
+
+
+def _run_loop(
+    rate_hz: int, seconds: float, realtime: bool, device_rt: bool, load: _UiLoad | None, handler: str = "hold"
+) -> dict[str, Any]:
     from rhino_hil.loop import LoopClient
     from rhino_hil.loop.ipc import RT_PRIORITY
 
-    with LoopClient(
-        f"spawn:?scene=free&rate={rate_hz}", handler="rhino_hil.handlers:HoldHandler", rate_hz=rate_hz,
-        realtime=realtime,
+    app = handler == "app"
+    tmp = tempfile.TemporaryDirectory() if app else contextlib.nullcontext("")
+    with tmp as log_dir, LoopClient(
+        f"spawn:?scene={'table' if app else 'free'}&rate={rate_hz}",
+        handler=APP_HANDLER if app else "rhino_hil.handlers:HoldHandler", rate_hz=rate_hz, realtime=realtime,
+        handler_args={"preset": "writing", "impedance": True, "log_path": os.path.join(log_dir, "cycles.csv")}
+        if app else None,
     ) as client:
+        transport = client.stats()["transport"]
         if device_rt:
-            pid = client.stats()["transport"]["pid"]
-            os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+            os.sched_setscheduler(transport["pid"], os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
         client.enable()
         time.sleep(0.3)
+        f_start = _into_contact(client) if app else math.nan
         client.stats(reset=True)
         if load is not None:
             load.start(client)
@@ -200,6 +267,7 @@ def _run_loop(rate_hz: int, seconds: float, realtime: bool, device_rt: bool, loa
         st = client.stats()
         if load is not None:
             load.stop()
+        f_end = float((client.snapshot() or {}).get("tool_force_g", [math.nan] * 3)[2]) if app else math.nan
         client.disable()
         realtime_text, granted = client.realtime, client.realtime_granted
     return {
@@ -222,6 +290,10 @@ def _run_loop(rate_hz: int, seconds: float, realtime: bool, device_rt: bool, loa
         "rejected_total": st["rejected_total"],
         "realtime": realtime_text,
         "realtime_granted": granted,
+        "device_scheduling": f"SCHED_FIFO priority {RT_PRIORITY} (--device-rt)" if device_rt
+        else transport.get("device_scheduling", "unknown"),
+        "handler": handler,
+        "contact_f_z_g": [f_start, f_end],
     }
 
 
@@ -278,6 +350,7 @@ def run_benchmark(
     load_fraction: float = 0.3,
     realtime: bool = True,
     device_rt: bool = False,
+    handler: str = "hold",
 ) -> dict[str, Any]:
     """Run the four phases ``rounds`` times (``seconds`` each) and return medians, ratios and verdicts.
 
@@ -294,20 +367,30 @@ def run_benchmark(
     realtime
         Ask for SCHED_FIFO in the loop and in the echo peer.
     device_rt
-        Also give both device stand-ins (echo device, ``virtual-rhino``) SCHED_FIFO,
-        like a microcontroller that no other task can delay.
+        Give both device stand-ins (echo device, ``virtual-rhino``) the loop's SCHED_FIFO priority
+        explicitly (by default both get a spawned device's scheduling).
+    handler
+        ``hold`` (the hold handler) or ``app`` (ImpedanceApp writing on the table, plus a hold-handler
+        phase and the in-process per-stage measurement).
     """
+    if handler not in HANDLERS:
+        raise ValueError(f"unknown handler {handler!r}; expected one of {', '.join(HANDLERS)}")
+    app = handler == "app"
     phases: dict[str, list[dict[str, Any]]] = {"baseline": [], "loop": [], "baseline_loaded": [], "loop_loaded": []}
+    if app:
+        phases["hold"] = []
     load = _UiLoad(load_fraction)
     for _ in range(rounds):
         phases["baseline"].append(_run_baseline(rate_hz, seconds, realtime, device_rt))
-        phases["loop"].append(_run_loop(rate_hz, seconds, realtime, device_rt, None))
+        phases["loop"].append(_run_loop(rate_hz, seconds, realtime, device_rt, None, handler))
+        if app:
+            phases["hold"].append(_run_loop(rate_hz, seconds, realtime, device_rt, None, "hold"))
         load.start()
         try:
             phases["baseline_loaded"].append(_run_baseline(rate_hz, seconds, realtime, device_rt))
         finally:
             load.stop()
-        phases["loop_loaded"].append(_run_loop(rate_hz, seconds, realtime, device_rt, load))
+        phases["loop_loaded"].append(_run_loop(rate_hz, seconds, realtime, device_rt, load, handler))
 
     def med(phase: str, key: str) -> float:
         return float(statistics.median(float(r[key]) for r in phases[phase]))
@@ -330,9 +413,16 @@ def run_benchmark(
         "baseline_loaded_late_fraction": med("baseline_loaded", "late_fraction"),
         "baseline_loaded_rtt_p50_us": med("baseline_loaded", "rtt_p50_us"),
         "baseline_loaded_rtt_p99_us": med("baseline_loaded", "rtt_p99_us"),
+        "step_p50_us": med("loop", "step_p50_us"),
+        "step_p99_us": med("loop", "step_p99_us"),
+        "loaded_step_p50_us": med("loop_loaded", "step_p50_us"),
+        "loaded_step_p99_us": med("loop_loaded", "step_p99_us"),
+        "handler": handler,
         "realtime_granted": bool(phases["loop"][0]["realtime_granted"]),
         "realtime": phases["loop"][0]["realtime"],
         "device_realtime": device_rt,
+        "device_scheduling": phases["loop"][0]["device_scheduling"],
+        "baseline_device_scheduling": phases["baseline"][0]["device_scheduling"],
         "ui_load_core_fraction": load.cpu_s / load.wall_s if load.wall_s else 0.0,
         "requested_rate_hz": rate_hz,
         "seconds_per_phase": seconds,
@@ -345,17 +435,44 @@ def run_benchmark(
         "late": _ratio(out["late_fraction"], out["baseline_late_fraction"]),
         "rtt_p50": _ratio(out["rtt_p50_us"], out["baseline_rtt_p50_us"]),
         "rtt_p99": _ratio(out["rtt_p99_us"], out["baseline_rtt_p99_us"]),
+        "loaded_rate": out["loaded_rate_hz"] / rate_hz,
         "loaded_late": _ratio(out["loaded_late_fraction"], out["baseline_loaded_late_fraction"]),
     }
+    if app:
+        out["hold_step_p50_us"] = med("hold", "step_p50_us")
+        out["hold_step_p99_us"] = med("hold", "step_p99_us")
+        out["hold_rtt_p50_us"] = med("hold", "rtt_p50_us")
+        out["hold_rtt_p99_us"] = med("hold", "rtt_p99_us")
+        out["contact_f_z_g"] = [r["contact_f_z_g"] for p in ("loop", "loop_loaded") for r in phases[p]]
+        ratios["step_p50"] = _ratio(out["step_p50_us"], out["hold_step_p50_us"])
+        ratios["step_p99"] = _ratio(out["step_p99_us"], out["hold_step_p99_us"])
+        from rhino_hil.benchmarks.app_step import run_app_step
+
+        inproc = run_app_step(cycles=3000, rounds=3)
+        out["stages_p50_us"] = inproc.pop("stages_p50_us")
+        out["inprocess"] = inproc
+        t = APP_TARGETS
+        met = {
+            "rate": abs(ratios["rate"] - 1.0) <= t["rate_within"],
+            "rtt_p50": ratios["rtt_p50"] <= t["rtt_p50_ratio_max"],
+            "rtt_p99": ratios["rtt_p99"] <= t["rtt_p99_ratio_max"],
+            "loaded_rate": abs(ratios["loaded_rate"] - 1.0) <= t["rate_within"],
+            "loaded_late": ratios["loaded_late"] <= t["loaded_late_ratio_max"],
+            "step_p50": ratios["step_p50"] <= t["step_p50_ratio_max"],
+            "step_p99": ratios["step_p99"] <= t["step_p99_ratio_max"],
+        }
+        out["targets"] = dict(APP_TARGETS)
+    else:
+        met = {
+            "rate": abs(ratios["rate"] - 1.0) <= TARGETS["rate_within"],
+            "late": ratios["late"] <= TARGETS["late_ratio_max"],
+            "rtt_p50": ratios["rtt_p50"] <= TARGETS["rtt_p50_ratio_max"],
+            "rtt_p99": ratios["rtt_p99"] <= TARGETS["rtt_p99_ratio_max"],
+            "loaded_late": ratios["loaded_late"] <= TARGETS["loaded_late_ratio_max"],
+        }
+        out["targets"] = dict(TARGETS)
     out["ratios"] = ratios
-    out["targets_met"] = {
-        "rate": abs(ratios["rate"] - 1.0) <= TARGETS["rate_within"],
-        "late": ratios["late"] <= TARGETS["late_ratio_max"],
-        "rtt_p50": ratios["rtt_p50"] <= TARGETS["rtt_p50_ratio_max"],
-        "rtt_p99": ratios["rtt_p99"] <= TARGETS["rtt_p99_ratio_max"],
-        "loaded_late": ratios["loaded_late"] <= TARGETS["loaded_late_ratio_max"],
-    }
-    out["targets"] = dict(TARGETS)
+    out["targets_met"] = met
     out["phases"] = phases
     return out
 
@@ -377,18 +494,36 @@ def _print_table(r: dict[str, Any]) -> None:
         print(f"{name:<18}{rate:>10.1f}{late * 100:>9.2f}{p50:>12.0f}{p99:>12.0f}")
     print(f"device telemetry rate in the loop phase {r['device_telemetry_rate_hz']:.1f} Hz (the loop answers only "
           f"the newest of frames that arrive together); link losses {r['link_losses']}")
+    print(f"device scheduling: {r['device_scheduling']}; echo device: {r['baseline_device_scheduling']}; "
+          f"handler {r['handler']}, step p50 {r['step_p50_us']:.0f} us p99 {r['step_p99_us']:.0f} us")
     ratios, met = r["ratios"], r["targets_met"]
     print("targets (ratio to the baseline of this run):")
     print(f"  rate        {ratios['rate']:.4f} of requested (within 1 %)  {'ok' if met['rate'] else 'MISSED'}")
-    for key, limit in (("late", "1.5"), ("rtt_p50", "1.5"), ("rtt_p99", "2.0"), ("loaded_late", "1.5")):
+    if r["handler"] == "app":
+        print(f"  loaded_rate {ratios['loaded_rate']:.4f} of requested (within 1 %)  "
+              f"{'ok' if met['loaded_rate'] else 'MISSED'}")
+        limits: tuple[tuple[str, str], ...] = (
+            ("rtt_p50", "2.0"), ("rtt_p99", "3.0"), ("loaded_late", "1.5"), ("step_p50", "1.5"), ("step_p99", "2.0"),
+        )
+        print(f"  hold handler step p50 {r['hold_step_p50_us']:.0f} us p99 {r['hold_step_p99_us']:.0f} us; "
+              f"pen force {r['contact_f_z_g']} g")
+    else:
+        limits = (("late", "1.5"), ("rtt_p50", "1.5"), ("rtt_p99", "2.0"), ("loaded_late", "1.5"))
+    for key, limit in limits:
         print(f"  {key:<11} {ratios[key]:.2f}x (<= {limit}x)  {'ok' if met[key] else 'MISSED'}")
+    if "stages_p50_us" in r:
+        inproc = r["inprocess"]
+        print(f"in process (lockstep, in contact): app.step p50 {inproc['step_p50_us']:.1f} us p99 "
+              f"{inproc['step_p99_us']:.1f} us, hold handler p50 {inproc['hold_step_p50_us']:.1f} us; stages p50 us:")
+        print("  " + ", ".join(f"{k} {v:.1f}" for k, v in r["stages_p50_us"].items()))
     print(f"UI load burned {r['ui_load_core_fraction'] * 100:.0f} % of a core in the client process. "
           "The machine is shared: repeat runs differ; compare ratios, not absolute numbers.")
 
 
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``rhino-hil bench loop``."""
-    result = run_benchmark(args.rate, args.seconds, args.rounds, args.load, not args.no_realtime, args.device_rt)
+    result = run_benchmark(args.rate, args.seconds, args.rounds, args.load, not args.no_realtime, args.device_rt,
+                           args.handler)
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         print()
@@ -405,6 +540,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--rounds", type=int, default=1, metavar="N", help="repeat the four phases, report medians")
     p.add_argument("--load", type=float, default=0.3, metavar="F", help="UI load as a share of a core (default 0.3)")
     p.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO")
-    p.add_argument("--device-rt", action="store_true", help="give both device stand-ins SCHED_FIFO too")
+    p.add_argument("--device-rt", action="store_true",
+                   help="give both device stand-ins the loop's SCHED_FIFO priority explicitly")
+    p.add_argument("--handler", choices=HANDLERS, default="hold",
+                   help="hold: the hold handler (default); app: ImpedanceApp writing on the table")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=run)

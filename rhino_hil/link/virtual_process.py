@@ -28,6 +28,7 @@ __all__ = [
     "VirtualRhinoProcess",
     "argv_from_options",
     "device_argv",
+    "prioritise_device",
 ]
 
 DEVICE_RT_PRIORITY = 20
@@ -39,6 +40,14 @@ DEVICE_NICE_FALLBACK = -10
 
 START_TIMEOUT_S = 15.0
 """How long to wait for the ``PTY ...`` line (Python start-up on a loaded machine)."""
+
+
+def prioritise_device(pid: int = 0) -> str:
+    """Give process ``pid`` (0: this one) a spawned device's scheduling; the scheduling in words.
+
+    For stand-ins that must be scheduled like the device (the loop benchmark's echo device).
+    """
+    return VirtualRhinoProcess._prioritise(pid)
 
 
 def _set_pdeathsig() -> None:  # pragma: no cover - runs in the child between fork and exec
