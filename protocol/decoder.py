@@ -30,7 +30,9 @@ queued in ``Decoder.rejects`` so that a device can answer them with NAK
 Speed: TELEMETRY, the loop's clock, takes an inlined path (one ``struct`` call
 for the payload, wrapped by :meth:`Telemetry.from_flat` without copying);
 ``rhino-hil bench codec`` measures it against a bare struct + CRC + COBS floor
-and against pymavlink.
+and against pymavlink.  SET_VOLTAGES, the device's every-cycle message, has the
+same kind of path (one ``unpack_from`` on the frame, no payload slice,
+:meth:`SetVoltages.from_values`); both give exactly what the general path gives.
 """
 
 from __future__ import annotations
@@ -49,11 +51,14 @@ from .messages import (
     HOST_TO_DEVICE,
     MESSAGE_CLASSES,
     PROTOCOL_MAJOR,
+    SET_VOLTAGES_MAX_MOTORS,
     TELEMETRY_FIXED_SIZE,
     Message,
     MsgType,
     PayloadError,
+    SetVoltages,
     Telemetry,
+    _sv_struct,
     _tlm_struct,
 )
 
@@ -90,6 +95,8 @@ _crc_hqx = binascii.crc_hqx
 
 
 _from_flat = Telemetry.from_flat
+_SET_VOLTAGES = int(MsgType.SET_VOLTAGES)
+_sv_from_values = SetVoltages.from_values
 
 
 def _tlm_unpack_none(raw: bytes, offset: int) -> tuple[Any, ...]:  # pragma: no cover - replaced before use
@@ -212,6 +219,9 @@ class Decoder:
         self._buf = tail
         parsers = self._parsers
         tlm_type = _TELEMETRY if _TELEMETRY in parsers else -1
+        sv_type = _SET_VOLTAGES if _SET_VOLTAGES in parsers else -1
+        sv_n = -1
+        sv_unpack: Callable[[bytes, int], tuple[Any, ...]] = _tlm_unpack_none
         tlm_layouts = _TLM_UNPACK
         track = self._track
         last = self._last_seq
@@ -261,6 +271,18 @@ class Decoder:
                 mtype = tlm_type
                 seq = raw[2] | (raw[3] << 8)
                 msg: Message = _from_flat(unpack(raw, HEADER_SIZE))
+            elif raw[1] == sv_type and raw[0] == PROTOCOL_MAJOR:
+                # Fast path for the device's every-cycle message (the rules of SetVoltages.unpack).
+                mtype = sv_type
+                seq = raw[2] | (raw[3] << 8)
+                if n != sv_n:
+                    nm, odd = divmod(n - MIN_RAW_SIZE - 4, 2)
+                    if nm < 1 or odd or nm > SET_VOLTAGES_MAX_MOTORS:
+                        self._reject("length", mtype, seq)
+                        continue
+                    sv_n, sv_unpack = n, _sv_struct(nm).unpack_from
+                vals = sv_unpack(raw, HEADER_SIZE)
+                msg = _sv_from_values(vals[0], vals[1:])
             else:
                 version, mtype, seq = _HEADER_UNPACK(raw)
                 parse = parsers.get(mtype) if version == PROTOCOL_MAJOR else None

@@ -420,6 +420,14 @@ class SetVoltages:
         vals = _sv_struct(n).unpack(payload)
         return cls(vals[0], vals[1:])
 
+    @classmethod
+    def from_values(cls, telemetry_seq: int, voltages_mv: tuple[int, ...]) -> SetVoltages:
+        """Wrap already unpacked fields without the constructor (the decoder's fast path; no checks)."""
+        self = _object_new(cls)
+        _object_setattr(self, "telemetry_seq", telemetry_seq)
+        _object_setattr(self, "voltages_mv", voltages_mv)
+        return self
+
 
 # --- 4.9 PING / PONG -----------------------------------------------------------
 @dataclass(frozen=True, slots=True)
@@ -638,6 +646,7 @@ class Telemetry:
 
 
 _object_new = object.__new__
+_object_setattr = object.__setattr__
 
 
 def message_fields(message: object) -> tuple[str, ...]:
