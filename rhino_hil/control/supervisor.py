@@ -19,6 +19,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from operator import le, lt
 from typing import Any, NoReturn
 
 import numpy as np
@@ -103,12 +104,11 @@ class Supervisor:
         self._lo, self._hi = self._lower.tolist(), self._upper.tolist()
         self._cell_lim = self._cell_limit.tolist()
         self._vl = self._vlim.tolist()
-        # The cycle's fast checks: trip bounds per joint, the smallest limit of each kind (every value
-        # inside it passes without a per-element loop); the detailed loops run only when one may fail.
+        # The cycle's fast checks: trip bounds per joint, the smallest voltage limit (every value inside
+        # it passes without a per-element loop); the detailed loops run only when one may fail.
         margin = self.limits.joint_trip_margin_rad
         self._trip_lo = [lo - margin for lo in self._lo]
         self._trip_hi = [hi + margin for hi in self._hi]
-        self._cell_min = min(self._cell_lim) if self._cell_lim else math.inf
         self._vl_min = min(self._vl) if self._vl else math.inf
         n = len(self._vl)
         self._no_flags: tuple[bool, ...] = (False,) * n
@@ -177,13 +177,13 @@ class Supervisor:
         """
         self._raise_if_tripped()
         th = theta_rad.tolist() if isinstance(theta_rad, np.ndarray) else theta_rad
-        for q, lo, hi in zip(th, self._trip_lo, self._trip_hi, strict=False):
-            if q < lo or q > hi:
-                self._check_joints(th)
+        # map() compares element by element in C; the detailed loop runs only if one may fail (a NaN
+        # fails these comparisons too, and the detailed loop lets it pass as it always did).
+        if not (all(map(le, self._trip_lo, th)) and all(map(le, th, self._trip_hi))):
+            self._check_joints(th)
         if cell_g is not None:
             cells = cell_g.tolist() if isinstance(cell_g, np.ndarray) else cell_g
-            low = self._cell_min
-            if not (max(cells) <= low and min(cells) >= -low):
+            if not all(map(le, map(abs, cells), self._cell_lim)):
                 self._check_cells(cells)
         if tool_g is not None:
             tool_lim = self.limits.tool_force_limit_g
@@ -236,7 +236,8 @@ class Supervisor:
         n = len(v)
         held: list[bool] | None = None
         lo_l, hi_l = self._lo, self._hi
-        for j in range(min(n, len(th), len(lo_l))):
+        inside = all(map(lt, lo_l, th)) and all(map(lt, th, hi_l))  # no joint at a soft limit: nothing to hold
+        for j in range(0 if inside else min(n, len(th), len(lo_l))):
             q, x = th[j], v[j]
             if (q >= hi_l[j] and x > 0.0) or (q <= lo_l[j] and x < 0.0):
                 v[j] = 0.0
