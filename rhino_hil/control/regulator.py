@@ -17,6 +17,7 @@ the integral to the voltage limit.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from operator import le
 
 import numpy as np
 
@@ -187,6 +188,16 @@ class PIRegulator:
         kp, ki, lim = self._kp, self._ki, self._lim
         integral = self._integral
         t = self.period_s
+        # Nothing saturated (the normal case): the loop below reduces to these two lines, computed here
+        # element-wise in C with the same operations in the same order.
+        cands = [i + k * t * x for i, k, x in zip(integral, ki, e, strict=True)]
+        outs = [p * x + c for p, x, c in zip(kp, e, cands, strict=True)]
+        if all(map(le, map(abs, outs), lim)) and all(map(le, map(abs, cands), lim)):
+            self._integral = cands
+            self._last_error = e
+            self._last_output = outs
+            self._saturated = [False] * self.n
+            return outs
         aw = self.anti_windup
         out = [0.0] * self.n
         sat = [False] * self.n
