@@ -229,7 +229,7 @@ class Supervisor:
     ) -> list[float]:
         """:meth:`filter_volts` returning a new list of floats (the loop's path)."""
         self._raise_if_tripped()
-        v = volts.tolist() if isinstance(volts, np.ndarray) else [float(x) for x in volts]
+        v = volts.tolist() if isinstance(volts, np.ndarray) else list(map(float, volts))
         th = theta_rad.tolist() if isinstance(theta_rad, np.ndarray) else theta_rad
         if not math.isfinite(sum(v)) and not all(math.isfinite(x) for x in v):  # a sum of finite values may overflow
             self.trip("nonfinite_command", f"controller produced {v}")

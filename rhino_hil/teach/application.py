@@ -64,9 +64,10 @@ tool force; ``cell*_g`` are tared; ``motion`` is 0 hold, 1 jog, 2 goto, 3 run.""
 # reference, the wrist motors) are formatted only when they change (datalog.GroupText, "%s" here).
 _G = DEFAULT_FORMAT
 _ROW_GROUPS = (3, 6, 3, 3, 3, 3, 8)
-"""Sizes of the cached groups in row order: status/state/limits, q, applied 3-5, cmd 3-5, r, x, the flags."""
+"""Sizes of the cached groups in row order: status/state/limits, q, applied 3-5, cmd 3-5, r, x, the flags.
+``telemetry_seq`` (a u32) is formatted with ``%d``, the same text as ``%.10g`` gives below 1e10."""
 _ROW_FORMAT = ",".join([
-    _G, _G, "%s", "%s", *[_G] * 6, *[_G] * 3, "%s", *[_G] * 3, "%s", "%s", *[_G] * 3, "%s", *[_G] * 6, "%s",
+    _G, "%d", "%s", "%s", *[_G] * 6, *[_G] * 3, "%s", *[_G] * 3, "%s", "%s", *[_G] * 3, "%s", *[_G] * 6, "%s",
 ]) + "\n"  # fmt: skip
 assert _ROW_FORMAT.count("%") == len(LOG_COLUMNS) - sum(_ROW_GROUPS) + len(_ROW_GROUPS)
 
