@@ -84,6 +84,10 @@ class ForceReading(NamedTuple):
         return (t[0] * G_TO_N, t[1] * G_TO_N, t[2] * G_TO_N)
 
 
+_new_reading = tuple.__new__
+"""Builds a :class:`ForceReading` from its five fields in order without the Python-level ``__new__``."""
+
+
 def task_force(
     tool_gripper: Sequence[float] | np.ndarray,
     theta_rad: Sequence[float] | np.ndarray,
@@ -271,4 +275,4 @@ class ForceSensor:
             sat: tuple[int, ...] = ()
         else:
             sat = tuple(i for i, (v, lim) in enumerate(zip(rl, self._sat, strict=True)) if abs(v) >= lim)
-        return ForceReading(g, tared, tool, squeeze, sat)
+        return _new_reading(ForceReading, (g, tared, tool, squeeze, sat))
