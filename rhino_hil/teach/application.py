@@ -213,7 +213,7 @@ class ImpedanceApp:
             self._driving = False
             ctrl.reset(th, f_task)  # hold the measured pose, so that enabling is bumpless
             self._volts = np.zeros(len(th))
-            self._log_row(state, reading)
+            self._log_row(state, reading, th, [0.0] * len(th))
             return self._volts
         if not self._driving:
             if self._enable_wait <= 0:  # enabled by someone else: start from the measured pose
@@ -232,10 +232,10 @@ class ImpedanceApp:
                 self._emit("fault", "supervisor", f"safety trip: {exc}", reason=exc.reason, detail=exc.detail)
             self.motion.halt("safety trip")
             self._volts = np.zeros(len(th))
-            self._log_row(state, reading)
+            self._log_row(state, reading, th, [0.0] * len(th))
             raise
         self._volts = volts_out = np.array(out)
-        self._log_row(state, reading)
+        self._log_row(state, reading, th, out)
         return volts_out
 
     # ------------------------------------------------------------------ commands
@@ -515,7 +515,7 @@ class ImpedanceApp:
 
     # ------------------------------------------------------------------ log
 
-    def _log_row(self, st: RobotState, rd: ForceReading) -> None:
+    def _log_row(self, st: RobotState, rd: ForceReading, q: list[float], cmd: list[float]) -> None:
         log = self.log
         if log is None:
             return
@@ -524,10 +524,9 @@ class ImpedanceApp:
         seg_index, contact = self.motion.contact_expected(self.program)
         cond = ctrl.cond
         applied = st.applied_v.tolist()
-        cmd = self._volts.tolist()
         log.append_text(_ROW_FORMAT % (
             st.t_s, st.telemetry_seq, g0.text((int(st.status), int(st.state), st.limits)),
-            g1.text(tuple(st.joint_rad.tolist())),
+            g1.text(tuple(q)),
             *rd.tared_g_values, applied[0], applied[1], applied[2], g2.text((applied[3], applied[4], applied[5])),
             cmd[0], cmd[1], cmd[2], g3.text((cmd[3], cmd[4], cmd[5])), g4.text(tuple(ctrl.r.tolist())),
             *ctrl.x_d_values, g5.text(tuple(ctrl.x_values)), *self._f_task, *rd.tool_g_values,
