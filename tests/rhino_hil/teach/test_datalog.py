@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import random
 import subprocess
 import sys
 from pathlib import Path
@@ -12,7 +13,7 @@ import pytest
 
 from protocol.errors import FileFormatError
 from rhino_hil.cli import main
-from rhino_hil.teach.datalog import CsvLog, export_log, read_log
+from rhino_hil.teach.datalog import DEFAULT_FORMAT, CsvLog, GroupText, export_log, read_log
 
 COLS = ("t_s", "seq", "fz_g")
 
@@ -103,3 +104,25 @@ def test_log_export_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert (tmp_path / "run.npz").exists()
     assert main(["log", "export", str(tmp_path / "missing.csv")]) == 1
     assert "cannot read log" in capsys.readouterr().err
+
+
+def test_group_text_is_the_plain_format_of_its_values() -> None:
+    rng = random.Random(3)
+    group = GroupText(3)
+    plain = ",".join([DEFAULT_FORMAT] * 3)
+    values = (0.0, 1.0, 2.0)
+    for _ in range(500):
+        if rng.random() < 0.5:  # repeat, or change one value
+            values = tuple(rng.choice((v, rng.uniform(-1e6, 1e6), float(rng.randint(-5, 5)), 2**32 - 1.0))
+                           for v in values)
+        assert group.text(values) == plain % values
+
+
+def test_append_text_counts_and_flushes_like_append(tmp_path: Path) -> None:
+    log = CsvLog(tmp_path / "t.csv", ("a_s", "b"), block_rows=2)
+    log.append((1.5, 2))
+    log.append_text("2.5,3\n")
+    log.append_text("3.5,4\n")
+    assert log.rows == 3
+    log.close()
+    np.testing.assert_array_equal(read_log(tmp_path / "t.csv").data, [[1.5, 2], [2.5, 3], [3.5, 4]])
