@@ -50,7 +50,9 @@ CONTACT_PROGRAM: dict[str, Any] = {
         {"name": "above", "r_m": 0.27, "z_m": 0.085, "psi_rad": 0.0},
         # 10 mm below the lowest table the scene allows (0.05 - 0.0254 m): the writing preset's
         # design point (defaults: K_z 20 N/m gives 20-150 g over the uncertainty).
-        {"name": "on the table", "r_m": 0.27, "z_m": 0.0146, "psi_rad": 0.0, "speed_mm_s": 30.0, "contact": True},
+        # Down at 10 mm/s: an impact at that speed peaked at 97 g (measured, rhino_hil.headless.scenarios);
+        # faster, a late loop under load can hit the tool-force limit.
+        {"name": "on the table", "r_m": 0.27, "z_m": 0.0146, "psi_rad": 0.0, "speed_mm_s": 10.0, "contact": True},
     ],
 }  # fmt: skip
 """Above the table, then onto it with the writing preset (the go-to targets of the benchmark)."""

@@ -240,7 +240,7 @@ def _run_loop(
     app = handler == "app"
     tmp = tempfile.TemporaryDirectory() if app else contextlib.nullcontext("")
     with tmp as log_dir, LoopClient(
-        f"spawn:?scene={'table' if app else 'free'}&rate={rate_hz}",
+        f"spawn:?scene={'table&seed=1' if app else 'free'}&rate={rate_hz}",  # seed: the in-process run's table
         handler=APP_HANDLER if app else "rhino_hil.handlers:HoldHandler", rate_hz=rate_hz, realtime=realtime,
         handler_args={"preset": "writing", "impedance": True, "log_path": os.path.join(log_dir, "cycles.csv")}
         if app else None,
