@@ -222,8 +222,17 @@ def _into_contact(client: Any) -> float:
     _wait_for(client, "the enabled state", lambda s: s.get("state") == "enabled")
     client.command("program_set", program=CONTACT_PROGRAM)
     for index in (0, 1):
-        t_cmd = time.monotonic()  # the loop's snapshots carry the same system-wide monotonic clock
-        client.command("goto", index=index)
+        for attempt in range(3):
+            try:
+                t_cmd = time.monotonic()  # the loop's snapshots carry the same system-wide monotonic clock
+                client.command("goto", index=index)
+                break
+            except RhinoHilError:  # a link loss on the loaded machine disabled the device: enable again
+                if attempt == 2:
+                    raise
+                client.enable()
+                _wait_for(client, "the enabled state", lambda s: s.get("state") == "enabled")
+                time.sleep(0.2)
         _wait_for(client, f"waypoint {index}", lambda s, t=t_cmd: s["loop"]["taken_s"] > t and s["motion"] == "hold")
     snap = _wait_for(client, "the writing band", lambda s: lo <= s["tool_force_g"][2] <= hi)
     time.sleep(0.5)
