@@ -235,8 +235,8 @@ def _into_contact(client: Any) -> float:
                 time.sleep(0.2)
         _wait_for(client, f"waypoint {index}", lambda s, t=t_cmd: s["loop"]["taken_s"] > t and s["motion"] == "hold")
     snap = _wait_for(client, "the writing band", lambda s: lo <= s["tool_force_g"][2] <= hi)
-    time.sleep(0.5)
-    snap = _wait_for(client, "the writing band after settling", lambda s: lo <= s["tool_force_g"][2] <= hi, 2.0)
+    time.sleep(1.0)  # the touch-down transient (the loop runs late now and then on a loaded machine)
+    snap = _wait_for(client, "the writing band after settling", lambda s: lo <= s["tool_force_g"][2] <= hi, 10.0)
     return float(snap["tool_force_g"][2])
 
 
