@@ -17,6 +17,7 @@ the integral to the voltage limit.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from operator import le
 
 import numpy as np
 
@@ -175,11 +176,28 @@ class PIRegulator:
             Voltages in volts (a new array).
         """
         e = error_rad.tolist() if isinstance(error_rad, np.ndarray) else [float(v) for v in error_rad]
+        return np.array(self.step_values(e))
+
+    def step_values(self, e: list[float]) -> list[float]:
+        """:meth:`step` on a list of floats, for the loop: returns the voltages as a new list.
+
+        The list ``e`` is kept as :attr:`last_error_rad` (not copied): do not modify it afterwards.
+        """
         if len(e) != self.n:
             raise GainError(f"expected {self.n} joint errors, got {len(e)}")
         kp, ki, lim = self._kp, self._ki, self._lim
         integral = self._integral
         t = self.period_s
+        # Nothing saturated (the normal case): the loop below reduces to these two lines, computed here
+        # element-wise in C with the same operations in the same order.
+        cands = [i + k * t * x for i, k, x in zip(integral, ki, e, strict=True)]
+        outs = [p * x + c for p, x, c in zip(kp, e, cands, strict=True)]
+        if all(map(le, map(abs, outs), lim)) and all(map(le, map(abs, cands), lim)):
+            self._integral = cands
+            self._last_error = e
+            self._last_output = outs
+            self._saturated = [False] * self.n
+            return outs
         aw = self.anti_windup
         out = [0.0] * self.n
         sat = [False] * self.n
@@ -199,4 +217,4 @@ class PIRegulator:
         self._last_error = e
         self._last_output = out
         self._saturated = sat
-        return np.array(out)
+        return out

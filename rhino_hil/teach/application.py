@@ -29,14 +29,14 @@ import numpy as np
 from rhino_hil.control import defaults as td
 from rhino_hil.control import kinematics as kin
 from rhino_hil.control.following import FollowingLimits, MotionWatch
-from rhino_hil.control.forces import ForceReading, ForceSensor, task_force
+from rhino_hil.control.forces import ForceReading, ForceSensor, task_force_values
 from rhino_hil.control.impedance import ImpedanceController
 from rhino_hil.control.regulator import GainError
 from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import HandshakeError, ProgramError, SafetyTrip
 from rhino_hil.loop.contract import EventKind, LoopEvent, RobotState
-from rhino_hil.teach.datalog import CsvLog
+from rhino_hil.teach.datalog import DEFAULT_FORMAT, CsvLog, GroupText
 from rhino_hil.teach.motion import MOTIONS, CommandError, Motion
 from rhino_hil.teach.program import Program, Waypoint, load_program, program_from_dict
 from rhino_hil.teach.snapshot import AppSnapshot, AxisGains, Forces, Pose, ReferenceView, SupervisorView
@@ -61,6 +61,17 @@ LOG_COLUMNS: tuple[str, ...] = (
 """Per-cycle log columns.  Task vectors are in the active frame (``frame_cartesian`` says which):
 ``r`` the reference, ``xd`` the reference-model output, ``x`` the measured pose T(theta), ``f`` the
 tool force; ``cell*_g`` are tared; ``motion`` is 0 hold, 1 jog, 2 goto, 3 run."""
+
+# The log row's text: groups of columns that often repeat from cycle to cycle (flags, joints at rest, the
+# reference, the wrist motors) are formatted only when they change (datalog.GroupText, "%s" here).
+_G = DEFAULT_FORMAT
+_ROW_GROUPS = (3, 6, 3, 3, 3, 3, 8)
+"""Sizes of the cached groups in row order: status/state/limits, q, applied 3-5, cmd 3-5, r, x, the flags.
+``telemetry_seq`` (a u32) is formatted with ``%d``, the same text as ``%.10g`` gives below 1e10."""
+_ROW_FORMAT = ",".join([
+    _G, "%d", "%s", "%s", *[_G] * 6, *[_G] * 3, "%s", *[_G] * 3, "%s", "%s", *[_G] * 3, "%s", *[_G] * 6, "%s",
+]) + "\n"  # fmt: skip
+assert _ROW_FORMAT.count("%") == len(LOG_COLUMNS) - sum(_ROW_GROUPS) + len(_ROW_GROUPS)
 
 
 class ImpedanceApp:
@@ -119,13 +130,13 @@ class ImpedanceApp:
         self._build(td.VOLTAGE_LIMIT_V, SupervisorLimits(), ForceSensor(auto_tare=auto_tare))
         self._state: RobotState | None = None
         self._reading: ForceReading | None = None
-        self._f_task = np.zeros(3)
+        self._f_task: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._volts = np.zeros(td.N_JOINTS)
         self._driving = False
         self._enable_wait = 0
         self._t_prev: float | None = None
         self.trip: SafetyTrip | None = None
-        self._row = np.zeros(len(LOG_COLUMNS))
+        self._row_groups = [GroupText(n) for n in _ROW_GROUPS]
         self._atexit = False
 
     def _build(self, voltage_limit_v: float, limits: SupervisorLimits, forces: ForceSensor) -> None:
@@ -214,11 +225,11 @@ class ImpedanceApp:
         t = state.t_s
         dt = self.period_s if self._t_prev is None else min(max(t - self._t_prev, 0.0), 10.0 * self.period_s)
         self._t_prev = t
-        theta = state.joint_rad
+        th = state.joint_rad.tolist()
         reading = self.forces.update(state.cell_raw)
         self._reading = reading
         ctrl = self.ctrl
-        f_task = task_force(reading.tool_n, theta, ctrl.frame, wristrot_rad=float(theta[4]))
+        f_task = task_force_values(reading.tool_n_values, th, ctrl.frame, wristrot_rad=th[4])
         self._f_task = f_task
         if not state.enabled or self.trip is not None:
             self._enable_wait -= 1
@@ -226,33 +237,33 @@ class ImpedanceApp:
                 self.motion.halt("device not enabled" if self.trip is None else "stopped")
             self._driving = False
             self.watch.reset()
-            ctrl.reset(theta, f_task)  # hold the measured pose, so that enabling is bumpless
-            self._volts = np.zeros(len(theta))
-            self._log_row(state, reading)
+            ctrl.reset(th, f_task)  # hold the measured pose, so that enabling is bumpless
+            self._volts = np.zeros(len(th))
+            self._log_row(state, reading, th, [0.0] * len(th))
             return self._volts
         if not self._driving:
             if self._enable_wait <= 0:  # enabled by someone else: start from the measured pose
-                ctrl.reset(theta, f_task)
+                ctrl.reset(th, f_task)
             self._driving = True
             self._enable_wait = 0
         try:
             self.motion.advance(t, dt, self.program)
-            volts = ctrl.step(theta, f_task)
+            volts = ctrl.step_values(th, f_task)
             task = ctrl.mode == "task"
-            self.supervisor.check(theta, reading.cell_g, reading.tool_g, ctrl.cond if task else None)
-            out = self.supervisor.filter_volts(volts, theta)
+            self.supervisor.check(th, reading.cell_g_values, reading.tool_g_values, ctrl.cond if task else None)
+            out = self.supervisor.filter_values(volts, th)
             self.watch.check(t, ctrl.e_theta_rad, state.joint_counts, out)
         except SafetyTrip as exc:
             if self.trip is None:
                 self.trip = exc
                 self._emit("fault", "supervisor", f"safety trip: {exc}", reason=exc.reason, detail=exc.detail)
             self.motion.halt("safety trip")
-            self._volts = np.zeros(len(theta))
-            self._log_row(state, reading)
+            self._volts = np.zeros(len(th))
+            self._log_row(state, reading, th, [0.0] * len(th))
             raise
-        self._volts = out
-        self._log_row(state, reading)
-        return out
+        self._volts = volts_out = np.array(out)
+        self._log_row(state, reading, th, out)
+        return volts_out
 
     # ------------------------------------------------------------------ commands
 
@@ -500,7 +511,7 @@ class ImpedanceApp:
                 cell_g=tuple(rd.tared_g.tolist()), cell_untared_g=tuple(rd.cell_g.tolist()),
                 cell_saturated=tuple(rd.saturated), tare_pending=self.forces.tare_pending,
                 tool_g=tuple(rd.tool_g.tolist()), tool_gripper_n=tuple(rd.tool_n.tolist()),
-                tool_task_n=tuple(self._f_task.tolist()),
+                tool_task_n=tuple(float(v) for v in self._f_task),
                 magnitude_n=float(np.linalg.norm(rd.tool_n)), magnitude_g=float(np.linalg.norm(rd.tool_g)),
             )  # fmt: skip
         return AppSnapshot(
@@ -533,26 +544,21 @@ class ImpedanceApp:
 
     # ------------------------------------------------------------------ log
 
-    def _log_row(self, st: RobotState, rd: ForceReading) -> None:
+    def _log_row(self, st: RobotState, rd: ForceReading, q: list[float], cmd: list[float]) -> None:
         log = self.log
         if log is None:
             return
         ctrl = self.ctrl
-        row = self._row
-        row[0], row[1], row[2], row[3], row[4] = st.t_s, st.telemetry_seq, int(st.status), int(st.state), st.limits
-        row[5:11] = st.joint_rad
-        row[11:17] = rd.tared_g
-        row[17:23] = st.applied_v
-        row[23:29] = self._volts
-        row[29:32] = ctrl.r
-        row[32:35] = ctrl.x_d
-        row[35:38] = ctrl.x
-        row[38:41] = self._f_task
-        row[41:44] = rd.tool_g
+        g0, g1, g2, g3, g4, g5, g6 = self._row_groups
         seg_index, contact = self.motion.contact_expected(self.program)
         cond = ctrl.cond
-        row[44:] = (
-            ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", MOTIONS.index(self.motion.kind),
-            seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None,
-        )
-        log.append(row.tolist())
+        applied = st.applied_v.tolist()
+        log.append_text(_ROW_FORMAT % (
+            st.t_s, st.telemetry_seq, g0.text((int(st.status), int(st.state), st.limits)),
+            g1.text(tuple(q)),
+            *rd.tared_g_values, applied[0], applied[1], applied[2], g2.text((applied[3], applied[4], applied[5])),
+            cmd[0], cmd[1], cmd[2], g3.text((cmd[3], cmd[4], cmd[5])), g4.text(tuple(ctrl.r.tolist())),
+            *ctrl.x_d_values, g5.text(tuple(ctrl.x_values)), *self._f_task, *rd.tool_g_values,
+            g6.text((ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", MOTIONS.index(self.motion.kind),
+                     seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None)),
+        ))  # fmt: skip
