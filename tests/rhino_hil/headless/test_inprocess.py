@@ -1,0 +1,52 @@
+"""The in-process lockstep runner gives the pty run's log and result, byte for byte.
+
+Both runs use the same pieces: the DeviceModel (in the spawned ``virtual-rhino`` process behind
+a pty, or in this process behind ``sim:``), the host Session and ImpedanceApp.  The one thing a
+pty run does not fix is *when* the client's commands land: ``execute_program`` polls on the wall
+clock, so ENABLE, ``program_set`` and ``run`` reach the loop at whatever cycle it is in.  The pty
+run therefore uses :class:`RecordingApp`, which records those cycles (by telemetry sequence
+number), and the in-process run replays them; with the timing equal, nothing else may differ.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rhino_hil.headless import scenarios as scn
+from rhino_hil.headless.inprocess import TimedCommand, replay, run_scenario_inprocess, scenario_metrics
+from rhino_hil.headless.playback import execute_program
+from rhino_hil.loop import LoopClient
+from rhino_hil.teach.datalog import read_log
+
+SEED = 3
+
+
+def test_inprocess_replay_of_a_pty_run_gives_the_identical_log_and_result(tmp_path: Path) -> None:
+    sc = scn.SCENARIOS["stiff-surface"]
+    nominal, _ = scn._load_nominal(sc.scene)
+    program = sc.build(nominal, {})
+    pty_log, sim_log = tmp_path / "pty.csv", tmp_path / "sim.csv"
+    url = f"spawn:?scene={sc.scene}&lockstep=1&seed={SEED}"
+    with LoopClient(url, handler="rhino_hil.headless.inprocess:RecordingApp",
+                    handler_args={"frame": "cylindrical", "log_path": str(pty_log)}) as client:
+        summary = execute_program(client, program, max_device_s=0.8)
+        client.command("log", path=None)
+        timeline = [TimedCommand(**c) for c in client.command("timeline")]
+    assert summary.state == "timeout"  # 0.8 s of pressing: a short run on purpose
+    names = [(c.kind, c.name) for c in timeline]
+    assert names == [("device", "enable"), ("handler", "enable"), ("handler", "program_set"), ("handler", "run"),
+                     ("handler", "abort"), ("handler", "log")], names
+    replay(sc.scene, SEED, timeline, {"frame": "cylindrical", "log_path": str(sim_log)}, timeline[-1].after_seq)
+    assert pty_log.read_bytes() == sim_log.read_bytes()
+    pty, sim = read_log(str(pty_log)), read_log(str(sim_log))
+    assert scenario_metrics(sc, pty, program) == scenario_metrics(sc, sim, program)
+
+
+def test_inprocess_scenario_is_deterministic_and_reports_the_scenario_keys(tmp_path: Path) -> None:
+    a = run_scenario_inprocess("stiff-surface", seed=SEED, max_device_s=0.5, log_path=str(tmp_path / "a.csv"))
+    b = run_scenario_inprocess("stiff-surface", seed=SEED, max_device_s=0.5, log_path=str(tmp_path / "b.csv"))
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+    assert a == b
+    assert a["finished"] is False and a["device_time_s"] > 0.5
+    for key in ("peak_force_g", "contact_cycles", "oscillating", "supervisor_tripped", "trip"):
+        assert key in a
