@@ -32,6 +32,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rhino_hil.link.cli",
     "rhino_hil.analysis.cli",
     "rhino_hil.report.cli",
+    "rhino_hil.sweep.cli",
 )
 """Modules that contribute commands. Each helper adds its own line."""
 

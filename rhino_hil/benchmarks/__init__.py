@@ -21,6 +21,7 @@ BENCH_MODULES: tuple[str, ...] = (
     "rhino_hil.benchmarks.loop",
     "rhino_hil.benchmarks.pendant",
     "rhino_hil.benchmarks.soak",
+    "rhino_hil.benchmarks.lockstep",
 )
 
 
