@@ -9,7 +9,9 @@ Keys: ``rtf`` (device seconds per wall second in process), ``pty_rtf`` (the same
 pty, start-up included, the baseline), ``speedup`` (``rtf / pty_rtf``), ``runs_per_s`` (in-process
 runs per wall second, start-up included), and the CPU-time figures ``rtf_cpu`` and ``pty_rtf_cpu``
 (device seconds per CPU second of every process of the run: on a loaded machine the wall figure
-measures the neighbours as much as the code).
+measures the neighbours as much as the code), and ``outcomes`` (finished or the trip, per run and
+path: the pty path lands its commands at wall-clock-dependent cycles, so a borderline run may end
+differently there).
 """
 
 from __future__ import annotations
@@ -43,13 +45,15 @@ def _cmd(args: argparse.Namespace) -> int:
 
     sim: list[tuple[float, float, float]] = []
     pty: list[tuple[float, float, float]] = []
-    same = True
+    outcomes: dict[str, list[str]] = {"in_process": [], "pty": []}
     for _ in range(args.repeats):
         a, w, c = _measure(lambda: run_scenario_inprocess(args.scenario, seed=args.seed))
         sim.append((a["device_time_s"], w, c))
         b, w, c = _measure(lambda: run_scenario(args.scenario, seed=args.seed))
         pty.append((b["device_time_s"], w, c))
-        same = same and a.get("trip") == b.get("trip") and a.get("finished") == b.get("finished")
+        for key, r in (("in_process", a), ("pty", b)):
+            end = "finished" if r.get("finished") else f"trip {r.get('trip')}" if r.get("trip") else "not finished"
+            outcomes[key].append(end)
     med = statistics.median
     out = {
         "scenario": args.scenario, "seed": args.seed, "repeats": args.repeats,
@@ -61,7 +65,7 @@ def _cmd(args: argparse.Namespace) -> int:
         "runs_per_s": med(1.0 / r[1] for r in sim),
         "wall_s": med(r[1] for r in sim),
         "pty_wall_s": med(r[1] for r in pty),
-        "same_outcome": same,
+        "outcomes": outcomes,
     }
     out["speedup"] = out["rtf"] / out["pty_rtf"]
     out["speedup_cpu"] = out["rtf_cpu"] / out["pty_rtf_cpu"]
