@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import io
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from rhino_hil.cli import main
 from rhino_hil.sweep.grid import GridError, cells, parse_axis
 from rhino_hil.sweep.run import SweepOutcome, check_options, run_sweep
 
@@ -78,8 +80,10 @@ def test_resume_skips_finished_cells(local: Local) -> None:
 
 def test_failing_cell_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None:
     grid = cells([parse_axis("stiffness=0,20"), parse_axis("p_gain=1")], [1])  # K_r = 0: depth = f / 0
-    outcome = run_sweep(SCENARIO, grid, tmp_path, workers=1, max_device_s=0.2, progress=None)
+    bar = io.StringIO()
+    outcome = run_sweep(SCENARIO, grid, tmp_path, workers=1, max_device_s=0.2, progress=bar)
     assert (outcome.ran, outcome.failed) == (2, 1)
+    assert "2/2 cells, 1 failed" in bar.getvalue() and "ETA" in bar.getvalue()
     rows = _table(tmp_path / "results.csv")
     assert "ZeroDivisionError" in rows[0]["error"] and rows[1]["error"] == ""
     assert float(rows[1]["device_time_s"]) > 0.2
@@ -98,3 +102,17 @@ def test_dask_local_cluster_gives_the_local_pool_table(local: Local, tmp_path: P
                             progress=None)
     assert (outcome.ran, outcome.failed) == (4, 0)
     assert _table(tmp_path / "results.csv") == local[2]
+
+
+def test_cli_resumes_and_draws_a_heatmap_per_metric(local: Local, capsys: pytest.CaptureFixture[str]) -> None:
+    out, _, table = local
+    argv = ["sweep", SCENARIO, "--grid", "p_gain=1,8", "--grid", "stiffness=10:40:log:2", "--max-device-s", "1",
+            "-o", str(out), "-q"]
+    assert main(argv) == 0
+    assert "4 cells: 0 run now, 4 finished before, 0 failed" in capsys.readouterr().out
+    assert _table(out / "results.csv") == table
+    for metric in ("peak_force_g", "device_time_s", "supervisor_tripped"):
+        png = out / f"heatmap_{metric}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["sweep", SCENARIO, "--grid", "p_gian=1", "-o", str(out)]) == 2
+    assert "no option p_gian" in capsys.readouterr().err
