@@ -50,3 +50,19 @@ def test_inprocess_scenario_is_deterministic_and_reports_the_scenario_keys(tmp_p
     assert a["finished"] is False and a["device_time_s"] > 0.5
     for key in ("peak_force_g", "contact_cycles", "oscillating", "supervisor_tripped", "trip"):
         assert key in a
+
+
+def test_inprocess_program_run_plays_a_shipped_program(tmp_path: Path) -> None:
+    from rhino_hil.headless.inprocess import run_program_inprocess
+    from rhino_hil.headless.playback import TARE_WAIT_S
+    from rhino_hil.teach.program import load_program
+
+    path = Path(__file__).resolve().parents[3] / "rhino_hil" / "programs" / "letters.toml"
+    program = load_program(str(path)).to_dict()
+    summary, t_end = run_program_inprocess(program, scene="table", seed=2, log_path=str(tmp_path / "p.csv"),
+                                           max_device_s=1.0)
+    assert summary.state == "timeout" and not summary.trip
+    assert TARE_WAIT_S <= summary.t_start_s < summary.t_end_s <= t_end
+    assert summary.t_end_s - summary.t_start_s > 1.0
+    data = read_log(str(tmp_path / "p.csv"))
+    assert len(data) == round(t_end * 1000) + 1  # one row per cycle from t = 0, none twice
