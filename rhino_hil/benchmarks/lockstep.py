@@ -9,9 +9,10 @@ Keys: ``rtf`` (device seconds per wall second in process), ``pty_rtf`` (the same
 pty, start-up included, the baseline), ``speedup`` (``rtf / pty_rtf``), ``runs_per_s`` (in-process
 runs per wall second, start-up included), and the CPU-time figures ``rtf_cpu`` and ``pty_rtf_cpu``
 (device seconds per CPU second of every process of the run: on a loaded machine the wall figure
-measures the neighbours as much as the code), and ``outcomes`` (finished or the trip, per run and
-path: the pty path lands its commands at wall-clock-dependent cycles, so a borderline run may end
-differently there).
+measures the neighbours as much as the code), ``cycle_cpu_us`` (CPU per cycle in process) against
+``floor_cycle_cpu_us`` (the same pieces with a handler that returns zeros: what the device, codec,
+Session and state cost alone), and ``outcomes`` (finished or the trip, per run and path: the pty
+path lands its commands at wall-clock-dependent cycles, so a borderline run may end differently).
 """
 
 from __future__ import annotations
@@ -39,9 +40,23 @@ def _measure(fn: Any) -> tuple[dict[str, Any], float, float]:
     return result, time.perf_counter() - w0, _cpu_s() - c0
 
 
+FLOOR_CYCLES = 3000
+"""Cycles of the floor measurement: the device, codec, Session and state with a handler returning zeros."""
+
+
+def _floor_cycle_cpu_us(scene: str, seed: int) -> float:
+    from rhino_hil.headless.inprocess import InProcessLoop
+
+    with InProcessLoop(scene, seed, handler="rhino_hil.testing.handlers:ZeroHandler") as loop:
+        c0 = time.process_time()
+        for _ in range(FLOOR_CYCLES):
+            loop.cycle()
+        return (time.process_time() - c0) / FLOOR_CYCLES * 1e6
+
+
 def _cmd(args: argparse.Namespace) -> int:
     from rhino_hil.headless.inprocess import run_scenario_inprocess
-    from rhino_hil.headless.scenarios import run_scenario
+    from rhino_hil.headless.scenarios import SCENARIOS, run_scenario
 
     sim: list[tuple[float, float, float]] = []
     pty: list[tuple[float, float, float]] = []
@@ -67,6 +82,8 @@ def _cmd(args: argparse.Namespace) -> int:
         "pty_wall_s": med(r[1] for r in pty),
         "outcomes": outcomes,
     }
+    out["cycle_cpu_us"] = 1e3 / out["rtf_cpu"]  # one 1 kHz cycle: 1 ms of device time
+    out["floor_cycle_cpu_us"] = _floor_cycle_cpu_us(SCENARIOS[args.scenario].scene, args.seed)
     out["speedup"] = out["rtf"] / out["pty_rtf"]
     out["speedup_cpu"] = out["rtf_cpu"] / out["pty_rtf_cpu"]
     if args.json:
