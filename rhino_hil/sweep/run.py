@@ -117,6 +117,12 @@ def run_cell(spec: CellSpec) -> dict[str, Any]:
     return row
 
 
+def _lost_row(spec: CellSpec, exc: BaseException) -> dict[str, Any]:
+    """The row of a cell whose worker died (no row came back from it): recorded, tried again on a re-run."""
+    return {**dict(spec.cell.params), "seed": spec.cell.seed, "wall_s": math.nan,
+            "error": f"worker lost: {type(exc).__name__}: {exc}"}
+
+
 def read_runs(directory: Path) -> dict[str, dict[str, Any]]:
     """The rows of ``runs.jsonl`` by cell key (a later line for the same cell wins)."""
     path = directory / "runs.jsonl"
@@ -211,10 +217,13 @@ def _local(specs: list[CellSpec], workers: int) -> Generator[dict[str, Any], Non
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = [pool.submit(run_cell, s) for s in specs]
+        futures = {pool.submit(run_cell, s): s for s in specs}
         try:
             for fut in as_completed(futures):
-                yield fut.result()
+                try:
+                    yield fut.result()
+                except Exception as exc:  # the worker process died (BrokenProcessPool): record, go on
+                    yield _lost_row(futures[fut], exc)
         finally:
             for fut in futures:
                 fut.cancel()
@@ -227,9 +236,13 @@ def _dask(specs: list[CellSpec], scheduler: str) -> Generator[dict[str, Any], No
         raise RhinoHilError("--scheduler needs Dask: pip install 'rhino-hil[cluster]'") from exc
     with Client(scheduler, timeout="30s") as client:
         futures = client.map(run_cell, specs, pure=False)
+        spec_of = {f.key: s for f, s in zip(futures, specs, strict=True)}
         try:
             for fut in as_completed(futures):
-                yield fut.result()
+                try:
+                    yield fut.result()
+                except Exception as exc:  # e.g. KilledWorker: record, go on
+                    yield _lost_row(spec_of[fut.key], exc)
         finally:
             client.cancel(futures)
 
