@@ -22,6 +22,7 @@ BENCH_MODULES: tuple[str, ...] = (
     "rhino_hil.benchmarks.pendant",
     "rhino_hil.benchmarks.soak",
     "rhino_hil.benchmarks.idle",
+    "rhino_hil.benchmarks.lockstep",
 )
 
 

@@ -401,8 +401,10 @@ class SimTransport(Transport):
     def __init__(self, options: dict[str, str], *, url: str = "sim:", model: Any = None) -> None:
         self.url = url
         self._options = dict(options)
-        if set(options) - {"scene", "seed", "lockstep", "rate"}:
-            raise TransportError(f"sim: unknown option(s) in {sorted(options)} (known: scene, seed, lockstep, rate)")
+        if set(options) - {"scene", "seed", "lockstep", "rate", "scene-set"}:
+            raise TransportError(
+                f"sim: unknown option(s) in {sorted(options)} (known: scene, seed, lockstep, rate, scene-set)"
+            )
         self._model: Any = model
         self._t0 = time.monotonic()
         self._pending = b""
@@ -412,13 +414,16 @@ class SimTransport(Transport):
     def _open(self) -> None:
         from virtual_rhino.model import DeviceModel
         from virtual_rhino.physics import Plant
-        from virtual_rhino.scene import load_scene
+        from virtual_rhino.scene import load_scene, override_scene, parse_scene_sets
 
         opts = self._options
         try:
             seed = int(opts.get("seed", "0"))
             rate = int(opts["rate"]) if "rate" in opts else None
-            plant = Plant(load_scene(opts.get("scene", "free")), seed)
+            scene = load_scene(opts.get("scene", "free"))
+            if opts.get("scene-set"):  # as virtual-rhino --scene-set (docs/PHYSICS_INTERFACE.md)
+                scene = override_scene(scene, parse_scene_sets(opts["scene-set"]))
+            plant = Plant(scene, seed)
             lockstep = flag(opts.get("lockstep", "0"), key="lockstep", url=self.url)
             self._model = DeviceModel(plant, lockstep=lockstep, rate_hz=rate, seed=seed)
         except (ValueError, OSError) as exc:

@@ -135,6 +135,22 @@ def check_plan(
         Per waypoint: whether its segment is meant to touch (its height is then a force setting).
     """
     touch = contact or [False] * len(poses)
+    # A contact waypoint's height is a force setting below the surface (depth = f / K, 10 cm at K = 10 N/m):
+    # the pen stops on the surface, above it. It is checked at the height the pen comes down from (the last
+    # free waypoint's), where its joints really are at most; its lateral position is checked as given.
+    z_axis = 1 if frame == "cylindrical" else 2
+    checked: list[tuple[float, float, float]] = []
+    free_z: float | None = None
+    for pose, touching in zip(poses, touch, strict=True):
+        if touching and free_z is not None and pose[z_axis] < free_z:
+            q = list(pose)
+            q[z_axis] = free_z
+            checked.append((q[0], q[1], q[2]))
+        else:
+            checked.append(pose)
+            if not touching:
+                free_z = pose[z_axis]
+    poses = checked
     for i, pose in enumerate(poses):
         found = _pose_problem(pose, frame, cond_limit, touch[i])
         if found is not None:
