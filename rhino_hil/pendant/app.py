@@ -25,6 +25,7 @@ from textual.widgets import Button, Footer, TabbedContent, TabPane
 from protocol import DeviceKind
 from rhino_hil.device import DeviceDescription
 from rhino_hil.loop.contract import EventKind, Snapshot
+from rhino_hil.pendant.arm_view import ArmView
 from rhino_hil.pendant.bridge import (
     ClientFactory,
     ClientReady,
@@ -183,12 +184,14 @@ class PendantApp(App[int]):
         yield StatusBar(id="status")
         with Horizontal(id="main"):
             with TabbedContent(initial="tab-jog", id="tabs"):
-                with TabPane("1 Jog", id="tab-jog"):
+                with TabPane("1 Jog", id="tab-jog"), Horizontal(classes="with-arm"):
                     yield JogPane(id="jog")
+                    yield ArmView(id="arm-jog")
                 with TabPane("2 Compliance", id="tab-compliance"):
                     yield CompliancePane(id="compliance")
-                with TabPane("3 Program", id="tab-program"):
+                with TabPane("3 Program", id="tab-program"), Horizontal(classes="with-arm"):
                     yield ProgramPane(id="program")
+                    yield ArmView(id="arm-program")
                 with TabPane("4 Monitor", id="tab-monitor"):
                     yield MonitorPane(id="monitor")
                 with TabPane("5 Device", id="tab-device"):
@@ -381,13 +384,20 @@ class PendantApp(App[int]):
             jog = self.tracker.active
             text = f"{jog.axis} {'+' if jog.direction > 0 else '−'}" if jog else ""
             jog_pane.show(self.jog_space, self.jog_mode, self.step_size, self.override_pct, view, text)
+            self._show_arm("arm-jog")
         elif active == "compliance":
             compliance.show(view)
             compliance.check_robustness(view)
         elif active == "program":
             program.show(view)
+            self._show_arm("arm-program")
         elif active == "monitor":
             monitor.show(view, self.device, traces=self.polls % TRACE_EVERY_POLLS == 0)
+
+    def _show_arm(self, widget_id: str) -> None:
+        arm = self.query_one(f"#{widget_id}", ArmView)
+        arm.set_scene(self.scene, self.is_virtual)
+        arm.show(self.view, self._program.program)
 
     def _device_label(self) -> str:
         if self.device is None:
