@@ -50,6 +50,7 @@ from rhino_hil.pendant.jog import (
     axis_for_key,
     next_override_percent,
 )
+from rhino_hil.pendant.plots import LivePlots
 from rhino_hil.pendant.program_pane import Note, ProgramPane
 from rhino_hil.pendant.screens import (
     CompliancePane,
@@ -61,7 +62,7 @@ from rhino_hil.pendant.screens import (
     SendCommand,
 )
 from rhino_hil.pendant.view import LinkMonitor, LinkStatus, SnapshotView
-from rhino_hil.pendant.widgets import EventLog, SidePose, StatusBar, TraceStrip
+from rhino_hil.pendant.widgets import EventLog, SidePose, StatusBar
 
 __all__ = ["EVENTS_EVERY_POLLS", "POLL_HZ", "TABS", "UI_NICE", "PendantApp"]
 
@@ -213,7 +214,7 @@ class PendantApp(App[int]):
         self._status = self.query_one(StatusBar)
         self._side_pose = self.query_one(SidePose)
         self._tabs = self.query_one(TabbedContent)
-        self._traces = self.query_one(TraceStrip)
+        self._traces = self.query_one(LivePlots)
         self._event_log = self.query_one(EventLog)
         self._program = self.query_one(ProgramPane)
         self._compliance = self.query_one(CompliancePane)

@@ -377,6 +377,8 @@ class ArmView(LiveStatic):
         self.surfaces: tuple[Surface, ...] = ()
         self.renders = 0
         """Frames drawn (for tests and the bench)."""
+        self.drawn_joint_rad: tuple[float, ...] = ()
+        """The joint angles of the last frame drawn."""
 
     def set_scene(self, scene: str | None, virtual: bool) -> None:
         """Learn the surfaces of the virtual device's scene (``scene`` None or a real board: none)."""
@@ -411,4 +413,5 @@ class ArmView(LiveStatic):
             return
         text = render_arm(w, h, view, program, self.surfaces, self.virtual)
         self.renders += 1
+        self.drawn_joint_rad = tuple(view.joint_rad(6))
         self.set(text, key)

@@ -23,9 +23,10 @@ from textual.widgets import Button, Checkbox, Input, Label, Select, Static
 
 from rhino_hil.device import DeviceDescription
 from rhino_hil.pendant.jog import AXES, JogMode, JogSpace, StepSize
+from rhino_hil.pendant.plots import LivePlots
 from rhino_hil.pendant.robust import RobustnessLine, check_robustness
 from rhino_hil.pendant.view import SnapshotView
-from rhino_hil.pendant.widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout, TraceStrip
+from rhino_hil.pendant.widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout
 from rhino_hil.teach.snapshot import JogStep
 from rhino_hil.vocabulary import AXIS_NAMES
 
@@ -346,14 +347,14 @@ class MonitorPane(VerticalScroll):
 
     def __init__(self, id: str | None = None) -> None:
         super().__init__(id=id)
-        self._parts: tuple[JointReadout, ForceReadout, PoseReadout, TraceStrip] | None = None
+        self._parts: tuple[JointReadout, ForceReadout, PoseReadout, LivePlots] | None = None
 
     def compose(self) -> ComposeResult:
         with Horizontal(id="monitor-top"):
             yield JointReadout(id="joints")
             yield ForceReadout(id="forces")
         yield PoseReadout(id="pose")
-        yield TraceStrip(id="traces")
+        yield LivePlots(id="plots")  # axes and units, in place of the sparklines (issue 15)
         with Horizontal(classes="button-row"):
             yield Button("Tare (F9)", id="tare")
 
@@ -362,7 +363,7 @@ class MonitorPane(VerticalScroll):
         if self._parts is None:
             self._parts = (
                 self.query_one(JointReadout), self.query_one(ForceReadout),
-                self.query_one(PoseReadout), self.query_one(TraceStrip),
+                self.query_one(PoseReadout), self.query_one(LivePlots),
             )
         joints, forces, pose, strip = self._parts
         joints.show(view, device)
