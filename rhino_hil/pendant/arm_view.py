@@ -333,7 +333,9 @@ def render_arm(
             waypoints=wps,
             surfaces=surfaces,
         )
-        draw_top(top, joints, x_d_cyl=x_d, force_g=(force[0], force[1]) if force else None, waypoints=wps)
+        draw_top(
+            top, joints, x_d_cyl=x_d, force_g=(force[0], force[1]) if force else None, waypoints=wps, surfaces=surfaces
+        )
     else:
         side.text(1, rows // 2, "no telemetry yet", "dim")
     pose = view.pose
@@ -361,7 +363,7 @@ def render_arm(
         names = ", ".join(sorted({s.name for s in surfaces})) or "none"
         scene = Text(f"scene surfaces (nominal): {names}", style=SURFACE_STYLE)
     else:
-        scene = Text("real device: surroundings unknown, no surfaces drawn", style="dim")
+        scene = Text("real device: surroundings unknown, none drawn", style="dim")
     scene.append(f"   pen r {pose.r_m * 1000:5.0f} z {pose.z_m * 1000:5.0f} mm", style="")
     scene.truncate(width)
     out.append_text(scene)

@@ -27,8 +27,12 @@ __all__ = ["WINDOW_S", "LivePlots", "PlotSample", "Series", "render_plot"]
 WINDOW_S = 10.0
 """Time shown by each plot, seconds of device time (the brief: the last 10 s)."""
 
-MAX_SAMPLES = 400
-"""Samples kept (25 Hz polls for 10 s is 250, and a margin)."""
+SAMPLE_S = 0.08
+"""Least device time between two samples kept, seconds: 125 samples per 10 s, about one per
+pixel column of a half-width plot on a 160-column terminal (more would cost CPU and show nothing)."""
+
+MAX_SAMPLES = 200
+"""Samples kept (10 s at :data:`SAMPLE_S` is 125, and a margin)."""
 
 Y_LABEL_WIDTH = 7
 """Cells of the y-axis labels (``-1234.5``)."""
@@ -119,32 +123,42 @@ def render_plot(
     values += [v for _, v, _ in hlines if math.isfinite(v)]
     lo, hi = _nice_range(min(values, default=math.nan), max(values, default=math.nan))
 
-    def px(t_s: float, v: float) -> tuple[float, float]:
-        x = (t_s - t0) / window_s * (canvas.px_width - 1)
-        y = (hi - v) / (hi - lo) * (canvas.px_height - 1)
-        return x, y
+    def py(v: float) -> int:
+        return round((hi - v) / (hi - lo) * (canvas.px_height - 1))
 
     if lo < 0.0 < hi:
-        y0 = px(t0, 0.0)[1]
         for x in range(0, canvas.px_width, 4):
-            canvas.dot(x, round(y0), "grey42")
+            canvas.dot(x, py(0.0), "grey42")
     for _, v, style in hlines:
         if math.isfinite(v):
-            y = px(t0, v)[1]
             for x in range(0, canvas.px_width, 2):
-                canvas.dot(x, round(y), style)
+                canvas.dot(x, py(v), style)
+    x_scale = (canvas.px_width - 1) / window_s
+    y_scale = (canvas.px_height - 1) / (hi - lo)
     for s in series:
-        prev: tuple[float, float] | None = None
+        # one span per pixel column (min and max of the samples there): the cost is bounded by
+        # the canvas width, not by the number of samples
+        cols_lo: dict[int, int] = {}
+        cols_hi: dict[int, int] = {}
         for t, v in s.points:
             if t < t0 or not math.isfinite(v):
-                prev = None
                 continue
-            p = px(t, v)
-            if prev is None:
-                canvas.dot(round(p[0]), round(p[1]), s.style)
+            x = round((t - t0) * x_scale)
+            y = round((hi - v) * y_scale)
+            if x in cols_lo:
+                cols_lo[x] = min(cols_lo[x], y)
+                cols_hi[x] = max(cols_hi[x], y)
             else:
-                canvas.line(*prev, *p, s.style)
-            prev = p
+                cols_lo[x] = cols_hi[x] = y
+        prev_x: int | None = None
+        for x in sorted(cols_lo):
+            y_lo, y_hi = cols_lo[x], cols_hi[x]
+            if prev_x is not None and x - prev_x <= 3:  # join to the previous column (no gap in the data)
+                y_lo = min(y_lo, cols_hi[prev_x]) if cols_hi[prev_x] < y_lo else y_lo
+                y_hi = max(y_hi, cols_lo[prev_x]) if cols_lo[prev_x] > y_hi else y_hi
+            for y in range(y_lo, y_hi + 1):
+                canvas.dot(x, y, s.style)
+            prev_x = x
     out = Text(no_wrap=True, overflow="crop")
     head = Text(title, style="bold")
     for s in series:
@@ -184,7 +198,7 @@ class LivePlots(LiveStatic):
             return
         if self.samples and sample.t_s < self.samples[-1].t_s:
             self.samples.clear()  # a restarted device starts its clock again
-        if self.samples and sample.t_s == self.samples[-1].t_s:
+        if self.samples and sample.t_s - self.samples[-1].t_s < SAMPLE_S:
             return
         self.samples.append(sample)
 

@@ -141,3 +141,30 @@ def test_task_to_cylindrical_from_cartesian() -> None:
     r, z, psi = task_to_cylindrical((0.0, 0.3, 0.1), "cartesian")
     assert (r, z, psi) == pytest.approx((0.3, 0.1, math.pi / 2))
     assert task_to_cylindrical((0.2, 0.1, 0.5), "cylindrical") == pytest.approx((0.2, 0.1, 0.5))
+
+
+def test_plot_has_axes_units_limit_line_and_the_data() -> None:
+    from rhino_hil.pendant.plots import Series, render_plot
+
+    pts = tuple((t * 0.1, 100.0 * math.sin(t * 0.1)) for t in range(101))  # 10 s of data
+    text = render_plot(60, 10, "force [g]", [Series("f_z", pts, "cyan")], 10.0, hlines=[("limit", 120.0, "red")])
+    lines = text.plain.split("\n")
+    assert len(lines) == 10
+    assert lines[0].startswith("force [g]") and "limit 120" in lines[0] and "f_z" in lines[0]
+    assert lines[-1].strip().startswith("-10 s") and lines[-1].rstrip().endswith("0 s")
+    # the y labels span the data and the limit
+    top_label, bottom_label = float(lines[1].split("┤")[0]), float(lines[-2].split("┤")[0])
+    assert top_label > 120.0 and bottom_label < -100.0
+    # every canvas row has dots: the sine is drawn as a connected line, the limit line on top
+    body = [line.split("┤" if "┤" in line else "│", 1)[1] for line in lines[1:-1]]
+    assert all(any(ch != chr(BRAILLE_BASE) for ch in row) for row in body)
+
+
+def test_plot_drops_samples_older_than_the_window() -> None:
+    from rhino_hil.pendant.plots import Series, render_plot
+
+    old = tuple((t * 0.1, 1000.0) for t in range(50))  # 0 .. 5 s at 1000
+    new = tuple((5.0 + t * 0.1, 1.0) for t in range(100))  # 5 .. 15 s at 1
+    text = render_plot(60, 10, "x", [Series("a", old + new, "white")], 15.0)
+    top_label = float(text.plain.split("\n")[1].split("┤")[0])
+    assert top_label < 10.0  # the 1000s are older than 10 s: not in the range
