@@ -20,6 +20,7 @@ from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
+from textual.dom import NoScreen
 from textual.widgets import Button, Footer, TabbedContent, TabPane
 
 from protocol import DeviceKind
@@ -39,6 +40,7 @@ from rhino_hil.pendant.bridge import (
     spawn_params,
     with_params,
 )
+from rhino_hil.pendant.device_picker import DevicePicker
 from rhino_hil.pendant.jog import (
     AXES,
     JOG_KEYS,
@@ -304,6 +306,24 @@ class PendantApp(App[int]):
         self._connect(new_url, old)
         return True
 
+    def switch_device(self, url: str) -> None:
+        """Close the loop client and connect to ``url`` (the device picker), without restarting."""
+        self.log_note(f"connecting to {url}")
+        old, self.client = self.client, None
+        if not self._owns_client:
+            old = None  # the caller's client: theirs to close
+        self._owns_client = True
+        if self.runner is not None:
+            self.runner.close()
+            self.runner = None
+        self.tracker.cancel()
+        self.reconnecting = True
+        self.device = None
+        self._connect(url, old)
+
+    def on_device_picker_connect_to(self, message: DevicePicker.ConnectTo) -> None:
+        self.switch_device(message.url)
+
     def on_unmount(self) -> None:
         if self._nice_before is not None:
             set_thread_nice(self._nice_before)  # back to what it was (needs privilege; else stays lowered)
@@ -349,7 +369,7 @@ class PendantApp(App[int]):
         try:
             with self.batch_update():
                 self.redraw(full=self.polls % REDRAW_EVERY_POLLS == 0)
-        except NoMatches:  # the app is tearing its widgets down while the timer still ticks
+        except (NoMatches, NoScreen):  # the app is tearing its widgets down while the timer still ticks
             return
 
     def _drain_events(self) -> None:

@@ -22,6 +22,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Button, Checkbox, Input, Label, Select, Static
 
 from rhino_hil.device import DeviceDescription
+from rhino_hil.pendant.device_picker import DevicePicker
 from rhino_hil.pendant.jog import AXES, JogMode, JogSpace, StepSize
 from rhino_hil.pendant.plots import LivePlots
 from rhino_hil.pendant.robust import RobustnessLine, check_robustness
@@ -394,6 +395,7 @@ class DevicePane(Vertical):
             yield Select([(s, s) for s in SCENES], value="table", allow_blank=False, id="scene-select")
             yield Button("Restart with scene", id="scene-restart", variant="warning")
         yield Static("", id="scene-note", classes="hint")
+        yield DevicePicker(classes="button-row", id="device-picker")  # issue 15: connect without restarting
 
     def show_device(self, device: DeviceDescription | None, url: str, virtual: bool, scene: str | None) -> None:
         """Render the device description and enable the scene picker for virtual devices."""

@@ -7,10 +7,12 @@ from collections.abc import Iterator
 
 import pytest
 from conftest import LOCKSTEP_URL, host, keys, loop_view, pose, run_async, until
+from textual.widgets import Button, Input
 
 from rhino_hil.loop import LoopClient
 from rhino_hil.pendant.app import PendantApp
 from rhino_hil.pendant.arm_view import ArmView
+from rhino_hil.pendant.device_picker import DevicePicker, list_serial_ports
 from rhino_hil.pendant.plots import LivePlots
 
 SIZE = (160, 50)
@@ -62,3 +64,31 @@ async def test_arm_view_and_plots_follow_the_device(client: LoopClient) -> None:
         assert "force [g]" in plots.plain and "z [mm]" in plots.plain and "applied [V]" in plots.plain
         assert math.isfinite(last.z_ref_mm) and abs(last.z_mm - pose(client).z_m * 1e3) < 5.0
         await keys(pilot, "f3")
+
+
+@run_async
+async def test_device_picker_connects_to_another_device_without_restarting(client: LoopClient) -> None:
+    app = PendantApp(LOCKSTEP_URL, client=client)
+    new_url = "spawn:?scene=wall&seed=2&lockstep=1"
+    async with app.run_test(size=SIZE) as pilot:
+        try:
+            await until(pilot, lambda: app.link.state == "connected", what="connected")
+            await keys(pilot, "5")
+            picker = app.query_one(DevicePicker)
+            assert picker.rescan() == len(list_serial_ports())
+            app.query_one("#port-url", Input).value = new_url
+            app.query_one("#port-connect", Button).press()
+            await until(
+                pilot,
+                lambda: app.url == new_url and app.device is not None and app.link.state == "connected",
+                timeout_s=30.0,
+                what="connected to the new device",
+            )
+            assert app.client is not client and app.scene == "wall"
+            # the old client (the caller's) is left running; the arm view now draws the wall
+            assert client.snapshot() is not None
+            await keys(pilot, "1")
+            arm = app.query_one("#arm-jog", ArmView)
+            await until(pilot, lambda: "surfaces (nominal): wall" in arm.plain, what="wall drawn")
+        finally:
+            app.shutdown()
