@@ -416,6 +416,8 @@ class PendantApp(App[int]):
             monitor.show(view, self.device, traces=self.polls % TRACE_EVERY_POLLS == 0)
 
     def _show_arm(self, widget_id: str) -> None:
+        if self.polls % (2 * REDRAW_EVERY_POLLS) != 0:
+            return  # the arm view at about 4 Hz: a big Static costs Textual several ms to compose
         arm = self.query_one(f"#{widget_id}", ArmView)
         arm.set_scene(self.scene, self.is_virtual)
         arm.show(self.view, self._program.program)

@@ -42,6 +42,10 @@ FORCE_ARROW_G_PER_M = 2000.0
 default force limit of a few hundred grams then spans about a link length, and a light touch of
 20-50 g still shows as a few pixels)."""
 
+FORCE_KEY_G = 5.0
+"""Force change that redraws the view, grams-force (about one pixel of arrow at 2000 g/m on a
+60-column view; the load cells' noise of a gram or two then redraws nothing)."""
+
 SIDE_R_RANGE_M = (-0.12, 0.50)
 """Radius shown in the side view, metres (the base behind the shoulder to past full reach, 2 d = 0.457 m)."""
 
@@ -406,7 +410,7 @@ class ArmView(LiveStatic):
             h,
             tuple(round(v, 3) for v in view.joint_rad(3)),
             tuple(round(v, 3) for v in app.reference.x_d) if app else None,
-            tuple(round(v) for v in app.forces.tool_g) if app and app.forces else None,
+            tuple(round(v / FORCE_KEY_G) for v in app.forces.tool_g) if app and app.forces else None,
             program,
             self.surfaces,
             self.virtual,
