@@ -20,11 +20,13 @@ from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
+from textual.dom import NoScreen
 from textual.widgets import Button, Footer, TabbedContent, TabPane
 
 from protocol import DeviceKind
 from rhino_hil.device import DeviceDescription
 from rhino_hil.loop.contract import EventKind, Snapshot
+from rhino_hil.pendant.arm_view import ArmView
 from rhino_hil.pendant.bridge import (
     ClientFactory,
     ClientReady,
@@ -38,6 +40,7 @@ from rhino_hil.pendant.bridge import (
     spawn_params,
     with_params,
 )
+from rhino_hil.pendant.device_picker import DevicePicker
 from rhino_hil.pendant.jog import (
     AXES,
     JOG_KEYS,
@@ -49,6 +52,7 @@ from rhino_hil.pendant.jog import (
     axis_for_key,
     next_override_percent,
 )
+from rhino_hil.pendant.plots import LivePlots
 from rhino_hil.pendant.program_pane import Note, ProgramPane
 from rhino_hil.pendant.screens import (
     CompliancePane,
@@ -60,7 +64,7 @@ from rhino_hil.pendant.screens import (
     SendCommand,
 )
 from rhino_hil.pendant.view import LinkMonitor, LinkStatus, SnapshotView
-from rhino_hil.pendant.widgets import EventLog, SidePose, StatusBar, TraceStrip
+from rhino_hil.pendant.widgets import EventLog, SidePose, StatusBar
 
 __all__ = ["EVENTS_EVERY_POLLS", "POLL_HZ", "TABS", "UI_NICE", "PendantApp"]
 
@@ -183,12 +187,14 @@ class PendantApp(App[int]):
         yield StatusBar(id="status")
         with Horizontal(id="main"):
             with TabbedContent(initial="tab-jog", id="tabs"):
-                with TabPane("1 Jog", id="tab-jog"):
+                with TabPane("1 Jog", id="tab-jog"), Horizontal(classes="with-arm"):
                     yield JogPane(id="jog")
+                    yield ArmView(id="arm-jog")
                 with TabPane("2 Compliance", id="tab-compliance"):
                     yield CompliancePane(id="compliance")
-                with TabPane("3 Program", id="tab-program"):
+                with TabPane("3 Program", id="tab-program"), Horizontal(classes="with-arm"):
                     yield ProgramPane(id="program")
+                    yield ArmView(id="arm-program")
                 with TabPane("4 Monitor", id="tab-monitor"):
                     yield MonitorPane(id="monitor")
                 with TabPane("5 Device", id="tab-device"):
@@ -210,7 +216,7 @@ class PendantApp(App[int]):
         self._status = self.query_one(StatusBar)
         self._side_pose = self.query_one(SidePose)
         self._tabs = self.query_one(TabbedContent)
-        self._traces = self.query_one(TraceStrip)
+        self._traces = self.query_one(LivePlots)
         self._event_log = self.query_one(EventLog)
         self._program = self.query_one(ProgramPane)
         self._compliance = self.query_one(CompliancePane)
@@ -300,6 +306,24 @@ class PendantApp(App[int]):
         self._connect(new_url, old)
         return True
 
+    def switch_device(self, url: str) -> None:
+        """Close the loop client and connect to ``url`` (the device picker), without restarting."""
+        self.log_note(f"connecting to {url}")
+        old, self.client = self.client, None
+        if not self._owns_client:
+            old = None  # the caller's client: theirs to close
+        self._owns_client = True
+        if self.runner is not None:
+            self.runner.close()
+            self.runner = None
+        self.tracker.cancel()
+        self.reconnecting = True
+        self.device = None
+        self._connect(url, old)
+
+    def on_device_picker_connect_to(self, message: DevicePicker.ConnectTo) -> None:
+        self.switch_device(message.url)
+
     def on_unmount(self) -> None:
         if self._nice_before is not None:
             set_thread_nice(self._nice_before)  # back to what it was (needs privilege; else stays lowered)
@@ -345,7 +369,7 @@ class PendantApp(App[int]):
         try:
             with self.batch_update():
                 self.redraw(full=self.polls % REDRAW_EVERY_POLLS == 0)
-        except NoMatches:  # the app is tearing its widgets down while the timer still ticks
+        except (NoMatches, NoScreen):  # the app is tearing its widgets down while the timer still ticks
             return
 
     def _drain_events(self) -> None:
@@ -381,13 +405,22 @@ class PendantApp(App[int]):
             jog = self.tracker.active
             text = f"{jog.axis} {'+' if jog.direction > 0 else '−'}" if jog else ""
             jog_pane.show(self.jog_space, self.jog_mode, self.step_size, self.override_pct, view, text)
+            self._show_arm("arm-jog")
         elif active == "compliance":
             compliance.show(view)
             compliance.check_robustness(view)
         elif active == "program":
             program.show(view)
+            self._show_arm("arm-program")
         elif active == "monitor":
             monitor.show(view, self.device, traces=self.polls % TRACE_EVERY_POLLS == 0)
+
+    def _show_arm(self, widget_id: str) -> None:
+        if self.polls % (2 * REDRAW_EVERY_POLLS) != 0:
+            return  # the arm view at about 4 Hz: a big Static costs Textual several ms to compose
+        arm = self.query_one(f"#{widget_id}", ArmView)
+        arm.set_scene(self.scene, self.is_virtual)
+        arm.show(self.view, self._program.program)
 
     def _device_label(self) -> str:
         if self.device is None:

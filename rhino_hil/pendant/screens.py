@@ -22,10 +22,12 @@ from textual.screen import ModalScreen
 from textual.widgets import Button, Checkbox, Input, Label, Select, Static
 
 from rhino_hil.device import DeviceDescription
+from rhino_hil.pendant.device_picker import DevicePicker
 from rhino_hil.pendant.jog import AXES, JogMode, JogSpace, StepSize
+from rhino_hil.pendant.plots import LivePlots
 from rhino_hil.pendant.robust import RobustnessLine, check_robustness
 from rhino_hil.pendant.view import SnapshotView
-from rhino_hil.pendant.widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout, TraceStrip
+from rhino_hil.pendant.widgets import ForceReadout, JointReadout, LiveStatic, PoseReadout
 from rhino_hil.teach.snapshot import JogStep
 from rhino_hil.vocabulary import AXIS_NAMES
 
@@ -346,14 +348,14 @@ class MonitorPane(VerticalScroll):
 
     def __init__(self, id: str | None = None) -> None:
         super().__init__(id=id)
-        self._parts: tuple[JointReadout, ForceReadout, PoseReadout, TraceStrip] | None = None
+        self._parts: tuple[JointReadout, ForceReadout, PoseReadout, LivePlots] | None = None
 
     def compose(self) -> ComposeResult:
         with Horizontal(id="monitor-top"):
             yield JointReadout(id="joints")
             yield ForceReadout(id="forces")
         yield PoseReadout(id="pose")
-        yield TraceStrip(id="traces")
+        yield LivePlots(id="plots")  # axes and units, in place of the sparklines (issue 15)
         with Horizontal(classes="button-row"):
             yield Button("Tare (F9)", id="tare")
 
@@ -362,7 +364,7 @@ class MonitorPane(VerticalScroll):
         if self._parts is None:
             self._parts = (
                 self.query_one(JointReadout), self.query_one(ForceReadout),
-                self.query_one(PoseReadout), self.query_one(TraceStrip),
+                self.query_one(PoseReadout), self.query_one(LivePlots),
             )
         joints, forces, pose, strip = self._parts
         joints.show(view, device)
@@ -393,6 +395,7 @@ class DevicePane(Vertical):
             yield Select([(s, s) for s in SCENES], value="table", allow_blank=False, id="scene-select")
             yield Button("Restart with scene", id="scene-restart", variant="warning")
         yield Static("", id="scene-note", classes="hint")
+        yield DevicePicker(classes="button-row", id="device-picker")  # issue 15: connect without restarting
 
     def show_device(self, device: DeviceDescription | None, url: str, virtual: bool, scene: str | None) -> None:
         """Render the device description and enable the scene picker for virtual devices."""
