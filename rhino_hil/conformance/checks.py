@@ -762,9 +762,10 @@ def _nakd_frames_keep_streaming(ctx: Context) -> str:
     steps_s = [((b - a) & 0xFFFFFFFF) * 1e-6 for a, b in itertools.pairwise(dev_us)]
     gap = max(steps_s)
     span = sum(steps_s)
-    _expect(gap < 0.2 and span >= 1.3, f"TELEMETRY paused for {gap * 1e3:.0f} ms of device time (stream covered "
-            f"{span:.2f} s of the 1.5 s) while the host sent only NAKed frames (SPEC 5.2: they are valid frames "
-            "and restart the 1 s)")  # fmt: skip
+    # A device that does not count NAKed frames stops 1 s after the last accepted one and stays silent: its
+    # stream ends short of the window. (A gap inside the stream is a late tick coalesced, SPEC 5.8, not a pause.)
+    _expect(span >= 1.3, f"TELEMETRY stopped: the stream covered {span:.2f} s of device time in the 1.5 s window "
+            "while the host sent only NAKed frames (SPEC 5.2: they are valid frames and restart the 1 s)")  # fmt: skip
     return (f"{len(dev_us)} telemetries over {span:.2f} s of device time with NAKed frames only ({naks} NAKs); "
             f"longest gap {gap * 1e3:.0f} ms")
 

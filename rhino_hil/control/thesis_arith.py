@@ -34,8 +34,6 @@ import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from rhino_hil.control import kinematics as kin
 from rhino_hil.control.regulator import PIRegulator
 
@@ -171,13 +169,13 @@ class Int16PIRegulator(PIRegulator):
     anti-windup).
     """
 
-    def step(self, error_rad: np.ndarray | Sequence[float]) -> np.ndarray:
-        """One period in the int16 scales (see the class docstring)."""
-        e = [q16(float(v), ANGLE_LSB_RAD) * ANGLE_LSB_RAD for v in np.asarray(error_rad, dtype=float).tolist()]
-        out = super().step(e)
+    def step_values(self, e: list[float]) -> list[float]:
+        """One period in the int16 scales (see the class docstring); :meth:`step` comes through here too."""
+        eq = [q16(float(v), ANGLE_LSB_RAD) * ANGLE_LSB_RAD for v in e]
+        out = super().step_values(eq)
         self._integral = [q16(v, VOLT_LSB_V) * VOLT_LSB_V for v in self._integral]
-        q = np.array([q16(float(v), VOLT_LSB_V) * VOLT_LSB_V for v in out])
-        self._last_output = q.tolist()
+        q = [q16(float(v), VOLT_LSB_V) * VOLT_LSB_V for v in out]
+        self._last_output = list(q)
         return q
 
 
