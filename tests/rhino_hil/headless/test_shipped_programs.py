@@ -31,11 +31,9 @@ def _run(program: Path, seed: int) -> dict[str, Any]:
     return out
 
 
-@pytest.mark.timeout(900)
-@pytest.mark.parametrize("program", PROGRAMS, ids=lambda p: p.stem)
-def test_shipped_program_finishes_on_every_seed(program: Path) -> None:
+def _check(program: Path, seeds: tuple[int, ...]) -> None:
     with ThreadPoolExecutor(max_workers=2) as pool:  # each run is its own processes
-        results = dict(zip(SEEDS, pool.map(lambda s: _run(program, s), SEEDS), strict=True))
+        results = dict(zip(seeds, pool.map(lambda s: _run(program, s), seeds), strict=True))
     bad = {s: (r.get("trip"), r.get("trip_detail"), r.get("stderr")) for s, r in results.items()
            if r["rc"] != 0 or not r.get("finished") or r.get("trip")}  # fmt: skip
     assert not bad, bad
@@ -44,3 +42,18 @@ def test_shipped_program_finishes_on_every_seed(program: Path) -> None:
         s: (r["waypoints_reached"], r["waypoints_missed"]) for s, r in results.items()
     }
     assert all(r["peak_force_g"] < 200.0 for r in results.values()), {s: r["peak_force_g"] for s, r in results.items()}
+
+
+@pytest.mark.soak
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize("program", PROGRAMS, ids=lambda p: p.stem)
+def test_shipped_program_finishes_on_every_seed(program: Path) -> None:
+    """Seeds 0-9: every table height the scene draws (a minute of runs: behind the soak marker)."""
+    _check(program, tuple(SEEDS))
+
+
+@pytest.mark.timeout(600)
+@pytest.mark.parametrize("program", PROGRAMS, ids=lambda p: p.stem)
+def test_shipped_program_finishes_on_the_seed_that_collided(program: Path) -> None:
+    """The default suite's share: seed 2 (the table the first approach ran into) and seed 1."""
+    _check(program, (1, 2))
