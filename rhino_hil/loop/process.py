@@ -357,8 +357,20 @@ class _LoopProcess:
                 self.commands()
             now = time.monotonic()
             if now - s.last_rx_s > self.timeout_s:
-                self.link_lost(f"no valid TELEMETRY for {(now - s.last_rx_s) * 1e3:.1f} ms")
-                return
+                # TELEMETRY that arrived while the loop itself was busy (a command, housekeeping) waits in
+                # the port's buffer: read it before calling the link lost. A device that really went
+                # silent left nothing there; one that kept sending did not lose the link (SPEC 6.4).
+                try:
+                    sample = read(0.0, latest=True)
+                except LinkError as exc:
+                    self.link_lost(f"line failed ({exc})")
+                    return
+                if sample is not None:
+                    self.run_cycle(sample)
+                now = time.monotonic()
+                if now - s.last_rx_s > self.timeout_s:
+                    self.link_lost(f"no valid TELEMETRY for {(now - s.last_rx_s) * 1e3:.1f} ms")
+                    return
             if now >= next_house:
                 self.housekeeping(now)
                 next_house = now + 1.0 / SNAPSHOT_HZ
