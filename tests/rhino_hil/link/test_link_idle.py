@@ -11,6 +11,13 @@ from __future__ import annotations
 import time
 
 from rhino_hil.loop import LoopClient
+from rhino_hil.loop.contract import LoopEvent
+
+
+def _word(e: LoopEvent) -> str:
+    """The event's kind, with its text for a link loss (how long it waited, for the failure message)."""
+    kind = str(e.data.get("kind"))
+    return f"{kind} ({e.text})" if kind == "link_lost" else kind
 
 
 def _kinds(client: LoopClient, seconds: float) -> list[str]:
@@ -18,7 +25,7 @@ def _kinds(client: LoopClient, seconds: float) -> list[str]:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         time.sleep(0.1)
-        out += [str(e.data.get("kind")) for e in client.events()]
+        out += [_word(e) for e in client.events()]
     return out + [str(e.data.get("kind")) for e in client.events()]
 
 
@@ -28,7 +35,7 @@ def test_idle_disabled_then_enabled_the_link_never_drops() -> None:
         c.enable()
         enabled = _kinds(c, 1.2)
         stats = c.stats()
-    assert "link_lost" not in disabled and "reconnected" not in disabled, disabled
-    assert "link_lost" not in enabled, enabled
+    assert not any(k.startswith(("link_lost", "reconnected")) for k in disabled), disabled
+    assert not any(k.startswith("link_lost") for k in enabled), enabled
     assert stats["link_losses"] == 0 and stats["reconnects"] == 0
     assert stats["naks"] == {}  # no SET_VOLTAGES outside ENABLED, so no BAD_STATE either
