@@ -291,24 +291,14 @@ class PendantApp(App[int]):
         if not is_spawn_url(self.url):
             self.log_note("scene change needs a device spawned by the pendant (spawn: URL)", "warning")
             return False
-        new_url = with_params(self.url, scene=scene)
         self.log_note(f"restarting the virtual Rhino with scene {scene!r}")
-        old, self.client = self.client, None
-        if not self._owns_client:
-            old = None  # the caller's client: theirs to close
-        self._owns_client = True
-        if self.runner is not None:
-            self.runner.close()
-            self.runner = None
-        self.tracker.cancel()
-        self.reconnecting = True
-        self.device = None
-        self._connect(new_url, old)
+        self.switch_device(with_params(self.url, scene=scene), note=False)
         return True
 
-    def switch_device(self, url: str) -> None:
-        """Close the loop client and connect to ``url`` (the device picker), without restarting."""
-        self.log_note(f"connecting to {url}")
+    def switch_device(self, url: str, *, note: bool = True) -> None:
+        """Close the loop client and connect to ``url`` (the device picker, a scene change), without restarting."""
+        if note:
+            self.log_note(f"connecting to {url}")
         old, self.client = self.client, None
         if not self._owns_client:
             old = None  # the caller's client: theirs to close
