@@ -38,7 +38,7 @@ from rhino_hil.errors import LinkError, RhinoHilError, SafetyTrip
 from rhino_hil.headless.playback import TARE_WAIT_S, RunSummary, program_with_impedance
 from rhino_hil.link.session import Session, TelemetrySample
 from rhino_hil.link.transport import open_transport
-from rhino_hil.loop.contract import EventKind, LoopEvent, RobotState, state_from_telemetry
+from rhino_hil.loop.contract import LoopEvent, RobotState, state_from_telemetry
 from rhino_hil.loop.ipc import DEFAULT_HANDLER, choose_rate, load_handler
 from rhino_hil.teach.application import ImpedanceApp
 from rhino_hil.teach.datalog import read_log
@@ -274,14 +274,7 @@ def execute_inprocess(
         if n % POLL_CYCLES:
             continue
         for ev in loop.drain():
-            summary.events.append((ev.t_s, ev.level, ev.text))
-            if ev.kind is EventKind.WAYPOINT_REACHED:
-                summary.waypoints_reached.append(int(ev.data.get("index", -1)))
-            if ev.kind is EventKind.WAYPOINT_MISSED:
-                summary.waypoints_missed.append(int(ev.data.get("index", -1)))
-            if ev.level == "fault" and not summary.trip:
-                summary.trip = str(ev.data.get("reason", "fault"))
-                summary.trip_detail = ev.text
+            summary.take_event(ev)
         snap: Any = app.snapshot()  # the impedance app's AppSnapshot
         force_g = snap.forces.magnitude_g if snap.forces is not None else 0.0
         summary.peak_force_g = max(summary.peak_force_g, float(force_g))

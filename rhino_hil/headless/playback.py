@@ -73,6 +73,17 @@ class RunSummary:
     peak_force_g: float = 0.0
     events: list[tuple[float, str, str]] = field(default_factory=list)
 
+    def take_event(self, ev: Any) -> None:
+        """Record one loop event: waypoints reached or missed, the first fault (both runners use this)."""
+        self.events.append((ev.t_s, ev.level, ev.text))
+        if ev.kind is EventKind.WAYPOINT_REACHED:
+            self.waypoints_reached.append(int(ev.data.get("index", -1)))
+        if ev.kind is EventKind.WAYPOINT_MISSED:
+            self.waypoints_missed.append(int(ev.data.get("index", -1)))
+        if ev.level == "fault" and not self.trip:
+            self.trip = str(ev.data.get("reason", "fault"))
+            self.trip_detail = ev.text
+
     @property
     def duration_s(self) -> float:
         """Device time from ``run`` to the end."""
@@ -177,14 +188,7 @@ def execute_program(
     n_wp = len(program.get("waypoints", []))
     while True:
         for ev in client.events():
-            summary.events.append((ev.t_s, ev.level, ev.text))
-            if ev.kind is EventKind.WAYPOINT_REACHED:
-                summary.waypoints_reached.append(int(ev.data.get("index", -1)))
-            if ev.kind is EventKind.WAYPOINT_MISSED:
-                summary.waypoints_missed.append(int(ev.data.get("index", -1)))
-            if ev.level == "fault" and not summary.trip:
-                summary.trip = str(ev.data.get("reason", "fault"))
-                summary.trip_detail = ev.text
+            summary.take_event(ev)
         snap = client.snapshot()
         if snap is not None and on_snapshot is not None:
             on_snapshot(snap)
