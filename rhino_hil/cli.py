@@ -58,6 +58,8 @@ NUMERIC_RANGES: dict[str, tuple[float, float, bool]] = {
     "n": (1, 10_000, False),
     "n_omega": (2, 1_000_000, False),
     "latency_ms": (0.0, 1000.0, False),
+    "friction_scale": (0.0, 5.0, False),
+    "kick_v": (0.0, 12.0, False),
     "simulate": (0, 10_000, False),
     "sim_duration": (0.0, 3600.0, True),
     "omega_min": (0.0, 1e9, True),

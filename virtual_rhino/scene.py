@@ -62,6 +62,7 @@ Schema (version 1; all lengths in metres, angles in radians unless the key says 
     [friction]                        # optional: the arm joints' gear trains
     static_ratio = 1.3                # breakaway / sliding
     load_coefficient = 0.1            # sliding grows by this fraction of the gear torque
+    sliding_scale = 1.0               # times the sliding (Coulomb) level; 0 = no gear friction
 
     [cell]                            # optional: the load cells
     natural_hz = 200.0                # flexure mode with jaw and object
@@ -246,6 +247,10 @@ class FrictionSpec:
 
     static_ratio: float = pc.FRICTION_STATIC_RATIO
     load_coefficient: float = pc.FRICTION_LOAD_COEFFICIENT
+    sliding_scale: float = 1.0
+    """Multiplies the joints' sliding (Coulomb) level, the thesis's ``d_f`` (Fig. 4-3): 0 takes the gear-train
+    friction out entirely, leaving the linear drive of eq. 4-4 (a diagnostic and the stiff-surface experiment's
+    linear loop; no real arm has it).  ``ideal`` keeps 1: the deadband is part of the plant of issue 3."""
 
 
 @dataclass(frozen=True)
@@ -396,7 +401,9 @@ _PHYSICS_FIELDS: dict[str, dict[str, tuple[str, float, float]]] = {
         "damping_nm_s_per_rad": ("vec3", 0.0, 1e3),
         "rigid": ("bool", 0, 1),
     },
-    "friction": {"static_ratio": ("num", 1.0, 5.0), "load_coefficient": ("num", 0.0, 1.0)},
+    "friction": {
+        "static_ratio": ("num", 1.0, 5.0), "load_coefficient": ("num", 0.0, 1.0), "sliding_scale": ("num", 0.0, 5.0),
+    },
     "cell": {
         "natural_hz": ("num", 1.0, 1e4),
         "damping_ratio": ("num", 0.0, 10.0),

@@ -43,8 +43,10 @@ __all__ = [
     "SURFACE_RADIUS_M",
     "ContactApp",
     "SurfaceExperiment",
+    "device_scene_set",
     "device_url",
     "predicted_critical_mu",
+    "predicted_mode",
     "simulate_cell",
     "simulate_map",
     "surface_program",
@@ -68,10 +70,11 @@ SETTLE_S = 0.4
 """Pressing at the static force before the kick."""
 KICK_V = 3.0
 """At the ``kick`` waypoint the reference steps down by what makes the proportional term jump by this
-many volts: well above the arm motors' 0.8 V friction deadband, so that stiction (which holds a
-pressing pen still below about 0.8 V) does not hide a linear instability (measured: without it the
-contact stays still at mu = 1500, three times the predicted boundary), and small against the
-force range (a 3 V step is ``K * 17 mm``: 35 g at K = 20 N/m)."""
+many volts: it rings the loop's least damped mode at 15-25 g, well above the floor of "steady" that
+encoder and load-cell quantisation set (3-6 g rms measured), and small against the force range (a
+3 V step is ``K * 17 mm``: 35 g at K = 20 N/m).  With the arm's friction on (``friction_scale`` 1)
+it also clears the motors' 0.8 V deadband, which otherwise holds a pressing pen still whatever the
+loop (measured before: the contact stayed still at mu = 1500 without it)."""
 
 
 @dataclass(frozen=True)
@@ -98,6 +101,11 @@ class SurfaceExperiment:
         Host controller arithmetic: ``float`` or ``thesis`` (16-bit integers, 1-degree sine table).
     kick_v
         Size of the reference step at the ``kick`` waypoint, as the jump of the P term [V] (:data:`KICK_V`).
+    friction_scale
+        The arm joints' gear-train (Coulomb) friction, as a multiple of the device's own
+        (scene ``friction.sliding_scale``).  0 by default: the experiment measures the boundary of
+        the linear loop the prediction analyses; 1 is the virtual Rhino's 0.8 V deadband, which
+        holds a pressing pen still well past that boundary (README, "The stiff-surface experiment").
     """
 
     k_env_n_m: float = 1.0e4
@@ -109,6 +117,7 @@ class SurfaceExperiment:
     hold_s: float = 1.5
     arithmetic: str = "float"
     kick_v: float = 3.0
+    friction_scale: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.k_env_n_m > 0 and math.isfinite(self.k_env_n_m)):
@@ -123,6 +132,8 @@ class SurfaceExperiment:
             raise AnalysisError(f"p_gain must be > 0, got {self.p_gain}")
         if not (0.0 <= self.kick_v <= 12.0):
             raise AnalysisError(f"kick must lie in 0..12 V, got {self.kick_v}")
+        if not (0.0 <= self.friction_scale <= 5.0):
+            raise AnalysisError(f"friction scale must lie in 0..5, got {self.friction_scale}")
         if self.arithmetic not in ("float", "thesis"):
             raise AnalysisError(f"arithmetic must be 'float' or 'thesis', got {self.arithmetic!r}")
 
@@ -139,6 +150,16 @@ class SurfaceExperiment:
     def loop(self) -> SampledLoop:
         """The sampled loop of this run (thesis timing, host-emulated latency)."""
         return SampledLoop(latency_s=self.latency_ms * 1e-3, latency_model="blend")
+
+
+def predicted_mode(exp: SurfaceExperiment) -> tuple[float, float]:
+    """Growth rate [1/s] and frequency [Hz] of the least damped oscillatory mode of ``exp``'s exact sampled loop.
+
+    What the run's ``oscillation_growth_per_s`` and ``oscillation_frequency_hz`` measure after the kick
+    (:meth:`SampledLoop.oscillatory_mode` at this ``mu`` and damping multiplier).
+    """
+    nu = exp.p_gain * exp.b_env_n_s_m / exp.k_desired_n_m
+    return exp.loop().oscillatory_mode(exp.mu, nu)
 
 
 def predicted_critical_mu(exp: SurfaceExperiment, mu_max: float = 1e5) -> float:
@@ -181,16 +202,23 @@ def surface_scene_text(exp: SurfaceExperiment) -> str:
     )
 
 
-def device_url(scene_path: str, seed: int = 1) -> str:
-    """``spawn:`` URL of a lockstep virtual Rhino serving ``scene_path``.
+def device_scene_set(exp: SurfaceExperiment) -> str:
+    """``--scene-set`` of the plate's device: everything but the plate ideal, the friction as ``exp`` asks.
 
-    Everything but the plate is made ideal (docs/PHYSICS_INTERFACE.md; ``scene-set=ideal=true``: rigid pen and drive,
-    ideal cells, no device compute delay, no stick-slip), so that the loop is the thesis's linear one plus the
-    arm's own dynamics, and the latency is the host's alone.
+    ``ideal=true`` (docs/PHYSICS_INTERFACE.md): rigid pen and drive, ideal cells, no device compute delay, no
+    stick-slip, so that the loop is the thesis's linear one plus the arm's own dynamics and the latency is the
+    host's alone; ``friction.sliding_scale`` then sets the joints' Coulomb level
+    (:attr:`SurfaceExperiment.friction_scale`).
     """
+    return f"ideal=true,friction.sliding_scale={exp.friction_scale:g}"
+
+
+def device_url(scene_path: str, seed: int = 1, exp: SurfaceExperiment | None = None) -> str:
+    """``spawn:`` URL of a lockstep virtual Rhino serving ``scene_path`` with :func:`device_scene_set`."""
     from urllib.parse import urlencode
 
-    query: dict[str, str] = {"scene": scene_path, "lockstep": "1", "seed": str(int(seed)), "scene-set": "ideal=true"}
+    query: dict[str, str] = {"scene": scene_path, "lockstep": "1", "seed": str(int(seed)),
+                             "scene-set": device_scene_set(exp or SurfaceExperiment())}
     return "spawn:?" + urlencode(query, safe="/=,")
 
 
@@ -398,5 +426,5 @@ def simulate_map(
 
 LINK_RETRIES = 2
 """Re-runs of a cell whose link was lost (a wall-clock failure of a loaded machine, not a result)."""
-MAP_VERSION = 1
+MAP_VERSION = 2
 """Bump when the experiment changes: cached cells of older versions are ignored."""

@@ -198,6 +198,22 @@ class SampledLoop:
         mats = a0 + mu_arr[..., None, None] * a1 + nu_arr[..., None, None] * a2
         return np.max(np.abs(np.linalg.eigvals(mats)), axis=-1)
 
+    def oscillatory_mode(self, mu: float, nu: float = 0.0, min_hz: float = 1.0) -> tuple[float, float]:
+        """Growth rate [1/s] and frequency [Hz] of one joint's least damped oscillatory mode at ``mu``, ``nu``.
+
+        The eigenvalue ``z`` of largest modulus among those turning faster than ``min_hz`` (the PI's
+        slow real pole is left out): growth ``ln|z| / T`` (> 0 grows, < 0 decays), frequency
+        ``|arg z| / (2 pi T)``.  ``(nan, nan)`` if the loop has no such mode.
+        """
+        a0, a1, a2 = self._scalar_parts()
+        ev = np.linalg.eigvals(a0 + float(mu) * a1 + float(nu) * a2)
+        hz = np.abs(np.angle(ev)) / (2.0 * math.pi * self.period_s)
+        turning = ev[hz > min_hz]
+        if not turning.size:
+            return math.nan, math.nan
+        z = turning[int(np.argmax(np.abs(turning)))]
+        return float(np.log(abs(z)) / self.period_s), float(abs(np.angle(z)) / (2.0 * math.pi * self.period_s))
+
     def mimo_matrix(self, coupling: ArrayLike, damping_coupling: ArrayLike | None = None) -> NDArray[np.float64]:
         """Closed-loop state matrices for joint-space couplings ``N_theta`` of shape ``(..., n, n)``.
 

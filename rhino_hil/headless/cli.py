@@ -51,7 +51,7 @@ def _cmd_program_run(args: argparse.Namespace) -> int:
         if log:
             handler_args["log_path"] = log
         recorder = RunRecorder(args.port)
-        with LoopClient(args.port, handler_args=handler_args, rate_hz=args.rate) as client:
+        with LoopClient(args.port, handler_args=handler_args, rate_hz=args.rate, hold_at_s=0.0) as client:
             if args.speed is not None:
                 client.command("speed_override", percent=args.speed)
             summary = execute_program(client, data, max_device_s=args.timeout, progress=progress,
@@ -106,7 +106,8 @@ def _cmd_scenario_run(args: argparse.Namespace) -> int:
     if args.p_gain is not None:
         options["p_gain"] = args.p_gain
     for key, dest in (("env_stiffness", "k_env_n_m"), ("env_damping", "b_env_n_s_m"), ("latency_ms", "latency_ms"),
-                      ("k_desired", "k_desired_n_m"), ("arithmetic", "arithmetic"), ("hold_s", "hold_s")):
+                      ("k_desired", "k_desired_n_m"), ("arithmetic", "arithmetic"), ("hold_s", "hold_s"),
+                      ("friction_scale", "friction_scale"), ("kick_v", "kick_v")):
         if getattr(args, key, None) is not None:
             options[dest] = getattr(args, key)
     progress = Progress(None if args.quiet else sys.stderr)
@@ -159,6 +160,11 @@ def _register_scenario(subparsers: Any) -> None:
     run.add_argument("--arithmetic", choices=("float", "thesis"),
                      help="stiff-surface: host controller arithmetic (thesis: 16-bit integers, 1-degree sine table)")
     run.add_argument("--hold-s", type=float, help="stiff-surface: time pressing")
+    run.add_argument("--friction-scale", type=float, metavar="X",
+                     help="stiff-surface: the arm joints' Coulomb friction as a multiple of the device's "
+                          "(default 0: the linear loop the prediction analyses; 1: the 0.8 V deadband)")
+    run.add_argument("--kick-v", type=float, metavar="V",
+                     help="stiff-surface: size of the reference step at the kick, as the P term's jump (default 3)")
     run.add_argument("--log", metavar="CSV", help="keep the per-cycle log here")
     run.add_argument("--port", default="spawn:", metavar="URL",
                      help="spawn: URL of the device, e.g. 'spawn:?device=firmware' (default %(default)s)")

@@ -346,7 +346,9 @@ def run_scenario_inprocess(
         if sc.scene_text is not None:  # the scenario writes its own scene (the stiff-surface plate), as run_scenario
             scene_arg = os.path.join(tmp, f"{sc.scene}.toml")
             Path(scene_arg).write_text(sc.scene_text(opts), encoding="utf-8")
-            scene_set = "ideal=true"  # the plate's device: everything but the plate ideal (analysis.contact.device_url)
+            from rhino_hil.analysis.contact import device_scene_set
+
+            scene_set = device_scene_set(scn._surface_experiment(opts))  # as analysis.contact.device_url
         nominal, scene_text = scn._load_nominal(scene_arg)
         program = program_with_impedance(sc.build(nominal, opts), impedance)
         hargs: dict[str, Any] = {"frame": "cylindrical"}

@@ -14,12 +14,15 @@ Metrics (over the cycles of segments marked ``contact`` in the program):
     Fraction of those cycles with a pen force under :data:`CONTACT_THRESHOLD_G`.
 ``supervisor_tripped``, ``trip``
     Whether (and why) the safety supervisor stopped the robot.
-``oscillating``, ``oscillation_amplitude_g``, ``oscillation_frequency_hz``
+``oscillating``, ``oscillation_amplitude_g``, ``oscillation_frequency_hz``, ``oscillation_growth_per_s``
     From the force with its 0.25 s moving average removed, in the worst 0.2 s window: oscillating
-    when that window's RMS exceeds :data:`OSCILLATION_RMS_G` and 10 % of the mean force and the
-    force is periodic there (autocorrelation one period later at least :data:`PERIODICITY`); a
-    growing burst that the supervisor cuts short counts, a lone impact does not.  Amplitude is
-    sqrt(2) times the RMS, frequency that of the autocorrelation peak.
+    when that window's RMS exceeds :data:`OSCILLATION_RMS_G` and 10 % of the mean force, the
+    force is periodic there (autocorrelation one period later at least :data:`PERIODICITY`), and
+    the ring does not die away: its envelope from that window to the end of the contact decays
+    slower than :data:`DECAY_PER_S` (:func:`envelope_growth_per_s`).  A growing burst that the
+    supervisor cuts short counts, a lone impact and a decaying ring do not (a stable loop rings
+    after a kick; only one that keeps ringing or grows is unstable).  Amplitude is sqrt(2) times
+    the RMS, frequency that of the autocorrelation peak, growth the envelope's log slope.
 ``peak_force_g``
     Largest pen force of the whole run (impacts included).
 """
@@ -37,6 +40,7 @@ from rhino_hil.teach.datalog import LogData
 
 __all__ = [
     "CONTACT_THRESHOLD_G",
+    "DECAY_PER_S",
     "OSCILLATION_RMS_G",
     "PERIODICITY",
     "TARGET_CONTACT_LOST",
@@ -45,6 +49,7 @@ __all__ = [
     "TARGET_LATERAL_MM",
     "check_targets",
     "compute_metrics",
+    "envelope_growth_per_s",
     "oscillation",
 ]
 
@@ -54,6 +59,11 @@ CONTACT_THRESHOLD_G = 5.0
 
 OSCILLATION_RMS_G = 5.0
 """Residual force RMS above which contact counts as oscillating (if it is also periodic)."""
+
+DECAY_PER_S = 0.2
+"""A ring whose envelope falls faster than this (1/s: 18 % a second) is a transient, not an oscillation.  The
+stiff-surface loop's least damped mode decays at 1.5/s at mu = 300 and grows at 0.5/s at mu = 500 (exact
+analysis); 0.2/s leaves undecided only the cells within about 4 % of the boundary."""
 
 PERIODICITY = 0.1
 """Normalised autocorrelation the residual must reach one period later to count as periodic.  Measured:
@@ -142,6 +152,36 @@ def oscillation(f: np.ndarray, period_s: float) -> tuple[float, float]:
     return float(rms.max()), _dominant_frequency_hz(detrended, period_s)
 
 
+def envelope_growth_per_s(f: np.ndarray, period_s: float) -> float:
+    """Log slope [1/s] of the residual's envelope from its worst 0.2 s window to the end of ``f``.
+
+    The residual is :func:`oscillation`'s (the force minus its 0.25 s moving average); the envelope is
+    its RMS in 0.1 s windows, fitted by least squares in ``ln``.  When fewer than three windows follow
+    the worst one (the ring grew to the end, or the supervisor cut it short), the half second up to
+    the end of the worst window is fitted instead; ``nan`` if the stretch is too short for either.
+    """
+    n_avg = max(3, round(0.25 / period_s))
+    n_win = max(16, round(0.2 / period_s))
+    n_env = max(8, round(0.1 / period_s))
+    if len(f) < 2 * n_avg + n_win:
+        return math.nan
+    padded = np.pad(f, (n_avg // 2, n_avg - 1 - n_avg // 2), mode="edge")
+    resid = f - np.convolve(padded, np.ones(n_avg) / n_avg, mode="valid")
+    win = np.sqrt(np.convolve(resid**2, np.ones(n_win) / n_win, mode="valid"))
+    start = int(np.argmax(win))
+    tail = resid[start:]
+    n = len(tail) // n_env
+    if n < 3:  # worst at the end: growing (or cut short); the slope of the half second leading up to it
+        tail = resid[max(0, start + n_win - 5 * n_env) : start + n_win]
+        n = len(tail) // n_env
+        if n < 3:
+            return math.nan
+    env = np.sqrt(np.mean(tail[: n * n_env].reshape(n, n_env) ** 2, axis=1))
+    t = np.arange(n) * n_env * period_s
+    slope = np.polyfit(t, np.log(np.maximum(env, 1e-9)), 1)[0]
+    return float(slope)
+
+
 def _dominant_frequency_hz(x: np.ndarray, period_s: float) -> float:
     """Frequency of the first autocorrelation peak after its first zero crossing.
 
@@ -198,7 +238,7 @@ def compute_metrics(
     if not contact.any():
         out.update(force_min_g=None, force_mean_g=None, force_max_g=None, lateral_rms_error_mm=None,
                    tracking_rms_error_mm=None, contact_lost_fraction=None, oscillating=False,
-                   oscillation_amplitude_g=None, oscillation_frequency_hz=None)
+                   oscillation_amplitude_g=None, oscillation_frequency_hz=None, oscillation_growth_per_s=None)
         return out
     f = force[contact]
     dims = list(lateral_dims)
@@ -208,14 +248,16 @@ def compute_metrics(
     poly = _stroke_polyline(program)[:, dims]
     d = np.sqrt(((pen[:, None, :] - poly[None, :, :]) ** 2).sum(axis=2)).min(axis=1) if len(poly) else tracking
     period = float(np.median(np.diff(t))) if len(t) > 1 else td.LOOP_PERIOD_S
-    osc_rms, freq = 0.0, math.nan
+    osc_rms, freq, growth = 0.0, math.nan, math.nan
     idx = np.flatnonzero(contact)
     for part in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):  # contiguous stretches of contact
         rms, hz = oscillation(force[part], period)
         if rms > osc_rms:
             osc_rms, freq = rms, hz
+            growth = envelope_growth_per_s(force[part], period)
     mean_f = float(np.mean(f))
-    oscillating = osc_rms > max(OSCILLATION_RMS_G, 0.1 * abs(mean_f)) and math.isfinite(freq)
+    oscillating = (osc_rms > max(OSCILLATION_RMS_G, 0.1 * abs(mean_f)) and math.isfinite(freq)
+                   and not growth < -DECAY_PER_S)
     out.update(
         force_min_g=float(np.min(f)), force_mean_g=mean_f, force_max_g=float(np.max(f)),
         lateral_rms_error_mm=float(np.sqrt(np.mean(d**2)) * 1e3),
@@ -224,5 +266,6 @@ def compute_metrics(
         oscillating=bool(oscillating), oscillation_rms_g=osc_rms,
         oscillation_amplitude_g=math.sqrt(2.0) * osc_rms if oscillating else None,
         oscillation_frequency_hz=_nan_to_none(freq) if oscillating else None,
+        oscillation_growth_per_s=_nan_to_none(growth),
     )
     return out

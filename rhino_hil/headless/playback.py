@@ -32,6 +32,9 @@ TARE_WAIT_S = 0.3
 
 POLL_S = 0.02
 """Wall-clock interval between snapshot polls."""
+HOLD_CHUNK_S = 0.05
+"""Against a loop that holds device time: the device time run between two looks at the run (its
+snapshot at each hold is cycle-exact, so the run ends, and its log closes, on a known cycle)."""
 
 
 @dataclass
@@ -135,6 +138,15 @@ def _app(snap: Snapshot[Any] | None) -> AppSnapshot | None:
     return app if isinstance(app, AppSnapshot) else None
 
 
+def _t(snap: Snapshot[Any] | None) -> float:
+    return snap.loop.t_s if snap is not None else 0.0
+
+
+def _tare_pending(snap: Snapshot[Any] | None) -> bool:
+    app = _app(snap)
+    return app is not None and app.forces is not None and app.forces.tare_pending
+
+
 def _wait_device_time(client: Any, t_s: float, timeout_wall_s: float) -> Snapshot[Any]:
     deadline = time.monotonic() + timeout_wall_s
     while True:
@@ -174,22 +186,44 @@ def execute_program(
         Called with every new snapshot polled (for live metrics).
     enable
         ENABLE the device first (and wait for the start-up tare).
+
+    Notes
+    -----
+    Against a loop that holds device time (``LoopClient(hold_at_s=...)`` on a lockstep device) the
+    ENABLE, the program and its start all land while device time stands at the tare's end (or where
+    the caller's last :meth:`~rhino_hil.loop.client.LoopClient.run_until` left it), so the run is the
+    same cycle for cycle whatever the machine's load.
     """
     summary = RunSummary(program=str(program.get("name", "program")))
-    if enable:
+    holds = bool(getattr(client, "holds", False))
+    held: Snapshot[Any] | None = None
+    if holds:  # a lockstep loop holding device time: every command below lands on a known cycle
+        held = client.run_until(TARE_WAIT_S if enable else 0.0)
+        while enable and _tare_pending(held):
+            held = client.run_until(_t(held) + HOLD_CHUNK_S)
+    elif enable:
         _wait_device_time(client, TARE_WAIT_S, 60.0)
+    if enable:
         client.enable()
     client.command("program_set", program=program)
     client.command("run")
-    snap = client.snapshot()
-    summary.t_start_s = snap.loop.t_s if snap is not None else 0.0
+    snap = held if holds else client.snapshot()
+    summary.t_start_s = _t(snap)
     last_t = summary.t_start_s
     stall_deadline = time.monotonic() + 30.0
     n_wp = len(program.get("waypoints", []))
     while True:
+        if holds:  # on to the next chunk's end and hold there: the run ends on a known cycle too
+            try:
+                snap = client.run_until(last_t + HOLD_CHUNK_S)
+            except LinkError as exc:
+                if not client.alive:
+                    raise LinkError(f"the loop process died (exit code {client.exitcode}) during the run") from exc
+                raise
         for ev in client.events():
             summary.take_event(ev)
-        snap = client.snapshot()
+        if not holds:
+            snap = client.snapshot()
         if snap is not None and on_snapshot is not None:
             on_snapshot(snap)
         app = _app(snap)
@@ -227,7 +261,8 @@ def execute_program(
             raise LinkError(f"the loop process died (exit code {client.exitcode}) during the run")
         if time.monotonic() > stall_deadline:
             raise LinkError("device time stood still for 30 s of wall time: the loop or the device hangs")
-        time.sleep(POLL_S)
+        if not holds:
+            time.sleep(POLL_S)
     for ev in client.events():
         summary.events.append((ev.t_s, ev.level, ev.text))
     summary.t_end_s = last_t

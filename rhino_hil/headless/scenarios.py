@@ -166,7 +166,7 @@ def _surface_experiment(options: dict[str, Any]) -> Any:
     from rhino_hil.analysis.contact import SurfaceExperiment
 
     keys = ("k_env_n_m", "b_env_n_s_m", "k_desired_n_m", "latency_ms", "p_gain", "force_g", "hold_s", "arithmetic",
-            "kick_v")
+            "kick_v", "friction_scale")
     return SurfaceExperiment(**{k: options[k] for k in keys if options.get(k) is not None})
 
 
@@ -192,13 +192,17 @@ def _stiff_surface_handler_args(options: dict[str, Any]) -> dict[str, Any]:
 
 
 def _stiff_surface_report(options: dict[str, Any]) -> dict[str, Any]:
-    from rhino_hil.analysis.contact import predicted_critical_mu
+    from rhino_hil.analysis.contact import predicted_critical_mu, predicted_mode
 
     exp = _surface_experiment(options)
+    growth, hz = predicted_mode(exp)
     return {
         "axis": "z", "p_gain": exp.p_gain, "k_desired_n_m": exp.k_desired_n_m, "k_env_n_m": exp.k_env_n_m,
-        "b_env_n_s_m": exp.b_env_n_s_m, "latency_ms": exp.latency_ms, "mu": exp.mu,
+        "b_env_n_s_m": exp.b_env_n_s_m, "latency_ms": exp.latency_ms, "friction_scale": exp.friction_scale,
+        "mu": exp.mu,
         "predicted_critical_mu": predicted_critical_mu(exp),
+        "predicted_growth_per_s": growth if math.isfinite(growth) else None,
+        "predicted_frequency_hz": hz if math.isfinite(hz) else None,
     }
 
 
@@ -308,16 +312,19 @@ def run_scenario(
         if sc.scene_text is not None:
             from rhino_hil.analysis.contact import device_url
 
-            url = _scenario_url(port, scene_arg, seed, base=device_url(scene_arg, seed))
+            url = _scenario_url(port, scene_arg, seed, base=device_url(scene_arg, seed, _surface_experiment(opts)))
         runs: list[RunSummary] = []
         hargs: dict[str, Any] = {"frame": "cylindrical", "log_path": log}
         if sc.handler_args is not None:
             hargs.update(sc.handler_args(opts))
         kw: dict[str, Any] = {} if sc.handler is None else {"handler": sc.handler}
-        with LoopClient(url, handler_args=hargs, **kw) as client:
+        with LoopClient(url, handler_args=hargs, hold_at_s=0.0, **kw) as client:  # lockstep: cycle-exact commands
             for rep in range(sc.repetitions):
                 if rep > 0 and math.isfinite(pad_at):
-                    _wait_until(client, pad_at + 0.5)
+                    if client.holds:
+                        client.run_until(pad_at + 0.5)
+                    else:
+                        _wait_until(client, pad_at + 0.5)
                 summary = execute_program(client, program, max_device_s=sc.max_device_s, progress=progress,
                                           enable=rep == 0, on_snapshot=recorder.on_snapshot if recorder else None)
                 runs.append(summary)

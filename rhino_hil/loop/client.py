@@ -64,6 +64,11 @@ class LoopClient:
         How long to wait for the handshake in the new process.
     snapshot_bytes
         Capacity of the shared snapshot buffer (pickled size).
+    hold_at_s
+        Against a lockstep device: the loop stops answering TELEMETRY when device time reaches
+        this (0: at the first one), so device time stands still until :meth:`run_until` lets it
+        go on.  Commands sent meanwhile land on a known cycle whatever the two processes'
+        scheduling: a scripted run is byte-reproducible (SPEC 5.5).  Ignored for a real-time device.
     """
 
     def __init__(
@@ -79,6 +84,7 @@ class LoopClient:
         start_timeout_s: float = 30.0,
         snapshot_bytes: int = 1 << 20,
         reply_timeout_s: float = 10.0,
+        hold_at_s: float | None = None,
     ) -> None:
         self._closed = False
         self._lock = threading.Lock()
@@ -87,7 +93,8 @@ class LoopClient:
         self._snap_count = 0
         self._snap: Snapshot[Any] | None = None
         self._reply_timeout_s = reply_timeout_s
-        cfg = LoopConfig(url, handler, dict(handler_args or {}), rate_hz, watchdog_ms, realtime, link_timeout_s)
+        cfg = LoopConfig(url, handler, dict(handler_args or {}), rate_hz, watchdog_ms, realtime, link_timeout_s,
+                         hold_at_s)
         self._proc = LoopProcess(cfg, snapshot_bytes)  # python -m rhino_hil.loop (works from any script)
         self._conn, self._evt, self._slot = self._proc.conn, self._proc.events, self._proc.slot
         try:
@@ -108,6 +115,8 @@ class LoopClient:
         self.realtime_granted: bool = msg[2][0]
         self.realtime: str = msg[2][1]
         """What scheduling the loop process got, in words."""
+        self.holds: bool = hold_at_s is not None and self.device.lockstep
+        """Whether the loop holds device time (``hold_at_s`` given and the device is lockstep)."""
 
     @property
     def pid(self) -> int | None:
@@ -161,6 +170,15 @@ class LoopClient:
     def clear(self) -> Any:
         """CLEAR a latched stop or fault (ENABLE is needed afterwards)."""
         return self._call("device", DeviceCommand.CLEAR, {})
+
+    def run_until(self, t_s: float | None, timeout_s: float = 120.0) -> Snapshot[Any] | None:
+        """Let a holding loop answer TELEMETRY until device time ``t_s``, then hold again (None: run on).
+
+        Returns when the loop holds at ``t_s``, with the snapshot of the last cycle it answered (taken
+        then, not at the UI rate: cycle-exact), or at once with None when ``t_s`` is None or the loop
+        does not hold (:attr:`holds`).  The handler's events up to that cycle are in :meth:`events`.
+        """
+        return self._call("loop", "run_until", {"t_s": t_s}, timeout_s)
 
     def command(self, name: str, /, **args: Any) -> Any:
         """Forward ``name`` with ``args`` to ``handler.command`` and return its result."""

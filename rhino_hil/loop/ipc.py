@@ -47,6 +47,8 @@ class LoopConfig:
     watchdog_ms: int | None = None
     realtime: bool = True
     link_timeout_s: float | None = None
+    hold_at_s: float | None = None
+    """Lockstep only: stop answering TELEMETRY once device time reaches this, until ``run_until`` (None: never)."""
 
 
 DESIGN_RATE_HZ = 1000

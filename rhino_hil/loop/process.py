@@ -74,6 +74,8 @@ FULL_GC_EVERY = 300
 FIRST_CONNECT_ATTEMPTS = 3
 """How many times the first handshake and CONFIGURE are tried before the loop gives up."""
 
+HELD_POLL_S = 0.01
+"""While holding device time (LoopConfig.hold_at_s), how often the loop looks for commands."""
 LOCKSTEP_LINK_TIMEOUT_S = 0.25
 """Link-loss timeout for a lockstep device (SPEC 5.5).  Its device time stands still until the host
 answers, so the SPEC 6.4 wall-clock 20 ms would only measure how long the OS left either process
@@ -119,6 +121,12 @@ class _LoopProcess:
         self.next_attempt = 0.0
         self.attempts = 0
         self.house_count = 0
+        self.hold_at_s = math.inf if cfg.hold_at_s is None else cfg.hold_at_s
+        """Device time from which a lockstep loop stops answering (LoopConfig.hold_at_s, run_until)."""
+        self.held: TelemetrySample | None = None
+        """The TELEMETRY the loop holds unanswered: device time stands still while it does."""
+        self.hold_req: int | None = None
+        """The run_until request to answer when the loop next holds."""
 
     # ------------------------------------------------------------------ events and replies
     def emit(self, level: str, source: str, text: str, kind: EventKind, **data: Any) -> None:
@@ -342,10 +350,18 @@ class _LoopProcess:
         while not self.quit:
             now = time.monotonic()
             wait = min(next_house, s.last_rx_s + self.timeout_s) - now
+            if self.held is not None:  # held: nothing is due but commands, housekeeping and the keep-alive
+                poll_cmd(max(0.0, min(next_house - now, HELD_POLL_S)))
+                wait = 0.0
             try:
                 sample = read(wait if wait > 0.0 else 0.0, latest=True)
                 if sample is not None:
-                    self.run_cycle(sample)
+                    if sample.t_s >= self.hold_at_s and self.device_or_raise().lockstep:
+                        self.hold(sample)
+                    else:
+                        self.run_cycle(sample)
+                elif self.held is not None and keepalive_due(time.monotonic(), s.last_tx_s):
+                    s.send(Ping(KEEPALIVE_TOKEN))  # SPEC 5.2: the held device keeps streaming
                 if self.pending:
                     self.check_replies()
                 if s.events:
@@ -356,7 +372,7 @@ class _LoopProcess:
             if poll_cmd():
                 self.commands()
             now = time.monotonic()
-            if now - s.last_rx_s > self.timeout_s:
+            if self.held is None and now - s.last_rx_s > self.timeout_s:
                 # TELEMETRY that arrived while the loop itself was busy (a command, housekeeping) waits in
                 # the port's buffer: read it before calling the link lost. A device that really went
                 # silent left nothing there; one that kept sending did not lose the link (SPEC 6.4).
@@ -368,12 +384,53 @@ class _LoopProcess:
                 if sample is not None:
                     self.run_cycle(sample)
                 now = time.monotonic()
-                if now - s.last_rx_s > self.timeout_s:
+                if self.held is None and now - s.last_rx_s > self.timeout_s:
                     self.link_lost(f"no valid TELEMETRY for {(now - s.last_rx_s) * 1e3:.1f} ms")
                     return
             if now >= next_house:
                 self.housekeeping(now)
                 next_house = now + 1.0 / SNAPSHOT_HZ
+
+    def hold(self, sample: TelemetrySample) -> None:
+        """Keep ``sample`` unanswered (lockstep: the device waits for us), and tell a waiting run_until."""
+        first = self.held is None
+        self.held = sample
+        self.device_t_s = sample.t_s
+        if first and self.hold_req is not None:
+            self.reply(self.hold_req, True, self.snapshot_now())
+            self.hold_req = None
+
+    def snapshot_now(self) -> Snapshot[Any] | None:
+        """The snapshot of the latest answered cycle (None before the first), the handler's events delivered first."""
+        self.outbox.extend(self.handler.drain_events())
+        self.flush_events()
+        view = self.loop_view(time.monotonic())
+        return None if view is None else Snapshot(view, self.handler.snapshot())
+
+    def run_until(self, req_id: int | None, t_s: float | None) -> None:
+        """Answer the held TELEMETRY and go on to device time ``t_s`` (None: for good).
+
+        The reply, when the loop holds at ``t_s``, is the snapshot of the last cycle answered before it.
+        """
+        lockstep = self.device is not None and self.device.lockstep
+        self.hold_at_s = math.inf if t_s is None or not lockstep else float(t_s)
+        if self.hold_req is not None:
+            self.reply(self.hold_req, False, RhinoHilError("run_until superseded by a later run_until"))
+            self.hold_req = None
+        held, self.held = self.held, None
+        if held is not None:
+            if held.t_s >= self.hold_at_s:  # already there
+                self.held = held
+                self.reply(req_id, True, self.snapshot_now())
+                return
+            s = self.session
+            assert s is not None
+            s.last_rx_s = time.monotonic()  # the silence was ours: the link-loss clock starts now
+            self.run_cycle(held)
+        if math.isinf(self.hold_at_s):
+            self.reply(req_id, True, None)
+        else:
+            self.hold_req = req_id
 
     def run_lost(self) -> None:
         next_house = time.monotonic()
@@ -455,6 +512,9 @@ class _LoopProcess:
                         raise LinkLostError(f"link {self.link}: cannot {name} until the device is back")
                 elif kind == "handler":
                     self.reply(req_id, True, self.handler.command(name, args))
+                elif name == "run_until":
+                    t_s = args.get("t_s")
+                    self.run_until(req_id, None if t_s is None else float(t_s))
                 elif name == "stats":
                     self.reply(req_id, True, self.stats(bool(args.get("reset"))))
                 elif name == "close":

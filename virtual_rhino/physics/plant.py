@@ -238,6 +238,8 @@ class Plant:
         self._kg = ph.drive.stiffness_nm_per_rad
         self._cg = ph.drive.damping_nm_s_per_rad
         self._static = ph.friction.static_ratio
+        if ph.friction.sliding_scale != 1.0:
+            self._fc = [fc * ph.friction.sliding_scale for fc in self._fc]
         self._load = ph.friction.load_coefficient
         self._plain_friction = self._static == 1.0 and self._load == 0.0
         self._fch = (0.0, 0.0, 0.0)
@@ -327,6 +329,8 @@ class Plant:
         self._steps += 1
         self.time_s = t0 + dt_s
         self._cell_cache = None
+        if self.surfaces:
+            self._contact_force_at_end()
         if self._cell_live:
             self._sense(dt_s)
 
@@ -727,6 +731,57 @@ class Plant:
         if self._plain_friction:
             return ns, ne, nw, _NO_FORCE
         return ns, ne, nw, (j1x * fx + j1y * fy + j1z * fz, j2x * fx + j2y * fy + j2z * fz, jwx * fx + jwy * fy)
+
+    def _contact_force_at_end(self) -> None:
+        """The surfaces' normal force at the end of the step: what a cell sampled at that instant reads.
+
+        A substep's contact force is its trapezoidal mean (the impulse over ``h``): right for the
+        dynamics, but as a reading it is the force of the substep's middle, half a substep before the
+        sample, a ``h / 2`` delay in the force channel of the loop (at h = 1 ms it moved the
+        stiff-surface boundary from the exact analysis's mu = 450 at no latency to ~300, its 0.5 ms
+        value).  Each touching surface's normal component is replaced by the spring-damper force of
+        the end state (the pen tip's massless node included); its tangential friction is scaled
+        with it (Coulomb: proportional to the normal force when sliding).  Exact for one surface at
+        a time, the case of every shipped scene.  The crank's force (explicit, start of the
+        substep) is left as it is.
+        """
+        qe, qs, qw = self._q
+        ve, vs, vw = self._v
+        d = LINK_M
+        s1, c1, s2, c2 = math.sin(qs), math.cos(qs), math.sin(qe), math.cos(qe)
+        sp, cp = math.sin(qw), math.cos(qw)
+        r = d * (s1 + s2)
+        px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
+        vr = d * (c1 * vs + c2 * ve)
+        tvx, tvy, tvz = vr * cp - r * sp * vw, vr * sp + r * cp * vw, -d * (s1 * vs + s2 * ve)
+        fx, fy, fz = self._force
+        pen = self._pen
+        for surf in self.surfaces:
+            pr = surf.probe(px, py, pz, self.time_s)
+            if pr is None:
+                continue
+            nx, ny, nz, dist, svx, svy, svz = pr
+            rate = nx * (tvx - svx) + ny * (tvy - svy) + nz * (tvz - svz)  # d(dist)/dt
+            k, c = surf.stiffness, surf.damping
+            if pen is None:
+                fn = -k * dist - c * rate if dist < 0.0 else 0.0
+            else:
+                kp, cpen = pen
+                x1 = surf.pen_x
+                if x1 == 0.0 and dist >= 0.0:
+                    fn = 0.0
+                elif cpen + c > 0.0:
+                    fn = kp * x1 + cpen * (-k * dist - c * rate - (kp + k) * x1) / (cpen + c)
+                else:
+                    fn = -kp * k / (kp + k) * dist
+            fn = max(fn, 0.0)
+            mid = fx * nx + fy * ny + fz * nz
+            if mid <= 0.0 and fn == 0.0:
+                continue
+            scale = fn / mid if mid > 0.0 else 0.0
+            tx, ty, tz = fx - mid * nx, fy - mid * ny, fz - mid * nz
+            fx, fy, fz = fn * nx + scale * tx, fn * ny + scale * ty, fn * nz + scale * tz
+        self._force = (fx, fy, fz)
 
     def _sense(self, dt_s: float) -> None:
         """The force the cells sense: contact force minus the held mass's ``m_E a`` (eq. 2-2), through

@@ -239,3 +239,28 @@ def test_a_sheet_does_not_touch_a_tool_that_came_round_behind_it(tmp_path: Path)
     phi1, phi2 = ik(0.25, 0.045)  # and down, still under it: free
     run(plant, servo({ELBOW: phi2, SHOULDER: phi1}), 1.0)
     assert plant.tool_force_xyz_n() == (0.0, 0.0, 0.0)
+
+
+def test_the_cells_read_the_contact_force_of_the_sample_instant_not_of_the_mid_step() -> None:
+    """A rigid pen driven into an undamped table: each step's sensed force is the spring at the step's end.
+
+    The substep's trapezoidal contact force is the mean over the substep; read as the sample it lags by half a
+    substep (0.5 ms at 1 kHz), which moved the stiff-surface boundary from the exact analysis's mu = 450 to ~300.
+    """
+    scene = ideal_scene("table", plane__table__damping_n_s_m=0.0)
+    plant = Plant(scene, seed=3)
+    h = plant.surfaces[0].q0[2]
+    k = scene.planes[0].stiffness_n_m
+    run(plant, _press(plant, 0.25, h + 0.002), 1.5)  # just above the table
+    pushing = np.zeros(6)
+    pushing[SHOULDER] = 3.0  # the shoulder forward and down: the pen goes into the table and keeps going
+    moving = []
+    for _ in range(40):
+        z_before = plant.tool_point_m()[2]
+        plant.step(pushing, 1e-3)
+        z = plant.tool_point_m()[2]
+        if z < h:
+            sensed = plant.sensed_force_xyz_n()[2]
+            assert sensed == pytest.approx(k * (h - z), rel=1e-9, abs=1e-9)
+            moving.append(k * (z_before - z))  # what half a step of lag would have been off by, twice over
+    assert len(moving) > 10 and float(np.median(moving)) > 1e-3  # in contact and moving: a lag would show
