@@ -170,6 +170,8 @@ def _cmd_stability(args: argparse.Namespace) -> int:
     from rhino_hil.analysis.sampled import SampledLoop
     from rhino_hil.analysis.stability import MapSpec, boundary_slopes, stability_map
 
+    if args.simulate == -1 or (args.simulate and args.grid):
+        args.simulate = args.grid or 5
     axis = {"r": 0, "z": 1}[args.axis]
     latency_s = args.latency_ms * 1e-3
     measured = None
@@ -179,11 +181,15 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         measured = measure_latency(args.measure_latency)
         latency_s = measured["turnaround_median_s"]
     extra: dict[str, Any] = {}
-    if args.simulate:
+    if args.simulate and axis == 0:
         from rhino_hil.analysis.lockstep import contact_theta
 
         extra["theta_rad"] = contact_theta()  # the wall experiment's pose, radial axis
-        axis = 0
+    elif args.simulate:
+        from rhino_hil.analysis.contact import SURFACE_HEIGHT_M, SURFACE_RADIUS_M
+        from rhino_hil.control import kinematics as kin
+
+        extra["theta_rad"] = kin.inverse([SURFACE_RADIUS_M, SURFACE_HEIGHT_M, 0.0], "cylindrical")[:3]  # the press
     spec = MapSpec(
         np.logspace(math.log10(args.k_range[0]), math.log10(args.k_range[1]), args.n),
         np.logspace(math.log10(args.k_env_range[0]), math.log10(args.k_env_range[1]), args.n),
@@ -200,7 +206,8 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         ks = np.geomspace(args.sim_k_range[0], args.sim_k_range[1], args.simulate)
         kes = np.geomspace(args.sim_k_env_range[0], args.sim_k_env_range[1], args.simulate)
         sim = simulate_map(ks, kes, latency_ms=latency_s * 1e3, b_env_n_s_m=spec.env_damping_n_s_m,
-                           hold_s=args.sim_duration, seed=args.seed, cache_dir=args.cache)
+                           hold_s=args.sim_duration, seed=args.seed, cache_dir=args.cache, workers=args.workers,
+                           scheduler=args.scheduler, progress=sys.stderr)
         for c in sim["cells"]:
             c["k_task_n_m"] = c["k_desired_n_m"]
         sim.update(scene="stiff-surface plate (scenario per cell)", agreement_with_exact=sim["agreement"])
@@ -363,8 +370,14 @@ def register(subparsers: Any) -> None:
     p.add_argument("--latency-ms", type=float, default=0.0, help="link latency (0 = lockstep)")
     p.add_argument("--measure-latency", metavar="URL", help="measure the turnaround on this device URL first")
     p.add_argument("--env-damping", type=float, default=0.0, help="environment damping [N s/m]")
-    p.add_argument("--simulate", type=int, default=0, metavar="N",
-                   help="N x N lockstep simulations (z: the stiff-surface scenario per cell; r: the wall scene)")
+    p.add_argument("--simulate", type=int, nargs="?", const=-1, default=0, metavar="N",
+                   help="N x N lockstep simulations (z: the stiff-surface scenario per cell, as a sweep on every "
+                        "core; r: the wall scene); N from --grid when not given here")
+    p.add_argument("--grid", type=int, default=None, metavar="N",
+                   help="with --simulate: N x N cells (rhino-hil analyze stability --simulate --grid 50)")
+    p.add_argument("--workers", type=int, default=None, help="with --simulate (z): local worker processes")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786",
+                   help="with --simulate (z): run the cells on this Dask cluster (the cluster extra)")
     p.add_argument("--sim-duration", type=float, default=1.5, help="seconds of device time per simulation")
     p.add_argument("--sim-k-range", type=_floats, default=[10.0, 300.0], help="desired stiffness range simulated [N/m]")
     p.add_argument("--sim-k-env-range", type=_floats, default=[1e3, 1e6], help="wall stiffness range simulated [N/m]")

@@ -381,46 +381,61 @@ def simulate_map(
     hold_s: float = 1.0,
     seed: int = 1,
     cache_dir: str | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Any = None,
 ) -> dict[str, Any]:
-    """:func:`simulate_cell` over a grid (cached per cell as JSON), against the exact sampled analysis.
+    """The simulated Fig. 4-9: a sweep of the stiff-surface scenario over the grid, against the exact analysis.
+
+    One in-process lockstep run per cell (:func:`rhino_hil.sweep.run.run_sweep`: every core, or a Dask
+    cluster with ``scheduler``; the runs are byte-identical to the pty path's, tests/rhino_hil/headless),
+    kept in ``cache_dir`` (``runs.jsonl`` and ``results.csv``; a re-run only runs the missing cells).
 
     Returns
     -------
     dict
-        ``cells`` (row-major over ``k_desired``), ``agreement`` (share of cells where the run and
-        the prediction agree) and ``disagreements`` (the cells that do not, with their ``mu``).
+        ``cells`` (row-major over ``k_desired``, each with ``stable`` and ``predicted_stable``),
+        ``agreement`` (share of cells where the run and the prediction agree), ``disagreements``
+        (those that do not, with ``mu``, the prediction and the measured and predicted growth), and
+        ``failed`` (cells whose run raised: recorded with their error, left out of the agreement).
     """
-    import hashlib
-    import json
     import os
     from pathlib import Path
 
+    from rhino_hil.sweep.grid import Axis, cells
+    from rhino_hil.sweep.run import run_sweep
+
     base = Path(cache_dir) if cache_dir else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    cdir = base / "rhino-hil" / "stiff-surface-map" if not cache_dir else base
-    cdir.mkdir(parents=True, exist_ok=True)
-    cells = []
-    for k in np.asarray(k_desired_n_m, dtype=float):
-        for ke in np.asarray(k_env_n_m, dtype=float):
-            key = json.dumps([MAP_VERSION, float(k), float(ke), latency_ms, b_env_n_s_m, hold_s, seed])
-            fn = cdir / (hashlib.sha256(key.encode()).hexdigest()[:20] + ".json")
-            if fn.exists():
-                cells.append(json.loads(fn.read_text(encoding="utf-8")))
-                continue
-            res = simulate_cell(float(k), float(ke), latency_ms=latency_ms, b_env_n_s_m=b_env_n_s_m, hold_s=hold_s,
-                                seed=seed)
-            fn.write_text(json.dumps(res, default=float), encoding="utf-8")
-            cells.append(res)
-    cells = [c for c in cells if c.get("valid", True)]
-    agree = [c["stable"] == c["predicted_stable"] for c in cells]
+    out = (base if cache_dir else base / "rhino-hil" / "stiff-surface-map") / f"v{MAP_VERSION}"
+    axes = [
+        Axis("k_desired_n_m", tuple(float(k) for k in np.asarray(k_desired_n_m, dtype=float)), "log"),
+        Axis("k_env_n_m", tuple(float(k) for k in np.asarray(k_env_n_m, dtype=float)), "log"),
+        Axis("latency_ms", (float(latency_ms),)),
+        Axis("b_env_n_s_m", (float(b_env_n_s_m),)),
+        Axis("hold_s", (float(hold_s),)),
+    ]
+    outcome = run_sweep("stiff-surface", cells(axes, [int(seed)]), out, workers=workers, scheduler=scheduler,
+                        progress=progress)
+    good, failed = [], []
+    for row in outcome.rows:
+        if row.get("error"):
+            failed.append({"k_desired_n_m": row["k_desired_n_m"], "k_env_n_m": row["k_env_n_m"], "error": row["error"]})
+            continue
+        cell = dict(row)
+        cell["stable"] = bool(cell["finished"] and not cell["supervisor_tripped"] and not cell["oscillating"])
+        cell["predicted_stable"] = bool(cell["mu"] < cell["predicted_critical_mu"])
+        good.append(cell)
+    agree = [c["stable"] == c["predicted_stable"] for c in good]
     return {
-        "cells": cells,
-        "agreement": float(np.mean(agree)) if cells else math.nan,
+        "cells": good,
+        "agreement": float(np.mean(agree)) if good else math.nan,
         "disagreements": [
-            {"k_desired_n_m": c["k_desired_n_m"], "k_env_n_m": c["k_env_n_m"], "mu": c["mu"],
-             "predicted_critical_mu": c["predicted_critical_mu"], "stable": c["stable"],
-             "oscillation_rms_g": c.get("oscillation_rms_g")}
-            for c, ok in zip(cells, agree, strict=True) if not ok
+            {k: c.get(k) for k in ("k_desired_n_m", "k_env_n_m", "mu", "predicted_critical_mu", "stable",
+                                   "oscillation_growth_per_s", "predicted_growth_per_s", "oscillation_rms_g")}
+            for c, ok in zip(good, agree, strict=True) if not ok
         ],
+        "failed": failed,
+        "directory": str(out),
     }
 
 

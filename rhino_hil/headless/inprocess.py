@@ -8,13 +8,13 @@ way :mod:`rhino_hil.loop.process` drives them: handshake and CONFIGURE, then per
 ``state_from_telemetry -> handler.step -> send_voltages`` (always answered: lockstep), a
 safety trip answered with zeros and a STOP.
 
-What differs from the pty path is only *when* client commands land.  Through the pty they
-arrive at whatever cycle the loop process happens to be in when the client's wall-clock poll
-sends them; here they land at fixed cycles (:class:`Schedule`).  To prove that nothing else
-differs, :class:`RecordingApp` (a handler the loop process loads by name) records, by telemetry
-sequence number, when each command reached the handler and when the device was enabled, and
-:func:`replay` plays that timeline in process: the log is then identical byte for byte
-(``tests/rhino_hil/headless/test_inprocess.py``).
+Commands land where they land on the pty path against a holding loop (``LoopClient(hold_at_s=0)``,
+which :func:`~rhino_hil.headless.scenarios.run_scenario` and ``rhino-hil run`` use): device time
+stands still while the client's commands go in, so both paths send the device the same bytes in
+the same order and write the same log, byte for byte (``tests/rhino_hil/headless/test_inprocess.py``
+compares a scenario run both ways).  Against a loop that does not hold, commands land wherever the
+wall clock has the loop; :class:`RecordingApp` records those cycles by telemetry sequence number
+and :func:`replay` plays that timeline in process.
 
 The pty stays the path for everything a user drives; this module is for batch runs only.
 """
@@ -35,7 +35,7 @@ import numpy as np
 
 from protocol import Enable, Stop
 from rhino_hil.errors import LinkError, RhinoHilError, SafetyTrip
-from rhino_hil.headless.playback import TARE_WAIT_S, RunSummary, program_with_impedance
+from rhino_hil.headless.playback import HOLD_CHUNK_S, TARE_WAIT_S, RunSummary, program_with_impedance
 from rhino_hil.link.session import Session, TelemetrySample
 from rhino_hil.link.transport import open_transport
 from rhino_hil.loop.contract import LoopEvent, RobotState, state_from_telemetry
@@ -44,7 +44,6 @@ from rhino_hil.teach.application import ImpedanceApp
 from rhino_hil.teach.datalog import read_log
 
 __all__ = [
-    "POLL_CYCLES",
     "InProcessLoop",
     "RecordingApp",
     "TimedCommand",
@@ -53,10 +52,6 @@ __all__ = [
     "run_scenario_inprocess",
     "scenario_metrics",
 ]
-
-POLL_CYCLES = 20
-"""Cycles between the runner's looks at the handler's snapshot and events (20 ms of device time,
-as :data:`rhino_hil.headless.playback.POLL_S` is for the pty path's wall-clock poll)."""
 
 READ_TIMEOUT_S = 2.0
 """Wall time to wait for the in-process device's TELEMETRY (it answers at once; this only bounds a bug)."""
@@ -153,6 +148,23 @@ class InProcessLoop:
         self.cycles += 1
         return state
 
+    def next_t_s(self) -> float:
+        """Device time of the next TELEMETRY (read now if need be, answered by the next :meth:`cycle`)."""
+        if self._sample is None:
+            self._sample = self.session.read_telemetry(READ_TIMEOUT_S, latest=True)
+            if self._sample is None:
+                raise LinkError("the in-process device sent no TELEMETRY")
+        return self._sample.t_s
+
+    def run_until(self, t_s: float) -> None:
+        """Cycle until the next TELEMETRY is at or after device time ``t_s``, and leave it unanswered.
+
+        What a holding loop process does (``LoopClient.run_until``): commands applied now land
+        exactly where they land there.
+        """
+        while self.next_t_s() < t_s:
+            self.cycle()
+
     def apply(self, cmd: TimedCommand) -> Any:
         """Carry out ``cmd`` now (between two cycles, as the loop process does)."""
         if cmd.kind == "device":
@@ -230,18 +242,6 @@ def replay(scene: str, seed: int, timeline: list[TimedCommand], handler_args: di
     return loop
 
 
-def _wait_until(loop: InProcessLoop, done: Callable[[], bool], max_cycles: int) -> None:
-    for k in range(max_cycles):
-        loop.cycle()
-        if k % POLL_CYCLES == POLL_CYCLES - 1 and done():
-            return
-    raise LinkError(f"in-process run: condition not met within {max_cycles} cycles")
-
-
-def _reached(loop: InProcessLoop, t_s: float) -> Callable[[], bool]:
-    return lambda: loop.state is not None and loop.state.t_s >= t_s
-
-
 def _handler_command(loop: InProcessLoop, name: str, **args: Any) -> Any:
     return loop.apply(TimedCommand(loop.seq, "handler", name, args))
 
@@ -249,33 +249,39 @@ def _handler_command(loop: InProcessLoop, name: str, **args: Any) -> Any:
 def execute_inprocess(
     loop: InProcessLoop, program: dict[str, Any], *, max_device_s: float = 600.0, enable: bool = True,
 ) -> RunSummary:
-    """What :func:`rhino_hil.headless.playback.execute_program` does, at fixed cycles instead of wall-clock polls.
+    """What :func:`rhino_hil.headless.playback.execute_program` does against a holding loop, cycle for cycle.
 
-    ENABLE once the start-up tare is done (device time >= TARE_WAIT_S), the handler's ``enable``
-    after the next cycle (when the ACK is in), ``program_set`` and ``run`` right after; then the
-    snapshot every :data:`POLL_CYCLES` cycles until the playback is done, aborted, tripped or
-    out of time.
+    As there (``LoopClient(hold_at_s=0)``): run to the first TELEMETRY at or after TARE_WAIT_S (on by
+    :data:`~rhino_hil.headless.playback.HOLD_CHUNK_S` while the tare is pending) and leave it unanswered;
+    ENABLE, the handler's ``enable``, ``program_set`` and ``run``; then run in chunks of HOLD_CHUNK_S of
+    device time, looking at the app after each, until the playback is done, aborted, tripped or out of time.
+    The same device bytes in the same order, so the same log, byte for byte (tests/rhino_hil/headless).
     """
     app = loop.handler
     summary = RunSummary(program=str(program.get("name", "program")))
+
+    def t_last() -> float:
+        return loop.state.t_s if loop.state is not None else 0.0
+
+    def tare_pending() -> bool:
+        forces = getattr(app.snapshot(), "forces", None)
+        return forces is not None and bool(forces.tare_pending)
+
+    loop.run_until(TARE_WAIT_S if enable else 0.0)
+    while enable and tare_pending():
+        loop.run_until(t_last() + HOLD_CHUNK_S)
     if enable:
-        _wait_until(loop, lambda: loop.state is not None and loop.state.t_s >= TARE_WAIT_S
-                    and (f := getattr(app.snapshot(), "forces", None)) is not None and not f.tare_pending, 600_000)
         loop.apply(TimedCommand(loop.seq, "device", "enable"))
-        loop.cycle()
         _handler_command(loop, "enable")
     _handler_command(loop, "program_set", program=program)
     _handler_command(loop, "run")
-    summary.t_start_s = loop.state.t_s if loop.state is not None else 0.0
-    n = 0
+    summary.t_start_s = t_last()
     while True:
-        st = loop.cycle()
-        n += 1
-        if n % POLL_CYCLES:
-            continue
+        loop.run_until(t_last() + HOLD_CHUNK_S)
         for ev in loop.drain():
             summary.take_event(ev)
         snap: Any = app.snapshot()  # the impedance app's AppSnapshot
+        t = t_last()
         force_g = snap.forces.magnitude_g if snap.forces is not None else 0.0
         summary.peak_force_g = max(summary.peak_force_g, float(force_g))
         state = snap.playback.state
@@ -285,16 +291,16 @@ def execute_inprocess(
             summary.trip_detail = summary.trip_detail or snap.supervisor.trip_detail
             summary.state = "tripped"
             break
-        if state in ("done", "aborted") and st.t_s > summary.t_start_s:
+        if state in ("done", "aborted") and t > summary.t_start_s:
             summary.state = state
             summary.finished = state == "done"
             break
-        if st.t_s - summary.t_start_s > max_device_s:
+        if t - summary.t_start_s > max_device_s:
             summary.state = "timeout"
             _handler_command(loop, "abort")
             break
     summary.events.extend((ev.t_s, ev.level, ev.text) for ev in loop.drain())
-    summary.t_end_s = loop.state.t_s if loop.state is not None else math.nan
+    summary.t_end_s = t_last()
     return summary
 
 
@@ -363,7 +369,7 @@ def run_scenario_inprocess(
         with InProcessLoop(scene_arg, seed, handler, {**hargs, "log_path": log}, scene_set=scene_set) as loop:
             for rep in range(sc.repetitions):
                 if rep > 0 and math.isfinite(pad_at):
-                    _wait_until(loop, _reached(loop, pad_at + 0.5), 600_000)
+                    loop.run_until(pad_at + 0.5)
                 summary = execute_inprocess(loop, program, max_device_s=limit_s, enable=rep == 0)
                 runs.append(summary)
                 if summary.trip or not summary.finished:
@@ -374,6 +380,8 @@ def run_scenario_inprocess(
         "scenario": name, "scene": sc.scene, "seed": seed, "impedance": "on" if impedance else "off",
         "description": program.get("description", ""),
     }
+    if sc.report is not None:  # the scenario's own keys (the stiff-surface experiment's mu, prediction ...)
+        result.update(sc.report(opts))
     trip = next((r.trip for r in runs if r.trip), "")
     result.update(scenario_metrics(sc, data, program))
     result.update(supervisor_tripped=bool(trip), trip=trip, finished=all(r.finished for r in runs),

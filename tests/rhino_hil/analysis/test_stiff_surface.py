@@ -202,3 +202,13 @@ def test_below_the_boundary_with_latency_and_above_it() -> None:
     high = _run(20.0 * (1.5 * pred - 1.0), latency_ms=0.5)
     assert low["oscillating"] is False and low["finished"]
     assert high["oscillating"] is True
+
+
+@pytest.mark.soak
+def test_the_simulated_fig_4_9_map_agrees_with_the_exact_analysis(tmp_path: Path) -> None:
+    """6 x 6 cells (k 10-300 N/m, k_E 1e2-1e6 N/m), a sweep on every core: 36 of 36 agreed when measured."""
+    res = contact.simulate_map(np.geomspace(10.0, 300.0, 6), np.geomspace(1e2, 1e6, 6), hold_s=1.0,
+                               cache_dir=str(tmp_path), progress=None)
+    assert not res["failed"] and len(res["cells"]) == 36
+    assert res["agreement"] >= 0.9, res["disagreements"]
+    assert any(c["stable"] for c in res["cells"]) and any(not c["stable"] for c in res["cells"])

@@ -76,7 +76,8 @@ def test_inprocess_program_run_plays_a_shipped_program(tmp_path: Path) -> None:
     summary, t_end = run_program_inprocess(program, scene="table", seed=2, log_path=str(tmp_path / "p.csv"),
                                            max_device_s=1.0)
     assert summary.state == "timeout" and not summary.trip
-    assert TARE_WAIT_S <= summary.t_start_s < summary.t_end_s <= t_end
+    # the start is the last cycle answered before the first TELEMETRY at TARE_WAIT_S (held while the program went in)
+    assert TARE_WAIT_S - 0.0015 <= summary.t_start_s < summary.t_end_s <= t_end
     assert summary.t_end_s - summary.t_start_s > 1.0
     data = read_log(str(tmp_path / "p.csv"))
     assert len(data) == round(t_end * 1000) + 1  # one row per cycle from t = 0, none twice
@@ -100,3 +101,13 @@ def test_two_pty_runs_against_a_holding_loop_give_the_identical_log(tmp_path: Pa
         logs.append((tmp_path / name).read_bytes())
     assert logs[0] == logs[1] and len(logs[0]) > 100_000
     assert summaries[0] == summaries[1] and summaries[0]["state"] == "timeout"
+
+
+def test_a_scenario_run_through_the_pty_and_in_process_gives_the_identical_log(tmp_path: Path) -> None:
+    """run_scenario (spawned device, pty, loop process holding device time) against run_scenario_inprocess."""
+    opts = {"k_env_n_m": 2000.0, "hold_s": 0.3}
+    pty = scn.run_scenario("stiff-surface", seed=SEED, options=opts, log_path=str(tmp_path / "pty.csv"))
+    sim = run_scenario_inprocess("stiff-surface", seed=SEED, options=opts, log_path=str(tmp_path / "sim.csv"))
+    assert (tmp_path / "pty.csv").read_bytes() == (tmp_path / "sim.csv").read_bytes()
+    assert pty["contact_cycles"] > 500
+    assert pty == sim
