@@ -120,6 +120,26 @@ def test_lockstep_echo_end_to_end() -> None:
         assert forwarded[-3:] == ["enable", "stop", "clear"]  # the refused ENABLE was not forwarded
 
 
+def test_a_holding_loop_stands_device_time_still_keeps_the_link_and_goes_on_when_told() -> None:
+    """LoopClient(hold_at_s=0): no cycle until run_until; a 1.5 s hold (past the device's 1 s streaming pause and
+    the host's 250 ms lockstep link timeout) loses nothing; commands land while device time stands still."""
+    with LoopClient("spawn:?scene=free&lockstep=1", handler="rhino_hil.handlers:EchoHandler", rate_hz=1000,
+                    hold_at_s=0.0) as c:
+        assert c.holds
+        snap = c.run_until(0.2)
+        assert snap is not None and 0.198 <= snap.loop.t_s < 0.2  # the last cycle answered before the hold
+        time.sleep(1.5)
+        again = c.snapshot()
+        assert again is not None and again.loop.t_s == snap.loop.t_s  # device time stood still
+        assert c.enable() == {"handler": "EchoHandler", "command": "enable"}  # answered while held
+        later = c.run_until(0.5)
+        assert later is not None and 0.498 <= later.loop.t_s < 0.5 and later.loop.device_state is DeviceState.ENABLED
+        assert c.run_until(None) is None  # on for good
+        wait_until(lambda: (s := c.snapshot()) is not None and s.loop.t_s > 0.6, what="device time past 0.6 s")
+        stats = c.stats()
+        assert stats["link_losses"] == 0 and stats["reconnects"] == 0 and stats["missed"] == 0
+
+
 def test_a_safety_trip_stops_the_device_and_is_reported() -> None:
     args = {"volts": 0.5, "trip_after_cycles": 40}
     with LoopClient("spawn:?scene=free&lockstep=1", "rhino_hil.handlers:ConstantHandler", 500, args) as c:
