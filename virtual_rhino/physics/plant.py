@@ -732,6 +732,18 @@ class Plant:
             return ns, ne, nw, _NO_FORCE
         return ns, ne, nw, (j1x * fx + j1y * fy + j1z * fz, j2x * fx + j2y * fy + j2z * fz, jwx * fx + jwy * fy)
 
+    def _tool_state(self) -> tuple[float, float, float, float, float, float]:
+        """Tool point (m) and its velocity (m/s), base frame, at the current state: ``(x, y, z, vx, vy, vz)``."""
+        qe, qs, qw = self._q
+        ve, vs, vw = self._v
+        d = LINK_M
+        s1, c1, s2, c2 = math.sin(qs), math.cos(qs), math.sin(qe), math.cos(qe)
+        sp, cp = math.sin(qw), math.cos(qw)
+        r = d * (s1 + s2)
+        vr = d * (c1 * vs + c2 * ve)
+        return (r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M,
+                vr * cp - r * sp * vw, vr * sp + r * cp * vw, -d * (s1 * vs + s2 * ve))
+
     def _contact_force_at_end(self) -> None:
         """The surfaces' normal force at the end of the step: what a cell sampled at that instant reads.
 
@@ -745,15 +757,7 @@ class Plant:
         a time, the case of every shipped scene.  The crank's force (explicit, start of the
         substep) is left as it is.
         """
-        qe, qs, qw = self._q
-        ve, vs, vw = self._v
-        d = LINK_M
-        s1, c1, s2, c2 = math.sin(qs), math.cos(qs), math.sin(qe), math.cos(qe)
-        sp, cp = math.sin(qw), math.cos(qw)
-        r = d * (s1 + s2)
-        px, py, pz = r * cp, r * sp, SHOULDER_HEIGHT_M + d * (c1 + c2) - TOOL_LENGTH_M
-        vr = d * (c1 * vs + c2 * ve)
-        tvx, tvy, tvz = vr * cp - r * sp * vw, vr * sp + r * cp * vw, -d * (s1 * vs + s2 * ve)
+        px, py, pz, tvx, tvy, tvz = self._tool_state()
         fx, fy, fz = self._force
         pen = self._pen
         for surf in self.surfaces:
@@ -786,14 +790,7 @@ class Plant:
     def _sense(self, dt_s: float) -> None:
         """The force the cells sense: contact force minus the held mass's ``m_E a`` (eq. 2-2), through
         the cells' flexure mode (exact discretisation over the step; input held over the step)."""
-        qe, qs, qw = self._q
-        ve, vs, vw = self._v
-        d = LINK_M
-        s1, c1, s2, c2 = math.sin(qs), math.cos(qs), math.sin(qe), math.cos(qe)
-        sp, cp = math.sin(qw), math.cos(qw)
-        r = d * (s1 + s2)
-        vr = d * (c1 * vs + c2 * ve)
-        vt = (vr * cp - r * sp * vw, vr * sp + r * cp * vw, -d * (s1 * vs + s2 * ve))
+        vt = self._tool_state()[3:]
         pv = self._tool_v
         self._tool_v = vt
         fx, fy, fz = self._force
