@@ -9,14 +9,10 @@ a :class:`~textual.widgets.Static`, which is cheaper at 20-30 Hz than updating a
 from __future__ import annotations
 
 import math
-from collections import deque
-from collections.abc import Sequence
 
 from rich.console import RenderableType
 from rich.text import Text
-from textual.app import ComposeResult
-from textual.containers import Horizontal, Vertical
-from textual.widgets import Label, RichLog, Sparkline, Static
+from textual.widgets import RichLog, Static
 
 from rhino_hil.device import DeviceDescription
 from rhino_hil.loop.contract import LoopEvent
@@ -31,7 +27,6 @@ __all__ = [
     "PoseReadout",
     "SidePose",
     "StatusBar",
-    "TraceStrip",
     "state_style",
 ]
 
@@ -246,46 +241,6 @@ class PoseReadout(LiveStatic):
             f"z {fmt_num(pose.z_m * mm, 1)} mm"
         )
         self.set(text, text.plain)
-
-
-class TraceStrip(Vertical):
-    """Sparklines of the force magnitude and the tool height over the last few seconds."""
-
-    def __init__(self, samples: int = 120, id: str | None = None) -> None:
-        super().__init__(id=id)
-        self._force: deque[float] = deque(maxlen=samples)
-        self._height: deque[float] = deque(maxlen=samples)
-        self._radius: deque[float] = deque(maxlen=samples)
-        self._sparks: dict[str, tuple[Sparkline, Label]] = {}
-
-    def compose(self) -> ComposeResult:
-        for key, label in (("force", "|F| g"), ("height", "z mm"), ("radius", "r mm")):
-            with Horizontal(classes="trace-row"):
-                yield Label(label, classes="trace-label")
-                yield Sparkline([], id=f"spark-{key}", classes="trace")
-                yield Label("", id=f"spark-{key}-value", classes="trace-value")
-
-    def push(self, view: SnapshotView) -> None:
-        """Append the latest sample (called at the poll rate, whatever tab is shown)."""
-        pose = view.pose
-        for buf, value in (
-            (self._force, view.force_magnitude_g),
-            (self._height, pose.z_m * 1e3),
-            (self._radius, pose.r_m * 1e3),
-        ):
-            buf.append(value if math.isfinite(value) else 0.0)
-
-    def redraw(self) -> None:
-        """Copy the buffers into the sparklines (only while visible)."""
-        if not self._sparks:
-            for key in ("force", "height", "radius"):
-                spark = self.query_one(f"#spark-{key}", Sparkline)
-                self._sparks[key] = (spark, self.query_one(f"#spark-{key}-value", Label))
-        for key, buf in (("force", self._force), ("height", self._height), ("radius", self._radius)):
-            data: Sequence[float] = list(buf)
-            spark, label = self._sparks[key]
-            spark.data = data
-            label.update(fmt_num(data[-1] if data else math.nan, 1, 7), layout=False)
 
 
 class EventLog(RichLog):
