@@ -14,6 +14,7 @@ __all__ = [
     "KinematicsError",
     "LinkError",
     "LinkLostError",
+    "LogWriteError",
     "NakError",
     "ProgramError",
     "ProtocolError",
@@ -59,6 +60,20 @@ class SafetyTrip(RhinoHilError):
     def __init__(self, reason: str, detail: str) -> None:
         super().__init__(f"{reason}: {detail}")
         self.reason = reason
+        self.detail = detail
+
+
+class LogWriteError(SafetyTrip):
+    """A per-cycle log that cannot be created or written (disk full, I/O error, missing folder).
+
+    A run whose log fails stops like a safety trip (``reason`` ``log_write_failed``): the robot is
+    at 0 V and the run reports why; ``str()`` is the detail alone (``log write failed: No space
+    left on device (/dev/full)``), so the error crosses the loop process's pipe unchanged.
+    """
+
+    def __init__(self, detail: str) -> None:
+        RhinoHilError.__init__(self, detail)
+        self.reason = "log_write_failed"
         self.detail = detail
 
 

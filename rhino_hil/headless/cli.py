@@ -12,6 +12,7 @@ import json
 import sys
 from typing import IO, Any
 
+from rhino_hil.errors import RhinoHilError
 from rhino_hil.headless.playback import Progress, RunSummary, execute_program, program_with_impedance
 from rhino_hil.headless.scenarios import SCENARIOS, _load_nominal, check_targets, run_scenario
 from rhino_hil.teach.program import Program, load_program
@@ -36,6 +37,8 @@ def _print_summary(summary: RunSummary, prog: Program, stream: IO[str]) -> None:
         stream.write(f"  MISSED (segment ended with the tool off target): {', '.join(missed)}\n")
     if summary.trip:
         stream.write(f"  SAFETY TRIP: {summary.trip} {summary.trip_detail}\n")
+    if summary.log_error:
+        stream.write(f"  LOG INCOMPLETE: {summary.log_error}\n")
 
 
 def _cmd_program_run(args: argparse.Namespace) -> int:
@@ -57,16 +60,28 @@ def _cmd_program_run(args: argparse.Namespace) -> int:
             summary = execute_program(client, data, max_device_s=args.timeout, progress=progress,
                                       on_snapshot=recorder.on_snapshot)
             if log:
-                client.command("log", path=None)
+                try:
+                    client.command("log", path=None)
+                except RhinoHilError as exc:  # its last block failed: the summary still comes, with why
+                    summary.log_error = str(exc)
         recorder.attach(data, [summary.to_dict()])
-        finish_run(log, args.report, recorder.to_dict())
+        if summary.trip == "log_write_failed" or summary.log_error:
+            if args.report:
+                summary.log_error = summary.log_error or "the log failed"
+                print(f"rhino-hil: report not written: {summary.log_error}", file=sys.stderr)
+        else:
+            try:
+                finish_run(log, args.report, recorder.to_dict())
+            except (OSError, RhinoHilError) as exc:
+                summary.log_error = f"run info or report not written: {exc}"
     if args.json:
         print(json.dumps(summary.to_dict(), indent=2))
     else:
         _print_summary(summary, prog, sys.stdout)
     if summary.state == "timeout":
         return 2
-    return 0 if summary.finished and not summary.trip and not summary.waypoints_missed else 1
+    ok = summary.finished and not summary.trip and not summary.waypoints_missed and not summary.log_error
+    return 0 if ok else 1
 
 
 def _register_run(subparsers: Any) -> None:

@@ -59,6 +59,9 @@ class RunSummary:
         Largest tool-force magnitude seen in the snapshots (sampled at UI rate).
     events
         The run's events as ``(t_s, level, text)``.
+    log_error
+        Why the per-cycle log (``--log``) is incomplete, or "" (a log that failed mid-run also
+        trips the run: ``trip`` ``log_write_failed``).
     """
 
     program: str
@@ -72,6 +75,7 @@ class RunSummary:
     waypoints_missed: list[int] = field(default_factory=list)
     peak_force_g: float = 0.0
     events: list[tuple[float, str, str]] = field(default_factory=list)
+    log_error: str = ""
 
     def take_event(self, ev: Any) -> None:
         """Record one loop event: waypoints reached or missed, the first fault (both runners use this)."""
@@ -135,6 +139,12 @@ def _app(snap: Snapshot[Any] | None) -> AppSnapshot | None:
     return app if isinstance(app, AppSnapshot) else None
 
 
+def _trip_of(snap: Snapshot[Any] | None) -> str:
+    """The supervisor's or the loop's trip reason in ``snap`` ("" if none)."""
+    app = _app(snap)
+    return (app.supervisor.trip if app is not None else "") or (snap.loop.tripped if snap is not None else "")
+
+
 def _wait_device_time(client: Any, t_s: float, timeout_wall_s: float) -> Snapshot[Any]:
     deadline = time.monotonic() + timeout_wall_s
     while True:
@@ -176,11 +186,14 @@ def execute_program(
         ENABLE the device first (and wait for the start-up tare).
     """
     summary = RunSummary(program=str(program.get("name", "program")))
+    tripped = False
     if enable:
-        _wait_device_time(client, TARE_WAIT_S, 60.0)
-        client.enable()
-    client.command("program_set", program=program)
-    client.command("run")
+        tripped = bool(_trip_of(_wait_device_time(client, TARE_WAIT_S, 60.0)))
+        if not tripped:  # stopped before it started (its log cannot be written): never enable
+            client.enable()
+    if not tripped:
+        client.command("program_set", program=program)
+        client.command("run")
     snap = client.snapshot()
     summary.t_start_s = snap.loop.t_s if snap is not None else 0.0
     last_t = summary.t_start_s
@@ -201,7 +214,7 @@ def execute_program(
         summary.peak_force_g = max(summary.peak_force_g, force_g)
         pb = app.playback if app is not None else None
         state = pb.state if pb is not None else "idle"
-        trip = (app.supervisor.trip if app is not None else "") or (snap.loop.tripped if snap is not None else "")
+        trip = _trip_of(snap)
         if progress is not None:
             where = (pb.waypoint if pb is not None else None) or "-"
             index = pb.index if pb is not None else None
@@ -211,6 +224,8 @@ def execute_program(
                 key=f"{state} {index}",
             )
         if trip:
+            for ev in client.events():  # the trip's own event names its cause (the snapshot may come first)
+                summary.take_event(ev)
             summary.trip = summary.trip or trip
             summary.trip_detail = summary.trip_detail or (app.supervisor.trip_detail if app is not None else "")
             summary.state = "tripped"

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from protocol.errors import FileFormatError
 from rhino_hil.teach.datalog import EXPORT_FORMATS, export_log
 
 __all__ = ["register"]
@@ -18,8 +19,11 @@ __all__ = ["register"]
 def _cmd_export(args: argparse.Namespace) -> int:
     src = Path(args.log)
     fmt = args.format or (Path(args.output).suffix.lstrip(".") if args.output else "mat")
+    if fmt not in EXPORT_FORMATS:
+        raise FileFormatError(args.output, 0, "", f"cannot tell the format from the name: give -f "
+                              f"({', '.join(EXPORT_FORMATS)})")
     dst = Path(args.output) if args.output else src.with_suffix(f".{fmt}")
-    n = export_log(src, dst, fmt)
+    n = export_log(src, dst, fmt)  # writes dst exactly as named, or raises (nothing half-written is left)
     print(f"{dst}: {n} rows ({fmt})", file=sys.stderr)
     return 0
 
