@@ -10,6 +10,10 @@ scene happen in thread workers that report back with ``post_message``.
 
 from __future__ import annotations
 
+import asyncio
+import os
+import signal
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -66,7 +70,20 @@ from rhino_hil.pendant.screens import (
 from rhino_hil.pendant.view import LinkMonitor, LinkStatus, SnapshotView
 from rhino_hil.pendant.widgets import EventLog, SidePose, StatusBar
 
-__all__ = ["EVENTS_EVERY_POLLS", "POLL_HZ", "TABS", "UI_NICE", "PendantApp"]
+__all__ = ["EVENTS_EVERY_POLLS", "EXIT_GRACE_S", "EXIT_SIGNALS", "POLL_HZ", "TABS", "UI_NICE", "PendantApp"]
+
+EXIT_GRACE_S = 5.0
+"""After a signal, how long Textual's exit may take before the process ends without it (assumed:
+restoring a live terminal takes well under 0.1 s; only a terminal that went away makes it hang)."""
+
+EXIT_SIGNALS: tuple[signal.Signals, ...] = (signal.SIGTERM, signal.SIGHUP)
+"""Signals that quit the pendant the way ctrl+q does: jog cancelled, the loop closed (it DISABLEs the
+device, which a spawned device's transport then stops, removing its temporary directory), then,
+on SIGTERM, Textual's exit restores the terminal (exit code 143, as a shell reports the signal).
+SIGHUP is what a closed terminal or ``tmux kill-session`` sends: there is no terminal left to
+restore, so after the orderly part the process ends by SIGHUP's default action.  Without these
+handlers either signal ended the process at once (SIGTERM left the terminal in the alternate screen
+with mouse reporting on)."""
 
 UI_NICE = 10
 """Nice value of the pendant's UI thread under ``rhino-hil tui``: rendering is the least urgent work
@@ -213,6 +230,7 @@ class PendantApp(App[int]):
     def on_mount(self) -> None:
         if self.ui_nice:
             self._nice_before = set_thread_nice(self.ui_nice)
+        self._install_signal_handlers()
         self._status = self.query_one(StatusBar)
         self._side_pose = self.query_one(SidePose)
         self._tabs = self.query_one(TabbedContent)
@@ -314,7 +332,42 @@ class PendantApp(App[int]):
     def on_device_picker_connect_to(self, message: DevicePicker.ConnectTo) -> None:
         self.switch_device(message.url)
 
+    def _install_signal_handlers(self) -> None:
+        """Quit in order on :data:`EXIT_SIGNALS` (only where asyncio may handle signals: the main thread)."""
+        self._signal_loop: asyncio.AbstractEventLoop | None = None
+        self._quitting = False
+        if threading.current_thread() is not threading.main_thread():
+            return
+        loop = asyncio.get_running_loop()
+        for sig in EXIT_SIGNALS:
+            loop.add_signal_handler(sig, self._quit_on_signal, sig)
+        self._signal_loop = loop
+
+    def _quit_on_signal(self, sig: signal.Signals) -> None:
+        """A signal handler on the event loop: what ctrl+q does, then exit with 128 + the signal number."""
+        if self._quitting:  # a second signal (a hang-up brings SIGHUP and SIGCONT, tmux may add more): one exit
+            return
+        self._quitting = True
+        self.tracker.cancel()
+        self.shutdown()  # DISABLE sent, loop and device processes ended, the device's temporary directory gone
+        code = 128 + int(sig)
+        if sig == signal.SIGHUP:
+            # The terminal hung up: nothing to restore, and Textual's teardown would write to it (its
+            # output thread dies on EIO, and the teardown then waits for it forever).  End the
+            # process the way the signal would have, now that the orderly part is done.
+            signal.signal(sig, signal.SIG_DFL)
+            os.kill(os.getpid(), sig)
+        # Textual's exit restores the terminal; should it hang (a terminal gone meanwhile), end anyway.
+        timer = threading.Timer(EXIT_GRACE_S, os._exit, (code,))
+        timer.daemon = True
+        timer.start()
+        self.exit(code)
+
     def on_unmount(self) -> None:
+        if getattr(self, "_signal_loop", None) is not None:
+            for sig in EXIT_SIGNALS:
+                self._signal_loop.remove_signal_handler(sig)  # type: ignore[union-attr]
+            self._signal_loop = None
         if self._nice_before is not None:
             set_thread_nice(self._nice_before)  # back to what it was (needs privilege; else stays lowered)
             self._nice_before = None
