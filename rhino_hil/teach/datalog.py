@@ -113,6 +113,9 @@ class CsvLog:
         self.error = ""
         """Why writing stopped ("" while the log is healthy), as :class:`LogWriteError` reports it."""
         self._reported = False
+        with contextlib.suppress(OSError):
+            if stat.S_ISFIFO(self.path.stat().st_mode):  # opening it would wait for a reader, inside the loop
+                raise LogWriteError(f"cannot create the log: a FIFO is not a log file ({self.path})")
         try:
             self._fh: IO[str] | None = open(self.path, "w", encoding="ascii", newline="")  # noqa: SIM115 (owned)
         except OSError as exc:

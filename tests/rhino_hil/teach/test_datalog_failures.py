@@ -63,6 +63,9 @@ def test_a_close_that_fails_is_reported_once_and_closes(tmp_path: Path, monkeypa
 def test_a_log_that_cannot_be_created_says_so(tmp_path: Path) -> None:
     with pytest.raises(LogWriteError, match="cannot create the log: No such file or directory"):
         CsvLog(tmp_path / "missing" / "run.csv", ("a",))
+    os.mkfifo(tmp_path / "pipe.csv")
+    with pytest.raises(LogWriteError, match="a FIFO is not a log file"):  # not a wait for a reader
+        CsvLog(tmp_path / "pipe.csv", ("a",))
 
 
 def test_a_log_on_dev_null_closes_without_fsync_error() -> None:
