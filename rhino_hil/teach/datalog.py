@@ -187,10 +187,9 @@ class CsvLog:
             The last block could not be written, or an earlier failure was not reported yet;
             the file is closed either way.
         """
-        fh, self._fh = self._fh, None
         self._block_rows = 1  # rows appended after close are dropped at once (see flush)
+        fh = self._fh
         if fh is not None:
-            self._fh = fh
             n = len(self._pending)
             try:
                 if self._pending:
