@@ -62,6 +62,9 @@ class RunSummary:
         Largest tool-force magnitude seen in the snapshots (sampled at UI rate).
     events
         The run's events as ``(t_s, level, text)``.
+    log_error
+        Why the per-cycle log (``--log``) is incomplete, or "" (a log that failed mid-run also
+        trips the run: ``trip`` ``log_write_failed``).
     """
 
     program: str
@@ -75,6 +78,7 @@ class RunSummary:
     waypoints_missed: list[int] = field(default_factory=list)
     peak_force_g: float = 0.0
     events: list[tuple[float, str, str]] = field(default_factory=list)
+    log_error: str = ""
 
     def take_event(self, ev: Any) -> None:
         """Record one loop event: waypoints reached or missed, the first fault (both runners use this)."""
@@ -147,6 +151,12 @@ def _tare_pending(snap: Snapshot[Any] | None) -> bool:
     return app is not None and app.forces is not None and app.forces.tare_pending
 
 
+def _trip_of(snap: Snapshot[Any] | None) -> str:
+    """The supervisor's or the loop's trip reason in ``snap`` ("" if none)."""
+    app = _app(snap)
+    return (app.supervisor.trip if app is not None else "") or (snap.loop.tripped if snap is not None else "")
+
+
 def _wait_device_time(client: Any, t_s: float, timeout_wall_s: float) -> Snapshot[Any]:
     deadline = time.monotonic() + timeout_wall_s
     while True:
@@ -199,14 +209,16 @@ def execute_program(
     held: Snapshot[Any] | None = None
     if holds:  # a lockstep loop holding device time: every command below lands on a known cycle
         held = client.run_until(TARE_WAIT_S if enable else 0.0)
-        while enable and _tare_pending(held):
+        while enable and _tare_pending(held) and not _trip_of(held):
             held = client.run_until(_t(held) + HOLD_CHUNK_S)
-    elif enable:
-        _wait_device_time(client, TARE_WAIT_S, 60.0)
-    if enable:
+        tripped = bool(_trip_of(held))
+    else:
+        tripped = bool(enable and _trip_of(_wait_device_time(client, TARE_WAIT_S, 60.0)))
+    if enable and not tripped:  # stopped before it started (its log cannot be written): never enable
         client.enable()
-    client.command("program_set", program=program)
-    client.command("run")
+    if not tripped:
+        client.command("program_set", program=program)
+        client.command("run")
     snap = held if holds else client.snapshot()
     summary.t_start_s = _t(snap)
     last_t = summary.t_start_s
@@ -235,7 +247,7 @@ def execute_program(
         summary.peak_force_g = max(summary.peak_force_g, force_g)
         pb = app.playback if app is not None else None
         state = pb.state if pb is not None else "idle"
-        trip = (app.supervisor.trip if app is not None else "") or (snap.loop.tripped if snap is not None else "")
+        trip = _trip_of(snap)
         if progress is not None:
             where = (pb.waypoint if pb is not None else None) or "-"
             index = pb.index if pb is not None else None
@@ -245,6 +257,8 @@ def execute_program(
                 key=f"{state} {index}",
             )
         if trip:
+            for ev in client.events():  # the trip's own event names its cause (the snapshot may come first)
+                summary.take_event(ev)
             summary.trip = summary.trip or trip
             summary.trip_detail = summary.trip_detail or (app.supervisor.trip_detail if app is not None else "")
             summary.state = "tripped"
