@@ -204,6 +204,19 @@ def execute_program(
     the caller's last :meth:`~rhino_hil.loop.client.LoopClient.run_until` left it), so the run is the
     same cycle for cycle whatever the machine's load.
     """
+    try:
+        return _execute(client, program, max_device_s, progress, on_snapshot, enable)
+    except LinkError as exc:
+        if client.alive:
+            raise
+        # noticed at once, not after the 30 s stall timeout, and not blamed on the device
+        raise LinkError(f"the loop process died (exit code {client.exitcode}) during the run") from exc
+
+
+def _execute(
+    client: Any, program: dict[str, Any], max_device_s: float, progress: Progress | None,
+    on_snapshot: Callable[[Snapshot[Any]], None] | None, enable: bool,
+) -> RunSummary:
     summary = RunSummary(program=str(program.get("name", "program")))
     holds = bool(getattr(client, "holds", False))
     held: Snapshot[Any] | None = None
@@ -226,12 +239,7 @@ def execute_program(
     n_wp = len(program.get("waypoints", []))
     while True:
         if holds:  # on to the next chunk's end and hold there: the run ends on a known cycle too
-            try:
-                snap = client.run_until(last_t + HOLD_CHUNK_S)
-            except LinkError as exc:
-                if not client.alive:
-                    raise LinkError(f"the loop process died (exit code {client.exitcode}) during the run") from exc
-                raise
+            snap = client.run_until(last_t + HOLD_CHUNK_S)
         for ev in client.events():
             summary.take_event(ev)
         if not holds:
