@@ -12,7 +12,6 @@ from __future__ import annotations
 import itertools
 import math
 import os
-import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,7 +25,6 @@ from rhino_hil.teach.datalog import LogData, read_log
 
 __all__ = [
     "CONTACT_THRESHOLD_G",
-    "HEADER_PROBE_BYTES",
     "MAX_SURFACE_SAMPLES",
     "RunData",
     "Span",
@@ -37,9 +35,6 @@ __all__ = [
 
 CONTACT_THRESHOLD_G = 5.0
 """Pen force above which the pen counts as touching (the value of :mod:`rhino_hil.headless.metrics`)."""
-
-HEADER_PROBE_BYTES = 1 << 16
-"""The header row must end within this many bytes (the 50-column header is under 500)."""
 
 MAX_SURFACE_SAMPLES = 4000
 """The true surface is evaluated at most this many times along the run (it changes slowly)."""
@@ -148,28 +143,6 @@ class RunData:
         return prog if isinstance(prog, dict) else None
 
 
-def _check_file(p: Path) -> None:
-    try:
-        st = p.stat()
-    except FileNotFoundError:
-        raise FileFormatError(str(p), 0, "", "no such log file") from None
-    except OSError as exc:
-        raise FileFormatError(str(p), 0, "", f"cannot read log: {exc.strerror or exc}") from exc
-    if stat.S_ISDIR(st.st_mode):
-        raise FileFormatError(str(p), 0, "", "is a directory, not a CSV log")
-    if not stat.S_ISREG(st.st_mode):
-        raise FileFormatError(str(p), 0, "", "not a regular file (a FIFO, socket or device): give a run's CSV log")
-    try:
-        with open(p, "rb") as fh:
-            head = fh.read(HEADER_PROBE_BYTES)
-    except OSError as exc:
-        raise FileFormatError(str(p), 0, "", f"cannot read log: {exc.strerror or exc}") from exc
-    if not head:
-        raise FileFormatError(str(p), 1, "", "empty log: no header row")
-    if b"\n" not in head:
-        raise FileFormatError(str(p), 1, "", "the header row is cut short (no end of line): the log is incomplete")
-
-
 def load_run(path: str | os.PathLike[str]) -> RunData:
     """Read a run's CSV log and side files and derive the report's series.
 
@@ -179,8 +152,7 @@ def load_run(path: str | os.PathLike[str]) -> RunData:
         Missing, not a regular file, empty, cut inside its header, not a cycle log, or without rows.
     """
     p = Path(path)
-    _check_file(p)
-    log = read_log(p)
+    log = read_log(p)  # refuses a missing, non-regular, empty or header-cut file with its line
     if "t_s" not in log.columns:
         raise FileFormatError(str(p), 1, "", "not a rhino-hil cycle log: no t_s column in the header")
     if len(log) == 0:

@@ -303,7 +303,10 @@ def read_log(path: str | os.PathLike[str]) -> LogData:
     """
     p = Path(path)
     try:
-        st = p.stat()
+        try:
+            st = p.stat()
+        except FileNotFoundError:
+            raise FileFormatError(str(p), 0, "", "no such log file") from None
         if stat.S_ISDIR(st.st_mode):
             raise FileFormatError(str(p), 0, "", "is a directory, not a CSV log")
         if not stat.S_ISREG(st.st_mode):

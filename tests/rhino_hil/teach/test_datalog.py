@@ -103,7 +103,7 @@ def test_log_export_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert main(["log", "export", str(src), "-f", "npz"]) == 0
     assert (tmp_path / "run.npz").exists()
     assert main(["log", "export", str(tmp_path / "missing.csv")]) == 1
-    assert "cannot read log" in capsys.readouterr().err
+    assert "no such log file" in capsys.readouterr().err
 
 
 def test_group_text_is_the_plain_format_of_its_values() -> None:
