@@ -142,9 +142,11 @@ def test_a_holding_loop_stands_device_time_still_keeps_the_link_and_goes_on_when
 
 def test_a_safety_trip_stops_the_device_and_is_reported() -> None:
     args = {"volts": 0.5, "trip_after_cycles": 40}
-    with LoopClient("spawn:?scene=free&lockstep=1", "rhino_hil.handlers:ConstantHandler", 500, args) as c:
+    with LoopClient("spawn:?scene=free&lockstep=1", "rhino_hil.handlers:ConstantHandler", 500, args,
+                    hold_at_s=0.0) as c:  # held: the ENABLE lands before cycle 40 however slow the client is
         log = EventLog(c)
         c.enable()
+        c.run_until(None)
         trip = log.wait("safety_trip")
         assert trip.level == "fault" and trip.data["reason"] == "test_trip"
         wait_until(lambda: device_state(c) == "STOPPED", what="STOPPED after the trip")
@@ -155,9 +157,12 @@ def test_a_safety_trip_stops_the_device_and_is_reported() -> None:
 
 
 def test_a_handler_exception_is_a_trip_not_a_dead_loop() -> None:
-    with LoopClient("spawn:?scene=free&lockstep=1", "linkpeer:BrokenHandler", 500, {"fail_on": 25}) as c:
+    # held at the first TELEMETRY: the ENABLE lands before the handler's 25th cycle however slow the client is
+    with LoopClient("spawn:?scene=free&lockstep=1", "linkpeer:BrokenHandler", 500, {"fail_on": 25},
+                    hold_at_s=0.0) as c:
         log = EventLog(c)
         c.enable()
+        c.run_until(None)
         trip = log.wait("safety_trip")
         assert trip.data["reason"] == "handler_error" and "division by zero" in trip.text
         wait_until(lambda: device_state(c) == "STOPPED", what="STOPPED")
