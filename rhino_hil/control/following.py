@@ -110,8 +110,18 @@ class MotionWatch:
         if self._trip is not None:
             raise self._trip
         lim = self.limits
-        err = error_rad.tolist() if isinstance(error_rad, np.ndarray) else list(error_rad)
-        v = volts.tolist() if isinstance(volts, np.ndarray) else list(volts)
+        err = error_rad.tolist() if isinstance(error_rad, np.ndarray) else error_rad
+        v = volts.tolist() if isinstance(volts, np.ndarray) else volts
+        n = self.n
+        if (
+            len(err) == n and len(v) == n and len(counts) >= n
+            and max(map(abs, err)) <= lim.following_error_rad and max(map(abs, v)) < lim.stall_volts
+        ):  # the common case, every joint inside both limits: what the loop below does then (a NaN included)
+            if self._err_since.count(None) != n:
+                self._err_since = [None] * n
+            if self._stall_since.count(None) != n:
+                self._stall_since = [None] * n
+            return
         for j in range(min(self.n, len(err), len(counts), len(v))):
             e = abs(err[j])
             if e > lim.following_error_rad:

@@ -246,8 +246,15 @@ class ImpedanceController:
 
     def set_reference(self, r_task: Sequence[float] | np.ndarray) -> None:
         """Set the task reference r (frame units: m, m, rad cylindrical; m Cartesian)."""
+        if type(r_task) is tuple and len(r_task) == 3:  # the cycle's path (motion, playback): floats, checked here
+            a, b, c = r_task
+            if isinstance(a, float) and isinstance(b, float) and isinstance(c, float):
+                if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+                    raise GainError(f"task reference must be 3 finite values, got {r_task!r}")
+                self.r = np.array(r_task)
+                return
         r = np.array(r_task, dtype=float)
-        if r.shape != (3,) or not np.all(np.isfinite(r)):
+        if r.shape != (3,) or not np.isfinite(r).all():
             raise GainError(f"task reference must be 3 finite values, got {r_task!r}")
         self.r = r
 

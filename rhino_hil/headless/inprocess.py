@@ -40,7 +40,7 @@ from rhino_hil.link.session import Session, TelemetrySample
 from rhino_hil.link.transport import open_transport
 from rhino_hil.loop.contract import LoopEvent, RobotState, state_from_telemetry
 from rhino_hil.loop.ipc import DEFAULT_HANDLER, choose_rate, load_handler
-from rhino_hil.teach.application import ImpedanceApp
+from rhino_hil.teach.application import ImpedanceApp, RunProgress
 from rhino_hil.teach.datalog import read_log
 
 __all__ = [
@@ -246,6 +246,23 @@ def _handler_command(loop: InProcessLoop, name: str, **args: Any) -> Any:
     return loop.apply(TimedCommand(loop.seq, "handler", name, args))
 
 
+def _progress_poll(app: Any) -> Callable[[], RunProgress]:
+    """The handler's :meth:`ImpedanceApp.progress`, or the same values read from its snapshot (any other handler)."""
+    progress = getattr(app, "progress", None)
+    if callable(progress):
+        return progress
+
+    def from_snapshot() -> RunProgress:
+        snap: Any = app.snapshot()  # an AppSnapshot-like record
+        f = getattr(snap, "forces", None)
+        return RunProgress(
+            magnitude_g=None if f is None else float(f.magnitude_g), tare_pending=None if f is None else f.tare_pending,
+            playback_state=snap.playback.state, trip=snap.supervisor.trip, trip_detail=snap.supervisor.trip_detail,
+        )
+
+    return from_snapshot
+
+
 def execute_inprocess(
     loop: InProcessLoop, program: dict[str, Any], *, max_device_s: float = 600.0, enable: bool = True,
 ) -> RunSummary:
@@ -257,10 +274,11 @@ def execute_inprocess(
     out of time.
     """
     app = loop.handler
+    poll = _progress_poll(app)
     summary = RunSummary(program=str(program.get("name", "program")))
     if enable:
         _wait_until(loop, lambda: loop.state is not None and loop.state.t_s >= TARE_WAIT_S
-                    and (f := getattr(app.snapshot(), "forces", None)) is not None and not f.tare_pending, 600_000)
+                    and poll().tare_pending is False, 600_000)
         loop.apply(TimedCommand(loop.seq, "device", "enable"))
         loop.cycle()
         _handler_command(loop, "enable")
@@ -275,14 +293,14 @@ def execute_inprocess(
             continue
         for ev in loop.drain():
             summary.take_event(ev)
-        snap: Any = app.snapshot()  # the impedance app's AppSnapshot
-        force_g = snap.forces.magnitude_g if snap.forces is not None else 0.0
+        prog = poll()
+        force_g = prog.magnitude_g if prog.magnitude_g is not None else 0.0
         summary.peak_force_g = max(summary.peak_force_g, float(force_g))
-        state = snap.playback.state
-        trip = str(snap.supervisor.trip or loop.tripped or "")
+        state = prog.playback_state
+        trip = str(prog.trip or loop.tripped or "")
         if trip:
             summary.trip = summary.trip or trip
-            summary.trip_detail = summary.trip_detail or snap.supervisor.trip_detail
+            summary.trip_detail = summary.trip_detail or prog.trip_detail
             summary.state = "tripped"
             break
         if state in ("done", "aborted") and st.t_s > summary.t_start_s:

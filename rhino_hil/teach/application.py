@@ -42,7 +42,7 @@ from rhino_hil.teach.program import Program, Waypoint, load_program, program_fro
 from rhino_hil.teach.snapshot import AppSnapshot, AxisGains, Forces, Pose, ReferenceView, SupervisorView
 from rhino_hil.vocabulary import DEFAULT_ACCEL_MM_S2, DEFAULT_SPEED_MM_S, G_TO_N, JOINT_NAMES
 
-__all__ = ["ENABLE_WAIT_CYCLES", "LOG_COLUMNS", "CommandError", "ImpedanceApp"]
+__all__ = ["ENABLE_WAIT_CYCLES", "LOG_COLUMNS", "CommandError", "ImpedanceApp", "RunProgress"]
 
 ENABLE_WAIT_CYCLES = 500
 """After ``enable``, motion commands are accepted for this many cycles before the device reports ENABLED."""
@@ -72,6 +72,29 @@ _ROW_FORMAT = ",".join([
     _G, "%d", "%s", "%s", *[_G] * 6, *[_G] * 3, "%s", *[_G] * 3, "%s", "%s", *[_G] * 3, "%s", *[_G] * 6, "%s",
 ]) + "\n"  # fmt: skip
 assert _ROW_FORMAT.count("%") == len(LOG_COLUMNS) - sum(_ROW_GROUPS) + len(_ROW_GROUPS)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class RunProgress:
+    """What a batch runner polls between cycles: the values of the same names in :meth:`ImpedanceApp.snapshot`.
+
+    Attributes
+    ----------
+    magnitude_g
+        ``snapshot().forces.magnitude_g`` (None before the first cycle, when the snapshot has no forces).
+    tare_pending
+        ``snapshot().forces.tare_pending`` (None before the first cycle).
+    playback_state
+        ``snapshot().playback.state``.
+    trip, trip_detail
+        ``snapshot().supervisor.trip`` and ``trip_detail`` ("" when not tripped).
+    """
+
+    magnitude_g: float | None
+    tare_pending: bool | None
+    playback_state: str
+    trip: str
+    trip_detail: str
 
 
 class ImpedanceApp:
@@ -252,7 +275,7 @@ class ImpedanceApp:
             task = ctrl.mode == "task"
             self.supervisor.check(th, reading.cell_g_values, reading.tool_g_values, ctrl.cond if task else None)
             out = self.supervisor.filter_values(volts, th)
-            self.watch.check(t, ctrl.e_theta_rad, state.joint_counts, out)
+            self.watch.check(t, ctrl.e_theta_rad_values, state.joint_counts, out)
         except SafetyTrip as exc:
             if self.trip is None:
                 self.trip = exc
@@ -532,6 +555,18 @@ class ImpedanceApp:
             command_v=tuple(self._volts.tolist()), log_path=self.log_path if self.log else None,
             pose=pose, forces=forces,
         )  # fmt: skip
+
+    def progress(self) -> RunProgress:
+        """The few snapshot values a batch runner polls, without building the whole snapshot (same values)."""
+        trip, rd = self.trip, self._reading
+        have = self._state is not None and rd is not None  # as the snapshot has forces
+        return RunProgress(
+            magnitude_g=float(np.linalg.norm(rd.tool_g)) if have and rd is not None else None,
+            tare_pending=self.forces.tare_pending if have else None,
+            playback_state=self.motion.state,
+            trip=trip.reason if trip else "",
+            trip_detail=trip.detail if trip else "",
+        )
 
     def drain_events(self) -> list[LoopEvent]:
         """Events since the last call."""

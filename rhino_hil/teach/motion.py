@@ -162,7 +162,7 @@ class Motion:
                 self.kind = "hold"
         elif self.playback is not None and self.moving_program:
             pb = self.playback
-            pose, _ = pb.advance(dt)
+            pose, _ = pb.advance_values(dt)
             seg = pb.segment
             if pb.index != self._segment:
                 self._enter_segment(pb.index, seg, program)

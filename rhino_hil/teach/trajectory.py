@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -87,17 +88,17 @@ class Trapezoid:
         if not (self.v_max_m_s > 0 and self.a_max_m_s2 > 0 and self.length_m >= 0):
             raise ValueError("a trapezoid needs positive limits and a non-negative length")
 
-    @property
+    @cached_property  # the profile is frozen: computed once (the cycle reads it several times)
     def v_peak_m_s(self) -> float:
         """Highest speed reached: ``v_max`` or, for a triangle, ``sqrt(L a)``."""
         return min(self.v_max_m_s, math.sqrt(self.length_m * self.a_max_m_s2))
 
-    @property
+    @cached_property
     def t_accel_s(self) -> float:
         """Duration of the acceleration (and of the deceleration) phase."""
         return self.v_peak_m_s / self.a_max_m_s2
 
-    @property
+    @cached_property
     def duration_s(self) -> float:
         """Total time from rest to rest."""
         if self.length_m < MIN_LENGTH_M:
@@ -167,20 +168,27 @@ class Segment:
         prof = Trapezoid(path_length_m(frame, s, e), speed_m_s, accel_m_s2)
         return cls(index=index, frame=frame, start=s, end=e, profile=prof, dwell_s=dwell_s)
 
-    @property
+    @cached_property
     def duration_s(self) -> float:
         """Motion time plus dwell, at 100 % override."""
         return self.profile.duration_s + self.dwell_s
 
     def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Pose and task-coordinate velocity at ``t_s`` after the segment start (100 % override)."""
+        pose, vel = self.sample_values(t_s)
+        return np.array(pose), np.array(vel)
+
+    def sample_values(self, t_s: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """:meth:`sample` as float tuples (the cycle's path: the same operations, element by element)."""
         dist, speed = self.profile.at(t_s)
-        start = np.asarray(self.start)
-        delta = np.asarray(self.end) - start
         length = self.profile.length_m
+        e0, e1, e2 = self.end
         if length < MIN_LENGTH_M:
-            return np.asarray(self.end, dtype=float), np.zeros(3)
-        return start + delta * (dist / length), delta * (speed / length)
+            return (float(e0), float(e1), float(e2)), (0.0, 0.0, 0.0)
+        s0, s1, s2 = self.start
+        d0, d1, d2 = e0 - s0, e1 - s1, e2 - s2
+        k, kv = dist / length, speed / length
+        return (s0 + d0 * k, s1 + d1 * k, s2 + d2 * k), (d0 * kv, d1 * kv, d2 * kv)
 
 
 class Playback:
@@ -274,6 +282,11 @@ class Playback:
         The returned velocity includes the override factor, so it is the true
         rate of change of the returned pose.
         """
+        pose, vel = self.advance_values(dt_s)
+        return np.array(pose), np.array(vel)
+
+    def advance_values(self, dt_s: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """:meth:`advance` as float tuples (the cycle's path)."""
         target = self.target_override
         step = OVERRIDE_RAMP_PER_S * dt_s
         if self.override < target:
@@ -293,10 +306,11 @@ class Playback:
                     break
                 self.t_in_segment_s -= self.segment.duration_s
                 self.index += 1
-        pose, vel = self.segment.sample(self.t_in_segment_s)
+        pose, vel = self.segment.sample_values(self.t_in_segment_s)
         if self.done or self.held:
-            return pose, np.zeros(3)
-        return pose, vel * self.override
+            return pose, (0.0, 0.0, 0.0)
+        o = self.override
+        return pose, (vel[0] * o, vel[1] * o, vel[2] * o)
 
 
 class JogRamp:

@@ -46,6 +46,23 @@ def test_snapshot_has_everything_a_pendant_shows(rig: Rig) -> None:
     assert len(loop.joint_rad) == 6 and len(snap.forces.cell_g) == 6
     assert snap.supervisor.force_limit_n == pytest.approx(450 * 9.80665e-3)
     assert snap.jog.manual_speed_cap_mm_s == appmod.MANUAL_SPEED_CAP_MM_S
+    _assert_progress_is_the_snapshots(rig)
+
+
+def _assert_progress_is_the_snapshots(rig: Rig) -> None:
+    """``app.progress()`` (what the in-process runner polls) holds the snapshot's values of the same names."""
+    snap, prog = rig.snap(), rig.app.progress()
+    assert snap.forces is not None
+    assert (prog.magnitude_g, prog.tare_pending) == (snap.forces.magnitude_g, snap.forces.tare_pending)
+    assert (prog.playback_state, prog.trip, prog.trip_detail) == (
+        snap.playback.state, snap.supervisor.trip, snap.supervisor.trip_detail)
+
+
+def test_progress_before_the_first_cycle_has_no_forces() -> None:
+    from rhino_hil.teach.application import ImpedanceApp
+
+    prog = ImpedanceApp().progress()
+    assert (prog.magnitude_g, prog.tare_pending, prog.playback_state, prog.trip) == (None, None, "idle", "")
 
 
 def test_startup_tare_nulls_the_cells_in_free_air(rig: Rig) -> None:
@@ -238,6 +255,7 @@ def test_stiff_position_control_into_the_table_trips_the_supervisor(rig: Rig) ->
     rig.run(8.0, until=lambda r: bool(r.trips))
     assert rig.trips and rig.trips[0].reason in ("tool_force", "cell_force")
     assert rig.snap().supervisor.trip == rig.trips[0].reason
+    _assert_progress_is_the_snapshots(rig)
     assert any(e.level == "fault" for e in rig.events)
     with pytest.raises(CommandError, match="clear first"):
         rig.cmd("run")
