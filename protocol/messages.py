@@ -600,6 +600,12 @@ class Telemetry:
         return self
 
     @property
+    def flat(self) -> tuple[int, ...]:
+        """Every payload value in layout order, as ``struct`` unpacked it: the nine fields up to ``fault``,
+        ``n_motors``, ``n_cells``, then the three arrays (one tuple, for readers that take several fields)."""
+        return self._v
+
+    @property
     def device_time_us(self) -> int:
         """Device time of the period boundary this report describes, us (wraps at 2**32)."""
         return self._v[0]

@@ -507,20 +507,23 @@ class Session:
             raise HandshakeError("send_voltages before handshake")
         vals = volts.tolist() if isinstance(volts, np.ndarray) else volts
         lim = self._limit_mv
-        mv = [0] * len(vals)
         clamped = bad = False
-        for i, v in enumerate(vals):
-            x = v * 1000.0
-            if x > lim:
-                mv[i] = lim
-                clamped = True
-            elif x < -lim:
-                mv[i] = -lim
-                clamped = True
-            elif x == x:
-                mv[i] = round(x)
-            else:
-                bad = True
+        xs = [v * 1000.0 for v in vals]
+        if xs and max(xs) <= lim and min(xs) >= -lim and (total := sum(xs)) == total:
+            mv = [round(x) for x in xs]  # the common case, all finite and inside the limit: what the loop below does
+        else:  # (max and min may skip a NaN; the sum does not)
+            mv = [0] * len(xs)
+            for i, x in enumerate(xs):
+                if x > lim:
+                    mv[i] = lim
+                    clamped = True
+                elif x < -lim:
+                    mv[i] = -lim
+                    clamped = True
+                elif x == x:
+                    mv[i] = round(x)
+                else:
+                    bad = True
         if len(mv) != self._n_motors:
             raise ValueError(f"{len(mv)} voltages for a device with {self._n_motors} motors")
         enc = self._enc

@@ -129,6 +129,7 @@ class RobotState:
 
 
 _STATES = tuple(DeviceState)
+_N_STATES = len(_STATES)
 _STATUS: dict[int, Status] = {}
 
 
@@ -154,21 +155,19 @@ def state_from_telemetry(tlm: Telemetry, device: DeviceDescription, t_s: float) 
     t_s
         Unwrapped device time in seconds (the caller unwraps ``device_time_us``).
     """
-    return RobotState(
-        t_s=t_s,
-        telemetry_seq=tlm.telemetry_seq,
-        joint_counts=tlm.encoder_counts,
-        joint_rad=np.asarray(tlm.encoder_counts, dtype=float) / device.counts_per_rad,
-        cell_raw=tlm.cell_raw,
-        cell_g=np.asarray(tlm.cell_raw, dtype=float) / device.counts_per_gram,
-        applied_v=np.asarray(tlm.applied_mv, dtype=float) * 1e-3,
-        status=_status(tlm.status),
-        state=_STATES[tlm.state] if tlm.state < len(_STATES) else DeviceState.FAULTED,
-        fault=tlm.fault,
-        limits=tlm.limits,
-        turnaround_us=tlm.turnaround_us,
-        applied_seq=tlm.applied_seq,
-        rx_errors=tlm.rx_errors,
+    v = tlm.flat  # fields 0-8, n_motors, n_cells, counts, applied_mv, cells (one tuple: no property per field)
+    nm = v[9]
+    m = 11 + nm
+    c = m + nm
+    counts, cells = v[11:m], v[c:]
+    status = _STATUS.get(v[4])
+    state = v[7]
+    return RobotState(  # positional, in field order (t_s, telemetry_seq, joint_counts, ... rx_errors)
+        t_s, v[1], counts, np.array(counts, dtype=float) / device.counts_per_rad,
+        cells, np.array(cells, dtype=float) / device.counts_per_gram, np.array(v[m:c], dtype=float) * 1e-3,
+        status if status is not None else _status(v[4]),
+        _STATES[state] if state < _N_STATES else DeviceState.FAULTED,
+        v[8], v[6], v[3], v[2], v[5],
     )
 
 

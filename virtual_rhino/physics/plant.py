@@ -336,7 +336,8 @@ class Plant:
         if len(u) != N_MOTORS:
             raise ValueError(f"step needs {N_MOTORS} voltages, got {u!r}")
         lim = VOLTAGE_LIMIT_V
-        u = [lim if x > lim else (-lim if x < -lim else x) for x in u]  # +-inf clip; NaN passes both tests
+        if not (max(u) <= lim and min(u) >= -lim):  # (max and min skip a NaN that is not first: it passes the clip)
+            u = [lim if x > lim else (-lim if x < -lim else x) for x in u]  # +-inf clip; NaN passes both tests
         total = sum(u)
         if total != total:
             raise ValueError(f"step needs finite voltages, got {u!r}")
@@ -358,9 +359,27 @@ class Plant:
         """
         tb = ta + h
         applied = self._applied
-        out = [0.0] * N_MOTORS
         pend = self._pending
         d, slot = self._delay_s, self._slot_s
+        if slot == 0.0 and len(pend) == 1:
+            # The common case (one new set, every motor switching together): the loop below for it,
+            # written per case with the same operations in the same order.
+            t_set, cmd = pend[0]
+            ts = t_set + d + 0 * slot
+            if ts >= tb:
+                out = applied[:]  # not reached in this substep
+            elif ts > ta:
+                a, b = ts - ta, tb - ts
+                out = [(0.0 + c * a + n * b) / h for c, n in zip(applied, cmd, strict=True)]
+                applied[:] = cmd
+            else:
+                out = list(cmd)
+                applied[:] = cmd
+            if t_set + (d + (N_MOTORS - 1) * slot) < tb:
+                pend.pop(0)
+            self._held = (False, False)
+            return out
+        out = [0.0] * N_MOTORS
         for i in range(N_MOTORS):
             cur = applied[i]
             t = ta
