@@ -433,7 +433,11 @@ class DeviceModel:
             eff = cmd
         if eff != self._eff_mv:
             self._eff_mv = eff
-            self._volts = tuple([v * 1e-3 for v in eff])
+            if len(eff) == 6:  # the XR-1's six motors written out (a comprehension costs a frame in CPython)
+                a, b, c, d, e, f = eff
+                self._volts = (a * 1e-3, b * 1e-3, c * 1e-3, d * 1e-3, e * 1e-3, f * 1e-3)
+            else:
+                self._volts = tuple([v * 1e-3 for v in eff])
 
     # ------------------------------------------------------------------ telemetry
     def _send_telemetry(self, t_us: int, now_us: int) -> None:

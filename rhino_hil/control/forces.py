@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from operator import sub, truediv
 from typing import NamedTuple
 
 import numpy as np
@@ -248,7 +249,8 @@ class ForceSensor:
             Forces of this cycle (a tare completing this cycle applies from this reading on).
         """
         rl = raw.tolist() if isinstance(raw, np.ndarray) else raw
-        g = [v / c for v, c in zip(rl, self._cpg, strict=True)]
+        cpg = self._cpg
+        g = list(map(truediv, rl, cpg)) if len(rl) == len(cpg) else [v / c for v, c in zip(rl, cpg, strict=True)]
         lz, lx, ly, rz, rx, ry = self._order
         squeeze = 0.5 * abs(g[ly] - g[ry])
         if self.auto_tare:
@@ -268,7 +270,7 @@ class ForceSensor:
                 self.offsets_g = self._tare_sum / self._tare_n
                 self._offsets = self.offsets_g.tolist()
                 self.tare_count += 1
-        tared = [v - o for v, o in zip(g, self._offsets, strict=True)]
+        tared = list(map(sub, g, self._offsets))  # (both one value per channel)
         tool = (tared[lx] + tared[rx], tared[ly] + tared[ry], tared[lz] + tared[rz])
         low = self._sat_min  # no channel can saturate when every reading is inside the smallest limit
         if max(rl) < low and min(rl) > -low:

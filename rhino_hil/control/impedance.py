@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from operator import sub
 from typing import Any, overload
 
 import numpy as np
@@ -409,7 +410,8 @@ class ImpedanceController:
         th, f = theta_rad, f_task
         self.theta_rad_values = th
         self.f_task_values = f
-        e = [t - q for t, q in zip(self.joint_targets_rad.tolist(), th, strict=True)]
+        jt = self.joint_targets_rad.tolist()
+        e = list(map(sub, jt, th)) if len(jt) == len(th) else [t - q for t, q in zip(jt, th, strict=True)]
         if self._mode == "task":
             x_d = self.reference_model.advance(self.r.tolist(), f)
             try:

@@ -190,8 +190,18 @@ class PIRegulator:
         t = self.period_s
         # Nothing saturated (the normal case): the loop below reduces to these two lines, computed here
         # element-wise in C with the same operations in the same order.
-        cands = [i + k * t * x for i, k, x in zip(integral, ki, e, strict=True)]
-        outs = [p * x + c for p, x, c in zip(kp, e, cands, strict=True)]
+        if self.n == 6:  # the XR-1's six motors written out (two list comprehensions cost 4x as much in CPython)
+            i0, i1, i2, i3, i4, i5 = integral
+            k0, k1, k2, k3, k4, k5 = ki
+            p0, p1, p2, p3, p4, p5 = kp
+            e0, e1, e2, e3, e4, e5 = e
+            c0, c1, c2 = i0 + k0 * t * e0, i1 + k1 * t * e1, i2 + k2 * t * e2
+            c3, c4, c5 = i3 + k3 * t * e3, i4 + k4 * t * e4, i5 + k5 * t * e5
+            cands = [c0, c1, c2, c3, c4, c5]
+            outs = [p0 * e0 + c0, p1 * e1 + c1, p2 * e2 + c2, p3 * e3 + c3, p4 * e4 + c4, p5 * e5 + c5]
+        else:
+            cands = [i + k * t * x for i, k, x in zip(integral, ki, e, strict=True)]
+            outs = [p * x + c for p, x, c in zip(kp, e, cands, strict=True)]
         if all(map(le, map(abs, outs), lim)) and all(map(le, map(abs, cands), lim)):
             self._integral = cands
             self._last_error = e

@@ -19,6 +19,8 @@ import time
 from array import array
 from collections import deque
 from collections.abc import Sequence
+from itertools import repeat
+from operator import mul
 from types import TracebackType
 from typing import Any, NamedTuple
 
@@ -508,9 +510,9 @@ class Session:
         vals = volts.tolist() if isinstance(volts, np.ndarray) else volts
         lim = self._limit_mv
         clamped = bad = False
-        xs = [v * 1000.0 for v in vals]
+        xs = list(map(mul, vals, repeat(1000.0)))  # v * 1000.0 each
         if xs and max(xs) <= lim and min(xs) >= -lim and (total := sum(xs)) == total:
-            mv = [round(x) for x in xs]  # the common case, all finite and inside the limit: what the loop below does
+            mv = list(map(round, xs))  # the common case, all finite and inside the limit: what the loop below does
         else:  # (max and min may skip a NaN; the sum does not)
             mv = [0] * len(xs)
             for i, x in enumerate(xs):

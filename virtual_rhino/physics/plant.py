@@ -332,7 +332,7 @@ class Plant:
 
     def _set_volts(self, volts: Sequence[float] | Any) -> None:
         """Clip and check a new set of voltages; remember a tuple so that it is not checked again."""
-        u = volts.tolist() if hasattr(volts, "tolist") else list(volts)
+        u = list(volts) if type(volts) is tuple else volts.tolist() if hasattr(volts, "tolist") else list(volts)
         if len(u) != N_MOTORS:
             raise ValueError(f"step needs {N_MOTORS} voltages, got {u!r}")
         lim = VOLTAGE_LIMIT_V
