@@ -370,7 +370,12 @@ class Plant:
                 out = applied[:]  # not reached in this substep
             elif ts > ta:
                 a, b = ts - ta, tb - ts
-                out = [(0.0 + c * a + n * b) / h for c, n in zip(applied, cmd, strict=True)]
+                c0, c1, c2, c3, c4, c5 = applied  # N_MOTORS, written out
+                n0, n1, n2, n3, n4, n5 = cmd
+                out = [
+                    (0.0 + c0 * a + n0 * b) / h, (0.0 + c1 * a + n1 * b) / h, (0.0 + c2 * a + n2 * b) / h,
+                    (0.0 + c3 * a + n3 * b) / h, (0.0 + c4 * a + n4 * b) / h, (0.0 + c5 * a + n5 * b) / h,
+                ]
                 applied[:] = cmd
             else:
                 out = list(cmd)
