@@ -36,7 +36,7 @@ from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import HandshakeError, ProgramError, SafetyTrip
 from rhino_hil.loop.contract import EventKind, LoopEvent, RobotState
-from rhino_hil.teach.datalog import DEFAULT_FORMAT, CsvLog, GroupText
+from rhino_hil.teach.datalog import DEFAULT_FORMAT, CsvLog, GroupText, ValueTexts
 from rhino_hil.teach.motion import MOTIONS, CommandError, Motion
 from rhino_hil.teach.program import Program, Waypoint, load_program, program_from_dict
 from rhino_hil.teach.snapshot import AppSnapshot, AxisGains, Forces, Pose, ReferenceView, SupervisorView
@@ -63,15 +63,23 @@ LOG_COLUMNS: tuple[str, ...] = (
 tool force; ``cell*_g`` are tared; ``motion`` is 0 hold, 1 jog, 2 goto, 3 run."""
 
 # The log row's text: groups of columns that often repeat from cycle to cycle (flags, joints at rest, the
-# reference, the wrist motors) are formatted only when they change (datalog.GroupText, "%s" here).
+# reference, the wrist motors) are formatted only when they change (datalog.GroupText, "%s" here), and
+# the columns whose values recur (the cells' counts over a few grams, the tool force, the applied
+# millivolts) take each value's remembered text (datalog.ValueTexts, "%s" too).
 _G = DEFAULT_FORMAT
 _ROW_GROUPS = (3, 6, 3, 3, 3, 3, 8)
 """Sizes of the cached groups in row order: status/state/limits, q, applied 3-5, cmd 3-5, r, x, the flags.
 ``telemetry_seq`` (a u32) is formatted with ``%d``, the same text as ``%.10g`` gives below 1e10."""
-_ROW_FORMAT = ",".join([
-    _G, "%d", "%s", "%s", *[_G] * 6, *[_G] * 3, "%s", *[_G] * 3, "%s", "%s", *[_G] * 3, "%s", *[_G] * 6, "%s",
-]) + "\n"  # fmt: skip
-assert _ROW_FORMAT.count("%") == len(LOG_COLUMNS) - sum(_ROW_GROUPS) + len(_ROW_GROUPS)
+_ROW_SEGMENTS: tuple[tuple[str, int], ...] = (
+    (_G, 1), ("%d", 1), ("%s", 3), ("%s", 6),  # t_s, telemetry_seq, status/state/limits, q
+    ("%s", 6), ("%s", 3), ("%s", 3),  # cells (values), applied 0-2 (values), applied 3-5 (group)
+    (_G, 1), (_G, 1), (_G, 1), ("%s", 3), ("%s", 3),  # cmd 0-2, cmd 3-5 (group), r (group)
+    (_G, 1), (_G, 1), (_G, 1), ("%s", 3),  # x_d, x (group)
+    ("%s", 3), ("%s", 3), ("%s", 8),  # f (values), tool_g (values), the flags (group)
+)
+"""The row's ``%`` fields and how many columns each covers."""
+_ROW_FORMAT = ",".join(f for f, _ in _ROW_SEGMENTS) + "\n"
+assert sum(n for _, n in _ROW_SEGMENTS) == len(LOG_COLUMNS)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -160,6 +168,7 @@ class ImpedanceApp:
         self._t_prev: float | None = None
         self.trip: SafetyTrip | None = None
         self._row_groups = [GroupText(n) for n in _ROW_GROUPS]
+        self._row_values = (ValueTexts(), ValueTexts(), ValueTexts(), ValueTexts())  # cells, applied, f, tool_g
         self._atexit = False
 
     def _build(self, voltage_limit_v: float, limits: SupervisorLimits, forces: ForceSensor) -> None:
@@ -585,15 +594,19 @@ class ImpedanceApp:
             return
         ctrl = self.ctrl
         g0, g1, g2, g3, g4, g5, g6 = self._row_groups
+        v_cells, v_applied, v_f, v_tool = self._row_values
         seg_index, contact = self.motion.contact_expected(self.program)
         cond = ctrl.cond
         applied = st.applied_v.tolist()
+        join = ",".join
         log.append_text(_ROW_FORMAT % (
             st.t_s, st.telemetry_seq, g0.text((int(st.status), int(st.state), st.limits)),
             g1.text(tuple(q)),
-            *rd.tared_g_values, applied[0], applied[1], applied[2], g2.text((applied[3], applied[4], applied[5])),
+            join(map(v_cells.__getitem__, rd.tared_g_values)), join(map(v_applied.__getitem__, applied[:3])),
+            g2.text((applied[3], applied[4], applied[5])),
             cmd[0], cmd[1], cmd[2], g3.text((cmd[3], cmd[4], cmd[5])), g4.text(tuple(ctrl.r.tolist())),
-            *ctrl.x_d_values, g5.text(tuple(ctrl.x_values)), *self._f_task, *rd.tool_g_values,
+            *ctrl.x_d_values, g5.text(tuple(ctrl.x_values)), join(map(v_f.__getitem__, self._f_task)),
+            join(map(v_tool.__getitem__, rd.tool_g_values)),
             g6.text((ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", MOTIONS.index(self.motion.kind),
                      seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None)),
         ))  # fmt: skip

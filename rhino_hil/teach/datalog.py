@@ -41,7 +41,7 @@ import numpy as np
 
 from protocol.errors import FileFormatError
 
-__all__ = ["EXPORT_FORMATS", "CsvLog", "GroupText", "LogData", "export_log", "read_log"]
+__all__ = ["EXPORT_FORMATS", "CsvLog", "GroupText", "LogData", "ValueTexts", "export_log", "read_log"]
 
 EXPORT_FORMATS = ("mat", "npz", "jsonl", "mcap")
 """Targets of ``rhino-hil log export``."""
@@ -179,6 +179,31 @@ class GroupText:
             self._key = values
             self._text = self._fmt % values
         return self._text
+
+
+class ValueTexts(dict[float, str]):
+    """The text of single values in one format, remembered: ``texts[v] == fmt % v``.
+
+    Noisy channels repeat values (a load cell's counts over a few grams): a dictionary hit costs
+    a fraction of formatting a float, and ``",".join(map(texts.__getitem__, values))`` is the
+    group's text at C speed.  Zeros are never remembered (``0.0 == -0.0`` would give one sign
+    for both) and neither is NaN; the memory is cleared when it holds ``max_entries`` values.
+    """
+
+    __slots__ = ("_fmt", "_max")
+
+    def __init__(self, fmt: str = DEFAULT_FORMAT, max_entries: int = 1 << 14) -> None:
+        super().__init__()
+        self._fmt = fmt
+        self._max = max_entries
+
+    def __missing__(self, value: float) -> str:
+        text: str = self._fmt % value
+        if value != 0.0 and value == value:
+            if len(self) >= self._max:
+                self.clear()
+            self[value] = text
+        return text
 
 
 def _json_default(obj: Any) -> Any:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import random
 import subprocess
 import sys
@@ -13,7 +14,7 @@ import pytest
 
 from protocol.errors import FileFormatError
 from rhino_hil.cli import main
-from rhino_hil.teach.datalog import DEFAULT_FORMAT, CsvLog, GroupText, export_log, read_log
+from rhino_hil.teach.datalog import DEFAULT_FORMAT, CsvLog, GroupText, ValueTexts, export_log, read_log
 
 COLS = ("t_s", "seq", "fz_g")
 
@@ -116,6 +117,20 @@ def test_group_text_is_the_plain_format_of_its_values() -> None:
             values = tuple(rng.choice((v, rng.uniform(-1e6, 1e6), float(rng.randint(-5, 5)), 2**32 - 1.0))
                            for v in values)
         assert group.text(values) == plain % values
+
+
+def test_value_texts_are_the_format_of_each_value_with_zeros_signed_and_bounded() -> None:
+    rng = random.Random(5)
+    texts = ValueTexts(max_entries=64)
+    pool = [rng.uniform(-1e4, 1e4) for _ in range(100)] + [0.0, -0.0, math.nan, math.inf, -math.inf, 1e-300, 7]
+    for _ in range(3000):
+        v = rng.choice(pool)
+        assert texts[v] == DEFAULT_FORMAT % v
+        assert len(texts) <= 64
+    assert texts[-0.0] == "-0" and texts[0.0] == "0" and texts[-0.0] == "-0"  # never one sign for both
+    assert 0.0 not in texts and not any(k != k for k in texts)  # zeros and NaN are not remembered
+    values = (1.5, -0.0, 2.25)
+    assert ",".join(map(texts.__getitem__, values)) == ",".join([DEFAULT_FORMAT] * 3) % values
 
 
 def test_append_text_counts_and_flushes_like_append(tmp_path: Path) -> None:
