@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 from pathlib import Path
 
 import numpy as np
@@ -232,3 +233,44 @@ def test_every_non_ideality_on_is_still_bit_reproducible() -> None:
         return out
 
     assert trace() == trace()
+
+
+def _delayed_volts_loop(applied: list[float], pend: list[tuple[float, list[float]]], d: float, slot: float,
+                        ta: float, h: float) -> list[float]:
+    """The general per-motor loop of Plant._delayed_volts (the reference its one-set fast path must equal)."""
+    tb = ta + h
+    out = [0.0] * len(applied)
+    for i in range(len(applied)):
+        cur, t, acc = applied[i], ta, 0.0
+        for t_set, cmd in pend:
+            ts = t_set + d + i * slot
+            if ts >= tb:
+                break
+            if ts > t:
+                acc += cur * (ts - t)
+                t = ts
+            cur = cmd[i]
+        out[i] = (acc + cur * (tb - t)) / h if t > ta else cur
+        applied[i] = cur
+    return out
+
+
+def test_delayed_volts_fast_path_is_the_loop_bit_for_bit() -> None:
+    """One pending set, no mux slot: every case (not reached, reached inside, reached before) and signed zeros."""
+    rng = random.Random(11)
+    plant = Plant("table", seed=0)
+    for _ in range(3000):
+        h = rng.choice((1e-3, 2.5e-4, 3e-5, rng.uniform(1e-6, 1e-3)))
+        ta = rng.uniform(0.0, 5.0)
+        t_set = ta + rng.choice((-h, -0.5 * h, 0.0, 0.3 * h, h, 2 * h)) - rng.uniform(0.0, 2e-4)
+        d = rng.choice((0.0, 1e-4, 5e-4, rng.uniform(0.0, 2e-3)))
+        pool = (0.0, -0.0, 12.0, -12.0)
+        applied = [rng.choice(pool) if rng.random() < 0.3 else rng.uniform(-12, 12) for _ in range(6)]
+        cmd = [rng.choice(pool) if rng.random() < 0.3 else rng.uniform(-12, 12) for _ in range(6)]
+        plant._applied, plant._pending, plant._delay_s, plant._slot_s = list(applied), [(t_set, cmd)], d, 0.0
+        fast = plant._delayed_volts(ta, h)
+        ref_applied = list(applied)
+        ref = _delayed_volts_loop(ref_applied, [(t_set, cmd)], d, 0.0, ta, h)
+        assert [(x, math.copysign(1.0, x)) for x in fast] == [(x, math.copysign(1.0, x)) for x in ref]
+        assert plant._applied == ref_applied
+        assert plant._pending == ([] if t_set + d < ta + h else [(t_set, cmd)])
