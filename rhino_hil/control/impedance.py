@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from operator import sub
 from typing import Any, overload
 
 import numpy as np
@@ -246,8 +247,15 @@ class ImpedanceController:
 
     def set_reference(self, r_task: Sequence[float] | np.ndarray) -> None:
         """Set the task reference r (frame units: m, m, rad cylindrical; m Cartesian)."""
+        if type(r_task) is tuple and len(r_task) == 3:  # the cycle's path (motion, playback): floats, checked here
+            a, b, c = r_task
+            if isinstance(a, float) and isinstance(b, float) and isinstance(c, float):
+                if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+                    raise GainError(f"task reference must be 3 finite values, got {r_task!r}")
+                self.r = np.array(r_task)
+                return
         r = np.array(r_task, dtype=float)
-        if r.shape != (3,) or not np.all(np.isfinite(r)):
+        if r.shape != (3,) or not np.isfinite(r).all():
             raise GainError(f"task reference must be 3 finite values, got {r_task!r}")
         self.r = r
 
@@ -402,7 +410,8 @@ class ImpedanceController:
         th, f = theta_rad, f_task
         self.theta_rad_values = th
         self.f_task_values = f
-        e = [t - q for t, q in zip(self.joint_targets_rad.tolist(), th, strict=True)]
+        jt = self.joint_targets_rad.tolist()
+        e = list(map(sub, jt, th)) if len(jt) == len(th) else [t - q for t, q in zip(jt, th, strict=True)]
         if self._mode == "task":
             x_d = self.reference_model.advance(self.r.tolist(), f)
             try:

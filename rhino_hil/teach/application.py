@@ -36,13 +36,13 @@ from rhino_hil.control.supervisor import Supervisor, SupervisorLimits
 from rhino_hil.device import DeviceDescription
 from rhino_hil.errors import HandshakeError, ProgramError, SafetyTrip
 from rhino_hil.loop.contract import EventKind, LoopEvent, RobotState
-from rhino_hil.teach.datalog import DEFAULT_FORMAT, CsvLog, GroupText
+from rhino_hil.teach.datalog import DEFAULT_FORMAT, CsvLog, GroupText, ValueTexts
 from rhino_hil.teach.motion import MOTIONS, CommandError, Motion
 from rhino_hil.teach.program import Program, Waypoint, load_program, program_from_dict
 from rhino_hil.teach.snapshot import AppSnapshot, AxisGains, Forces, Pose, ReferenceView, SupervisorView
 from rhino_hil.vocabulary import DEFAULT_ACCEL_MM_S2, DEFAULT_SPEED_MM_S, G_TO_N, JOINT_NAMES
 
-__all__ = ["ENABLE_WAIT_CYCLES", "LOG_COLUMNS", "CommandError", "ImpedanceApp"]
+__all__ = ["ENABLE_WAIT_CYCLES", "LOG_COLUMNS", "CommandError", "ImpedanceApp", "RunProgress"]
 
 ENABLE_WAIT_CYCLES = 500
 """After ``enable``, motion commands are accepted for this many cycles before the device reports ENABLED."""
@@ -63,15 +63,46 @@ LOG_COLUMNS: tuple[str, ...] = (
 tool force; ``cell*_g`` are tared; ``motion`` is 0 hold, 1 jog, 2 goto, 3 run."""
 
 # The log row's text: groups of columns that often repeat from cycle to cycle (flags, joints at rest, the
-# reference, the wrist motors) are formatted only when they change (datalog.GroupText, "%s" here).
+# reference, the wrist motors) are formatted only when they change (datalog.GroupText, "%s" here), and
+# the columns whose values recur (the cells' counts over a few grams, the tool force, the applied
+# millivolts) take each value's remembered text (datalog.ValueTexts, "%s" too).
 _G = DEFAULT_FORMAT
 _ROW_GROUPS = (3, 6, 3, 3, 3, 3, 8)
 """Sizes of the cached groups in row order: status/state/limits, q, applied 3-5, cmd 3-5, r, x, the flags.
 ``telemetry_seq`` (a u32) is formatted with ``%d``, the same text as ``%.10g`` gives below 1e10."""
-_ROW_FORMAT = ",".join([
-    _G, "%d", "%s", "%s", *[_G] * 6, *[_G] * 3, "%s", *[_G] * 3, "%s", "%s", *[_G] * 3, "%s", *[_G] * 6, "%s",
-]) + "\n"  # fmt: skip
-assert _ROW_FORMAT.count("%") == len(LOG_COLUMNS) - sum(_ROW_GROUPS) + len(_ROW_GROUPS)
+_ROW_SEGMENTS: tuple[tuple[str, int], ...] = (
+    (_G, 1), ("%d", 1), ("%s", 3), ("%s", 6),  # t_s, telemetry_seq, status/state/limits, q
+    ("%s", 6), ("%s", 3), ("%s", 3),  # cells (values), applied 0-2 (values), applied 3-5 (group)
+    (_G, 1), (_G, 1), (_G, 1), ("%s", 3), ("%s", 3),  # cmd 0-2, cmd 3-5 (group), r (group)
+    (_G, 1), (_G, 1), (_G, 1), ("%s", 3),  # x_d, x (group)
+    ("%s", 3), ("%s", 3), ("%s", 8),  # f (values), tool_g (values), the flags (group)
+)
+"""The row's ``%`` fields and how many columns each covers."""
+_ROW_FORMAT = ",".join(f for f, _ in _ROW_SEGMENTS) + "\n"
+assert sum(n for _, n in _ROW_SEGMENTS) == len(LOG_COLUMNS)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class RunProgress:
+    """What a batch runner polls between cycles: the values of the same names in :meth:`ImpedanceApp.snapshot`.
+
+    Attributes
+    ----------
+    magnitude_g
+        ``snapshot().forces.magnitude_g`` (None before the first cycle, when the snapshot has no forces).
+    tare_pending
+        ``snapshot().forces.tare_pending`` (None before the first cycle).
+    playback_state
+        ``snapshot().playback.state``.
+    trip, trip_detail
+        ``snapshot().supervisor.trip`` and ``trip_detail`` ("" when not tripped).
+    """
+
+    magnitude_g: float | None
+    tare_pending: bool | None
+    playback_state: str
+    trip: str
+    trip_detail: str
 
 
 class ImpedanceApp:
@@ -137,6 +168,7 @@ class ImpedanceApp:
         self._t_prev: float | None = None
         self.trip: SafetyTrip | None = None
         self._row_groups = [GroupText(n) for n in _ROW_GROUPS]
+        self._row_values = (ValueTexts(), ValueTexts(), ValueTexts(), ValueTexts())  # cells, applied, f, tool_g
         self._atexit = False
 
     def _build(self, voltage_limit_v: float, limits: SupervisorLimits, forces: ForceSensor) -> None:
@@ -252,7 +284,7 @@ class ImpedanceApp:
             task = ctrl.mode == "task"
             self.supervisor.check(th, reading.cell_g_values, reading.tool_g_values, ctrl.cond if task else None)
             out = self.supervisor.filter_values(volts, th)
-            self.watch.check(t, ctrl.e_theta_rad, state.joint_counts, out)
+            self.watch.check(t, ctrl.e_theta_rad_values, state.joint_counts, out)
         except SafetyTrip as exc:
             if self.trip is None:
                 self.trip = exc
@@ -533,6 +565,18 @@ class ImpedanceApp:
             pose=pose, forces=forces,
         )  # fmt: skip
 
+    def progress(self) -> RunProgress:
+        """The few snapshot values a batch runner polls, without building the whole snapshot (same values)."""
+        trip, rd = self.trip, self._reading
+        have = self._state is not None and rd is not None  # as the snapshot has forces
+        return RunProgress(
+            magnitude_g=float(np.linalg.norm(rd.tool_g)) if have and rd is not None else None,
+            tare_pending=self.forces.tare_pending if have else None,
+            playback_state=self.motion.state,
+            trip=trip.reason if trip else "",
+            trip_detail=trip.detail if trip else "",
+        )
+
     def drain_events(self) -> list[LoopEvent]:
         """Events since the last call."""
         out, self._events = self._events, []
@@ -550,15 +594,19 @@ class ImpedanceApp:
             return
         ctrl = self.ctrl
         g0, g1, g2, g3, g4, g5, g6 = self._row_groups
+        v_cells, v_applied, v_f, v_tool = self._row_values
         seg_index, contact = self.motion.contact_expected(self.program)
         cond = ctrl.cond
         applied = st.applied_v.tolist()
+        join = ",".join
         log.append_text(_ROW_FORMAT % (
             st.t_s, st.telemetry_seq, g0.text((int(st.status), int(st.state), st.limits)),
             g1.text(tuple(q)),
-            *rd.tared_g_values, applied[0], applied[1], applied[2], g2.text((applied[3], applied[4], applied[5])),
+            join(map(v_cells.__getitem__, rd.tared_g_values)), join(map(v_applied.__getitem__, applied[:3])),
+            g2.text((applied[3], applied[4], applied[5])),
             cmd[0], cmd[1], cmd[2], g3.text((cmd[3], cmd[4], cmd[5])), g4.text(tuple(ctrl.r.tolist())),
-            *ctrl.x_d_values, g5.text(tuple(ctrl.x_values)), *self._f_task, *rd.tool_g_values,
+            *ctrl.x_d_values, g5.text(tuple(ctrl.x_values)), join(map(v_f.__getitem__, self._f_task)),
+            join(map(v_tool.__getitem__, rd.tool_g_values)),
             g6.text((ctrl.mode == "task", ctrl.impedance, ctrl.frame == "cartesian", MOTIONS.index(self.motion.kind),
                      seg_index, contact, cond if cond < math.inf else -1.0, self.trip is not None)),
         ))  # fmt: skip

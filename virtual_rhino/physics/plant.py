@@ -336,11 +336,12 @@ class Plant:
 
     def _set_volts(self, volts: Sequence[float] | Any) -> None:
         """Clip and check a new set of voltages; remember a tuple so that it is not checked again."""
-        u = volts.tolist() if hasattr(volts, "tolist") else list(volts)
+        u = list(volts) if type(volts) is tuple else volts.tolist() if hasattr(volts, "tolist") else list(volts)
         if len(u) != N_MOTORS:
             raise ValueError(f"step needs {N_MOTORS} voltages, got {u!r}")
         lim = VOLTAGE_LIMIT_V
-        u = [lim if x > lim else (-lim if x < -lim else x) for x in u]  # +-inf clip; NaN passes both tests
+        if not (max(u) <= lim and min(u) >= -lim):  # (max and min skip a NaN that is not first: it passes the clip)
+            u = [lim if x > lim else (-lim if x < -lim else x) for x in u]  # +-inf clip; NaN passes both tests
         total = sum(u)
         if total != total:
             raise ValueError(f"step needs finite voltages, got {u!r}")
@@ -362,9 +363,32 @@ class Plant:
         """
         tb = ta + h
         applied = self._applied
-        out = [0.0] * N_MOTORS
         pend = self._pending
         d, slot = self._delay_s, self._slot_s
+        if slot == 0.0 and len(pend) == 1:
+            # The common case (one new set, every motor switching together): the loop below for it,
+            # written per case with the same operations in the same order.
+            t_set, cmd = pend[0]
+            ts = t_set + d + 0 * slot
+            if ts >= tb:
+                out = applied[:]  # not reached in this substep
+            elif ts > ta:
+                a, b = ts - ta, tb - ts
+                c0, c1, c2, c3, c4, c5 = applied  # N_MOTORS, written out
+                n0, n1, n2, n3, n4, n5 = cmd
+                out = [
+                    (0.0 + c0 * a + n0 * b) / h, (0.0 + c1 * a + n1 * b) / h, (0.0 + c2 * a + n2 * b) / h,
+                    (0.0 + c3 * a + n3 * b) / h, (0.0 + c4 * a + n4 * b) / h, (0.0 + c5 * a + n5 * b) / h,
+                ]
+                applied[:] = cmd
+            else:
+                out = list(cmd)
+                applied[:] = cmd
+            if t_set + (d + (N_MOTORS - 1) * slot) < tb:
+                pend.pop(0)
+            self._held = (False, False)
+            return out
+        out = [0.0] * N_MOTORS
         for i in range(N_MOTORS):
             cur = applied[i]
             t = ta
