@@ -15,8 +15,9 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(VENV)/bin/rhino-hil
 
+# Two workers, each taking whole test files (module fixtures such as a scenario run are set up once).
 test: $(STAMP)
-	$(VENV)/bin/pytest -q -rs
+	$(VENV)/bin/pytest -q -rs -n 2 --dist loadfile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

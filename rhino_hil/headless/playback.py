@@ -207,6 +207,9 @@ def execute_program(
     try:
         return _execute(client, program, max_device_s, progress, on_snapshot, enable)
     except LinkError as exc:
+        deadline = time.monotonic() + 1.0  # a pipe that broke a moment ago: the process may not be reaped yet
+        while client.alive and time.monotonic() < deadline:
+            time.sleep(0.02)
         if client.alive:
             raise
         # noticed at once, not after the 30 s stall timeout, and not blamed on the device

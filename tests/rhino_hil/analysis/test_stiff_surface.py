@@ -143,10 +143,12 @@ def test_contact_app_latency_is_a_delay_line_with_a_blended_fraction(monkeypatch
 
 
 def _run(k_env: float, **extra: Any) -> dict[str, Any]:
-    from rhino_hil.headless.scenarios import run_scenario
+    """One stiff-surface run, in process: byte for byte the pty run's (tests/rhino_hil/headless/test_inprocess.py
+    compares them), at about half the CPU, which keeps these physics checks inside the suite's budget."""
+    from rhino_hil.headless.inprocess import run_scenario_inprocess
 
     opts = {"k_env_n_m": k_env, "k_desired_n_m": 20.0, "hold_s": 0.8, **extra}
-    return run_scenario("stiff-surface", seed=1, options=opts)
+    return run_scenario_inprocess("stiff-surface", seed=1, options=opts)
 
 
 PREDICTED_MU = 450.5  # the exact sampled loop at no latency, B_E = 0 (test_mu_and_prediction_...)

@@ -83,28 +83,12 @@ def test_inprocess_program_run_plays_a_shipped_program(tmp_path: Path) -> None:
     assert len(data) == round(t_end * 1000) + 1  # one row per cycle from t = 0, none twice
 
 
-def test_two_pty_runs_against_a_holding_loop_give_the_identical_log(tmp_path: Path) -> None:
-    """``LoopClient(hold_at_s=0)``: ENABLE, the program and its end land on fixed cycles, so the pty path is
-    byte-reproducible whatever the machine's load (without the hold they land wherever the wall clock has the
-    loop; measured: the stiff-surface runs of one seed differed from the ENABLE's cycle on)."""
-    sc = scn.SCENARIOS["writing-frame"]
-    nominal, _ = scn._load_nominal(sc.scene)
-    program = sc.build(nominal, {})
-    url = f"spawn:?scene={sc.scene}&lockstep=1&seed={SEED}"
-    logs, summaries = [], []
-    for name in ("a.csv", "b.csv"):
-        with LoopClient(url, handler_args={"frame": "cylindrical", "log_path": str(tmp_path / name)},
-                        hold_at_s=0.0) as client:
-            assert client.holds
-            summaries.append(execute_program(client, program, max_device_s=0.6).to_dict())
-            client.command("log", path=None)
-        logs.append((tmp_path / name).read_bytes())
-    assert logs[0] == logs[1] and len(logs[0]) > 100_000
-    assert summaries[0] == summaries[1] and summaries[0]["state"] == "timeout"
-
-
 def test_a_scenario_run_through_the_pty_and_in_process_gives_the_identical_log(tmp_path: Path) -> None:
-    """run_scenario (spawned device, pty, loop process holding device time) against run_scenario_inprocess."""
+    """run_scenario (spawned device, pty, loop process holding device time) against run_scenario_inprocess.
+
+    With the in-process runner deterministic (the test above), this also shows the pty path reproducible for a
+    seed: ENABLE, the program and its end land on fixed cycles (without the hold they landed where the wall
+    clock had the loop: two pty runs of one stiff-surface cell differed from the ENABLE's cycle on)."""
     opts = {"k_env_n_m": 2000.0, "hold_s": 0.3}
     pty = scn.run_scenario("stiff-surface", seed=SEED, options=opts, log_path=str(tmp_path / "pty.csv"))
     sim = run_scenario_inprocess("stiff-surface", seed=SEED, options=opts, log_path=str(tmp_path / "sim.csv"))
