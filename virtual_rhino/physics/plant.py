@@ -113,6 +113,34 @@ OMEGA_H_MAX = 0.2
 _NO_FORCE = (0.0, 0.0, 0.0)
 
 
+def delayed_volts_general(
+    applied: list[float], pend: list[tuple[float, list[float]]], d: float, slot: float, ta: float, h: float
+) -> list[float]:
+    """Per-motor time averages over ``[ta, ta + h]`` of the applied voltages with pending sets taking effect.
+
+    Set ``k`` of ``pend`` (its start time, its voltages) reaches motor ``i`` at ``t_set + d + i * slot``;
+    ``applied`` (updated in place) is what each motor had before.  The general case of
+    :meth:`Plant._delayed_volts`, whose one-set fast path must equal it bit for bit (a test).
+    """
+    tb = ta + h
+    out = [0.0] * len(applied)
+    for i in range(len(applied)):
+        cur = applied[i]
+        t = ta
+        acc = 0.0
+        for t_set, cmd in pend:
+            ts = t_set + d + i * slot
+            if ts >= tb:
+                break
+            if ts > t:
+                acc += cur * (ts - t)
+                t = ts
+            cur = cmd[i]
+        out[i] = (acc + cur * (tb - t)) / h if t > ta else cur
+        applied[i] = cur
+    return out
+
+
 def _gear(dq: float, dw0: float, dwp: float, gap: float, k: float, c: float, h: float, mob: float) -> float:
     """Mean gear torque over a substep: a spring-damper engaged beyond half the backlash on either side.
 
@@ -388,21 +416,7 @@ class Plant:
                 pend.pop(0)
             self._held = (False, False)
             return out
-        out = [0.0] * N_MOTORS
-        for i in range(N_MOTORS):
-            cur = applied[i]
-            t = ta
-            acc = 0.0
-            for t_set, cmd in pend:
-                ts = t_set + d + i * slot
-                if ts >= tb:
-                    break
-                if ts > t:
-                    acc += cur * (ts - t)
-                    t = ts
-                cur = cmd[i]
-            out[i] = (acc + cur * (tb - t)) / h if t > ta else cur
-            applied[i] = cur
+        out = delayed_volts_general(applied, pend, d, slot, ta, h)
         last = d + (N_MOTORS - 1) * slot
         while pend and pend[0][0] + last < tb:
             pend.pop(0)

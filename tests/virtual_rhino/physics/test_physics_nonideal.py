@@ -13,6 +13,7 @@ from plantkit import NO_TOOL_ZERO_G, ideal_scene, ik, run, scene_from_text, serv
 from protocol.errors import FileFormatError
 from virtual_rhino.physics import Plant
 from virtual_rhino.physics.constants import ELBOW, MOTORS, SHOULDER, WAIST
+from virtual_rhino.physics.plant import delayed_volts_general
 from virtual_rhino.scene import BUILTIN_SCENES, Scene, load_scene, override_scene, parse_scene_sets
 
 
@@ -235,24 +236,8 @@ def test_every_non_ideality_on_is_still_bit_reproducible() -> None:
     assert trace() == trace()
 
 
-def _delayed_volts_loop(applied: list[float], pend: list[tuple[float, list[float]]], d: float, slot: float,
-                        ta: float, h: float) -> list[float]:
-    """The general per-motor loop of Plant._delayed_volts (the reference its one-set fast path must equal)."""
-    tb = ta + h
-    out = [0.0] * len(applied)
-    for i in range(len(applied)):
-        cur, t, acc = applied[i], ta, 0.0
-        for t_set, cmd in pend:
-            ts = t_set + d + i * slot
-            if ts >= tb:
-                break
-            if ts > t:
-                acc += cur * (ts - t)
-                t = ts
-            cur = cmd[i]
-        out[i] = (acc + cur * (tb - t)) / h if t > ta else cur
-        applied[i] = cur
-    return out
+_delayed_volts_loop = delayed_volts_general
+"""The general per-motor loop of Plant._delayed_volts (the reference its one-set fast path must equal)."""
 
 
 def test_delayed_volts_fast_path_is_the_loop_bit_for_bit() -> None:
