@@ -119,14 +119,18 @@ def test_close_and_reopen_while_streaming_acts_on_no_stale_frame() -> None:
             assert all(t.applied_mv == (0,) * len(t.applied_mv) for t in fresh[-10:])
             second.clear()
             second.enable()
-            smp = second.read_telemetry(1.0)
-            assert smp is not None
-            second.send_voltages(smp.telemetry.telemetry_seq, [0.5, 0, 0, 0, 0, 0])
-            for _ in range(5):
-                smp = second.read_telemetry(1.0)
+            # Answer the newest TELEMETRY each time, as the loop does: TELEMETRY queued while ENABLE waited for
+            # its ACK is stale (SPEC 4.6), and a host that answers the oldest one first never catches up on a
+            # busy machine (measured: 0 mV applied after 5 answers under the two-worker suite).
+            applied = []
+            for _ in range(50):
+                smp = second.read_telemetry(1.0, latest=True)
                 assert smp is not None
+                applied.append(smp.telemetry.applied_mv[0])
+                if applied[-1] == 500:
+                    break
                 second.send_voltages(smp.telemetry.telemetry_seq, [0.5, 0, 0, 0, 0, 0])
-            assert smp.telemetry.applied_mv[0] == 500
+            assert applied[-1] == 500, applied
             second.disable()
         finally:
             second.close()
