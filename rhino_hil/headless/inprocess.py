@@ -303,18 +303,9 @@ def execute_inprocess(
         summary.peak_force_g = max(summary.peak_force_g, float(force_g))
         state = prog.playback_state
         trip = str(prog.trip or loop.tripped or "")
-        if trip:
-            summary.trip = summary.trip or trip
-            summary.trip_detail = summary.trip_detail or prog.trip_detail
-            summary.state = "tripped"
-            break
-        if state in ("done", "aborted") and t > summary.t_start_s:
-            summary.state = state
-            summary.finished = state == "done"
-            break
-        if t - summary.t_start_s > max_device_s:
-            summary.state = "timeout"
-            _handler_command(loop, "abort")
+        if summary.settle(trip, prog.trip_detail, state, t, max_device_s):
+            if summary.state == "timeout":
+                _handler_command(loop, "abort")
             break
     summary.events.extend((ev.t_s, ev.level, ev.text) for ev in loop.drain())
     summary.t_end_s = t_last()

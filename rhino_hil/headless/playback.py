@@ -80,6 +80,26 @@ class RunSummary:
     events: list[tuple[float, str, str]] = field(default_factory=list)
     log_error: str = ""
 
+    def settle(self, trip: str, trip_detail: str, state: str, t_s: float, max_device_s: float) -> bool:
+        """Record how the run ended, if it has at device time ``t_s``: tripped, done/aborted, or timed out.
+
+        The one verdict of the pty and the in-process runners; True when the run is over (on ``timeout``
+        the caller aborts the playback).
+        """
+        if trip:
+            self.trip = self.trip or trip
+            self.trip_detail = self.trip_detail or trip_detail
+            self.state = "tripped"
+            return True
+        if state in ("done", "aborted") and t_s > self.t_start_s:
+            self.state = state
+            self.finished = state == "done"
+            return True
+        if t_s - self.t_start_s > max_device_s:
+            self.state = "timeout"
+            return True
+        return False
+
     def take_event(self, ev: Any) -> None:
         """Record one loop event: waypoints reached or missed, the first fault (both runners use this)."""
         self.events.append((ev.t_s, ev.level, ev.text))
@@ -270,17 +290,10 @@ def _execute(
         if trip:
             for ev in client.events():  # the trip's own event names its cause (the snapshot may come first)
                 summary.take_event(ev)
-            summary.trip = summary.trip or trip
-            summary.trip_detail = summary.trip_detail or (app.supervisor.trip_detail if app is not None else "")
-            summary.state = "tripped"
-            break
-        if state in ("done", "aborted") and t > summary.t_start_s:
-            summary.state = state
-            summary.finished = state == "done"
-            break
-        if t - summary.t_start_s > max_device_s:
-            summary.state = "timeout"
-            client.command("abort")
+        detail = app.supervisor.trip_detail if app is not None else ""
+        if summary.settle(trip, detail, state, t, max_device_s):
+            if summary.state == "timeout":
+                client.command("abort")
             break
         if not client.alive:  # noticed at once, not after the 30 s stall timeout, and not blamed on the device
             raise LinkError(f"the loop process died (exit code {client.exitcode}) during the run")
