@@ -384,30 +384,7 @@ def run_scenario_inprocess(
                     break
             _handler_command(loop, "log", path=None)
         data = read_log(log)
-    result: dict[str, Any] = {
-        "scenario": name, "scene": sc.scene, "seed": seed, "impedance": "on" if impedance else "off",
-        "description": program.get("description", ""),
-    }
-    if sc.report is not None:  # the scenario's own keys (the stiff-surface experiment's mu, prediction ...)
-        result.update(sc.report(opts))
-    trip = next((r.trip for r in runs if r.trip), "")
-    result.update(scenario_metrics(sc, data, program))
-    result.update(supervisor_tripped=bool(trip), trip=trip, finished=all(r.finished for r in runs),
-                  repetitions=len(runs), device_time_s=float(data["t_s"][-1]) if len(data) else 0.0)
-    if sc.repetitions > 1:
-        reps = []
-        for r in runs:
-            m = scenario_metrics(sc, data, program, (r.t_start_s, r.t_end_s))
-            m.update(t_start_s=r.t_start_s, t_end_s=r.t_end_s)
-            reps.append(m)
-        result["runs"] = reps
-        if math.isfinite(pad_at):
-            result["pad_at_s"] = pad_at
-            t = data["t_s"]
-            writing = (data["contact_expected"] > 0) & (t <= runs[0].t_end_s)
-            result["pad_during_writing"] = bool(writing.any() and t[writing].min() <= pad_at + 0.2
-                                                and pad_at <= t[writing].max())
-    return result
+    return scn.scenario_result(sc, name, seed, impedance, program, opts, data, runs, pad_at)
 
 
 def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:

@@ -338,6 +338,14 @@ def run_scenario(
             scene = SceneInfo.from_name(scene_arg, seed, label=sc.scene)
             recorder.attach(program, [r.to_dict() for r in runs], scene=scene, normal_axis=sc.normal_axis,
                             normal_sign=sc.normal_sign)
+    return scenario_result(sc, name, seed, impedance, program, opts, data, runs, pad_at)
+
+
+def scenario_result(
+    sc: Scenario, name: str, seed: int, impedance: bool, program: dict[str, Any], opts: dict[str, Any],
+    data: Any, runs: list[RunSummary], pad_at: float,
+) -> dict[str, Any]:
+    """A scenario run's JSON result from its log and run summaries (the pty and the in-process runner's both)."""
     result: dict[str, Any] = {
         "scenario": name, "scene": sc.scene, "seed": seed, "impedance": "on" if impedance else "off",
         "description": program.get("description", ""),
