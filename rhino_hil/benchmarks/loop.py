@@ -29,6 +29,10 @@ writing band, so the load cells, the reference model, ``J^-1`` and the superviso
 cycle, with the per-cycle log written.  The run adds a phase with the hold handler (its
 ``hold_step_p50_us``/``hold_step_p99_us`` are the step baseline) and the in-process
 measurement of :mod:`rhino_hil.benchmarks.app_step` (per-stage breakdown of ``app.step``).
+
+``step_p50_us``/``step_p99_us`` are the host's whole work of a cycle (the state, the handler's
+step, the send, and the handler's after-send work: the app's log row); ``command_p50_us`` /
+``command_p99_us`` stop when the SET_VOLTAGES is written, which is all RTT waits for.
 """
 
 from __future__ import annotations
@@ -298,6 +302,8 @@ def _run_loop(
         "host_rtt_p99_us": st["rtt_us"]["p99"],
         "step_p50_us": st["step_us"]["p50"],
         "step_p99_us": st["step_us"]["p99"],
+        "command_p50_us": st["command_us"]["p50"],
+        "command_p99_us": st["command_us"]["p99"],
         "cycles": st["enabled_cycles"],
         "late": st["late"],
         "missed": st["missed"],
@@ -435,6 +441,8 @@ def run_benchmark(
         "step_p99_us": med("loop", "step_p99_us"),
         "loaded_step_p50_us": med("loop_loaded", "step_p50_us"),
         "loaded_step_p99_us": med("loop_loaded", "step_p99_us"),
+        "command_p50_us": med("loop", "command_p50_us"),
+        "command_p99_us": med("loop", "command_p99_us"),
         "handler": handler,
         "realtime_granted": bool(phases["loop"][0]["realtime_granted"]),
         "realtime": phases["loop"][0]["realtime"],
@@ -513,7 +521,8 @@ def _print_table(r: dict[str, Any]) -> None:
     print(f"device telemetry rate in the loop phase {r['device_telemetry_rate_hz']:.1f} Hz (the loop answers only "
           f"the newest of frames that arrive together); link losses {r['link_losses']}")
     print(f"device scheduling: {r['device_scheduling']}; echo device: {r['baseline_device_scheduling']}; "
-          f"handler {r['handler']}, step p50 {r['step_p50_us']:.0f} us p99 {r['step_p99_us']:.0f} us")
+          f"handler {r['handler']}, step p50 {r['step_p50_us']:.0f} us p99 {r['step_p99_us']:.0f} us "
+          f"(command sent after p50 {r['command_p50_us']:.0f} us p99 {r['command_p99_us']:.0f} us)")
     ratios, met = r["ratios"], r["targets_met"]
     print("targets (ratio to the baseline of this run):")
     print(f"  rate        {ratios['rate']:.4f} of requested (within 1 %)  {'ok' if met['rate'] else 'MISSED'}")

@@ -90,6 +90,7 @@ class InProcessLoop:
         rate_hz: int | None = None,
     ) -> None:
         self.handler = load_handler(handler, dict(handler_args or {}))
+        self._after_send: Callable[[], None] | None = getattr(self.handler, "after_send", None)
         extra = f"&scene-set={scene_set}" if scene_set else ""
         self.transport = open_transport(f"sim:?scene={scene}&seed={int(seed)}&lockstep=1{extra}")
         self.session = Session(self.transport)
@@ -121,7 +122,7 @@ class InProcessLoop:
         return self.state.telemetry_seq if self.state is not None else 0
 
     def cycle(self) -> RobotState:
-        """One cycle: the next TELEMETRY -> handler.step -> SET_VOLTAGES (zeros after a trip)."""
+        """One cycle: the next TELEMETRY -> handler.step -> SET_VOLTAGES (zeros after a trip) -> after_send."""
         sample = self._sample
         self._sample = None
         if sample is None:
@@ -137,6 +138,11 @@ class InProcessLoop:
         if self.tripped:
             volts = self.zeros
         self.session.send_voltages(state.telemetry_seq, volts)
+        if self._after_send is not None:  # as the loop: the handler's bookkeeping once the command is out
+            try:
+                self._after_send()
+            except SafetyTrip as exc:
+                trip = trip or (exc.reason, exc.detail)
         self.session.replies.clear()  # ACKs are not waited for: commands land at fixed cycles
         self.session.events.clear()
         if trip is not None and not self.tripped:

@@ -313,6 +313,11 @@ class CycleHandler(Protocol):
     start.  A handler that must stop the robot raises
     :class:`rhino_hil.errors.SafetyTrip` from :meth:`step`: the loop sends a
     latching STOP, commands zero volts and reports the trip as an event.
+
+    Optionally a handler defines ``after_send() -> None``: the loop calls
+    it every cycle right after writing the cycle's SET_VOLTAGES (or its keepalive), before
+    anything else happens, for the bookkeeping the command need not wait for (the app's log
+    row).  It may raise :class:`~rhino_hil.errors.SafetyTrip` as :meth:`step` may.
     """
 
     def start(self, device: DeviceDescription, period_s: float) -> None:

@@ -18,6 +18,7 @@ import select
 import signal
 import time
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -98,6 +99,8 @@ class _LoopProcess:
         self.evt_poll.register(events.fileno(), select.POLLOUT)
         self.outbox: deque[LoopEvent] = deque(maxlen=1000)
         self.handler = load_handler(cfg.handler, cfg.handler_args)
+        self.after_send: Callable[[], None] | None = getattr(self.handler, "after_send", None)
+        """The handler's optional after-send work (CycleHandler), run once the cycle's command is out."""
         self.session: Session | None = None
         self.device: DeviceDescription | None = None
         self.link = LinkState.CONNECTING
@@ -110,6 +113,9 @@ class _LoopProcess:
         self.device_t_s = 0.0
         """Unwrapped device time of the latest telemetry: the clock every event is stamped with."""
         self.step_us = SampleRing(1 << 15)
+        """Per cycle: the host's work, TELEMETRY in hand to the handler's after-send work done, us."""
+        self.command_us = SampleRing(1 << 15)
+        """Per cycle: TELEMETRY in hand to its SET_VOLTAGES written (state, handler step, send), us."""
         self.last_state: RobotState | None = None
         """The latest cycle's state: its physical units are what snapshots carry (converted once)."""
         self.zeros = np.zeros(0)
@@ -326,7 +332,18 @@ class _LoopProcess:
         elif keepalive_due(t0, s.last_tx_s):  # SPEC 5.2: no SET_VOLTAGES here, so keep the stream alive
             s.send(Ping(KEEPALIVE_TOKEN))
         t1 = time.monotonic()
-        self.step_us.add((t1 - t0) * 1e6)
+        self.command_us.add((t1 - t0) * 1e6)
+        if self.after_send is not None:  # the command is out: now the bookkeeping (the app's log row)
+            try:
+                self.after_send()
+            except SafetyTrip as exc:
+                trip = trip or (exc.reason, exc.detail)
+            except Exception as exc:
+                self.handler_errors += 1
+                trip = trip or ("handler_error", f"after_send: {type(exc).__name__}: {exc}")
+            self.step_us.add((time.monotonic() - t0) * 1e6)
+        else:
+            self.step_us.add((t1 - t0) * 1e6)
         if t1 - sample.received_s > self.period_s:
             self.host_late += 1
         self.cycles += 1
@@ -575,6 +592,7 @@ class _LoopProcess:
         out = s.statistics()
         out.update(
             link=self.link, cycles=self.cycles, host_late=self.host_late, step_us=self.step_us.summary(),
+            command_us=self.command_us.summary(),
             handler_errors=self.handler_errors, link_losses=self.link_losses, reconnects=self.reconnects,
             realtime_granted=self.realtime[0], realtime=self.realtime[1], tripped=self.tripped,
             link_timeout_s=self.timeout_s, period_s=self.period_s, pid=os.getpid(),
@@ -583,6 +601,7 @@ class _LoopProcess:
         if reset:
             s.reset_statistics()
             self.step_us.clear()
+            self.command_us.clear()
             self.cycles = self.host_late = 0
         return out
 

@@ -169,6 +169,8 @@ class ImpedanceApp:
         self.trip: SafetyTrip | None = None
         self._row_groups = [GroupText(n) for n in _ROW_GROUPS]
         self._row_values = (ValueTexts(), ValueTexts(), ValueTexts(), ValueTexts())  # cells, applied, f, tool_g
+        self._rows_after_send = False  # True once the loop calls after_send (the row then waits for it)
+        self._row_args: tuple[RobotState, ForceReading, list[float], list[float]] | None = None
         self._atexit = False
 
     def _build(self, voltage_limit_v: float, limits: SupervisorLimits, forces: ForceSensor) -> None:
@@ -235,9 +237,13 @@ class ImpedanceApp:
 
     def close_log(self) -> None:
         """Flush and close the log (idempotent)."""
-        if self.log is not None:
-            self.log.close()
-            self.log = None
+        log = self.log
+        if log is not None:
+            try:
+                self._write_pending_row()  # the last cycle's row, if the loop had not sent it yet
+            finally:
+                self.log = None
+                log.close()
 
     def close(self) -> None:
         """Release what the app owns (the log); safe to call more than once."""
@@ -253,6 +259,8 @@ class ImpedanceApp:
         SafetyTrip
             When the supervisor trips (latched until ``clear``).
         """
+        if self._row_args is not None:  # the caller stopped calling after_send: the last row first
+            self._write_pending_row()
         self._state = state
         t = state.t_s
         dt = self.period_s if self._t_prev is None else min(max(t - self._t_prev, 0.0), 10.0 * self.period_s)
@@ -271,7 +279,7 @@ class ImpedanceApp:
             self.watch.reset()
             ctrl.reset(th, f_task)  # hold the measured pose, so that enabling is bumpless
             self._volts = np.zeros(len(th))
-            self._log_row(state, reading, th, [0.0] * len(th))
+            self._row(state, reading, th, [0.0] * len(th))
             return self._volts
         if not self._driving:
             if self._enable_wait <= 0:  # enabled by someone else: start from the measured pose
@@ -291,11 +299,39 @@ class ImpedanceApp:
                 self._emit("fault", "supervisor", f"safety trip: {exc}", reason=exc.reason, detail=exc.detail)
             self.motion.halt("safety trip")
             self._volts = np.zeros(len(th))
-            self._log_row(state, reading, th, [0.0] * len(th))
+            self._row(state, reading, th, [0.0] * len(th))
             raise
         self._volts = volts_out = np.array(out)
-        self._log_row(state, reading, th, out)
+        self._row(state, reading, th, out)
         return volts_out
+
+    def after_send(self) -> None:
+        """Write the cycle's log row, now that the loop has sent the cycle's command (CycleHandler).
+
+        The row is bookkeeping the command need not wait for: once a caller has called this, each
+        :meth:`step` leaves its row to the following call, so the loop sends SET_VOLTAGES first
+        and the device's turnaround does not include the row's formatting.  A caller that never
+        calls it gets each row written inside :meth:`step`, as before.
+
+        Raises
+        ------
+        LogWriteError
+            When writing the log fails (a :class:`SafetyTrip`: the loop stops the robot).
+        """
+        self._rows_after_send = True
+        self._write_pending_row()
+
+    def _row(self, st: RobotState, rd: ForceReading, q: list[float], cmd: list[float]) -> None:
+        """The cycle's log row: kept for :meth:`after_send` once the loop calls it, else written now."""
+        if self._rows_after_send:
+            self._row_args = (st, rd, q, cmd)
+        else:
+            self._log_row(st, rd, q, cmd)
+
+    def _write_pending_row(self) -> None:
+        args, self._row_args = self._row_args, None
+        if args is not None:
+            self._log_row(*args)
 
     # ------------------------------------------------------------------ commands
 
