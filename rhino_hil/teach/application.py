@@ -597,7 +597,7 @@ class ImpedanceApp:
             playback=mo.playback_view(self.program),
             reference=ReferenceView(tuple(ctrl.r.tolist()), tuple(ctrl.x_d.tolist()),
                                     tuple(ctrl.joint_targets_rad.tolist())),
-            command_v=tuple(self._volts.tolist()), log_path=self.log_path if self.log else None,
+            command_v=tuple(self._volts.tolist()), log_path=self.log_path if self.log and not self.log.error else None,
             pose=pose, forces=forces,
         )  # fmt: skip
 

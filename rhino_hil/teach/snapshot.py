@@ -266,7 +266,8 @@ class AppSnapshot(Record):
     command_v
         The voltages the app commanded on its last cycle, volts.
     log_path
-        The CSV log being written, or None.
+        The CSV log being written, or None (also once writing it failed: the run then trips
+        ``log_write_failed``).
     pose, forces
         Tool pose and forces of the last cycle; None before the first.
     """

@@ -78,3 +78,13 @@ def test_the_error_crosses_the_loop_pipe_unchanged() -> None:
     err = LogWriteError("log write failed: No space left on device (/dev/full)")
     back = rebuild_error(*error_tuple(err))
     assert isinstance(back, LogWriteError) and str(back) == str(err) and back.reason == "log_write_failed"
+
+
+@needs_dev_full
+def test_an_app_whose_log_fails_trips_and_no_longer_names_the_log() -> None:
+    from rhino_hil.headless.inprocess import InProcessLoop
+
+    with InProcessLoop("table", 1, handler_args={"log_path": "/dev/full"}) as loop:
+        assert loop.handler.snapshot().log_path is None  # the header already failed: nothing is being written
+        loop.cycle()
+        assert loop.tripped == "log_write_failed"
