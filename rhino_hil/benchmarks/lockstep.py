@@ -11,8 +11,12 @@ runs per wall second, start-up included), and the CPU-time figures ``rtf_cpu`` a
 (device seconds per CPU second of every process of the run: on a loaded machine the wall figure
 measures the neighbours as much as the code), ``cycle_cpu_us`` (CPU per cycle in process) against
 ``floor_cycle_cpu_us`` (the same pieces with a handler that returns zeros: what the device, codec,
-Session and state cost alone), and ``outcomes`` (finished or the trip, per run and path: the pty
-path lands its commands at wall-clock-dependent cycles, so a borderline run may end differently).
+Session and state cost alone; ``device_cycle_cpu_us`` the device model's part of it, the time inside
+the ``sim:`` transport's reads and writes; ``handler_cycle_cpu_us`` what the scenario's handler adds,
+``cycle_cpu_us - floor_cycle_cpu_us``; ``rtf_cpu_bound_free_handler`` the real-time factor a handler
+costing nothing would reach, ``1000 / floor_cycle_cpu_us``), and ``outcomes`` (finished or the trip,
+per run and path: the pty path lands its commands at wall-clock-dependent cycles, so a borderline
+run may end differently).
 """
 
 from __future__ import annotations
@@ -44,14 +48,36 @@ FLOOR_CYCLES = 3000
 """Cycles of the floor measurement: the device, codec, Session and state with a handler returning zeros."""
 
 
-def _floor_cycle_cpu_us(scene: str, seed: int) -> float:
+def _floor_cycle_cpu_us(scene: str, seed: int) -> tuple[float, float]:
+    """CPU per cycle with a handler returning zeros, and the device model's part of it (both us)."""
     from rhino_hil.headless.inprocess import InProcessLoop
 
     with InProcessLoop(scene, seed, handler="rhino_hil.testing.handlers:ZeroHandler") as loop:
-        c0 = time.process_time()
+        transport = loop.transport
+        read, write = transport.read, transport.write
+        clock = time.process_time
+        device_s = [0.0]
+
+        def timed_read(max_bytes: int, timeout_s: float) -> bytes:  # the sim: transport runs the model here
+            c = clock()
+            try:
+                return read(max_bytes, timeout_s)
+            finally:
+                device_s[0] += clock() - c
+
+        def timed_write(data: bytes) -> None:
+            c = clock()
+            try:
+                write(data)
+            finally:
+                device_s[0] += clock() - c
+
+        transport.read, transport.write = timed_read, timed_write  # type: ignore[method-assign]
+        c0 = clock()
         for _ in range(FLOOR_CYCLES):
             loop.cycle()
-        return (time.process_time() - c0) / FLOOR_CYCLES * 1e6
+        total_s = clock() - c0
+        return total_s / FLOOR_CYCLES * 1e6, device_s[0] / FLOOR_CYCLES * 1e6
 
 
 def _cmd(args: argparse.Namespace) -> int:
@@ -83,7 +109,11 @@ def _cmd(args: argparse.Namespace) -> int:
         "outcomes": outcomes,
     }
     out["cycle_cpu_us"] = 1e3 / out["rtf_cpu"]  # one 1 kHz cycle: 1 ms of device time
-    out["floor_cycle_cpu_us"] = _floor_cycle_cpu_us(SCENARIOS[args.scenario].scene, args.seed)
+    floor_us, device_us = _floor_cycle_cpu_us(SCENARIOS[args.scenario].scene, args.seed)
+    out["floor_cycle_cpu_us"] = floor_us
+    out["device_cycle_cpu_us"] = device_us
+    out["handler_cycle_cpu_us"] = out["cycle_cpu_us"] - floor_us
+    out["rtf_cpu_bound_free_handler"] = 1e3 / floor_us
     out["speedup"] = out["rtf"] / out["pty_rtf"]
     out["speedup_cpu"] = out["rtf_cpu"] / out["pty_rtf_cpu"]
     if args.json:
