@@ -34,7 +34,6 @@ from rhino_hil.analysis.robustness import AnalysisError
 from rhino_hil.analysis.sampled import SampledLoop
 from rhino_hil.control import defaults as td
 from rhino_hil.control import kinematics as kin
-from rhino_hil.errors import LinkError
 from rhino_hil.loop.contract import G_TO_N, RobotState
 from rhino_hil.teach.application import ImpedanceApp
 
@@ -47,7 +46,6 @@ __all__ = [
     "device_url",
     "predicted_critical_mu",
     "predicted_mode",
-    "simulate_cell",
     "simulate_map",
     "surface_program",
     "surface_scene_text",
@@ -336,42 +334,6 @@ class ContactApp(ImpedanceApp):
         return np.asarray((1.0 - frac) * cur + frac * prev, dtype=float)
 
 
-def simulate_cell(
-    k_desired_n_m: float,
-    k_env_n_m: float,
-    *,
-    latency_ms: float = 0.0,
-    b_env_n_s_m: float = 0.0,
-    hold_s: float = 1.0,
-    seed: int = 1,
-    arithmetic: str = "float",
-) -> dict[str, Any]:
-    """One cell of the simulated Fig. 4-9: ``rhino-hil scenario run stiff-surface`` with these parameters.
-
-    Returns the scenario's result (``mu``, ``predicted_critical_mu``, ``oscillating`` ...) plus
-    ``stable`` (finished, no supervisor trip, not oscillating) and ``predicted_stable``
-    (``mu < predicted_critical_mu``).  Callable per cell, so a parallel sweep can farm cells out.
-    """
-    from rhino_hil.headless.scenarios import run_scenario
-
-    opts = {"k_desired_n_m": float(k_desired_n_m), "k_env_n_m": float(k_env_n_m), "latency_ms": float(latency_ms),
-            "b_env_n_s_m": float(b_env_n_s_m), "hold_s": float(hold_s), "arithmetic": arithmetic}
-    res: dict[str, Any] = {}
-    for _ in range(LINK_RETRIES + 1):
-        try:
-            res = run_scenario("stiff-surface", seed=seed, options=opts)
-        except LinkError:  # a loaded machine can miss the 30 s handshake; the run itself is deterministic
-            continue
-        if res.get("trip") != "fault":  # "fault" without a reason is the link lost (wall clock), not the loop
-            break
-    if not res:
-        raise LinkError(f"stiff-surface cell k = {k_desired_n_m:g}, k_E = {k_env_n_m:g}: no run completed")
-    res["valid"] = res.get("trip") != "fault"
-    res["stable"] = bool(res["finished"] and not res["supervisor_tripped"] and not res["oscillating"])
-    res["predicted_stable"] = bool(res["mu"] < res["predicted_critical_mu"])
-    return res
-
-
 def simulate_map(
     k_desired_n_m: Any,
     k_env_n_m: Any,
@@ -439,7 +401,5 @@ def simulate_map(
     }
 
 
-LINK_RETRIES = 2
-"""Re-runs of a cell whose link was lost (a wall-clock failure of a loaded machine, not a result)."""
 MAP_VERSION = 2
 """Bump when the experiment changes: cached cells of older versions are ignored."""
