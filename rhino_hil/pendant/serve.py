@@ -4,7 +4,9 @@
 each browser session's WebSocket starts the app as a subprocess (here ``rhino-hil tui --port
 URL``, the very same pendant as in a terminal) and relays its screen and input.  Closing the page
 closes the socket; textual-serve then tells the app to quit, and the pendant's own shutdown closes
-the loop process and any virtual Rhino it spawned.
+the loop process and any virtual Rhino it spawned.  Navigating the tab away closes it too: the page
+closes its socket on ``pagehide`` (:data:`CLOSE_SOCKETS_ON_PAGEHIDE`), because Chromium otherwise
+kept it open ~55 s after the page was gone, with the pendant, the loop and the robot running on.
 
 Who may drive the robot
 -----------------------
@@ -34,6 +36,7 @@ from typing import Any
 from urllib.parse import urlsplit
 
 __all__ = [
+    "CLOSE_SOCKETS_ON_PAGEHIDE",
     "DEFAULT_HTTP_PORT",
     "LOCAL_HOST",
     "MAX_SESSIONS",
@@ -57,6 +60,27 @@ TOKEN_BYTES = 16
 """Random bytes of a generated token (128 bits, URL-safe base64)."""
 
 _LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]", "::1")
+
+CLOSE_SOCKETS_ON_PAGEHIDE = """<script>
+(() => {  // rhino-hil: a page that goes away closes its pendant session at once
+  const Native = window.WebSocket;
+  const open = new Set();
+  class Tracked extends Native {
+    constructor(...args) {
+      super(...args);
+      open.add(this);
+      this.addEventListener("close", () => open.delete(this));
+    }
+  }
+  window.WebSocket = Tracked;
+  addEventListener("pagehide", () => { for (const ws of open) ws.close(1000, "page closed"); });
+})();
+</script>"""
+"""Put first in the page's ``<head>``: every WebSocket the page opens is closed on ``pagehide``.
+
+Navigating the tab to another page (``about:blank`` in the browser test) left the session's socket
+open for 55.8 s in headless Chromium (closing the tab: 3.5 s to the pendant's exit); with this,
+3.1 s.  Until the socket closes, textual-serve cannot tell the pendant to quit."""
 
 
 def pendant_command(port_url: str | None, python: str = sys.executable) -> str:
@@ -187,6 +211,8 @@ def make_server(settings: ServeSettings, command: str | None = None) -> Any:
                 "application": {"name": self.title},
             }
             response: web.Response = aiohttp_jinja2.render_template("app_index.html", request, context)
+            if response.text is not None:
+                response.text = response.text.replace("<head>", "<head>\n" + CLOSE_SOCKETS_ON_PAGEHIDE, 1)
             return response
 
         async def on_startup(self, app: web.Application) -> None:

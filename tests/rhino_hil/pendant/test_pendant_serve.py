@@ -29,7 +29,7 @@ import pytest
 
 from protocol import DeviceState
 from rhino_hil.cli import main
-from rhino_hil.pendant.serve import LOCAL_HOST, ServeSettings, pendant_command
+from rhino_hil.pendant.serve import CLOSE_SOCKETS_ON_PAGEHIDE, LOCAL_HOST, ServeSettings, pendant_command
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
@@ -53,6 +53,10 @@ const b = t.buffer.active, out = [];
 for (let y = 0; y < t.rows; y++) { const l = b.getLine(b.viewportY + y); out.push(l ? l.translateToString(true) : ''); }
 return out;
 """
+
+
+PAGE_GONE_QUIT_S = 30.0
+"""The pendant must have quit this soon after its page went away (3.1 s measured idle; 55.8 s before the fix)."""
 
 
 def _free_port() -> int:
@@ -125,6 +129,10 @@ def test_local_server_refuses_foreign_hosts_and_cross_origin_sockets(served_loca
     assert s.get("/", {"Host": "evil.example:8000"}) == 403  # DNS rebinding onto 127.0.0.1
     assert s.get("/ws") == 403  # no Origin: not a browser page of ours
     assert s.get("/ws", {"Origin": "http://evil.example"}) == 403  # another site's page
+    with urllib.request.urlopen(s.url, timeout=10) as resp:
+        page = resp.read().decode()
+    # the socket-closing script comes first, before textual.js opens the session's WebSocket
+    assert page.index(CLOSE_SOCKETS_ON_PAGEHIDE) < page.index("js/textual.js")
 
 
 def test_exposed_server_warns_and_requires_the_token() -> None:
@@ -246,8 +254,10 @@ def test_pendant_in_headless_chromium_stops_the_device_and_leaves_nothing(tmp_pa
         driver.save_screenshot(str(shot))
         assert shot.stat().st_size > 10_000
 
-        driver.get("about:blank")  # close the page: its WebSocket closes, the pendant quits
-        _gone, alive = psutil.wait_procs(pendant, timeout=90)
+        # Navigate away: the page closes its WebSocket on pagehide and the pendant quits.  Without that
+        # Chromium kept the socket open 55.8 s (the pendant, loop and robot running on); 3.1 s with it.
+        driver.get("about:blank")
+        _gone, alive = psutil.wait_procs(pendant, timeout=PAGE_GONE_QUIT_S)
         assert not alive, f"left behind: {[' '.join(p.cmdline()) for p in alive if p.is_running()]}"
         assert served.proc.poll() is None  # the server itself keeps serving
         assert psutil.Process(served.proc.pid).children(recursive=True) == []
