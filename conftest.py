@@ -6,12 +6,14 @@ from __future__ import annotations
 import pytest
 
 LONGEST_FIRST = (
-    "tests/rhino_hil/pendant/test_pendant_serve.py",  # headless Chromium: ~90 s
     "tests/rhino_hil/headless/test_scenarios.py",  # the writing demos through the pty: ~60 s
+    "tests/rhino_hil/pendant/test_pendant_pilot.py",  # ~55 s
     "tests/rhino_hil/test_sweep.py",  # process pools and a Dask cluster: ~45 s
     "tests/rhino_hil/conformance/test_conformance_suite.py",  # the whole suite against each violation: ~35 s
-    "tests/rhino_hil/pendant/test_pendant_pilot.py",  # ~55 s
-    "tests/rhino_hil/headless/test_inprocess.py",
+    "tests/rhino_hil/headless/test_inprocess.py",  # ~25 s
+    "tests/rhino_hil/conformance/test_conformance_plugin.py",  # pytest in subprocesses: ~25 s
+    "tests/rhino_hil/pendant/test_pendant_signals.py",  # tmux sessions: ~25 s
+    "tests/rhino_hil/pendant/test_pendant_serve.py",  # headless Chromium: ~25 s (90 s before the pagehide fix)
     "tests/rhino_hil/headless/test_shipped_programs.py",
     "tests/rhino_hil/report/test_report.py",
 )
