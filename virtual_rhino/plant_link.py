@@ -82,6 +82,7 @@ def serve(plant: object, stdin: BinaryIO, stdout: BinaryIO) -> int:
         Binary streams of the firmware's pipes.
     """
     from .physics import Plant
+    from .server import freeze_startup_heap
 
     assert isinstance(plant, Plant)
     motors = tuple(plant.motor_table())
@@ -98,6 +99,7 @@ def serve(plant: object, stdin: BinaryIO, stdout: BinaryIO) -> int:
     stdout.write(DESCRIPTION.pack(*fields))
     stdout.flush()
     pad_m, pad_c = (0,) * (MAX_MOTORS - n), (0,) * (MAX_CELLS - len(cells))
+    freeze_startup_heap()  # the firmware waits for every SAMPLE: no full collection of the start-up heap
     steps = 0
     held: tuple[int, ...] = ()
     volts: tuple[float, ...] = (0.0,) * n

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import gc
 import os
 import secrets
 import select
@@ -33,9 +34,24 @@ from protocol.errors import RhinoHilError
 from .faults import DelayLine, FaultConfig, FaultInjector
 from .model import DeviceModel
 
-__all__ = ["LinkPathError", "PtyServer", "ServerError"]
+__all__ = ["LinkPathError", "PtyServer", "ServerError", "freeze_startup_heap"]
 
 _READ_SIZE = 65536
+
+
+def freeze_startup_heap() -> None:
+    """Collect once, then leave everything alive now out of every later collection (``gc.freeze``).
+
+    A device must answer every period.  CPython's full collection scans every tracked object, and
+    the start-up heap (the imports, numpy, the scene and the model) is ~26 000 of them: in the
+    spawned virtual Rhino the first automatic one came ~12 s after start and took 15.5-21.3 ms
+    (measured with ``gc.callbacks``), as long as the host's 20 ms link-loss timeout at 1 kHz
+    (SPEC 6.4), so one run in ~12 lost its link on an idle machine.  Frozen, those objects are
+    never scanned again; what the serving loop allocates afterwards is still collected
+    automatically, and it is little.
+    """
+    gc.collect()
+    gc.freeze()
 
 
 class ServerError(RhinoHilError):
@@ -200,6 +216,7 @@ class PtyServer:
         """Run until :meth:`request_stop`; returns the exit code (0)."""
         if self._master < 0:
             self.open()
+        freeze_startup_heap()  # no full collection of the start-up heap while serving
         if self._delays is None and not self.faults.disconnect_after_s:
             return self._serve_direct()
         model = self.model

@@ -240,7 +240,7 @@ def _into_contact(client: Any) -> float:
                 t_cmd = time.monotonic()  # the loop's snapshots carry the same system-wide monotonic clock
                 client.command("goto", index=index)
                 break
-            except RhinoHilError:  # a link loss on the loaded machine disabled the device: enable again
+            except RhinoHilError:  # a link loss disabled the device: enable again
                 if attempt == 2:
                     raise
                 client.enable()
@@ -280,7 +280,8 @@ def _run_loop(
         re_enabled = 0
         while time.monotonic() < end:
             time.sleep(0.05)
-            # A link loss (the machine starving a process for > 20 ms) leaves the device disabled,
+            # A link loss (a process stalled past the 20 ms timeout; until freeze_startup_heap, the
+            # device's first full garbage collection did it on an idle machine) leaves the device disabled,
             # as it must; the benchmark, not the loop, enables it again to keep measuring.
             if any(e.kind is EventKind.RECONNECTED for e in client.events()):
                 with contextlib.suppress(RhinoHilError):

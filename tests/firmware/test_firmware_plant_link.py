@@ -5,6 +5,8 @@ from __future__ import annotations
 import io
 import struct
 
+import pytest
+
 from virtual_rhino.physics import Plant
 from virtual_rhino.plant_link import DESCRIPTION, OP_QUIT, OP_SAMPLE, OP_STEP, REQUEST, SAMPLE, serve
 
@@ -46,3 +48,12 @@ def test_end_of_input_ends_the_link() -> None:
     out = io.BytesIO()
     assert serve(Plant("free", 0), io.BytesIO(b""), out) == 0
     assert len(out.getvalue()) == DESCRIPTION.size
+
+
+def test_the_plant_process_freezes_its_start_up_heap_before_serving(monkeypatch: pytest.MonkeyPatch) -> None:
+    import virtual_rhino.server as server
+
+    calls: list[str] = []
+    monkeypatch.setattr(server, "freeze_startup_heap", lambda: calls.append("frozen"))
+    assert serve(Plant("free", 0), io.BytesIO(b""), io.BytesIO()) == 0
+    assert calls == ["frozen"]

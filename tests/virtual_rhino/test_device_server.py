@@ -283,3 +283,25 @@ def test_bad_scene_and_bad_faults_exit_1_with_a_message(
     assert err.out == "" and err.err.startswith("virtual-rhino: error: ") and str(bad) in err.err
     assert cli_main(["--faults", "drop=2"]) == 1
     assert "drop" in capsys.readouterr().err
+
+
+def test_the_start_up_heap_is_frozen_before_serving(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A full collection of the start-up heap took 15-21 ms in the serving device: the 20 ms link-loss timeout."""
+    import virtual_rhino.server as server
+
+    calls: list[str] = []
+    monkeypatch.setattr(server, "freeze_startup_heap", lambda: calls.append("frozen"))
+    with PtyServer(DeviceModel(DoublePlant()), out=io.StringIO()) as srv:
+        srv.request_stop()
+        assert srv.serve() == 0
+    assert calls == ["frozen"]
+
+
+def test_freezing_leaves_a_full_collection_almost_nothing_to_scan() -> None:
+    # in a child: freezing this test process's heap would outlive the test
+    code = ("import gc, virtual_rhino.server as s, virtual_rhino.model; "
+            "before = len(gc.get_objects(2)); s.freeze_startup_heap(); "
+            "print(before, gc.get_freeze_count(), len(gc.get_objects(2)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
+    before, frozen, after = map(int, out.stdout.split())
+    assert frozen >= before > 5000 and after < 100, out.stdout
