@@ -217,8 +217,12 @@ def _wait_for(client: Any, what: str, ok: Any, timeout_s: float = CONTACT_TIMEOU
             return snap
         time.sleep(0.05)
     app = snap.handler if snap is not None else None
+    state = snap.loop.device_state.name if snap is not None else None
+    why = "; ".join(f"t={e.t_s:.3f} s {e.text}" for e in client.events() if e.level != "info"
+                    or e.kind in (EventKind.LINK_LOST, EventKind.RECONNECTED))
     raise RuntimeError(f"bench loop --handler app: {what} not reached in {timeout_s:g} s "
-                       f"(trip {app.supervisor.trip if app else None!r}, force {_tool_g(snap)})")
+                       f"(device {state}, trip {app.supervisor.trip if app else None!r}, force {_tool_g(snap)}; "
+                       f"events: {why or 'none'})")
 
 
 def _tool_g(snap: Any) -> tuple[float, ...]:
