@@ -54,25 +54,20 @@ def _floor_cycle_cpu_us(scene: str, seed: int) -> tuple[float, float]:
 
     with InProcessLoop(scene, seed, handler="rhino_hil.testing.handlers:ZeroHandler") as loop:
         transport = loop.transport
-        read, write = transport.read, transport.write
         clock = time.process_time
         device_s = [0.0]
 
-        def timed_read(max_bytes: int, timeout_s: float) -> bytes:  # the sim: transport runs the model here
-            c = clock()
-            try:
-                return read(max_bytes, timeout_s)
-            finally:
-                device_s[0] += clock() - c
+        def timed(fn: Any) -> Any:  # the sim: transport runs the model inside its reads and writes
+            def call(*args: Any) -> Any:
+                c = clock()
+                try:
+                    return fn(*args)
+                finally:
+                    device_s[0] += clock() - c
 
-        def timed_write(data: bytes) -> None:
-            c = clock()
-            try:
-                write(data)
-            finally:
-                device_s[0] += clock() - c
+            return call
 
-        transport.read, transport.write = timed_read, timed_write  # type: ignore[method-assign]
+        transport.read, transport.write = timed(transport.read), timed(transport.write)  # type: ignore[method-assign]
         c0 = clock()
         for _ in range(FLOOR_CYCLES):
             loop.cycle()

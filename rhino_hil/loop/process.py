@@ -341,9 +341,7 @@ class _LoopProcess:
             except Exception as exc:
                 self.handler_errors += 1
                 trip = trip or ("handler_error", f"after_send: {type(exc).__name__}: {exc}")
-            self.step_us.add((time.monotonic() - t0) * 1e6)
-        else:
-            self.step_us.add((t1 - t0) * 1e6)
+        self.step_us.add((time.monotonic() - t0) * 1e6)
         if t1 - sample.received_s > self.period_s:
             self.host_late += 1
         self.cycles += 1
